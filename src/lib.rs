@@ -1,0 +1,17 @@
+//! `biodyn`: identification of seated-human biodynamic models from vibration
+//! measurements.
+//!
+//! The library holds the science and knows nothing of processes:
+//! - [`dataset`]: the `wbv-dataset/1` on-disk format (read, validate, write).
+//! - [`preprocess`]: bias removal, zero-phase filtering, alignment, averages.
+//! - [`dsp`]: Butterworth design and `filtfilt`, Welch spectra, FFT peaks.
+//! - [`metrics`]: PCC, normalised RMSD, correlation percent.
+//! - [`model`]: lumped occupant models and the published model library.
+//! - [`sim`]: exact discretisation of linear models, nonlinear integration.
+
+pub mod dataset;
+pub mod dsp;
+pub mod metrics;
+pub mod model;
+pub mod preprocess;
+pub mod sim;
