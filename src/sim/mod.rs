@@ -1,1 +1,125 @@
-//! Placeholder: filled in by the sim work.
+//! Simulation of occupant models driven by a measured seat acceleration.
+//!
+//! - Linear models ([`Model::is_linear`]): exact discretisation of the
+//!   state-space form for the sample rate ([`Discrete`]), then a recurrence.
+//! - Nonlinear models: fixed-step fourth-order Runge–Kutta at an oversampled
+//!   rate ([`nonlinear`]), on the same piecewise-linear input.
+//!
+//! Both treat the sampled input as piecewise linear between samples
+//! (first-order hold), so they agree on linear models to the integrator's
+//! error.
+
+pub mod batch;
+mod discrete;
+pub mod nonlinear;
+pub mod ode;
+
+pub use discrete::Discrete;
+
+use crate::model::{Matrices, Model, ModelError};
+use thiserror::Error;
+
+/// Errors from simulating a model.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum SimError {
+    /// The model or its parameter values are invalid.
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    /// The mass matrix is singular.
+    #[error("model `{0}`: the mass matrix is singular")]
+    SingularMass(String),
+    /// Sample rate not positive and finite.
+    #[error("sample rate must be > 0 Hz, got {0}")]
+    BadRate(f64),
+    /// The input has a NaN or infinite sample.
+    #[error("seat acceleration sample {0} is not finite")]
+    BadInput(usize),
+    /// The simulation diverged (a state became non-finite).
+    #[error(
+        "model `{model}` diverged at sample {sample} (unstable parameters or too coarse a step)"
+    )]
+    Diverged {
+        /// The model's name.
+        model: String,
+        /// The first sample with a non-finite output.
+        sample: usize,
+    },
+}
+
+/// Absolute accelerations of every body site of a model.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Response {
+    /// Site names, in the model's order.
+    pub sites: Vec<String>,
+    /// `accel[s][n]`: acceleration of site `s` at sample `n`, m/s².
+    pub accel: Vec<Vec<f64>>,
+}
+
+impl Response {
+    /// The acceleration of the site called `name`.
+    pub fn site(&self, name: &str) -> Option<&[f64]> {
+        self.sites
+            .iter()
+            .position(|s| s == name)
+            .map(|i| self.accel[i].as_slice())
+    }
+}
+
+/// Oversampling factor of the nonlinear integrator used by [`simulate`].
+pub const DEFAULT_OVERSAMPLE: usize = 8;
+
+/// Simulates `model` (with its current parameter values) from rest, driven
+/// by the seat acceleration `seat_accel` sampled at `fs_hz`.
+pub fn simulate(model: &Model, fs_hz: f64, seat_accel: &[f64]) -> Result<Response, SimError> {
+    simulate_with(model, &model.values(), fs_hz, seat_accel)
+}
+
+/// [`simulate`] with an explicit parameter vector.
+pub fn simulate_with(
+    model: &Model,
+    values: &[f64],
+    fs_hz: f64,
+    seat_accel: &[f64],
+) -> Result<Response, SimError> {
+    check_input(fs_hz, seat_accel)?;
+    let accel = if model.is_linear() {
+        let d = Discrete::new(model, values, 1.0 / fs_hz)?;
+        let mut out = vec![vec![0.0; seat_accel.len()]; model.sites.len()];
+        d.run_into(seat_accel, &mut out);
+        out
+    } else {
+        nonlinear::simulate(model, values, fs_hz, seat_accel, DEFAULT_OVERSAMPLE)?
+    };
+    if let Some(sample) = first_non_finite(&accel) {
+        return Err(SimError::Diverged {
+            model: model.name.clone(),
+            sample,
+        });
+    }
+    Ok(Response {
+        sites: model.sites.iter().map(|s| s.name.clone()).collect(),
+        accel,
+    })
+}
+
+pub(crate) fn check_input(fs_hz: f64, input: &[f64]) -> Result<(), SimError> {
+    if !(fs_hz.is_finite() && fs_hz > 0.0) {
+        return Err(SimError::BadRate(fs_hz));
+    }
+    match input.iter().position(|v| !v.is_finite()) {
+        Some(i) => Err(SimError::BadInput(i)),
+        None => Ok(()),
+    }
+}
+
+fn first_non_finite(accel: &[Vec<f64>]) -> Option<usize> {
+    accel
+        .iter()
+        .filter_map(|ch| ch.iter().position(|v| !v.is_finite()))
+        .min()
+}
+
+/// The matrices of `model`, or the error that it has a singular mass matrix.
+pub(crate) fn matrices(model: &Model, values: &[f64]) -> Result<Matrices, SimError> {
+    Ok(Matrices::new(model, values)?)
+}

@@ -1,0 +1,299 @@
+//! The occupant models of the source documents, with their published
+//! parameters.
+//!
+//! Values come from the seed documents; where a table lost digits in
+//! extraction the value used is stated beside it with the reason.
+
+use super::{DofKind, Model, ModelError, Node};
+use crate::dataset::Subject;
+
+/// Names accepted by [`by_name`].
+pub const NAMES: [&str; 7] = [
+    "bump-2dof",
+    "coermann-1dof",
+    "wei-griffin-2dof",
+    "suggs-3dof",
+    "wan-schimmels-4dof",
+    "boileau-rakheja-4dof",
+    "qassem-11dof",
+];
+
+/// The model called `name`; `subject` scales the segment masses of the
+/// bump study's model (the published models keep their published masses).
+pub fn by_name(name: &str, subject: Option<&Subject>) -> Result<Model, ModelError> {
+    Ok(match name {
+        "bump-2dof" => match subject {
+            Some(s) => {
+                let seg = super::anthropometry::segments_for(s);
+                bump_2dof(seg["head"], seg["trunk"])
+            }
+            None => bump_2dof_for_mass(80.2),
+        },
+        "coermann-1dof" => coermann_1dof(),
+        "wei-griffin-2dof" => wei_griffin_2dof(),
+        "suggs-3dof" => suggs_3dof(),
+        "wan-schimmels-4dof" => wan_schimmels_4dof(),
+        "boileau-rakheja-4dof" => boileau_rakheja_4dof(),
+        "qassem-11dof" => qassem_11dof(),
+        other => return Err(ModelError::UnknownModel(other.to_string())),
+    })
+}
+
+/// A chain of masses on the seat: `masses[i]` is joined to `masses[i-1]`
+/// (the first to the seat) by `links[i] = (k, c)`. Returns the model and
+/// the dof indices. Parameter names: `m_<dof>`, `k<i+1>`, `c<i+1>`.
+fn chain(
+    model: &mut Model,
+    masses: &[(&str, f64)],
+    links: &[(f64, f64)],
+    free: bool,
+) -> Vec<usize> {
+    let mut dofs = Vec::new();
+    for (i, (&(name, m), &(k, c))) in masses.iter().zip(links).enumerate() {
+        let mc = model.add_param(&format!("m_{name}"), m, "kg", false);
+        let d = model.add_dof(name, DofKind::Translation, mc);
+        let kc = model.add_param(&format!("k{}", i + 1), k, "N/m", free);
+        let cc = model.add_param(&format!("c{}", i + 1), c, "N·s/m", free);
+        let a = if i == 0 {
+            Node::Seat
+        } else {
+            Node::Dof(dofs[i - 1])
+        };
+        model.add_link(a, d, kc, cc);
+        dofs.push(d);
+    }
+    dofs
+}
+
+/// The bump study's 2-DOF head–trunk model (seed 000, Fig. 4): seat →
+/// trunk (k1, c1) → head (k2, c2), segment masses fixed, k and c free.
+///
+/// Seed 000 Table 2 lost digits in extraction ("Stiffness K1 [N/m] 48",
+/// "Damping B1 [N/ms] 1482"). Read as K1 = 48 kN/m, B1 = 1482 N·s/m
+/// (seat–trunk), K2 = 23 kN/m, B2 = 238 N·s/m (trunk–head): with Winter's
+/// masses of the 80 kg mean subject these give a trunk mode near 5 Hz with
+/// ζ ≈ 0.5 and a neck mode near 10 Hz with ζ ≈ 0.3, in the range of the
+/// studies it cites, whereas 48 N/m would put the trunk mode at 0.2 Hz.
+pub fn bump_2dof(head_kg: f64, trunk_kg: f64) -> Model {
+    let mut m = Model::new(
+        "bump-2dof",
+        "Seat-comfort 2-DOF head–trunk model optimised on speed-bump measurements (seed 000, Fig. 4, Table 2)",
+    );
+    let d = chain(
+        &mut m,
+        &[("trunk", trunk_kg), ("head", head_kg)],
+        &[(48_000.0, 1482.0), (23_000.0, 238.0)],
+        true,
+    );
+    m.add_site("trunk", d[0]);
+    m.add_site("head", d[1]);
+    m
+}
+
+/// [`bump_2dof`] with Winter's segment masses for a body of `mass_kg`.
+pub fn bump_2dof_for_mass(mass_kg: f64) -> Model {
+    let seg = super::anthropometry::winter_segments(mass_kg);
+    bump_2dof(seg["head"], seg["trunk"])
+}
+
+/// Coermann's 1-DOF model (1962; seed 003 Table 1): one 56.8 kg mass on the
+/// seat. c1 = 3840 N·s/m as printed. k1 was lost in extraction: 56 100 N/m
+/// is used, which puts the undamped natural frequency at 5.0 Hz, the
+/// whole-body resonance Coermann reported.
+pub fn coermann_1dof() -> Model {
+    let mut m = Model::new(
+        "coermann-1dof",
+        "Coermann (1962), 1-DOF, as tabulated in seed 003 Table 1 (k1 reconstructed for a 5.0 Hz resonance)",
+    );
+    let d = chain(&mut m, &[("body", 56.8)], &[(56_100.0, 3840.0)], true);
+    m.add_site("head", d[0]);
+    m.add_site("trunk", d[0]);
+    m
+}
+
+/// Wei & Griffin's 2-DOF model (1998; seed 003 Table 2, Eq. 4): two masses
+/// on the seat in parallel. m1 = 43.4 kg and c1 = 1485 N·s/m as printed;
+/// m2 = 7.8 kg from the printed total of 51.2 kg. k1, k2 and c2 were lost in
+/// extraction: k1 = 42 800 N/m and k2 = 19 700 N/m put the two modes at
+/// 5.0 and 8.0 Hz (the apparent-mass peaks of that study), c2 = 200 N·s/m
+/// gives ζ ≈ 0.25.
+pub fn wei_griffin_2dof() -> Model {
+    let mut m = Model::new(
+        "wei-griffin-2dof",
+        "Wei & Griffin (1998), 2-DOF, seed 003 Table 2 (k1, k2, c2 reconstructed)",
+    );
+    let m1 = m.add_param("m_body", 43.4, "kg", false);
+    let m2 = m.add_param("m_upper", 7.8, "kg", false);
+    let k1 = m.add_param("k1", 42_800.0, "N/m", true);
+    let c1 = m.add_param("c1", 1485.0, "N·s/m", true);
+    let k2 = m.add_param("k2", 19_700.0, "N/m", true);
+    let c2 = m.add_param("c2", 200.0, "N·s/m", true);
+    let d1 = m.add_dof("body", DofKind::Translation, m1);
+    let d2 = m.add_dof("upper", DofKind::Translation, m2);
+    m.add_link(Node::Seat, d1, k1, c1);
+    m.add_link(Node::Seat, d2, k2, c2);
+    m.add_site("trunk", d1);
+    m.add_site("head", d2);
+    m
+}
+
+/// Suggs' 3-DOF model (1969; seed 003 Table 3, Eq. 6): m1 on the seat, m2
+/// and m3 on m1. m1 = 15.3 kg, c1 = 2806 N·s/m, m2 = 36.0 kg, c2 = 10⁴ N·s/m,
+/// k2 = 10⁶ N/m, m3 = 5.5 kg, c3 = 318 N·s/m as printed. k1 and k3 were lost:
+/// k1 = 50 600 N/m puts the whole-body mode (m1 + m2 on k1, m2 nearly rigid)
+/// at 5.0 Hz, k3 = 21 700 N/m the head mode at 10 Hz.
+pub fn suggs_3dof() -> Model {
+    let mut m = Model::new(
+        "suggs-3dof",
+        "Suggs et al. (1969), 3-DOF, seed 003 Table 3 (k1, k3 reconstructed)",
+    );
+    let d = chain(&mut m, &[("pelvis", 15.3)], &[(50_600.0, 2806.0)], true);
+    let m2 = m.add_param("m_torso", 36.0, "kg", false);
+    let m3 = m.add_param("m_head", 5.5, "kg", false);
+    let k2 = m.add_param("k2", 1.0e6, "N/m", true);
+    let c2 = m.add_param("c2", 1.0e4, "N·s/m", true);
+    let k3 = m.add_param("k3", 21_700.0, "N/m", true);
+    let c3 = m.add_param("c3", 318.0, "N·s/m", true);
+    let torso = m.add_dof("torso", DofKind::Translation, m2);
+    let head = m.add_dof("head", DofKind::Translation, m3);
+    m.add_link(Node::Dof(d[0]), torso, k2, c2);
+    m.add_link(Node::Dof(d[0]), head, k3, c3);
+    m.add_site("pelvis", d[0]);
+    m.add_site("trunk", torso);
+    m.add_site("head", head);
+    m
+}
+
+/// Wan & Schimmels' 4-DOF model (1995) with the masses scaled to the 55 kg
+/// subject of seed 002 (Model 1, Eq. A.1–A.4, Table A.1): pelvis/lower torso
+/// on the seat, viscera and upper torso coupled to it, head on the upper
+/// torso. (Seed 003 Table 4 gives the unscaled masses 36, 5.5, 15 and
+/// 4.17 kg.)
+pub fn wan_schimmels_4dof() -> Model {
+    let mut m = Model::new(
+        "wan-schimmels-4dof",
+        "Wan & Schimmels (1995), 4-DOF, seed 002 Model 1, Table A.1",
+    );
+    let d = chain(
+        &mut m,
+        &[
+            ("lower_torso", 32.635),
+            ("viscera", 4.985),
+            ("upper_torso", 13.598),
+            ("head", 3.780),
+        ],
+        &[
+            (49_340.0, 2475.0),
+            (20_000.0, 330.0),
+            (10_000.0, 200.0),
+            (134_400.0, 250.0),
+        ],
+        true,
+    );
+    // Table A.1 numbers the links k1, k2, k3, k31, k4; the chain helper
+    // named the upper-torso–head link `k4`, matching the table.
+    let k31 = m.add_param("k31", 192_000.0, "N/m", true);
+    let c31 = m.add_param("c31", 909.1, "N·s/m", true);
+    m.add_link(Node::Dof(d[0]), d[2], k31, c31);
+    for (site, dof) in [
+        ("lower_torso", 0),
+        ("viscera", 1),
+        ("upper_torso", 2),
+        ("head", 3),
+    ] {
+        m.add_site(site, d[dof]);
+    }
+    m
+}
+
+/// Boileau & Rakheja's 4-DOF chain (1998) scaled to the 55 kg subject of
+/// seed 002 (Model 2, Eq. A.5–A.8, Table A.2): thighs–pelvis, lower torso,
+/// upper torso, head.
+pub fn boileau_rakheja_4dof() -> Model {
+    let mut m = Model::new(
+        "boileau-rakheja-4dof",
+        "Boileau & Rakheja (1998), 4-DOF, seed 002 Model 2, Table A.2",
+    );
+    let d = chain(
+        &mut m,
+        &[
+            ("pelvis", 12.733),
+            ("lower_torso", 8.588),
+            ("upper_torso", 28.386),
+            ("head", 5.290),
+        ],
+        &[
+            (90_000.0, 2064.0),
+            (162_800.0, 4548.0),
+            (183_000.0, 4750.0),
+            (310_000.0, 400.0),
+        ],
+        true,
+    );
+    for (site, dof) in [
+        ("pelvis", 0),
+        ("lower_torso", 1),
+        ("upper_torso", 2),
+        ("head", 3),
+    ] {
+        m.add_site(site, d[dof]);
+    }
+    m
+}
+
+/// Qassem et al.'s 11-DOF model (1994) scaled to the 55 kg subject of
+/// seed 002 (Model 3, Eq. A.9–A.18, Table A.3). Sites: `pelvis` = z1,
+/// `head` = z11 (as the seed's assignment names them); the seed does not
+/// say which masses carry its upper- and lower-torso sensors: `upper_torso`
+/// is read on z6 (the 19.6 kg torso mass) and `lower_torso` on z3.
+pub fn qassem_11dof() -> Model {
+    let mut m = Model::new(
+        "qassem-11dof",
+        "Qassem et al. (1994), 11-DOF, seed 002 Model 3, Table A.3",
+    );
+    let masses = [
+        16.332, 3.542, 1.200, 0.272, 0.816, 19.611, 2.882, 3.280, 3.177, 0.650, 3.265,
+    ];
+    let dofs: Vec<usize> = masses
+        .iter()
+        .enumerate()
+        .map(|(i, &mass)| {
+            let p = m.add_param(&format!("m{}", i + 1), mass, "kg", false);
+            m.add_dof(&format!("z{}", i + 1), DofKind::Translation, p)
+        })
+        .collect();
+    // (name, from z (0 = seat), to z, k, c) straight from Eq. A.9–A.18.
+    let links: [(&str, usize, usize, f64, f64); 12] = [
+        ("1", 0, 1, 25_016.0, 370.8),
+        ("2", 1, 2, 877.0, 292.3),
+        ("3", 1, 3, 52_621.0, 3581.6),
+        ("4", 2, 4, 877.0, 292.3),
+        ("5", 4, 5, 877.0, 292.3),
+        ("6", 5, 6, 52_621.0, 3581.6),
+        ("67", 6, 7, 877.0, 292.3),
+        ("7", 3, 7, 52_621.0, 3581.6),
+        ("8", 6, 8, 67_542.0, 3581.6),
+        ("9", 8, 9, 67_542.0, 3581.6),
+        ("10", 7, 10, 52_621.0, 3581.6),
+        ("11", 10, 11, 52_621.0, 3581.6),
+    ];
+    for (name, from, to, k, c) in links {
+        let kc = m.add_param(&format!("k{name}"), k, "N/m", true);
+        let cc = m.add_param(&format!("c{name}"), c, "N·s/m", true);
+        let a = if from == 0 {
+            Node::Seat
+        } else {
+            Node::Dof(dofs[from - 1])
+        };
+        m.add_link(a, dofs[to - 1], kc, cc);
+    }
+    for (site, z) in [
+        ("pelvis", 1),
+        ("lower_torso", 3),
+        ("upper_torso", 6),
+        ("head", 11),
+    ] {
+        m.add_site(site, dofs[z - 1]);
+    }
+    m
+}

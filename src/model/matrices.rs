@@ -1,0 +1,143 @@
+//! Mass, damping and stiffness matrices and the state-space form of a model.
+
+use super::{Model, ModelError, Node};
+use nalgebra::{DMatrix, DVector};
+
+/// The linear(ised) matrices of a model for one parameter vector.
+///
+/// Nonlinear springs enter `k`/`c` with their small-deflection values;
+/// delayed feedbacks are left out.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Matrices {
+    /// Mass matrix M (n × n).
+    pub m: DMatrix<f64>,
+    /// Damping matrix C (n × n).
+    pub c: DMatrix<f64>,
+    /// Stiffness matrix K (n × n).
+    pub k: DMatrix<f64>,
+    /// 1 for translations (which move with the seat), 0 for rotations.
+    pub base: DVector<f64>,
+    /// Site weights W (sites × n): site accelerations are `W · q̈_abs`.
+    pub w: DMatrix<f64>,
+}
+
+impl Matrices {
+    /// Builds the matrices of `model` for the parameter vector `values`.
+    pub fn new(model: &Model, values: &[f64]) -> Result<Self, ModelError> {
+        model.check_values(values)?;
+        let n = model.dofs.len();
+        let mut m = DMatrix::zeros(n, n);
+        for (i, d) in model.dofs.iter().enumerate() {
+            m[(i, i)] = d.inertia.eval(values);
+        }
+        for cpl in &model.couplings {
+            let v = cpl.value.eval(values);
+            m[(cpl.a, cpl.b)] += v;
+            m[(cpl.b, cpl.a)] += v;
+        }
+        let mut k = DMatrix::zeros(n, n);
+        let mut c = DMatrix::zeros(n, n);
+        for l in &model.links {
+            for (mat, coef) in [(&mut k, l.k), (&mut c, l.c)] {
+                let v = coef.eval(values);
+                mat[(l.b, l.b)] += v;
+                if let Node::Dof(a) = l.a {
+                    mat[(a, a)] += v;
+                    mat[(a, l.b)] -= v;
+                    mat[(l.b, a)] -= v;
+                }
+            }
+        }
+        let base = DVector::from_iterator(
+            n,
+            model.dofs.iter().map(|d| match d.kind {
+                super::DofKind::Translation => 1.0,
+                super::DofKind::Rotation => 0.0,
+            }),
+        );
+        let mut w = DMatrix::zeros(model.sites.len(), n);
+        for (s, site) in model.sites.iter().enumerate() {
+            for &(dof, coef) in &site.terms {
+                w[(s, dof)] += coef.eval(values);
+            }
+        }
+        Ok(Matrices { m, c, k, base, w })
+    }
+
+    /// Number of degrees of freedom.
+    pub fn dofs(&self) -> usize {
+        self.m.nrows()
+    }
+
+    /// Continuous state-space form `ẋ = A x + B u`, `y = Cy x` with state
+    /// `x = [y; ẏ]` (relative coordinates), input `u` the seat acceleration
+    /// and outputs the absolute site accelerations. There is no feed-through:
+    /// the absolute acceleration is `−M⁻¹(K y + C ẏ)`.
+    ///
+    /// Fails when M is singular.
+    pub fn state_space(&self) -> Option<StateSpace> {
+        let n = self.dofs();
+        let minv = self.m.clone().try_inverse()?;
+        let mk = -(&minv * &self.k);
+        let mc = -(&minv * &self.c);
+        let mut a = DMatrix::zeros(2 * n, 2 * n);
+        a.view_mut((0, n), (n, n)).fill_with_identity();
+        a.view_mut((n, 0), (n, n)).copy_from(&mk);
+        a.view_mut((n, n), (n, n)).copy_from(&mc);
+        let mut b = DVector::zeros(2 * n);
+        b.rows_mut(n, n).copy_from(&(-&self.base));
+        let mut acc = DMatrix::zeros(n, 2 * n);
+        acc.view_mut((0, 0), (n, n)).copy_from(&mk);
+        acc.view_mut((0, n), (n, n)).copy_from(&mc);
+        let cy = &self.w * acc;
+        Some(StateSpace { a, b, cy })
+    }
+
+    /// Undamped natural frequencies, Hz, ascending (eigenvalues of M⁻¹K).
+    pub fn natural_frequencies_hz(&self) -> Option<Vec<f64>> {
+        // M is symmetric positive definite: with M = LLᵀ the problem
+        // K φ = λ M φ becomes the symmetric L⁻¹ K L⁻ᵀ ψ = λ ψ.
+        let chol = self.m.clone().cholesky()?;
+        let linv = chol.l().try_inverse()?;
+        let s = &linv * &self.k * linv.transpose();
+        let s = (&s + s.transpose()) * 0.5;
+        let mut f: Vec<f64> = s
+            .symmetric_eigenvalues()
+            .iter()
+            .map(|&l| l.max(0.0).sqrt() / (2.0 * std::f64::consts::PI))
+            .collect();
+        f.sort_by(f64::total_cmp);
+        Some(f)
+    }
+}
+
+/// Continuous state-space model `ẋ = A x + B u`, `y = Cy x`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StateSpace {
+    /// State matrix (2n × 2n).
+    pub a: DMatrix<f64>,
+    /// Input vector (2n).
+    pub b: DVector<f64>,
+    /// Output matrix (sites × 2n).
+    pub cy: DMatrix<f64>,
+}
+
+impl StateSpace {
+    /// Frequency response `Cy (jωI − A)⁻¹ B` of every site at `freq_hz`, as
+    /// (magnitude, phase in degrees) per site: the seat-to-site
+    /// transmissibility.
+    pub fn frequency_response(&self, freq_hz: f64) -> Option<Vec<(f64, f64)>> {
+        use nalgebra::Complex;
+        let n = self.a.nrows();
+        let w = 2.0 * std::f64::consts::PI * freq_hz;
+        let mut m: DMatrix<Complex<f64>> = self.a.map(|v| Complex::new(-v, 0.0));
+        for i in 0..n {
+            m[(i, i)] += Complex::new(0.0, w);
+        }
+        let b = self.b.map(|v| Complex::new(v, 0.0));
+        let x = m.lu().solve(&b)?;
+        let cy = self.cy.map(|v| Complex::new(v, 0.0));
+        let h = cy * x;
+        Some(h.iter().map(|z| (z.norm(), z.arg().to_degrees())).collect())
+    }
+}

@@ -1,0 +1,87 @@
+//! Exact discretisation of a linear model for a sample rate.
+//!
+//! The input is held *first-order* (linear between samples, "triangle
+//! hold") rather than zero-order: the seat acceleration is a sampled
+//! continuous signal, and a zero-order hold would delay the response by
+//! half a sample (0.9° of phase at 5 Hz and 1 kHz) and distort it at the
+//! 62.5 Hz rate of seed 003. With FOH the recurrence is exact for
+//! piecewise-linear input:
+//! `x[k+1] = Φ x[k] + (Γa − Γb) u[k] + Γb u[k+1]`, with `Φ = e^{AT}`,
+//! `Γa = ∫₀ᵀ e^{As} ds B` and `Γb = (1/T) ∫₀ᵀ e^{A(T−τ)} τ dτ B`, all read off
+//! one matrix exponential of the block matrix `[[AT, BT, 0], [0, 0, 1], [0, 0, 0]]`
+//! (nalgebra's Padé scaling-and-squaring `exp`, accurate to 3e-16 here per
+//! shared/notes/CRATES.md).
+
+use super::SimError;
+use crate::model::{Model, StateSpace};
+use nalgebra::{DMatrix, DVector};
+
+/// A linear model discretised for one sample period.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Discrete {
+    /// State transition Φ (2n × 2n).
+    pub phi: DMatrix<f64>,
+    /// Input vector applied to `u[k]`.
+    pub g0: DVector<f64>,
+    /// Input vector applied to `u[k+1]`.
+    pub g1: DVector<f64>,
+    /// Output matrix (sites × 2n), absolute site accelerations.
+    pub cy: DMatrix<f64>,
+}
+
+impl Discrete {
+    /// Discretises `model` with parameter vector `values` for period `dt` s.
+    /// Nonlinear elements are taken at their small-deflection values.
+    pub fn new(model: &Model, values: &[f64], dt: f64) -> Result<Self, SimError> {
+        let ss = super::matrices(model, values)?
+            .state_space()
+            .ok_or_else(|| SimError::SingularMass(model.name.clone()))?;
+        Ok(Self::from_state_space(&ss, dt))
+    }
+
+    /// Discretises a continuous state-space model for period `dt` s.
+    pub fn from_state_space(ss: &StateSpace, dt: f64) -> Self {
+        let n = ss.a.nrows();
+        let mut big = DMatrix::zeros(n + 2, n + 2);
+        big.view_mut((0, 0), (n, n)).copy_from(&(&ss.a * dt));
+        big.view_mut((0, n), (n, 1)).copy_from(&(&ss.b * dt));
+        big[(n, n + 1)] = 1.0;
+        let e = big.exp();
+        let phi = e.view((0, 0), (n, n)).into_owned();
+        let ga: DVector<f64> = e.view((0, n), (n, 1)).column(0).into_owned();
+        let gb: DVector<f64> = e.view((0, n + 1), (n, 1)).column(0).into_owned();
+        Discrete {
+            phi,
+            g0: &ga - &gb,
+            g1: gb,
+            cy: ss.cy.clone(),
+        }
+    }
+
+    /// Number of states.
+    pub fn states(&self) -> usize {
+        self.phi.nrows()
+    }
+
+    /// Runs the recurrence from rest on `input`, writing the site
+    /// accelerations into `out[site][sample]` (each `input.len()` long).
+    pub fn run_into(&self, input: &[f64], out: &mut [Vec<f64>]) {
+        let n = self.states();
+        let mut x = vec![0.0; n];
+        let mut next = vec![0.0; n];
+        for (k, &u) in input.iter().enumerate() {
+            for (s, o) in out.iter_mut().enumerate() {
+                o[k] = (0..n).map(|j| self.cy[(s, j)] * x[j]).sum();
+            }
+            let u1 = input.get(k + 1).copied().unwrap_or(u);
+            for (i, xi) in next.iter_mut().enumerate() {
+                let mut acc = self.g0[i] * u + self.g1[i] * u1;
+                for (j, xj) in x.iter().enumerate() {
+                    acc += self.phi[(i, j)] * xj;
+                }
+                *xi = acc;
+            }
+            std::mem::swap(&mut x, &mut next);
+        }
+    }
+}

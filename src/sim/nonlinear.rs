@@ -1,0 +1,269 @@
+//! Nonlinear occupant models (hardening and contact springs, delayed
+//! feedback) integrated with fixed-step RK4 at `oversample` steps per input
+//! sample.
+//!
+//! The delayed feedback needs the state at `t − τ`: every step's state and
+//! derivative are kept and interpolated by cubic Hermite polynomials, whose
+//! O(h⁴) error keeps the method fourth order. Before the start the
+//! occupant is at rest.
+
+use super::ode::{OdeSystem, Rk4};
+use super::SimError;
+use crate::model::{Model, Node, Spring};
+use nalgebra::DMatrix;
+
+/// A link with its coefficients evaluated.
+#[derive(Clone, Copy, Debug)]
+struct LinkEval {
+    a: Option<usize>,
+    b: usize,
+    k: f64,
+    c: f64,
+    law: Law,
+}
+
+#[derive(Clone, Copy, Debug)]
+enum Law {
+    Linear,
+    Hardening { alpha: f64, d_ref: f64 },
+    Contact { preload: f64 },
+}
+
+#[derive(Clone, Copy, Debug)]
+struct FeedbackEval {
+    on: usize,
+    reference: usize,
+    gain: f64,
+    velocity_gain: f64,
+    delay: f64,
+}
+
+/// The equations of motion of a model in relative coordinates, state
+/// `[y; ẏ]`, with the seat acceleration linear over the current sample
+/// interval.
+struct Equations {
+    n: usize,
+    minv: DMatrix<f64>,
+    base: Vec<f64>,
+    w: DMatrix<f64>,
+    links: Vec<LinkEval>,
+    feedbacks: Vec<FeedbackEval>,
+    /// Input at the ends of the current sample interval and its start time.
+    u0: f64,
+    u1: f64,
+    t0: f64,
+    period: f64,
+    /// States and derivatives at every step so far (flat, 2n each).
+    hist_x: Vec<f64>,
+    hist_dx: Vec<f64>,
+    h: f64,
+}
+
+impl Equations {
+    /// Internal forces F(y, ẏ) at time `t` (the delayed terms read the history).
+    fn forces(&self, t: f64, x: &[f64], f: &mut [f64]) {
+        let n = self.n;
+        f.iter_mut().for_each(|v| *v = 0.0);
+        let (y, v) = x.split_at(n);
+        for l in &self.links {
+            let (ya, va) = l.a.map_or((0.0, 0.0), |a| (y[a], v[a]));
+            let d = y[l.b] - ya;
+            let dd = v[l.b] - va;
+            let force = match l.law {
+                Law::Linear => l.k * d + l.c * dd,
+                Law::Hardening { alpha, d_ref } => {
+                    let r = d / d_ref;
+                    l.k * d * (1.0 + alpha * r * r) + l.c * dd
+                }
+                Law::Contact { preload } => (l.k * d + l.c * dd).min(preload),
+            };
+            f[l.b] -= force;
+            if let Some(a) = l.a {
+                f[a] += force;
+            }
+        }
+        for fb in &self.feedbacks {
+            let (dy, dv) = self.delayed_relative(t - fb.delay, fb.on, fb.reference, x);
+            let force = fb.gain * dy + fb.velocity_gain * dv;
+            f[fb.on] -= force;
+            f[fb.reference] += force;
+        }
+    }
+
+    /// Relative displacement and velocity of `on` against `reference` at time
+    /// `s` from the history (zero before the start; the newest stored state,
+    /// or `x` itself when nothing is stored yet, for `s` past it).
+    fn delayed_relative(&self, s: f64, on: usize, reference: usize, x: &[f64]) -> (f64, f64) {
+        let n = self.n;
+        let dim = 2 * n;
+        let stored = self.hist_x.len() / dim;
+        let rel = |st: &[f64]| (st[on] - st[reference], st[n + on] - st[n + reference]);
+        if s <= 0.0 {
+            return (0.0, 0.0);
+        }
+        if stored == 0 {
+            return rel(x);
+        }
+        let pos = s / self.h;
+        let j = pos.floor() as usize;
+        if j + 1 >= stored {
+            return rel(&self.hist_x[(stored - 1) * dim..stored * dim]);
+        }
+        let th = pos - j as f64;
+        let (h00, h10, h01, h11) = (
+            (1.0 + 2.0 * th) * (1.0 - th) * (1.0 - th),
+            th * (1.0 - th) * (1.0 - th),
+            th * th * (3.0 - 2.0 * th),
+            th * th * (th - 1.0),
+        );
+        let at = |i: usize| {
+            let xa = self.hist_x[j * dim + i];
+            let xb = self.hist_x[(j + 1) * dim + i];
+            let da = self.hist_dx[j * dim + i];
+            let db = self.hist_dx[(j + 1) * dim + i];
+            h00 * xa + h10 * self.h * da + h01 * xb + h11 * self.h * db
+        };
+        (at(on) - at(reference), at(n + on) - at(n + reference))
+    }
+
+    fn input(&self, t: f64) -> f64 {
+        let th = (t - self.t0) / self.period;
+        self.u0 + (self.u1 - self.u0) * th
+    }
+}
+
+impl OdeSystem for Equations {
+    fn dim(&self) -> usize {
+        2 * self.n
+    }
+
+    fn rhs(&self, t: f64, x: &[f64], dx: &mut [f64]) {
+        let n = self.n;
+        let mut f = vec![0.0; n];
+        self.forces(t, x, &mut f);
+        let u = self.input(t);
+        dx[..n].copy_from_slice(&x[n..]);
+        for i in 0..n {
+            let acc: f64 = (0..n).map(|j| self.minv[(i, j)] * f[j]).sum();
+            dx[n + i] = acc - self.base[i] * u;
+        }
+    }
+}
+
+fn law(spring: Spring, values: &[f64]) -> Law {
+    match spring {
+        Spring::Linear => Law::Linear,
+        Spring::Hardening { alpha, d_ref } => Law::Hardening {
+            alpha: alpha.eval(values),
+            d_ref,
+        },
+        Spring::Contact { preload } => Law::Contact {
+            preload: preload.eval(values),
+        },
+    }
+}
+
+/// Simulates `model` (any elements) from rest with RK4 at `oversample`
+/// steps per sample; returns `accel[site][sample]`, the absolute site
+/// accelerations `W·M⁻¹·F` at the sample times.
+pub fn simulate(
+    model: &Model,
+    values: &[f64],
+    fs_hz: f64,
+    input: &[f64],
+    oversample: usize,
+) -> Result<Vec<Vec<f64>>, SimError> {
+    super::check_input(fs_hz, input)?;
+    let mats = super::matrices(model, values)?;
+    let minv = mats
+        .m
+        .clone()
+        .try_inverse()
+        .ok_or_else(|| SimError::SingularMass(model.name.clone()))?;
+    let n = mats.dofs();
+    let period = 1.0 / fs_hz;
+    let oversample = oversample.max(1);
+    let h = period / oversample as f64;
+    let links = model
+        .links
+        .iter()
+        .map(|l| LinkEval {
+            a: match l.a {
+                Node::Seat => None,
+                Node::Dof(a) => Some(a),
+            },
+            b: l.b,
+            k: l.k.eval(values),
+            c: l.c.eval(values),
+            law: law(l.spring, values),
+        })
+        .collect();
+    let feedbacks = model
+        .feedbacks
+        .iter()
+        .map(|fb| FeedbackEval {
+            on: fb.on,
+            reference: fb.reference,
+            gain: fb.gain.eval(values),
+            velocity_gain: fb.velocity_gain.eval(values),
+            delay: fb.delay_s.eval(values),
+        })
+        .collect();
+    let keep_history = !model.feedbacks.is_empty();
+    let mut eq = Equations {
+        n,
+        minv,
+        base: mats.base.iter().copied().collect(),
+        w: mats.w.clone(),
+        links,
+        feedbacks,
+        u0: 0.0,
+        u1: 0.0,
+        t0: 0.0,
+        period,
+        hist_x: Vec::new(),
+        hist_dx: Vec::new(),
+        h,
+    };
+    let dim = 2 * n;
+    let mut x = vec![0.0; dim];
+    let mut rk = Rk4::new(dim);
+    let mut f = vec![0.0; n];
+    let mut out = vec![vec![0.0; input.len()]; model.sites.len()];
+    for (k, &u) in input.iter().enumerate() {
+        let t = k as f64 * period;
+        eq.forces(t, &x, &mut f);
+        let acc: Vec<f64> = (0..n)
+            .map(|i| (0..n).map(|j| eq.minv[(i, j)] * f[j]).sum())
+            .collect();
+        for (s, o) in out.iter_mut().enumerate() {
+            o[k] = (0..n).map(|i| eq.w[(s, i)] * acc[i]).sum();
+        }
+        eq.u0 = u;
+        eq.u1 = input.get(k + 1).copied().unwrap_or(u);
+        eq.t0 = t;
+        for i in 0..oversample {
+            let ti = t + i as f64 * h;
+            rk.step(&eq, ti, h, &mut x);
+            if keep_history {
+                // History holds the state at every step start, beginning
+                // with the rest state at t = 0.
+                if eq.hist_x.is_empty() {
+                    eq.hist_x.extend(std::iter::repeat_n(0.0, dim));
+                    eq.hist_dx.extend_from_slice(rk.start_derivative());
+                }
+                eq.hist_x.extend_from_slice(&x);
+                let mut dx = vec![0.0; dim];
+                eq.rhs(ti + h, &x, &mut dx);
+                eq.hist_dx.extend_from_slice(&dx);
+            }
+        }
+        if x.iter().any(|v| !v.is_finite()) {
+            return Err(SimError::Diverged {
+                model: model.name.clone(),
+                sample: k,
+            });
+        }
+    }
+    Ok(out)
+}

@@ -1,0 +1,345 @@
+//! Simulation and model checks against independent references: the
+//! analytic steady-state sine response, a tight-tolerance Dop853 integrator
+//! (`ode_solvers`), and natural frequencies / transmissibility peaks
+//! computed with scipy (`tests/fixtures/make_model_reference.py`).
+
+use biodyn::model::effects::{augment, Effect};
+use biodyn::model::library::{
+    self, boileau_rakheja_4dof, bump_2dof_for_mass, qassem_11dof, wan_schimmels_4dof,
+};
+use biodyn::model::{Matrices, Model};
+use biodyn::sim::{nonlinear, simulate, Discrete};
+use ode_solvers::{DVector, Dopri5, OutputType, System};
+use std::f64::consts::PI;
+
+fn linear_models() -> Vec<Model> {
+    vec![
+        bump_2dof_for_mass(80.0),
+        boileau_rakheja_4dof(),
+        wan_schimmels_4dof(),
+        qassem_11dof(),
+    ]
+}
+
+/// Amplitude and phase (deg) of `y` at `f` by least squares on sin/cos.
+fn sine_fit(y: &[f64], fs: f64, f: f64, start: usize) -> (f64, f64) {
+    let (mut ss, mut sc, mut cc, mut ys, mut yc) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for (n, &v) in y.iter().enumerate().skip(start) {
+        let w = 2.0 * PI * f * n as f64 / fs;
+        let (s, c) = w.sin_cos();
+        ss += s * s;
+        sc += s * c;
+        cc += c * c;
+        ys += v * s;
+        yc += v * c;
+    }
+    let det = ss * cc - sc * sc;
+    let a = (ys * cc - yc * sc) / det; // sin coefficient
+    let b = (yc * ss - ys * sc) / det; // cos coefficient
+    ((a * a + b * b).sqrt(), b.atan2(a).to_degrees())
+}
+
+#[test]
+fn steady_state_sine_matches_the_analytic_frequency_response() {
+    let fs = 1000.0;
+    for model in linear_models() {
+        let ss = model.state_space().unwrap();
+        for f in [2.0, 5.0, 10.0] {
+            let n = (fs * 12.0) as usize;
+            let u: Vec<f64> = (0..n)
+                .map(|k| (2.0 * PI * f * k as f64 / fs).sin())
+                .collect();
+            let r = simulate(&model, fs, &u).unwrap();
+            let h = ss.frequency_response(f).unwrap();
+            for (s, site) in r.sites.iter().enumerate() {
+                let (amp, ph) = sine_fit(&r.accel[s], fs, f, n / 2);
+                let (ga, gp) = h[s];
+                // The only approximation is the linear interpolation of the
+                // sampled sine: relative error ≈ (ωT)²/12 ≤ 3.3e-4 at 10 Hz.
+                let tol = (2.0 * PI * f / fs).powi(2) / 12.0 * 1.5 + 1e-9;
+                assert!(
+                    ((amp - ga) / ga).abs() < tol,
+                    "{} {site} {f} Hz: |H| {amp} vs {ga}",
+                    model.name
+                );
+                let dp = (ph - gp + 540.0).rem_euclid(360.0) - 180.0;
+                assert!(
+                    dp.abs() < 0.01,
+                    "{} {site} {f} Hz: phase {ph} vs {gp}",
+                    model.name
+                );
+            }
+        }
+    }
+}
+
+/// The relative-coordinate equations with input linear over one interval.
+struct Linear {
+    a: nalgebra::DMatrix<f64>,
+    b: nalgebra::DVector<f64>,
+    u0: f64,
+    u1: f64,
+    t0: f64,
+    dt: f64,
+}
+
+impl System<f64, DVector<f64>> for Linear {
+    fn system(&self, t: f64, y: &DVector<f64>, dy: &mut DVector<f64>) {
+        let u = self.u0 + (self.u1 - self.u0) * (t - self.t0) / self.dt;
+        *dy = &self.a * y + &self.b * u;
+    }
+}
+
+/// A bump-like seat pulse: a positive then a negative half-sine, then rest.
+fn pulse(fs: f64, n: usize) -> Vec<f64> {
+    (0..n)
+        .map(|k| {
+            let t = k as f64 / fs;
+            if t < 0.05 {
+                12.0 * (PI * t / 0.05).sin()
+            } else if t < 0.15 {
+                -5.0 * (PI * (t - 0.05) / 0.1).sin()
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn transient_matches_a_tight_tolerance_integrator() {
+    let fs = 1000.0;
+    let dt = 1.0 / fs;
+    let u = pulse(fs, 600);
+    for model in linear_models() {
+        let ss = model.state_space().unwrap();
+        let r = simulate(&model, fs, &u).unwrap();
+        let mut x = DVector::zeros(ss.a.nrows());
+        let mut worst: f64 = 0.0;
+        let peak = r.accel.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+        for k in 0..u.len() {
+            let y = &ss.cy * &x;
+            for s in 0..r.sites.len() {
+                worst = worst.max((y[s] - r.accel[s][k]).abs());
+            }
+            let sys = Linear {
+                a: ss.a.clone(),
+                b: ss.b.clone(),
+                u0: u[k],
+                u1: u.get(k + 1).copied().unwrap_or(u[k]),
+                t0: k as f64 * dt,
+                dt,
+            };
+            // Sparse output: the last entry is the integrated end point, not
+            // Dopri5's lower-order dense interpolant.
+            let mut solver = Dopri5::from_param(
+                sys,
+                k as f64 * dt,
+                (k + 1) as f64 * dt,
+                dt,
+                x.clone(),
+                1e-13,
+                1e-17,
+                0.9,
+                0.04,
+                0.2,
+                10.0,
+                dt,
+                dt / 16.0,
+                100_000,
+                u32::MAX,
+                OutputType::Sparse,
+            );
+            solver.integrate().unwrap();
+            x = solver.results().get().1.last().unwrap().clone();
+        }
+        assert!(
+            worst / peak < 1e-9,
+            "{}: worst {worst:e} of peak {peak}",
+            model.name
+        );
+    }
+}
+
+#[test]
+fn rk4_path_agrees_with_the_exact_discretisation_on_linear_models() {
+    let fs = 1000.0;
+    let u = pulse(fs, 800);
+    for model in linear_models() {
+        let exact = simulate(&model, fs, &u).unwrap();
+        let rk = nonlinear::simulate(&model, &model.values(), fs, &u, 16).unwrap();
+        let peak = exact
+            .accel
+            .iter()
+            .flatten()
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+        let worst = exact
+            .accel
+            .iter()
+            .flatten()
+            .zip(rk.iter().flatten())
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(worst / peak < 1e-6, "{}: {worst:e}", model.name);
+    }
+}
+
+fn max_abs_diff(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
+    a.iter()
+        .flatten()
+        .zip(b.iter().flatten())
+        .fold(0.0, |m, (x, y)| m.max((x - y).abs()))
+}
+
+/// Smooth nonlinear models (hardening seat, delayed reflex) converge at
+/// fourth order: halving the step divides the error by about 16.
+#[test]
+fn nonlinear_integrator_converges_at_fourth_order() {
+    let fs = 200.0;
+    let u: Vec<f64> = (0..200)
+        .map(|k| {
+            let t = k as f64 / fs;
+            8.0 * (2.0 * PI * 3.0 * t).sin() * (-(t - 0.4).powi(2) / 0.02).exp()
+        })
+        .collect();
+    for effect in [Effect::SeatNonlinearity, Effect::MuscleReflex] {
+        let mut m = augment(&bump_2dof_for_mass(80.0), effect).unwrap();
+        if effect == Effect::SeatNonlinearity {
+            m.set_param("seat_alpha", 20.0).unwrap();
+        } else {
+            // A delay that is a whole number of samples keeps the history
+            // interpolation away from the input's kinks.
+            m.set_param("reflex_delay_s", 0.04).unwrap();
+        }
+        let v = m.values();
+        let reference = nonlinear::simulate(&m, &v, fs, &u, 256).unwrap();
+        let e: Vec<f64> = [2, 4, 8]
+            .iter()
+            .map(|&os| {
+                max_abs_diff(
+                    &nonlinear::simulate(&m, &v, fs, &u, os).unwrap(),
+                    &reference,
+                )
+            })
+            .collect();
+        for w in e.windows(2) {
+            let ratio = w[0] / w[1];
+            assert!((12.0..20.0).contains(&ratio), "{effect}: errors {e:?}");
+        }
+    }
+}
+
+#[test]
+fn contact_lifts_off_only_when_the_seat_would_pull() {
+    let fs = 1000.0;
+    let base = bump_2dof_for_mass(80.0);
+    let m = augment(&base, Effect::SeatSeparation).unwrap();
+    // A gentle input never unloads the seat: identical to the linear model.
+    let small: Vec<f64> = pulse(fs, 600).iter().map(|v| v * 0.05).collect();
+    let lin = simulate(&base, fs, &small).unwrap();
+    let con = simulate(&m, fs, &small).unwrap();
+    assert!(max_abs_diff(&lin.accel, &con.accel) < 1e-3);
+    // A 3 g drop of the seat exceeds gravity: the occupant floats, and the
+    // acceleration of its centre of mass cannot go below −g (the seat can
+    // only push), whereas the linear model's seat pulls it down harder.
+    let drop: Vec<f64> = (0..600)
+        .map(|k| if (100..140).contains(&k) { -30.0 } else { 0.0 })
+        .collect();
+    let (mt, mh) = (
+        base.param("m_trunk").unwrap(),
+        base.param("m_head").unwrap(),
+    );
+    let min_com = |r: &biodyn::sim::Response| {
+        let (t, h) = (r.site("trunk").unwrap(), r.site("head").unwrap());
+        t.iter()
+            .zip(h)
+            .map(|(a, b)| (mt * a + mh * b) / (mt + mh))
+            .fold(f64::INFINITY, f64::min)
+    };
+    let g = biodyn::model::effects::G;
+    let floating = min_com(&simulate(&m, fs, &drop).unwrap());
+    assert!(
+        floating >= -g - 1e-9 && floating < -0.99 * g,
+        "centre of mass {floating}"
+    );
+    assert!(min_com(&simulate(&base, fs, &drop).unwrap()) < -1.2 * g);
+}
+
+fn reference() -> serde_json::Value {
+    serde_json::from_str(include_str!("fixtures/model_reference.json")).unwrap()
+}
+
+#[test]
+fn natural_frequencies_match_scipy() {
+    let r = reference();
+    for model in [wan_schimmels_4dof(), boileau_rakheja_4dof()] {
+        let want: Vec<f64> = r["models"][&model.name]["natural_frequencies_hz"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        let got = Matrices::new(&model, &model.values())
+            .unwrap()
+            .natural_frequencies_hz()
+            .unwrap();
+        for (g, w) in got.iter().zip(&want) {
+            assert!(
+                (g - w).abs() / w < 1e-10,
+                "{}: {got:?} vs {want:?}",
+                model.name
+            );
+        }
+    }
+}
+
+#[test]
+fn seat_to_head_peak_matches_scipy() {
+    let r = reference();
+    for model in [boileau_rakheja_4dof(), wan_schimmels_4dof()] {
+        let e = &r["models"][&model.name];
+        let (f, g) = model.transmissibility_peak("head", 0.5, 30.0).unwrap();
+        let wf = e["sth_peak_hz"].as_f64().unwrap();
+        let wg = e["sth_peak_gain"].as_f64().unwrap();
+        assert!((f - wf).abs() < 1e-5, "{}: peak {f} vs {wf}", model.name);
+        assert!(
+            (g - wg).abs() / wg < 1e-9,
+            "{}: gain {g} vs {wg}",
+            model.name
+        );
+        for (fs, want) in e["sth_at_hz"].as_object().unwrap() {
+            let f: f64 = fs.parse().unwrap();
+            let got = model.transmissibility("head", &[f]).unwrap()[0].0;
+            assert!(
+                (got - want.as_f64().unwrap()).abs() < 1e-9,
+                "{} at {f}",
+                model.name
+            );
+        }
+    }
+}
+
+#[test]
+fn every_library_model_builds_and_is_stable() {
+    for name in library::NAMES {
+        let m = library::by_name(name, None).unwrap();
+        let d = Discrete::new(&m, &m.values(), 1e-3).unwrap();
+        let eig = d.phi.clone().complex_eigenvalues();
+        assert!(eig.iter().all(|z| z.norm() < 1.0), "{name} unstable");
+        assert!(
+            m.sites.iter().any(|s| s.name == "head"),
+            "{name} has no head site"
+        );
+    }
+    assert!(library::by_name("nope", None).is_err());
+}
+
+#[test]
+fn bad_parameters_are_errors_not_panics() {
+    let mut m = bump_2dof_for_mass(80.0);
+    m.set_param("k1", f64::NAN).unwrap();
+    assert!(simulate(&m, 1000.0, &[0.0; 10]).is_err());
+    let m = bump_2dof_for_mass(80.0);
+    assert!(simulate(&m, 0.0, &[0.0; 10]).is_err());
+    assert!(simulate(&m, 1000.0, &[0.0, f64::INFINITY]).is_err());
+    assert!(m.clone().set_param("k9", 1.0).is_err());
+}
