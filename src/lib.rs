@@ -11,6 +11,7 @@
 
 pub mod dataset;
 pub mod dsp;
+pub mod fit;
 pub mod metrics;
 pub mod model;
 pub mod preprocess;

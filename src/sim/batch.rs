@@ -1,1 +1,242 @@
-//! Batch simulation and scoring of many parameter sets (filled in with the fit).
+//! Batch simulation and scoring of many parameter sets of one linear model.
+//!
+//! The grid search evaluates thousands of parameter sets against the same
+//! input and targets. Here eight sets run side by side as SIMD lanes: each
+//! state is an `[f64; 8]` of its own and the recurrence is written so that
+//! the compiler vectorises across lanes (shared/notes/CRATES.md measured
+//! this layout 3–5× faster than one set at a time). While simulating, the
+//! kernel accumulates per channel `Σs`, `Σs²` and `Σs·m` against the target
+//! `m`, which is all that PCC and normalised RMSD need.
+//!
+//! Hand-written: no crate offers a lane-parallel linear recurrence. An
+//! AVX2 copy of the same kernel is selected at run time; it uses no fused
+//! multiply–add, so both copies give bit-identical results.
+
+use super::Discrete;
+
+/// Lanes per kernel call.
+pub const LANES: usize = 8;
+
+/// Sums accumulated for one parameter set and one channel.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ChannelSums {
+    /// Σ s (simulated).
+    pub s: f64,
+    /// Σ s².
+    pub ss: f64,
+    /// Σ s·m (simulated × measured).
+    pub sm: f64,
+}
+
+/// Simulates every system of `systems` (all with the same number of states)
+/// on `input` and returns, per system, the sums of each output row in
+/// `rows` against the matching target of `targets` (`targets[c]` has
+/// `input.len()` samples and goes with `rows[c]`).
+pub fn score_batch(
+    systems: &[Discrete],
+    input: &[f64],
+    rows: &[usize],
+    targets: &[&[f64]],
+) -> Vec<Vec<ChannelSums>> {
+    assert_eq!(rows.len(), targets.len(), "one target per output row");
+    let mut out = Vec::with_capacity(systems.len());
+    for chunk in systems.chunks(LANES) {
+        let sums = match chunk[0].states() {
+            2 => dispatch::<2>(chunk, input, rows, targets),
+            4 => dispatch::<4>(chunk, input, rows, targets),
+            6 => dispatch::<6>(chunk, input, rows, targets),
+            8 => dispatch::<8>(chunk, input, rows, targets),
+            _ => chunk
+                .iter()
+                .map(|d| scalar(d, input, rows, targets))
+                .collect(),
+        };
+        out.extend(sums);
+    }
+    out
+}
+
+/// One system at a time, through [`Discrete::run_into`]; the reference the
+/// lane kernel is tested against, and the path for large models.
+fn scalar(d: &Discrete, input: &[f64], rows: &[usize], targets: &[&[f64]]) -> Vec<ChannelSums> {
+    let mut out = vec![vec![0.0; input.len()]; d.cy.nrows()];
+    d.run_into(input, &mut out);
+    rows.iter()
+        .zip(targets)
+        .map(|(&r, m)| sums(&out[r], m))
+        .collect()
+}
+
+/// The sums of a simulated series `s` against the target `m`, accumulated
+/// in sample order like the lane kernel.
+pub fn sums(s: &[f64], m: &[f64]) -> ChannelSums {
+    let mut acc = ChannelSums::default();
+    for (s, m) in s.iter().zip(m) {
+        acc.s += s;
+        acc.ss += s * s;
+        acc.sm += s * m;
+    }
+    acc
+}
+
+/// Maximum output channels of the lane kernel.
+const MAX_CHANNELS: usize = 4;
+
+fn dispatch<const N: usize>(
+    chunk: &[Discrete],
+    input: &[f64],
+    rows: &[usize],
+    targets: &[&[f64]],
+) -> Vec<Vec<ChannelSums>> {
+    if rows.len() > MAX_CHANNELS {
+        return chunk
+            .iter()
+            .map(|d| scalar(d, input, rows, targets))
+            .collect();
+    }
+    let k = Kernel::<N>::new(chunk, rows);
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2, checked just above.
+            return unsafe { k.run_avx2(input, targets) }[..chunk.len()].to_vec();
+        }
+    }
+    k.run(input, targets)[..chunk.len()].to_vec()
+}
+
+type Lane = [f64; LANES];
+
+/// The coefficients of up to eight systems, lane-major.
+struct Kernel<const N: usize> {
+    phi: [[Lane; N]; N],
+    g0: [Lane; N],
+    g1: [Lane; N],
+    cy: [[Lane; N]; MAX_CHANNELS],
+    channels: usize,
+}
+
+impl<const N: usize> Kernel<N> {
+    fn new(chunk: &[Discrete], rows: &[usize]) -> Self {
+        let mut k = Kernel {
+            phi: [[[0.0; LANES]; N]; N],
+            g0: [[0.0; LANES]; N],
+            g1: [[0.0; LANES]; N],
+            cy: [[[0.0; LANES]; N]; MAX_CHANNELS],
+            channels: rows.len(),
+        };
+        for lane in 0..LANES {
+            // Unused lanes repeat the last system; their sums are dropped.
+            let d = &chunk[lane.min(chunk.len() - 1)];
+            for i in 0..N {
+                for j in 0..N {
+                    k.phi[i][j][lane] = d.phi[(i, j)];
+                }
+                k.g0[i][lane] = d.g0[i];
+                k.g1[i][lane] = d.g1[i];
+            }
+            for (c, &r) in rows.iter().enumerate() {
+                for j in 0..N {
+                    k.cy[c][j][lane] = d.cy[(r, j)];
+                }
+            }
+        }
+        k
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_avx2(&self, input: &[f64], targets: &[&[f64]]) -> Vec<Vec<ChannelSums>> {
+        self.run(input, targets)
+    }
+
+    #[inline(always)]
+    fn run(&self, input: &[f64], targets: &[&[f64]]) -> Vec<Vec<ChannelSums>> {
+        let mut x: [Lane; N] = [[0.0; LANES]; N];
+        let mut s1 = [[0.0; LANES]; MAX_CHANNELS];
+        let mut s2 = [[0.0; LANES]; MAX_CHANNELS];
+        let mut sm = [[0.0; LANES]; MAX_CHANNELS];
+        let nc = self.channels;
+        let len = input.len();
+        for k in 0..len {
+            for c in 0..nc {
+                let m = targets[c][k];
+                let mut y = [0.0; LANES];
+                for j in 0..N {
+                    for l in 0..LANES {
+                        y[l] += self.cy[c][j][l] * x[j][l];
+                    }
+                }
+                for l in 0..LANES {
+                    s1[c][l] += y[l];
+                    s2[c][l] += y[l] * y[l];
+                    sm[c][l] += y[l] * m;
+                }
+            }
+            let u0 = input[k];
+            let u1 = if k + 1 < len { input[k + 1] } else { u0 };
+            let mut next: [Lane; N] = [[0.0; LANES]; N];
+            for i in 0..N {
+                let mut acc = [0.0; LANES];
+                for l in 0..LANES {
+                    acc[l] = self.g0[i][l] * u0 + self.g1[i][l] * u1;
+                }
+                for j in 0..N {
+                    for l in 0..LANES {
+                        acc[l] += self.phi[i][j][l] * x[j][l];
+                    }
+                }
+                next[i] = acc;
+            }
+            x = next;
+        }
+        (0..LANES)
+            .map(|l| {
+                (0..nc)
+                    .map(|c| ChannelSums {
+                        s: s1[c][l],
+                        ss: s2[c][l],
+                        sm: sm[c][l],
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::library::{bump_2dof_for_mass, wan_schimmels_4dof};
+
+    fn systems(model: &crate::model::Model, n: usize) -> Vec<Discrete> {
+        let k1 = model.param_index("k1").unwrap();
+        (0..n)
+            .map(|i| {
+                let mut v = model.values();
+                v[k1] *= 1.0 + 0.05 * i as f64;
+                Discrete::new(model, &v, 1e-3).unwrap()
+            })
+            .collect()
+    }
+
+    /// The lane kernel must give exactly the scalar path's sums, since
+    /// reports are bit-identical whatever the batch composition.
+    #[test]
+    fn lanes_equal_the_scalar_path_bit_for_bit() {
+        let input: Vec<f64> = (0..1500)
+            .map(|k| ((k as f64) * 0.013).sin() * (k as f64 * 0.002).cos())
+            .collect();
+        let target: Vec<f64> = input.iter().map(|v| v * 0.7 + 0.1).collect();
+        for model in [bump_2dof_for_mass(80.0), wan_schimmels_4dof()] {
+            let sys = systems(&model, 11);
+            let rows: Vec<usize> = (0..model.sites.len().min(2)).collect();
+            let targets: Vec<&[f64]> = rows.iter().map(|_| target.as_slice()).collect();
+            let got = score_batch(&sys, &input, &rows, &targets);
+            assert_eq!(got.len(), 11);
+            for (g, d) in got.iter().zip(&sys) {
+                assert_eq!(g, &scalar(d, &input, &rows, &targets), "{}", model.name);
+            }
+        }
+    }
+}

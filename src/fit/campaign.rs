@@ -1,0 +1,338 @@
+//! The fit driver: progressive grid refinement then polish, for many
+//! targets at once, as batches of jobs for an [`Executor`].
+//!
+//! Jobs are formed from the plan alone (never from the number of workers)
+//! and results are consumed in job order, so the outcome is bit-identical
+//! however the jobs are spread.
+
+use super::job::{evaluate, Job, JobResult, ModelSpec, PointScore};
+use super::objective::Objective;
+use super::{FitError, TargetView};
+use rayon::prelude::*;
+
+/// Runs a batch of jobs and returns their results in job order.
+pub trait Executor {
+    /// Evaluates `jobs`; `results[i]` answers `jobs[i]`.
+    fn run(&mut self, jobs: &[Job]) -> Result<Vec<JobResult>, FitError>;
+}
+
+/// Evaluates jobs in this process, in parallel with rayon.
+pub struct LocalExecutor<'a> {
+    /// The targets.
+    pub view: TargetView<'a>,
+}
+
+impl Executor for LocalExecutor<'_> {
+    fn run(&mut self, jobs: &[Job]) -> Result<Vec<JobResult>, FitError> {
+        jobs.par_iter().map(|j| evaluate(j, &self.view)).collect()
+    }
+}
+
+/// Search settings (defaults: 3 levels of 7 points per axis, 3 survivors,
+/// bounds a factor 4 either side of the model's defaults, blocks of 1024
+/// points, polish of at most 300 iterations).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FitOptions {
+    /// Grid levels (the first covers the bounds, each next one refines).
+    pub levels: usize,
+    /// Points per free parameter and level (odd, ≥ 3).
+    pub points_per_axis: usize,
+    /// Best points kept per level and refined at the next.
+    pub survivors: usize,
+    /// Bounds are [default / span, default · span].
+    pub span: f64,
+    /// Points per grid job.
+    pub block: usize,
+    /// Nelder–Mead iterations after the grid (0: no polish).
+    pub polish_iters: u64,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        FitOptions {
+            levels: 3,
+            points_per_axis: 7,
+            survivors: 3,
+            span: 4.0,
+            block: 1024,
+            polish_iters: 300,
+        }
+    }
+}
+
+/// Progress of a fit, for a bar or log lines.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Progress {
+    /// Stage name (`grid level 1/3`, `polish`).
+    pub stage: String,
+    /// Jobs in the stage.
+    pub jobs: usize,
+    /// Model evaluations so far.
+    pub evaluations: u64,
+}
+
+/// The fitted optimum of one target.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TargetFit {
+    /// Target index.
+    pub target: usize,
+    /// Values of the free parameters.
+    pub best: Vec<f64>,
+    /// Scores at the optimum.
+    pub score: PointScore,
+    /// Model evaluations spent on this target.
+    pub evaluations: u64,
+}
+
+/// Candidates of one target during the grid: (objective, point).
+type Ranked = Vec<(f64, Vec<f64>)>;
+
+/// Log-spaced grid axis of `p` points from `lo` to `hi`.
+fn axis(lo: f64, hi: f64, p: usize) -> Vec<f64> {
+    let (a, b) = (lo.ln(), hi.ln());
+    (0..p)
+        .map(|i| (a + (b - a) * i as f64 / (p - 1) as f64).exp())
+        .collect()
+}
+
+/// Every combination of the axes, the last axis fastest.
+fn product(axes: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    axes.iter().fold(vec![Vec::new()], |acc, ax| {
+        acc.iter()
+            .flat_map(|p| {
+                ax.iter().map(move |&v| {
+                    let mut q = p.clone();
+                    q.push(v);
+                    q
+                })
+            })
+            .collect()
+    })
+}
+
+/// Keeps the `n` best distinct points; ties go to the earlier point, so
+/// the choice does not depend on evaluation order.
+fn best_n(mut ranked: Ranked, n: usize) -> Ranked {
+    ranked.sort_by(|a, b| {
+        b.0.total_cmp(&a.0)
+            .then_with(|| a.1.partial_cmp(&b.1).unwrap_or(std::cmp::Ordering::Equal))
+    });
+    ranked.dedup_by(|a, b| a.1 == b.1);
+    ranked.truncate(n);
+    ranked
+}
+
+/// What to fit: a model, its free parameters with their defaults (the
+/// centres of the log-spaced bounds), the targets and the objective.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FitPlan {
+    /// The model.
+    pub model: ModelSpec,
+    /// Names of the free parameters.
+    pub free: Vec<String>,
+    /// Their defaults (> 0).
+    pub defaults: Vec<f64>,
+    /// Target indices into the published store.
+    pub targets: Vec<usize>,
+    /// What is maximised.
+    pub objective: Objective,
+    /// Search settings.
+    pub options: FitOptions,
+}
+
+/// Fits the plan's model to each of its targets, reporting progress after
+/// every batch of jobs.
+pub fn fit_targets(
+    plan: &FitPlan,
+    exec: &mut dyn Executor,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Vec<TargetFit>, FitError> {
+    let FitPlan {
+        model,
+        free,
+        defaults,
+        targets,
+        objective,
+        options: opts,
+    } = plan;
+    if free.is_empty() || free.len() != defaults.len() {
+        return Err(FitError::Job(
+            "a fit needs at least one free parameter with a default".into(),
+        ));
+    }
+    if opts.points_per_axis < 3
+        || opts.points_per_axis % 2 == 0
+        || opts.levels == 0
+        || opts.survivors == 0
+        || opts.span <= 1.0
+    {
+        return Err(FitError::Job(
+            "grid options: points per axis odd and >= 3, levels and survivors >= 1, span > 1"
+                .into(),
+        ));
+    }
+    if let Some(i) = defaults.iter().position(|v| !(*v > 0.0)) {
+        return Err(FitError::Job(format!(
+            "parameter `{}` has default {} (log-spaced bounds need > 0)",
+            free[i], defaults[i]
+        )));
+    }
+    let lower: Vec<f64> = defaults.iter().map(|d| d / opts.span).collect();
+    let upper: Vec<f64> = defaults.iter().map(|d| d * opts.span).collect();
+    let p = opts.points_per_axis;
+    // Log step of the current level, per axis.
+    let mut step: Vec<f64> = lower
+        .iter()
+        .zip(&upper)
+        .map(|(l, u)| (u / l).ln() / (p - 1) as f64)
+        .collect();
+    let mut evaluations = vec![0u64; targets.len()];
+    let mut survivors: Vec<Ranked> = vec![Vec::new(); targets.len()];
+    let mut total = 0u64;
+    for level in 0..opts.levels {
+        let mut jobs = Vec::new();
+        let mut owner = Vec::new();
+        let mut points_of: Vec<Vec<Vec<f64>>> = Vec::new();
+        for (ti, &t) in targets.iter().enumerate() {
+            let points = if level == 0 {
+                let axes: Vec<Vec<f64>> = (0..free.len())
+                    .map(|i| axis(lower[i], upper[i], p))
+                    .collect();
+                product(&axes)
+            } else {
+                let mut pts = Vec::new();
+                for (_, centre) in &survivors[ti] {
+                    let axes: Vec<Vec<f64>> = (0..free.len())
+                        .map(|i| {
+                            let half = (p / 2) as f64;
+                            let mut a: Vec<f64> = (0..p)
+                                .map(|k| {
+                                    (centre[i].ln() + (k as f64 - half) * step[i])
+                                        .exp()
+                                        .clamp(lower[i], upper[i])
+                                })
+                                .collect();
+                            a.dedup();
+                            a
+                        })
+                        .collect();
+                    pts.extend(product(&axes));
+                }
+                pts.sort_by(|a, b| a.partial_cmp(b).unwrap_or(std::cmp::Ordering::Equal));
+                pts.dedup();
+                pts
+            };
+            for block in points.chunks(opts.block.max(1)) {
+                jobs.push(Job::Grid {
+                    model: model.clone(),
+                    target: t,
+                    free: free.to_vec(),
+                    points: block.to_vec(),
+                    objective: objective.clone(),
+                });
+                owner.push(ti);
+                points_of.push(block.to_vec());
+            }
+        }
+        let results = exec.run(&jobs)?;
+        check_answers(&jobs, &results)?;
+        let mut ranked: Vec<Ranked> = vec![Vec::new(); targets.len()];
+        for ((res, &ti), pts) in results.iter().zip(&owner).zip(&points_of) {
+            if let JobResult::Grid(scores) = res {
+                evaluations[ti] += scores.len() as u64;
+                total += scores.len() as u64;
+                ranked[ti].extend(
+                    scores
+                        .iter()
+                        .zip(pts)
+                        .map(|(s, q)| (s.objective, q.clone())),
+                );
+            }
+        }
+        // Survivors are re-ranked together with the new level's points.
+        for (ti, mut r) in ranked.into_iter().enumerate() {
+            r.extend(survivors[ti].iter().cloned());
+            survivors[ti] = best_n(r, opts.survivors);
+        }
+        progress(&Progress {
+            stage: format!("grid level {}/{}", level + 1, opts.levels),
+            jobs: jobs.len(),
+            evaluations: total,
+        });
+        // The next level spans one step either side of each survivor.
+        step.iter_mut().for_each(|s| *s *= 2.0 / (p - 1) as f64);
+    }
+    let starts: Vec<Vec<f64>> = survivors.iter().map(|s| s[0].1.clone()).collect();
+    let jobs: Vec<Job> = targets
+        .iter()
+        .zip(&starts)
+        .map(|(&t, start)| {
+            if opts.polish_iters > 0 {
+                Job::Polish {
+                    model: model.clone(),
+                    target: t,
+                    free: free.to_vec(),
+                    start: start.clone(),
+                    lower: lower.clone(),
+                    upper: upper.clone(),
+                    max_iters: opts.polish_iters,
+                    objective: objective.clone(),
+                }
+            } else {
+                Job::Grid {
+                    model: model.clone(),
+                    target: t,
+                    free: free.to_vec(),
+                    points: vec![start.clone()],
+                    objective: objective.clone(),
+                }
+            }
+        })
+        .collect();
+    let results = exec.run(&jobs)?;
+    check_answers(&jobs, &results)?;
+    let mut fits = Vec::new();
+    for (i, res) in results.into_iter().enumerate() {
+        total += res.evaluations();
+        let (best, score, n) = match res {
+            JobResult::Polish {
+                best,
+                score,
+                evaluations,
+                ..
+            } => (best, score, evaluations),
+            JobResult::Grid(mut s) => (starts[i].clone(), s.remove(0), 1),
+        };
+        fits.push(TargetFit {
+            target: targets[i],
+            best,
+            score,
+            evaluations: evaluations[i] + n,
+        });
+    }
+    progress(&Progress {
+        stage: if opts.polish_iters > 0 {
+            "polish".into()
+        } else {
+            "final".into()
+        },
+        jobs: jobs.len(),
+        evaluations: total,
+    });
+    Ok(fits)
+}
+
+fn check_answers(jobs: &[Job], results: &[JobResult]) -> Result<(), FitError> {
+    if jobs.len() != results.len() {
+        return Err(FitError::Executor(format!(
+            "{} results for {} jobs",
+            results.len(),
+            jobs.len()
+        )));
+    }
+    for (i, (j, r)) in jobs.iter().zip(results).enumerate() {
+        r.validate(j)
+            .map_err(|e| FitError::Executor(format!("job {i}: {e}")))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,208 @@
+//! What a fit maximises: the bump study's correlation between simulated and
+//! measured accelerations (seed 000), weighted over channels, or one minus
+//! the normalised RMSD of seed 002 eq. 1.
+
+use super::job::PointScore;
+use super::{FitError, TargetView};
+use crate::metrics;
+use crate::model::Model;
+use crate::sim::batch::{score_batch, sums, ChannelSums, LANES};
+use crate::sim::{nonlinear, Discrete, DEFAULT_OVERSAMPLE};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// The score to maximise.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Criterion {
+    /// Weighted mean Pearson correlation (the bump study's criterion).
+    Pcc,
+    /// Weighted mean of 1 − normalised RMSD.
+    Rmsd,
+}
+
+/// The objective: a criterion and per-channel weights.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Objective {
+    /// Criterion.
+    pub criterion: Criterion,
+    /// (channel, weight); channels the model or the targets lack are an error.
+    pub weights: Vec<(String, f64)>,
+}
+
+impl Objective {
+    /// PCC with equal weights on `channels`.
+    pub fn pcc(channels: &[&str]) -> Self {
+        Objective {
+            criterion: Criterion::Pcc,
+            weights: channels.iter().map(|c| (c.to_string(), 1.0)).collect(),
+        }
+    }
+}
+
+/// Scores parameter points of one model against one target.
+pub struct Scorer<'a> {
+    model: &'a Model,
+    base: Vec<f64>,
+    free: Vec<usize>,
+    rows: Vec<usize>,
+    weights: Vec<f64>,
+    criterion: Criterion,
+    input: &'a [f64],
+    targets: Vec<&'a [f64]>,
+    /// (Σm, Σm²) per scored channel.
+    target_sums: Vec<(f64, f64)>,
+    fs: f64,
+}
+
+impl<'a> Scorer<'a> {
+    /// Prepares scoring of `model` against target `target` with the
+    /// parameters named in `free` varying.
+    pub fn new(
+        model: &'a Model,
+        view: &TargetView<'a>,
+        target: usize,
+        free: &[String],
+        objective: &Objective,
+    ) -> Result<Self, FitError> {
+        let free = free
+            .iter()
+            .map(|n| model.param_index(n))
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut rows = Vec::new();
+        let mut targets = Vec::new();
+        let mut weights = Vec::new();
+        for (ch, w) in &objective.weights {
+            let c = view
+                .channel(ch)
+                .ok_or_else(|| FitError::Job(format!("the targets have no channel `{ch}`")))?;
+            rows.push(model.site_index(ch)?);
+            targets.push(view.output(target, c)?);
+            weights.push(*w);
+        }
+        if rows.is_empty() || weights.iter().sum::<f64>() <= 0.0 {
+            return Err(FitError::Job("the objective scores no channel".into()));
+        }
+        let target_sums = targets
+            .iter()
+            .map(|m| (m.iter().sum(), m.iter().map(|v| v * v).sum()))
+            .collect();
+        Ok(Scorer {
+            model,
+            base: model.values(),
+            free,
+            rows,
+            weights,
+            criterion: objective.criterion,
+            input: view.input(target)?,
+            targets,
+            target_sums,
+            fs: view.index.fs_hz,
+        })
+    }
+
+    /// The full parameter vector for a point of the free parameters.
+    pub fn values_for(&self, point: &[f64]) -> Result<Vec<f64>, FitError> {
+        if point.len() != self.free.len() {
+            return Err(FitError::Job(format!(
+                "a point has {} values for {} free parameters",
+                point.len(),
+                self.free.len()
+            )));
+        }
+        let mut v = self.base.clone();
+        for (&i, &x) in self.free.iter().zip(point) {
+            v[i] = x;
+        }
+        Ok(v)
+    }
+
+    fn finish(&self, sums: &[ChannelSums]) -> PointScore {
+        let n = self.input.len() as f64;
+        let mut pcc = Vec::with_capacity(sums.len());
+        let mut rmsd = Vec::with_capacity(sums.len());
+        for (s, &(m, mm)) in sums.iter().zip(&self.target_sums) {
+            let sc = metrics::Scores::from_sums(n, s.s, s.ss, m, mm, s.sm);
+            pcc.push(sc.pcc);
+            rmsd.push(sc.rmsd);
+        }
+        let per: &[f64] = match self.criterion {
+            Criterion::Pcc => &pcc,
+            Criterion::Rmsd => &rmsd,
+        };
+        let wsum: f64 = self.weights.iter().sum();
+        let mean = per
+            .iter()
+            .zip(&self.weights)
+            .map(|(v, w)| v * w)
+            .sum::<f64>()
+            / wsum;
+        let objective = match self.criterion {
+            Criterion::Pcc => mean,
+            Criterion::Rmsd => 1.0 - mean,
+        };
+        PointScore {
+            objective,
+            pcc,
+            rmsd,
+        }
+    }
+
+    /// Scores every point; linear models go through the lane kernel in
+    /// blocks of [`LANES`], nonlinear ones through the integrator, both in
+    /// parallel. Each score depends only on its point.
+    pub fn score_points(&self, points: &[Vec<f64>]) -> Result<Vec<PointScore>, FitError> {
+        let blocks: Vec<Result<Vec<PointScore>, FitError>> = points
+            .par_chunks(LANES)
+            .map(|chunk| {
+                if self.model.is_linear() {
+                    let systems = chunk
+                        .iter()
+                        .map(|p| {
+                            Ok(Discrete::new(
+                                self.model,
+                                &self.values_for(p)?,
+                                1.0 / self.fs,
+                            )?)
+                        })
+                        .collect::<Result<Vec<_>, FitError>>()?;
+                    Ok(score_batch(&systems, self.input, &self.rows, &self.targets)
+                        .iter()
+                        .map(|s| self.finish(s))
+                        .collect())
+                } else {
+                    chunk.iter().map(|p| self.score_nonlinear(p)).collect()
+                }
+            })
+            .collect();
+        let mut out = Vec::with_capacity(points.len());
+        for b in blocks {
+            out.extend(b?);
+        }
+        Ok(out)
+    }
+
+    /// Scores one point.
+    pub fn score(&self, point: &[f64]) -> Result<PointScore, FitError> {
+        Ok(self
+            .score_points(std::slice::from_ref(&point.to_vec()))?
+            .remove(0))
+    }
+
+    fn score_nonlinear(&self, point: &[f64]) -> Result<PointScore, FitError> {
+        let v = self.values_for(point)?;
+        let out = nonlinear::simulate(self.model, &v, self.fs, self.input, DEFAULT_OVERSAMPLE)?;
+        let sums: Vec<ChannelSums> = self
+            .rows
+            .iter()
+            .zip(&self.targets)
+            .map(|(&r, m)| sums(&out[r], m))
+            .collect();
+        Ok(self.finish(&sums))
+    }
+
+    /// Number of free parameters.
+    pub fn dims(&self) -> usize {
+        self.free.len()
+    }
+}

@@ -1,0 +1,1 @@
+//! Fit reports (filled in next).

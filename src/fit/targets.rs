@@ -1,0 +1,207 @@
+//! The fit targets: the averaged (or single-trial) recordings that the fits
+//! aim at, laid out as one flat `f64` buffer plus a JSON index so that the
+//! publisher can put them into shared memory once and workers can read them
+//! in place ([`TargetView`]).
+
+use super::FitError;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// What a target averages.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TargetKind {
+    /// The average of every trial of the dataset.
+    Population,
+    /// The average of one subject's trials.
+    Subject,
+    /// One trial.
+    Trial,
+}
+
+/// Description of one target inside the flat buffer.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TargetMeta {
+    /// `population`, a subject id, or `<subject>/<trial>`.
+    pub id: String,
+    /// What it averages.
+    pub kind: TargetKind,
+    /// The subject (for subject and trial targets).
+    pub subject: Option<String>,
+    /// Trials averaged.
+    pub trials: usize,
+    /// Body mass, kg (the mean over subjects for the population).
+    pub mass_kg: f64,
+    /// Segment masses by site name, kg (means for the population).
+    pub segments_kg: BTreeMap<String, f64>,
+    /// Largest |seat acceleration| of the trials, m/s² (mean for averages).
+    pub peak_input: f64,
+    /// Samples per series.
+    pub len: usize,
+    /// Offset of the target's first series in the buffer.
+    pub offset: usize,
+}
+
+/// The index of a target buffer.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TargetIndex {
+    /// The dataset's name.
+    pub dataset: String,
+    /// Sample rate, Hz.
+    pub fs_hz: f64,
+    /// Time of the first sample relative to the event onset, s.
+    pub t0_s: f64,
+    /// The input channel (seat).
+    pub input: String,
+    /// The measured output channels, in buffer order.
+    pub channels: Vec<String>,
+    /// The targets.
+    pub targets: Vec<TargetMeta>,
+}
+
+/// One target's series: input, then each output mean, then each output
+/// standard error (all `len` long).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TargetSeries {
+    /// Description (its `len` and `offset` are set by [`TargetStore::push`]).
+    pub meta: TargetMeta,
+    /// Seat acceleration.
+    pub input: Vec<f64>,
+    /// Mean output per channel.
+    pub outputs: Vec<Vec<f64>>,
+    /// Standard error of the mean per channel (zero for single trials).
+    pub se: Vec<Vec<f64>>,
+}
+
+/// Owned targets: an index and the flat buffer.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TargetStore {
+    index: TargetIndex,
+    data: Vec<f64>,
+}
+
+impl TargetStore {
+    /// An empty store for `channels` measured at `fs_hz`.
+    pub fn new(dataset: &str, fs_hz: f64, t0_s: f64, input: &str, channels: Vec<String>) -> Self {
+        TargetStore {
+            index: TargetIndex {
+                dataset: dataset.to_string(),
+                fs_hz,
+                t0_s,
+                input: input.to_string(),
+                channels,
+                targets: Vec::new(),
+            },
+            data: Vec::new(),
+        }
+    }
+
+    /// Appends a target; every series must have the input's length and one
+    /// output and one standard error per channel.
+    pub fn push(&mut self, mut t: TargetSeries) -> Result<(), FitError> {
+        let len = t.input.len();
+        let nc = self.index.channels.len();
+        if t.outputs.len() != nc
+            || t.se.len() != nc
+            || t.outputs.iter().chain(&t.se).any(|s| s.len() != len)
+        {
+            return Err(FitError::Targets(format!(
+                "target `{}`: expected {nc} outputs and standard errors of {len} samples",
+                t.meta.id
+            )));
+        }
+        t.meta.len = len;
+        t.meta.offset = self.data.len();
+        self.data.extend_from_slice(&t.input);
+        for s in t.outputs.iter().chain(&t.se) {
+            self.data.extend_from_slice(s);
+        }
+        self.index.targets.push(t.meta);
+        Ok(())
+    }
+
+    /// The index.
+    pub fn index(&self) -> &TargetIndex {
+        &self.index
+    }
+
+    /// The index as JSON and the flat buffer, for publishing.
+    pub fn to_parts(&self) -> (Vec<u8>, Vec<f64>) {
+        let index = serde_json::to_vec(&self.index).expect("the index serialises");
+        (index, self.data.clone())
+    }
+
+    /// A view of the store itself.
+    pub fn view(&self) -> TargetView<'_> {
+        TargetView {
+            index: self.index.clone(),
+            data: &self.data,
+        }
+    }
+}
+
+/// Targets read in place from a buffer (shared memory in a worker).
+#[derive(Clone, Debug)]
+pub struct TargetView<'a> {
+    /// The index.
+    pub index: TargetIndex,
+    data: &'a [f64],
+}
+
+impl<'a> TargetView<'a> {
+    /// Reads the JSON index and checks it against the buffer.
+    pub fn from_parts(index: &[u8], data: &'a [f64]) -> Result<Self, FitError> {
+        let index: TargetIndex = serde_json::from_slice(index)
+            .map_err(|e| FitError::Targets(format!("bad target index: {e}")))?;
+        let nc = index.channels.len();
+        for t in &index.targets {
+            let need = t.offset + t.len * (1 + 2 * nc);
+            if need > data.len() {
+                return Err(FitError::Targets(format!(
+                    "target `{}` needs {need} values, the buffer has {}",
+                    t.id,
+                    data.len()
+                )));
+            }
+        }
+        Ok(TargetView { index, data })
+    }
+
+    fn series(&self, target: usize, k: usize) -> Result<&'a [f64], FitError> {
+        let t = self
+            .index
+            .targets
+            .get(target)
+            .ok_or_else(|| FitError::Targets(format!("no target {target}")))?;
+        let start = t.offset + k * t.len;
+        Ok(&self.data[start..start + t.len])
+    }
+
+    /// The metadata of target `target`.
+    pub fn meta(&self, target: usize) -> Result<&TargetMeta, FitError> {
+        self.index
+            .targets
+            .get(target)
+            .ok_or_else(|| FitError::Targets(format!("no target {target}")))
+    }
+
+    /// Seat acceleration of target `target`.
+    pub fn input(&self, target: usize) -> Result<&'a [f64], FitError> {
+        self.series(target, 0)
+    }
+
+    /// Mean output of channel `c`.
+    pub fn output(&self, target: usize, c: usize) -> Result<&'a [f64], FitError> {
+        self.series(target, 1 + c)
+    }
+
+    /// Standard error of channel `c`.
+    pub fn se(&self, target: usize, c: usize) -> Result<&'a [f64], FitError> {
+        self.series(target, 1 + self.index.channels.len() + c)
+    }
+
+    /// Index of the output channel called `name`.
+    pub fn channel(&self, name: &str) -> Option<usize> {
+        self.index.channels.iter().position(|c| c == name)
+    }
+}
