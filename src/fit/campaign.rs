@@ -171,7 +171,7 @@ pub fn fit_targets(
                 .into(),
         ));
     }
-    if let Some(i) = defaults.iter().position(|v| !(*v > 0.0)) {
+    if let Some(i) = defaults.iter().position(|v| v.is_nan() || *v <= 0.0) {
         return Err(FitError::Job(format!(
             "parameter `{}` has default {} (log-spaced bounds need > 0)",
             free[i], defaults[i]

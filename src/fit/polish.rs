@@ -42,7 +42,7 @@ pub fn polish(
     max_iters: u64,
 ) -> Result<JobResult, FitError> {
     let d = scorer.dims();
-    if start.len() != d || lower.len() != d || upper.len() != d || lower.iter().any(|v| !(*v > 0.0))
+    if start.len() != d || lower.len() != d || upper.len() != d || lower.iter().any(|v| v.is_nan() || *v <= 0.0)
     {
         return Err(FitError::Job(
             "polish: start and bounds must match the free parameters and be > 0".into(),

@@ -117,6 +117,7 @@ struct Kernel<const N: usize> {
 }
 
 impl<const N: usize> Kernel<N> {
+    #[allow(clippy::needless_range_loop)]
     fn new(chunk: &[Discrete], rows: &[usize]) -> Self {
         let mut k = Kernel {
             phi: [[[0.0; LANES]; N]; N],
@@ -150,6 +151,8 @@ impl<const N: usize> Kernel<N> {
         self.run(input, targets)
     }
 
+    // Index loops over lanes and states are the layout that vectorises.
+    #[allow(clippy::needless_range_loop)]
     #[inline(always)]
     fn run(&self, input: &[f64], targets: &[&[f64]]) -> Vec<Vec<ChannelSums>> {
         let mut x: [Lane; N] = [[0.0; LANES]; N];
