@@ -4,9 +4,9 @@
 
 use super::job::PointScore;
 use super::{FitError, TargetView};
-use crate::metrics;
+use crate::metrics::{MetricsError, Scores, SimSums, TargetSums};
 use crate::model::Model;
-use crate::sim::batch::{score_batch, sums, ChannelSums, LANES};
+use crate::sim::batch::{score_batch, sums, LANES};
 use crate::sim::{nonlinear, Discrete, DEFAULT_OVERSAMPLE};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -50,8 +50,8 @@ pub struct Scorer<'a> {
     criterion: Criterion,
     input: &'a [f64],
     targets: Vec<&'a [f64]>,
-    /// (Σm, Σm²) per scored channel.
-    target_sums: Vec<(f64, f64)>,
+    /// Sums of each scored target channel.
+    target_sums: Vec<TargetSums>,
     fs: f64,
 }
 
@@ -83,10 +83,7 @@ impl<'a> Scorer<'a> {
         if rows.is_empty() || weights.iter().sum::<f64>() <= 0.0 {
             return Err(FitError::Job("the objective scores no channel".into()));
         }
-        let target_sums = targets
-            .iter()
-            .map(|m| (m.iter().sum(), m.iter().map(|v| v * v).sum()))
-            .collect();
+        let target_sums = targets.iter().map(|m| TargetSums::of(m)).collect();
         Ok(Scorer {
             model,
             base: model.values(),
@@ -117,12 +114,21 @@ impl<'a> Scorer<'a> {
         Ok(v)
     }
 
-    fn finish(&self, sums: &[ChannelSums]) -> PointScore {
-        let n = self.input.len() as f64;
+    /// Scores from the sums. A simulation that does not move (a constant
+    /// history) has no correlation: it scores PCC 0 rather than failing the
+    /// whole block.
+    fn finish(&self, sums: &[SimSums]) -> Result<PointScore, FitError> {
         let mut pcc = Vec::with_capacity(sums.len());
         let mut rmsd = Vec::with_capacity(sums.len());
-        for (s, &(m, mm)) in sums.iter().zip(&self.target_sums) {
-            let sc = metrics::Scores::from_sums(n, s.s, s.ss, m, mm, s.sm);
+        for (s, t) in sums.iter().zip(&self.target_sums) {
+            let sc = match Scores::from_sums(t, s) {
+                Err(MetricsError::ZeroVariance("simulated")) => Scores {
+                    pcc: 0.0,
+                    rmsd: crate::metrics::rmsd_from_sums(t, s)
+                        .map_err(|e| FitError::Targets(e.to_string()))?,
+                },
+                other => other.map_err(|e| FitError::Targets(e.to_string()))?,
+            };
             pcc.push(sc.pcc);
             rmsd.push(sc.rmsd);
         }
@@ -141,11 +147,11 @@ impl<'a> Scorer<'a> {
             Criterion::Pcc => mean,
             Criterion::Rmsd => 1.0 - mean,
         };
-        PointScore {
+        Ok(PointScore {
             objective,
             pcc,
             rmsd,
-        }
+        })
     }
 
     /// Scores every point; linear models go through the lane kernel in
@@ -166,10 +172,10 @@ impl<'a> Scorer<'a> {
                             )?)
                         })
                         .collect::<Result<Vec<_>, FitError>>()?;
-                    Ok(score_batch(&systems, self.input, &self.rows, &self.targets)
+                    score_batch(&systems, self.input, &self.rows, &self.targets)
                         .iter()
                         .map(|s| self.finish(s))
-                        .collect())
+                        .collect()
                 } else {
                     chunk.iter().map(|p| self.score_nonlinear(p)).collect()
                 }
@@ -192,13 +198,13 @@ impl<'a> Scorer<'a> {
     fn score_nonlinear(&self, point: &[f64]) -> Result<PointScore, FitError> {
         let v = self.values_for(point)?;
         let out = nonlinear::simulate(self.model, &v, self.fs, self.input, DEFAULT_OVERSAMPLE)?;
-        let sums: Vec<ChannelSums> = self
+        let sums: Vec<SimSums> = self
             .rows
             .iter()
             .zip(&self.targets)
             .map(|(&r, m)| sums(&out[r], m))
             .collect();
-        Ok(self.finish(&sums))
+        self.finish(&sums)
     }
 
     /// Number of free parameters.

@@ -5,28 +5,19 @@
 //! state is an `[f64; 8]` of its own and the recurrence is written so that
 //! the compiler vectorises across lanes (shared/notes/CRATES.md measured
 //! this layout 3–5× faster than one set at a time). While simulating, the
-//! kernel accumulates per channel `Σs`, `Σs²` and `Σs·m` against the target
-//! `m`, which is all that PCC and normalised RMSD need.
+//! kernel accumulates per channel the [`SimSums`] against the target `m`
+//! (`Σs`, `Σs²`, `Σs·m`, `Σ(m−s)²`), which is all that PCC and normalised
+//! RMSD need.
 //!
 //! Hand-written: no crate offers a lane-parallel linear recurrence. An
 //! AVX2 copy of the same kernel is selected at run time; it uses no fused
 //! multiply–add, so both copies give bit-identical results.
 
 use super::Discrete;
+use crate::metrics::SimSums;
 
 /// Lanes per kernel call.
 pub const LANES: usize = 8;
-
-/// Sums accumulated for one parameter set and one channel.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct ChannelSums {
-    /// Σ s (simulated).
-    pub s: f64,
-    /// Σ s².
-    pub ss: f64,
-    /// Σ s·m (simulated × measured).
-    pub sm: f64,
-}
 
 /// Simulates every system of `systems` (all with the same number of states)
 /// on `input` and returns, per system, the sums of each output row in
@@ -37,7 +28,7 @@ pub fn score_batch(
     input: &[f64],
     rows: &[usize],
     targets: &[&[f64]],
-) -> Vec<Vec<ChannelSums>> {
+) -> Vec<Vec<SimSums>> {
     assert_eq!(rows.len(), targets.len(), "one target per output row");
     let mut out = Vec::with_capacity(systems.len());
     for chunk in systems.chunks(LANES) {
@@ -58,7 +49,7 @@ pub fn score_batch(
 
 /// One system at a time, through [`Discrete::run_into`]; the reference the
 /// lane kernel is tested against, and the path for large models.
-fn scalar(d: &Discrete, input: &[f64], rows: &[usize], targets: &[&[f64]]) -> Vec<ChannelSums> {
+fn scalar(d: &Discrete, input: &[f64], rows: &[usize], targets: &[&[f64]]) -> Vec<SimSums> {
     let mut out = vec![vec![0.0; input.len()]; d.cy.nrows()];
     d.run_into(input, &mut out);
     rows.iter()
@@ -69,14 +60,8 @@ fn scalar(d: &Discrete, input: &[f64], rows: &[usize], targets: &[&[f64]]) -> Ve
 
 /// The sums of a simulated series `s` against the target `m`, accumulated
 /// in sample order like the lane kernel.
-pub fn sums(s: &[f64], m: &[f64]) -> ChannelSums {
-    let mut acc = ChannelSums::default();
-    for (s, m) in s.iter().zip(m) {
-        acc.s += s;
-        acc.ss += s * s;
-        acc.sm += s * m;
-    }
-    acc
+pub fn sums(s: &[f64], m: &[f64]) -> SimSums {
+    SimSums::of(s, m)
 }
 
 /// Maximum output channels of the lane kernel.
@@ -87,7 +72,7 @@ fn dispatch<const N: usize>(
     input: &[f64],
     rows: &[usize],
     targets: &[&[f64]],
-) -> Vec<Vec<ChannelSums>> {
+) -> Vec<Vec<SimSums>> {
     if rows.len() > MAX_CHANNELS {
         return chunk
             .iter()
@@ -147,18 +132,19 @@ impl<const N: usize> Kernel<N> {
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn run_avx2(&self, input: &[f64], targets: &[&[f64]]) -> Vec<Vec<ChannelSums>> {
+    unsafe fn run_avx2(&self, input: &[f64], targets: &[&[f64]]) -> Vec<Vec<SimSums>> {
         self.run(input, targets)
     }
 
     // Index loops over lanes and states are the layout that vectorises.
     #[allow(clippy::needless_range_loop)]
     #[inline(always)]
-    fn run(&self, input: &[f64], targets: &[&[f64]]) -> Vec<Vec<ChannelSums>> {
+    fn run(&self, input: &[f64], targets: &[&[f64]]) -> Vec<Vec<SimSums>> {
         let mut x: [Lane; N] = [[0.0; LANES]; N];
         let mut s1 = [[0.0; LANES]; MAX_CHANNELS];
         let mut s2 = [[0.0; LANES]; MAX_CHANNELS];
         let mut sm = [[0.0; LANES]; MAX_CHANNELS];
+        let mut se = [[0.0; LANES]; MAX_CHANNELS];
         let nc = self.channels;
         let len = input.len();
         for k in 0..len {
@@ -170,10 +156,13 @@ impl<const N: usize> Kernel<N> {
                         y[l] += self.cy[c][j][l] * x[j][l];
                     }
                 }
+                // The same operations in the same order as SimSums::push.
                 for l in 0..LANES {
+                    let e = m - y[l];
                     s1[c][l] += y[l];
                     s2[c][l] += y[l] * y[l];
                     sm[c][l] += y[l] * m;
+                    se[c][l] += e * e;
                 }
             }
             let u0 = input[k];
@@ -196,10 +185,12 @@ impl<const N: usize> Kernel<N> {
         (0..LANES)
             .map(|l| {
                 (0..nc)
-                    .map(|c| ChannelSums {
-                        s: s1[c][l],
-                        ss: s2[c][l],
-                        sm: sm[c][l],
+                    .map(|c| SimSums {
+                        n: len,
+                        sum: s1[c][l],
+                        sum_sq: s2[c][l],
+                        sum_cross: sm[c][l],
+                        sum_sq_err: se[c][l],
                     })
                     .collect()
             })
