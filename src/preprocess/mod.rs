@@ -1,1 +1,3 @@
 //! Placeholder: filled in by the preprocess work.
+
+pub mod clip;
