@@ -8,7 +8,9 @@
 //! - [`metrics`]: PCC, normalised RMSD, correlation percent.
 //! - [`model`]: lumped occupant models and the published model library.
 //! - [`sim`]: exact discretisation of linear models, nonlinear integration.
+//! - [`armax`]: ARMAX estimation (prediction-error method), order search, Bode data.
 
+pub mod armax;
 pub mod dataset;
 pub mod dsp;
 pub mod metrics;
