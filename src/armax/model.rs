@@ -105,7 +105,9 @@ impl ArmaxModel {
         Ok(y)
     }
 
-    /// One-step-ahead prediction errors of one trial (see [`prediction_errors`]).
+    /// One-step-ahead prediction errors of one trial: `C e = A y − B u(t − nk)` for `t >= start`,
+    /// `e = 0` before; samples before the trial count as zero (`start = 0` is MATLAB's zero
+    /// initial condition, `fit` uses `start >= initial_samples()`).
     pub fn residuals(&self, data: &ArmaxData, start: usize) -> Vec<f64> {
         let mut e = vec![0.0; data.len()];
         prediction_errors(self, data.y(), data.u(), start, &mut e);
@@ -179,8 +181,8 @@ impl ArmaxModel {
 /// Prediction errors `C(q) e(t) = A(q) y(t) - B(q) u(t - nk)` for `t >= start`, with `e(t) = 0`
 /// before `start` (MATLAB's zero initial condition on the residual recursion).
 ///
-/// `start` must be at least `orders().initial_samples()` so that every regressor exists; `e` has
-/// the trial's length.
+/// Samples before the trial's start count as zero, so `start = 0` inverts
+/// [`ArmaxModel::simulate_with_noise`] exactly; `e` has the trial's length.
 pub(crate) fn prediction_errors(
     model: &ArmaxModel,
     y: &[f64],
@@ -192,7 +194,7 @@ pub(crate) fn prediction_errors(
     e[..lead].fill(0.0);
     for t in start..y.len() {
         let mut v = y[t] + model.ar_term(y, t) - model.input_term(u, t);
-        for (k, c) in model.c.iter().enumerate() {
+        for (k, c) in model.c.iter().enumerate().take(t) {
             v -= c * e[t - k - 1];
         }
         e[t] = v;
@@ -236,6 +238,45 @@ mod tests {
             let bound = gap * 0.3f64.powi((t - start) as i32) + 1e-12;
             assert!((r[t] - e[t]).abs() <= bound, "t = {t}");
         }
+    }
+
+    #[test]
+    fn residuals_from_zero_invert_the_noisy_simulation() {
+        let m = model();
+        let u: Vec<f64> = (0..30).map(|t| ((t * 3 % 7) as f64) - 3.0).collect();
+        let e: Vec<f64> = (0..30).map(|t| ((t * 5 % 9) as f64) * 0.2 - 0.8).collect();
+        let y = m.simulate_with_noise(&u, &e).unwrap();
+        let r = m.residuals(&ArmaxData::from_channels(u, y).unwrap(), 0);
+        for (a, b) in r.iter().zip(&e) {
+            assert!((a - b).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn discrete_first_order_bode_matches_analytic() {
+        // H = 0.5 z^-1 / (1 - 0.8 z^-1): |H| = 0.5 / sqrt(1 - 1.6 cos w + 0.64), fs = 10 Hz.
+        let m = ArmaxModel {
+            a: vec![-0.8],
+            b: vec![0.5],
+            c: vec![],
+            nk: 1,
+        };
+        let bode = m.bode(10.0, 6).unwrap();
+        assert_eq!(bode.freq_hz, vec![0.0, 1.0, 2.0, 3.0, 4.0, 5.0]);
+        for (f, (mag, ph)) in bode
+            .freq_hz
+            .iter()
+            .zip(bode.magnitude.iter().zip(&bode.phase_deg))
+        {
+            let w = 2.0 * std::f64::consts::PI * f / 10.0;
+            let expect = 0.5 / (1.0 - 1.6 * w.cos() + 0.64).sqrt();
+            // arg = -w - atan2(0.8 sin w, 1 - 0.8 cos w)
+            let phase = (-w - (0.8 * w.sin()).atan2(1.0 - 0.8 * w.cos())).to_degrees();
+            assert!((mag - expect).abs() < 1e-14, "f = {f}");
+            assert!((ph - phase).abs() < 1e-10, "f = {f}: {ph} vs {phase}");
+        }
+        assert_eq!(bode.peak().unwrap().freq_hz, 0.0);
+        assert!(m.bode(0.0, 10).is_err() && m.bode(10.0, 1).is_err());
     }
 
     #[test]

@@ -30,19 +30,22 @@ pub struct ResidualAnalysis {
 }
 
 impl ResidualAnalysis {
-    /// True when every autocorrelation at a nonzero lag lies inside its bound.
-    pub fn is_white(&self) -> bool {
+    /// Number of nonzero lags whose autocorrelation lies outside its bound (each of the 50 lags
+    /// of a white residual is outside with probability 1 %).
+    pub fn autocorrelation_exceedances(&self) -> usize {
         self.lags
             .iter()
             .zip(&self.autocorrelation)
-            .all(|(&l, r)| l == 0 || r.abs() <= self.autocorrelation_bound)
+            .filter(|(&l, r)| l != 0 && r.abs() > self.autocorrelation_bound)
+            .count()
     }
 
-    /// True when every cross-correlation lies inside its bound.
-    pub fn is_independent(&self) -> bool {
+    /// Number of lags whose input–residual cross-correlation lies outside its bound.
+    pub fn cross_correlation_exceedances(&self) -> usize {
         self.cross_correlation
             .iter()
-            .all(|r| r.abs() <= self.cross_correlation_bound)
+            .filter(|r| r.abs() > self.cross_correlation_bound)
+            .count()
     }
 }
 

@@ -1,0 +1,84 @@
+//! ARMAX estimation speed at seed 003's scale: ARMAX(8,8,3,2) on three 60 s trials at 62.5 Hz,
+//! and a small order search (18 candidates) on the same data.
+
+#[path = "../tests/armax_support/mod.rs"]
+mod armax_support;
+
+use biodyn::armax::search::{common_start, grid, rank, Criterion};
+use biodyn::armax::{fit, ArmaxData, ArmaxFit, ArmaxModel, ArmaxOptions};
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion as Bench};
+use std::hint::black_box;
+
+const FS_HZ: f64 = 62.5;
+const TRIAL_SECONDS: f64 = 60.0;
+
+/// `Π (1 − 2 r cos(2π f/fs) z^-1 + r² z^-2)` without the leading 1.
+fn resonant_poly(pairs: &[(f64, f64)]) -> Vec<f64> {
+    let mut p = vec![1.0];
+    for &(r, f_hz) in pairs {
+        let q = [
+            1.0,
+            -2.0 * r * (2.0 * std::f64::consts::PI * f_hz / FS_HZ).cos(),
+            r * r,
+        ];
+        let mut next = vec![0.0; p.len() + 2];
+        for (i, pi) in p.iter().enumerate() {
+            for (j, qj) in q.iter().enumerate() {
+                next[i + j] += pi * qj;
+            }
+        }
+        p = next;
+    }
+    p[1..].to_vec()
+}
+
+/// Three trials from an 8-pole system with resonances at 2, 5, 9 and 15 Hz.
+fn seed003_like_data() -> (ArmaxModel, Vec<ArmaxData>) {
+    let mut c = resonant_poly(&[(0.5, 6.0)]);
+    c.push(0.0);
+    // (1 + c1 z^-1 + c2 z^-2)(1 − 0.3 z^-1) → third-order C.
+    let c = vec![c[0] - 0.3, c[1] - 0.3 * c[0], -0.3 * c[1]];
+    let truth = ArmaxModel {
+        a: resonant_poly(&[(0.95, 2.0), (0.9, 5.0), (0.85, 9.0), (0.8, 15.0)]),
+        b: vec![0.02, 0.05, 0.08, 0.05, 0.02, -0.01, -0.02, -0.01],
+        c,
+        nk: 2,
+    };
+    let len = (TRIAL_SECONDS * FS_HZ) as usize;
+    let data = armax_support::simulate_trials(&truth, 3, len, 0.05, 2026);
+    (truth, data)
+}
+
+fn bench_fit(c: &mut Bench) {
+    let (truth, data) = seed003_like_data();
+    let orders = truth.orders();
+    let options = ArmaxOptions::default();
+    let once = fit(&data, orders, &options).expect("fit of the bench data");
+    eprintln!(
+        "ARMAX{orders}: {} iterations, {:?}, fit % {:?}",
+        once.iterations, once.termination, once.fit_percent_prediction
+    );
+    let mut group = c.benchmark_group("armax");
+    group.sample_size(10);
+    group.bench_function(BenchmarkId::new("fit_8_8_3_2", "3x3750"), |bch| {
+        bch.iter(|| fit(black_box(&data), black_box(orders), &options).map(|f| f.loss))
+    });
+    let candidates = grid(6..=8, 6..=8, 2..=3, 2..=2);
+    let search_options = ArmaxOptions {
+        start: Some(common_start(&candidates)),
+        ..ArmaxOptions::default()
+    };
+    group.bench_function(BenchmarkId::new("search_18_candidates", "3x3750"), |bch| {
+        bch.iter(|| {
+            let fits: Vec<ArmaxFit> = candidates
+                .iter()
+                .map(|&o| fit(black_box(&data), o, &search_options))
+                .collect::<Result<_, _>>()?;
+            rank(&fits, Criterion::Bic).map(|r| r[0].orders)
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench_fit);
+criterion_main!(benches);
