@@ -1,1 +1,17 @@
-//! Placeholder: filled in by the preprocess work.
+//! Preprocessing of a trial campaign into fit targets, as the bump study
+//! did before fitting (seed 000, section III: 120 trials, 2nd-order 15 Hz
+//! Butterworth low-pass, "statistical averages of the acceleration
+//! characteristics for all 120 measurements"): per-channel bias removal from
+//! the pre-event part, zero-phase filtering, event-onset alignment, and
+//! averages with their scatter.
+
+pub mod align;
+pub mod average;
+pub mod bias;
+mod error;
+mod pipeline;
+
+pub use error::PreprocessError;
+pub use pipeline::{
+    preprocess, AlignedTrial, PreprocessOptions, Preprocessed, Step, SubjectAverage,
+};
