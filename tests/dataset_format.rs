@@ -632,7 +632,7 @@ fn round_trip_with_decimals_rounds_values_and_keeps_spacing() {
 fn written_text_is_exactly_the_format() {
     let mut ds = synthetic(&["seat", "head"], 1000.0, 1, 1, 3, 1);
     ds.trials[0].t0_s = 0.25;
-    ds.trials[0].channels = vec![vec![0.01234, -1.0, 2.5], vec![0.0, 1e-7, -3.14159]];
+    ds.trials[0].channels = vec![vec![0.01234, -1.0, 2.5], vec![0.0, 1e-7, -2.71875]];
     let dir = tempfile::tempdir().unwrap();
     let fixed = dir.path().join("fixed");
     write(
@@ -646,13 +646,13 @@ fn written_text_is_exactly_the_format() {
     .unwrap();
     assert_eq!(
         std::fs::read_to_string(fixed.join("S01_T01.csv")).unwrap(),
-        "time_s,seat,head\n0.250,0.01,0.00\n0.251,-1.00,0.00\n0.252,2.50,-3.14\n"
+        "time_s,seat,head\n0.250,0.01,0.00\n0.251,-1.00,0.00\n0.252,2.50,-2.72\n"
     );
     let shortest = dir.path().join("shortest");
     write(&shortest, &ds, &WriteOptions::default()).unwrap();
     assert_eq!(
         std::fs::read_to_string(shortest.join("S01_T01.csv")).unwrap(),
-        "time_s,seat,head\n0.25,0.01234,0\n0.251,-1,1e-7\n0.252,2.5,-3.14159\n"
+        "time_s,seat,head\n0.25,0.01234,0\n0.251,-1,1e-7\n0.252,2.5,-2.71875\n"
     );
     let manifest = std::fs::read_to_string(shortest.join("manifest.json")).unwrap();
     let keys: Vec<&str> = manifest

@@ -205,7 +205,7 @@ fn file_inside(file: &str) -> bool {
             .all(|c| matches!(c, Component::Normal(_) | Component::CurDir))
         && !file.split(['/', '\\']).any(|part| part == "..")
         // A drive prefix (`C:`) makes the path absolute on Windows.
-        && !file.chars().nth(1).is_some_and(|c| c == ':')
+        && file.chars().nth(1).is_none_or(|c| c != ':')
 }
 
 impl Manifest {
