@@ -164,3 +164,63 @@ pub fn summary(ds: &Dataset) -> Summary {
         clip_warnings: clips.iter().filter_map(|c| c.warning()).collect(),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dataset::{Manifest, Trial};
+
+    fn dataset() -> Dataset {
+        let manifest: Manifest = serde_json::from_str(
+            r#"{"format": "wbv-dataset/1", "name": "t", "sample_rate_hz": 4.0,
+                "units": "m/s^2", "input": "seat", "channels": ["seat", "head"],
+                "excitation": {"kind": "sine"}, "filtered": null,
+                "subjects": [{"id": "A", "mass_kg": 70.0}, {"id": "B", "mass_kg": 80.0}],
+                "trials": [{"subject": "A", "trial": 1, "file": "a.csv"},
+                           {"subject": "A", "trial": 2, "file": "b.csv"}]}"#,
+        )
+        .unwrap();
+        let trial = |n: u32, seat: Vec<f64>, head: Vec<f64>| Trial {
+            subject: "A".into(),
+            trial: n,
+            t0_s: 0.0,
+            channels: vec![seat, head],
+        };
+        Dataset {
+            manifest,
+            trials: vec![
+                trial(1, vec![3.0, -4.0], vec![0.0, 1.0]),
+                // The head sits at -2 for 4 samples: a rail.
+                trial(2, vec![0.0; 6], vec![1.0, -2.0, -2.0, -2.0, -2.0, 0.5]),
+            ],
+        }
+    }
+
+    #[test]
+    fn summary_counts_and_levels() {
+        let s = summary(&dataset());
+        assert_eq!(s.subjects[0].trials, 2);
+        assert_eq!(s.subjects[1].trials, 0);
+        assert_eq!(s.duration_s, Span { min: 0.5, max: 1.5 });
+        assert_eq!(s.trials[1].samples, 6);
+        // seat: sqrt((9 + 16) / 8); head: sqrt((0 + 1 + 1 + 4 * 4 + 0.25) / 8).
+        assert_eq!(s.channels[0].rms, (25.0f64 / 8.0).sqrt());
+        assert_eq!(s.channels[0].peak, 4.0);
+        assert_eq!(s.channels[1].rms, (18.25f64 / 8.0).sqrt());
+        assert_eq!(s.channels[1].peak, 2.0);
+        assert_eq!(s.channels[0].clipped_samples, 0);
+        assert_eq!(s.channels[1].clipped_samples, 4);
+        assert_eq!(
+            (s.trials[0].clipped_samples, s.trials[1].clipped_samples),
+            (0, 4)
+        );
+        assert_eq!(s.clip_warnings.len(), 1);
+        assert_eq!(
+            (
+                s.clip_warnings[0].trial,
+                s.clip_warnings[0].channel.as_str()
+            ),
+            (2, "head")
+        );
+    }
+}
