@@ -411,7 +411,7 @@ fn missing_trial_file_is_an_error_naming_it() {
         &err,
         &dir.path().join("S02_T01.csv"),
         None,
-        &["cannot open"],
+        &["cannot read"],
     );
 }
 
@@ -458,6 +458,18 @@ fn empty_file_is_an_error() {
         "",
         1,
         &["empty file, expected the header time_s,seat,trunk,head"],
+    );
+}
+
+#[test]
+fn byte_order_mark_is_an_error() {
+    csv_err(
+        &format!("\u{feff}{CSV}"),
+        1,
+        &[
+            "byte-order mark",
+            "expected the header time_s,seat,trunk,head",
+        ],
     );
 }
 

@@ -3,7 +3,7 @@
 
 use super::{Dataset, DatasetError, Manifest, Trial, TrialEntry, MANIFEST_FILE, TIME_COLUMN};
 use rayon::prelude::*;
-use std::fs::{self, File};
+use std::fs;
 use std::path::Path;
 
 /// Reads and checks `dir/manifest.json` alone (no trial file is opened).
@@ -42,7 +42,7 @@ fn csv_error(path: &Path, err: csv::Error) -> DatasetError {
 }
 
 fn next_record(
-    reader: &mut csv::Reader<File>,
+    reader: &mut csv::Reader<&[u8]>,
     record: &mut csv::ByteRecord,
     path: &Path,
 ) -> Result<bool, DatasetError> {
@@ -125,14 +125,27 @@ fn parse_cell(path: &Path, line: u64, column: &str, cell: &[u8]) -> Result<f64, 
 
 /// Parses one trial file; `path` is `dir/entry.file`.
 fn read_trial(path: &Path, manifest: &Manifest, entry: &TrialEntry) -> Result<Trial, DatasetError> {
-    let file = File::open(path).map_err(|e| DatasetError::io(path, "open", e))?;
+    let bytes = fs::read(path).map_err(|e| DatasetError::io(path, "read", e))?;
+    // The csv crate would drop a byte-order mark silently; the format's
+    // header is exactly `time_s,...` (the checker rejects a mark too).
+    if bytes.starts_with(b"\xEF\xBB\xBF") {
+        return Err(DatasetError::csv(
+            path,
+            1,
+            format!(
+                "starts with a UTF-8 byte-order mark, expected the header {TIME_COLUMN},{} \
+                 (save as UTF-8 without BOM)",
+                manifest.channels.join(",")
+            ),
+        ));
+    }
     // Plain comma-separated cells: quoting off, so a quoted number is
     // reported as not a number, as the format has no quoting.
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(false)
         .flexible(true)
         .quoting(false)
-        .from_reader(file);
+        .from_reader(bytes.as_slice());
     let mut record = csv::ByteRecord::new();
     if !next_record(&mut reader, &mut record, path)? {
         return Err(DatasetError::csv(
