@@ -127,7 +127,11 @@ pub const HEAD_PEAKS: usize = 3;
 /// model under the optimised conditions". Hann window, zero-padded to at
 /// least 16384 points, peaks between 0.5 and 20 Hz with a prominence of at
 /// least 5 % of the largest, the [`HEAD_PEAKS`] largest.
-pub fn head_peaks(plan: &FitPlan, view: &TargetView, fit: &TargetFit) -> Result<Vec<f64>, FitError> {
+pub fn head_peaks(
+    plan: &FitPlan,
+    view: &TargetView,
+    fit: &TargetFit,
+) -> Result<Vec<f64>, FitError> {
     let model = plan.model.build(view, fit.target)?;
     let mut values = model.values();
     for (name, v) in plan.free.iter().zip(&fit.best) {
@@ -159,7 +163,11 @@ pub fn head_peaks(plan: &FitPlan, view: &TargetView, fit: &TargetFit) -> Result<
     Ok(peaks.iter().map(|p| p.freq_hz).collect())
 }
 
-fn target_report(plan: &FitPlan, view: &TargetView, fit: &TargetFit) -> Result<TargetReport, FitError> {
+fn target_report(
+    plan: &FitPlan,
+    view: &TargetView,
+    fit: &TargetFit,
+) -> Result<TargetReport, FitError> {
     let channels = plan
         .objective
         .weights
@@ -178,7 +186,12 @@ fn target_report(plan: &FitPlan, view: &TargetView, fit: &TargetFit) -> Result<T
         .collect();
     Ok(TargetReport {
         trials: view.meta(fit.target)?.trials,
-        parameters: plan.free.iter().cloned().zip(fit.best.iter().copied()).collect(),
+        parameters: plan
+            .free
+            .iter()
+            .cloned()
+            .zip(fit.best.iter().copied())
+            .collect(),
         channels,
         objective: fit.score.objective,
         head_peaks_hz: head_peaks(plan, view, fit)?,
@@ -201,13 +214,18 @@ pub fn build(plan: &FitPlan, view: &TargetView, fits: &[TargetFit]) -> Result<Fi
             }
         }
     }
-    let population = population.ok_or_else(|| FitError::Targets("no population target was fitted".into()))?;
+    let population =
+        population.ok_or_else(|| FitError::Targets("no population target was fitted".into()))?;
     let subj: Vec<&TargetReport> = subjects.values().collect();
     let model = plan.model.build(view, fits[0].target)?;
     let mut parameters = BTreeMap::new();
     for (i, name) in plan.free.iter().enumerate() {
         let vals: Vec<f64> = subj.iter().map(|s| s.parameters[name]).collect();
-        let (mean, sd) = if vals.is_empty() { (f64::NAN, f64::NAN) } else { mean_sd(&vals) };
+        let (mean, sd) = if vals.is_empty() {
+            (f64::NAN, f64::NAN)
+        } else {
+            mean_sd(&vals)
+        };
         let unit = model.params[model.param_index(name)?].unit.clone();
         let d = plan.defaults[i];
         parameters.insert(
@@ -223,7 +241,10 @@ pub fn build(plan: &FitPlan, view: &TargetView, fits: &[TargetFit]) -> Result<Fi
     }
     let mut channels = BTreeMap::new();
     for (ch, _) in &plan.objective.weights {
-        let cp: Vec<f64> = subj.iter().map(|s| s.channels[ch].correlation_percent).collect();
+        let cp: Vec<f64> = subj
+            .iter()
+            .map(|s| s.channels[ch].correlation_percent)
+            .collect();
         let rm: Vec<f64> = subj.iter().map(|s| s.channels[ch].rmsd).collect();
         channels.insert(
             ch.clone(),
@@ -233,7 +254,11 @@ pub fn build(plan: &FitPlan, view: &TargetView, fits: &[TargetFit]) -> Result<Fi
                     cp.iter().cloned().fold(f64::INFINITY, f64::min),
                     cp.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
                 ],
-                rmsd_mean: if rm.is_empty() { f64::NAN } else { mean_sd(&rm).0 },
+                rmsd_mean: if rm.is_empty() {
+                    f64::NAN
+                } else {
+                    mean_sd(&rm).0
+                },
             },
         );
     }
@@ -250,8 +275,16 @@ pub fn build(plan: &FitPlan, view: &TargetView, fits: &[TargetFit]) -> Result<Fi
                         .min_by(|a, b| (a - p).abs().total_cmp(&(b - p).abs()))
                 })
                 .collect();
-            let (mean, sd) = if near.is_empty() { (f64::NAN, f64::NAN) } else { mean_sd(&near) };
-            Resonance { population: p, mean, sd }
+            let (mean, sd) = if near.is_empty() {
+                (f64::NAN, f64::NAN)
+            } else {
+                mean_sd(&near)
+            };
+            Resonance {
+                population: p,
+                mean,
+                sd,
+            }
         })
         .collect();
     let evaluations = fits.iter().map(|f| f.evaluations).sum();
@@ -275,28 +308,74 @@ impl FitReport {
     /// The report as a readable table.
     pub fn to_table(&self) -> String {
         let mut s = String::new();
-        let _ = writeln!(s, "model {} on dataset {} ({} subjects)", self.model, self.dataset, self.subjects.len());
+        let _ = writeln!(
+            s,
+            "model {} on dataset {} ({} subjects)",
+            self.model,
+            self.dataset,
+            self.subjects.len()
+        );
         let _ = writeln!(s, "  {}", self.citation);
-        let _ = writeln!(s, "\n{:<14} {:>12} {:>12} {:>10}  unit", "parameter", "population", "mean", "sd");
+        let _ = writeln!(
+            s,
+            "\n{:<14} {:>12} {:>12} {:>10}  unit",
+            "parameter", "population", "mean", "sd"
+        );
         for (name, p) in &self.parameters {
-            let _ = writeln!(s, "{:<14} {:>12.4} {:>12.4} {:>10.4}  {}", name, p.population, p.mean, p.sd, p.unit);
+            let _ = writeln!(
+                s,
+                "{:<14} {:>12.4} {:>12.4} {:>10.4}  {}",
+                name, p.population, p.mean, p.sd, p.unit
+            );
         }
-        let _ = writeln!(s, "\n{:<14} {:>12} {:>24} {:>10}", "channel", "population %", "subjects % (min–max)", "RMSD mean");
+        let _ = writeln!(
+            s,
+            "\n{:<14} {:>12} {:>24} {:>10}",
+            "channel", "population %", "subjects % (min–max)", "RMSD mean"
+        );
         for (ch, c) in &self.channels {
             let _ = writeln!(
                 s,
                 "{:<14} {:>12.2} {:>11.2} – {:<10.2} {:>10.3}",
-                ch, c.population_correlation_percent, c.correlation_percent_range[0], c.correlation_percent_range[1], c.rmsd_mean
+                ch,
+                c.population_correlation_percent,
+                c.correlation_percent_range[0],
+                c.correlation_percent_range[1],
+                c.rmsd_mean
             );
         }
-        let _ = writeln!(s, "\nhead resonances (FFT of the fitted model's head response)");
+        let _ = writeln!(
+            s,
+            "\nhead resonances (FFT of the fitted model's head response)"
+        );
         for r in &self.head_resonances_hz {
-            let _ = writeln!(s, "  {:>6.2} Hz population, {:.2} ± {:.2} Hz across subjects", r.population, r.mean, r.sd);
+            let _ = writeln!(
+                s,
+                "  {:>6.2} Hz population, {:.2} ± {:.2} Hz across subjects",
+                r.population, r.mean, r.sd
+            );
         }
-        let _ = writeln!(s, "\n{:<8} {}", "subject", self.parameters.keys().map(|k| format!("{k:>11}")).collect::<String>() + "  correlation %");
+        let _ = writeln!(
+            s,
+            "\n{:<8} {}",
+            "subject",
+            self.parameters
+                .keys()
+                .map(|k| format!("{k:>11}"))
+                .collect::<String>()
+                + "  correlation %"
+        );
         for (id, t) in &self.subjects {
-            let params: String = t.parameters.values().map(|v| format!("{v:>11.1}")).collect();
-            let corr: Vec<String> = t.channels.iter().map(|(c, f)| format!("{c} {:.1}", f.correlation_percent)).collect();
+            let params: String = t
+                .parameters
+                .values()
+                .map(|v| format!("{v:>11.1}"))
+                .collect();
+            let corr: Vec<String> = t
+                .channels
+                .iter()
+                .map(|(c, f)| format!("{c} {:.1}", f.correlation_percent))
+                .collect();
             let _ = writeln!(s, "{:<8} {}  {}", id, params, corr.join(", "));
         }
         let _ = writeln!(s, "\nmodel evaluations: {}", self.evaluations);

@@ -4,6 +4,10 @@
 //! in place ([`TargetView`]).
 
 use super::FitError;
+use crate::dataset::{Dataset, Subject};
+use crate::model::anthropometry::segments_for;
+use crate::preprocess::average::Average;
+use crate::preprocess::{AlignedTrial, Preprocessed};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -203,5 +207,127 @@ impl<'a> TargetView<'a> {
     /// Index of the output channel called `name`.
     pub fn channel(&self, name: &str) -> Option<usize> {
         self.index.channels.iter().position(|c| c == name)
+    }
+}
+
+impl TargetStore {
+    /// The fit targets of a preprocessed dataset: the population average
+    /// first, then each subject's average, then (with `trials`) every
+    /// single trial. Outputs are every channel but the input; averages
+    /// carry their standard errors, single trials zeros. Segment masses
+    /// come from the manifest or Winter's table; the population's are the
+    /// subjects' means.
+    pub fn from_preprocessed(
+        ds: &Dataset,
+        pre: &Preprocessed,
+        trials: bool,
+    ) -> Result<Self, FitError> {
+        let outputs: Vec<usize> = (0..pre.channels.len())
+            .filter(|&c| c != pre.input)
+            .collect();
+        let mut store = TargetStore::new(
+            &ds.manifest.name,
+            pre.fs_hz,
+            pre.time_s.first().copied().unwrap_or(0.0),
+            &pre.channels[pre.input],
+            outputs.iter().map(|&c| pre.channels[c].clone()).collect(),
+        );
+        let subject = |id: &str| ds.manifest.subjects.iter().find(|s| s.id == id);
+        let peak = |t: &AlignedTrial| {
+            t.channels[pre.input]
+                .iter()
+                .fold(0.0f64, |m, v| m.max(v.abs()))
+        };
+        let peak_of = |id: Option<&str>| {
+            let p: Vec<f64> = pre
+                .trials
+                .iter()
+                .filter(|t| id.is_none_or(|id| t.subject == id))
+                .map(peak)
+                .collect();
+            p.iter().sum::<f64>() / p.len().max(1) as f64
+        };
+        let from_average = |meta: TargetMeta, avg: &Average| TargetSeries {
+            meta,
+            input: avg.channels[pre.input].mean.clone(),
+            outputs: outputs
+                .iter()
+                .map(|&c| avg.channels[c].mean.clone())
+                .collect(),
+            se: outputs
+                .iter()
+                .map(|&c| avg.channels[c].se.clone())
+                .collect(),
+        };
+        let subjects: Vec<&Subject> = pre
+            .subjects
+            .iter()
+            .filter_map(|s| subject(&s.subject))
+            .collect();
+        let mut seg_mean: BTreeMap<String, f64> = BTreeMap::new();
+        for s in &subjects {
+            for (k, v) in segments_for(s) {
+                *seg_mean.entry(k).or_default() += v / subjects.len() as f64;
+            }
+        }
+        let meta =
+            |id: &str, kind, subject: Option<&Subject>, n: usize, peak_input: f64| TargetMeta {
+                id: id.to_string(),
+                kind,
+                subject: subject.map(|s| s.id.clone()),
+                trials: n,
+                mass_kg: subject.map_or_else(
+                    || {
+                        subjects.iter().map(|s| s.mass_kg).sum::<f64>()
+                            / subjects.len().max(1) as f64
+                    },
+                    |s| s.mass_kg,
+                ),
+                segments_kg: subject.map_or_else(|| seg_mean.clone(), segments_for),
+                peak_input,
+                len: 0,
+                offset: 0,
+            };
+        store.push(from_average(
+            meta(
+                "population",
+                TargetKind::Population,
+                None,
+                pre.population.n_trials,
+                peak_of(None),
+            ),
+            &pre.population,
+        ))?;
+        for sa in &pre.subjects {
+            let s = subject(&sa.subject);
+            store.push(from_average(
+                meta(
+                    &sa.subject,
+                    TargetKind::Subject,
+                    s,
+                    sa.average.n_trials,
+                    peak_of(Some(&sa.subject)),
+                ),
+                &sa.average,
+            ))?;
+        }
+        if trials {
+            for t in &pre.trials {
+                let s = subject(&t.subject);
+                store.push(TargetSeries {
+                    meta: meta(
+                        &format!("{}/{}", t.subject, t.trial),
+                        TargetKind::Trial,
+                        s,
+                        1,
+                        peak(t),
+                    ),
+                    input: t.channels[pre.input].clone(),
+                    outputs: outputs.iter().map(|&c| t.channels[c].clone()).collect(),
+                    se: vec![vec![0.0; t.channels[pre.input].len()]; outputs.len()],
+                })?;
+            }
+        }
+        Ok(store)
     }
 }
