@@ -8,9 +8,12 @@
 //! - [`metrics`]: PCC, normalised RMSD, correlation percent.
 //! - [`model`]: lumped occupant models and the published model library.
 //! - [`sim`]: exact discretisation of linear models, nonlinear integration.
+//! - [`ipc`]: the process transport (shared-memory store, work protocol,
+//!   worker pool); the science above never depends on it.
 
 pub mod dataset;
 pub mod dsp;
+pub mod ipc;
 pub mod metrics;
 pub mod model;
 pub mod preprocess;

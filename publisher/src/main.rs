@@ -1,1 +1,64 @@
-fn main() {}
+//! `publisher`: puts one target store into the run's shared memory and keeps
+//! it available to workers that connect later.
+//!
+//! Started by the coordinator, which writes the store to its stdin
+//! (`biodyn::ipc::protocol::write_store`) and closes stdin to stop it.
+//! iceoryx2 delivers history to a late subscriber only when the publisher
+//! updates its connections, hence the polling loop (ICEORYX2.md).
+
+use std::process::ExitCode;
+use std::sync::atomic::Ordering;
+use std::time::Duration;
+
+use anyhow::Context;
+use biodyn::ipc::ports::StorePublisher;
+use biodyn::ipc::protocol::read_store;
+use biodyn::ipc::run::stdin_closed;
+use biodyn::ipc::RunSpec;
+use clap::Parser;
+
+/// Publishes a target store for the workers of one run.
+#[derive(Parser)]
+#[command(version)]
+struct Args {
+    /// iceoryx2 prefix of the run.
+    #[arg(long)]
+    prefix: String,
+    /// Number of worker slots the services are sized for.
+    #[arg(long, default_value_t = 8)]
+    capacity: usize,
+    /// Interval between connection updates for late workers, milliseconds.
+    #[arg(long, default_value_t = 10)]
+    poll_ms: u64,
+}
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("publisher: error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn run() -> anyhow::Result<ExitCode> {
+    let args = Args::parse();
+    let spec = RunSpec {
+        prefix: args.prefix,
+        capacity: args.capacity,
+    };
+    let (index, data) =
+        read_store(std::io::stdin().lock()).context("reading the target store from stdin")?;
+    let stop = stdin_closed();
+    let node = spec.node()?;
+    let publisher = StorePublisher::create(&node, &spec, index.len(), data.len())?;
+    publisher.publish(&index, &data)?;
+    drop((index, data));
+    let poll = Duration::from_millis(args.poll_ms);
+    while !stop.load(Ordering::Relaxed) {
+        publisher.update_connections()?;
+        std::thread::sleep(poll);
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,61 @@
+//! Process transport of the identification service: the coordinator hands
+//! opaque work items to worker processes and collects opaque results, while
+//! a publisher process shares the target store with all workers through
+//! iceoryx2 shared memory (zero-copy reads). The science never sees this
+//! module; it only provides the bytes.
+//!
+//! - [`protocol`]: message headers, [`PROTOCOL_VERSION`], validation.
+//! - [`run`]: per-run prefix, `Config`, node creation and dead-node cleanup.
+//! - [`ports`]: the run's services and wrappers around their ports.
+//! - [`pool`]: the coordinator's worker pool ([`Pool`]).
+//!
+//! Built on iceoryx2 0.10 (`shared/notes/ICEORYX2.md` lists the measured
+//! behaviour this design relies on).
+
+pub mod pool;
+pub mod ports;
+pub mod protocol;
+pub mod run;
+
+pub use pool::{Pool, PoolError, PoolOptions, Rejection};
+pub use protocol::{ProtocolError, PROTOCOL_VERSION};
+pub use run::RunSpec;
+
+/// A failure of the shared-memory transport.
+#[derive(Debug, thiserror::Error)]
+pub enum IpcError {
+    /// An iceoryx2 call failed.
+    #[error("iceoryx2: cannot {what}: {detail}")]
+    Iceoryx {
+        /// What was attempted.
+        what: String,
+        /// The iceoryx2 error.
+        detail: String,
+    },
+    /// A run prefix that iceoryx2 cannot use as a file-name prefix.
+    #[error("invalid run prefix '{0}': expected 1 to 64 characters of [A-Za-z0-9_]")]
+    Prefix(String),
+    /// A store of other sizes than the publisher was created for.
+    #[error("store has (index bytes, values) = {got:?}, the publisher was created for {expected:?}")]
+    StoreSize {
+        /// Sizes the publisher was created for.
+        expected: (u64, u64),
+        /// Sizes offered.
+        got: (u64, u64),
+    },
+    /// A message broke the protocol.
+    #[error(transparent)]
+    Protocol(#[from] ProtocolError),
+    /// The coordinator closed a request without answering it.
+    #[error("the coordinator closed the request without answering")]
+    Disconnected,
+}
+
+impl IpcError {
+    fn iceoryx(what: &str, detail: impl std::fmt::Debug) -> Self {
+        Self::Iceoryx {
+            what: what.to_string(),
+            detail: format!("{detail:?}"),
+        }
+    }
+}

@@ -1,0 +1,703 @@
+//! The coordinator's worker pool: spawns the publisher and the workers as
+//! child processes, hands out work items to whichever worker asks, collects
+//! the results in item order and survives the loss of workers.
+//!
+//! Workers pull: each request carries the previous result and asks for the
+//! next item, and the coordinator holds ("parks") the request until it has
+//! one. Because results are stored by item index, the output does not
+//! depend on the number of workers or on who computed what.
+
+use std::collections::VecDeque;
+use std::io;
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, ChildStdin, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use iceoryx2::identifiers::UniqueClientId;
+use iceoryx2::prelude::{ipc, Node};
+
+use super::ports::{respond, CoordinatorPorts, WorkRequest};
+use super::protocol::{
+    write_store, CoordinatorHeader, CoordinatorKind, ProtocolError, WorkerKind,
+};
+use super::{IpcError, RunSpec};
+
+/// How long the coordinator sleeps between checks when nothing happens;
+/// bounds the delay in noticing a dead child, a timeout or a cancellation.
+const TICK: Duration = Duration::from_millis(20);
+
+/// Settings of a [`Pool`].
+#[derive(Debug, Clone)]
+pub struct PoolOptions {
+    /// Number of worker processes (at least 1).
+    pub workers: usize,
+    /// Directory holding the `publisher` and `worker` binaries; `None`: the
+    /// directory of the running executable.
+    pub bin_dir: Option<PathBuf>,
+    /// iceoryx2 prefix of the run; `None`: unique to this process and moment.
+    pub prefix: Option<String>,
+    /// How long every worker may take to say hello.
+    pub startup_timeout: Duration,
+    /// How long one item may take before its worker counts as unresponsive.
+    pub item_timeout: Duration,
+    /// How long children get to exit on their own at shutdown before being killed.
+    pub shutdown_timeout: Duration,
+    /// Set to `true` (e.g. by a SIGINT handler) to abort a running `run`.
+    pub cancel: Option<Arc<AtomicBool>>,
+}
+
+impl Default for PoolOptions {
+    fn default() -> Self {
+        Self {
+            workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            bin_dir: None,
+            prefix: None,
+            startup_timeout: Duration::from_secs(30),
+            item_timeout: Duration::from_secs(600),
+            shutdown_timeout: Duration::from_secs(2),
+            cancel: None,
+        }
+    }
+}
+
+/// A failure of the pool.
+#[derive(Debug, thiserror::Error)]
+pub enum PoolError {
+    /// The transport failed.
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    /// `workers` was zero.
+    #[error("a pool needs at least one worker")]
+    NoWorkers,
+    /// The binaries' directory could not be determined.
+    #[error("cannot locate the directory of the running executable: {0}")]
+    BinDir(#[source] io::Error),
+    /// A child process could not be started.
+    #[error("cannot start {}: {source}", binary.display())]
+    Spawn {
+        /// Path of the binary.
+        binary: PathBuf,
+        /// The OS error.
+        source: io::Error,
+    },
+    /// The store could not be written to the publisher.
+    #[error("cannot hand the target store to the publisher (pid {pid}): {source}")]
+    SendStore {
+        /// Publisher pid.
+        pid: u32,
+        /// The pipe error.
+        source: io::Error,
+    },
+    /// The publisher exited while the pool was running.
+    #[error("the publisher (pid {pid}) exited with {status}")]
+    PublisherExited {
+        /// Publisher pid.
+        pid: u32,
+        /// Its exit status.
+        status: ExitStatus,
+    },
+    /// A worker exited before it said hello.
+    #[error("worker pid {pid} exited with {status} before it was ready")]
+    WorkerExited {
+        /// Worker pid.
+        pid: u32,
+        /// Its exit status.
+        status: ExitStatus,
+    },
+    /// A worker of this pool was refused (e.g. another protocol version).
+    #[error("worker pid {pid} was refused: {reason}")]
+    WorkerRefused {
+        /// Worker pid.
+        pid: u32,
+        /// Why.
+        reason: String,
+    },
+    /// Some workers did not say hello in time.
+    #[error("workers {missing:?} did not come up within {waited:?}")]
+    StartupTimeout {
+        /// Pids of the missing workers.
+        missing: Vec<u32>,
+        /// The startup timeout.
+        waited: Duration,
+    },
+    /// A worker held an item longer than the item timeout.
+    #[error("worker pid {pid} has not answered item id {item_id} for {waited:?}")]
+    Unresponsive {
+        /// Worker pid.
+        pid: u32,
+        /// Item id (not index: it may belong to an earlier, failed run).
+        item_id: u64,
+        /// The item timeout.
+        waited: Duration,
+    },
+    /// Every worker died with items left.
+    #[error("all workers are gone with {pending} items unfinished")]
+    AllWorkersLost {
+        /// Items without a result.
+        pending: usize,
+    },
+    /// The job of an item failed in the worker.
+    #[error("item {item} failed in worker pid {pid}: {message}")]
+    JobFailed {
+        /// Item index within the run.
+        item: usize,
+        /// Worker pid.
+        pid: u32,
+        /// The worker's error message.
+        message: String,
+    },
+    /// The run was cancelled through [`PoolOptions::cancel`].
+    #[error("cancelled")]
+    Cancelled,
+}
+
+/// A message the pool refused to fold in, kept for inspection.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Rejection {
+    /// Pid the sender gave.
+    pub pid: u32,
+    /// Item id the message named.
+    pub item_id: u64,
+    /// Why it was rejected.
+    pub reason: String,
+}
+
+/// A connected client (worker) as the coordinator sees it.
+struct Peer {
+    origin: UniqueClientId,
+    pid: u32,
+    /// Its open request, waiting for an item.
+    parked: Option<WorkRequest>,
+    /// Item id it works on and since when.
+    assigned: Option<(u64, Instant)>,
+    /// Refused: every further request is refused too.
+    refused: bool,
+}
+
+/// A spawned child and the pipe whose closing tells it to stop.
+struct Proc {
+    child: Child,
+    stdin: Option<ChildStdin>,
+    exited: Option<ExitStatus>,
+}
+
+impl Proc {
+    fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// Exit status once the child has exited (checked without blocking).
+    fn poll(&mut self) -> Option<ExitStatus> {
+        if self.exited.is_none() {
+            self.exited = self.child.try_wait().ok().flatten();
+        }
+        self.exited
+    }
+}
+
+/// The items of one `run` and what has come back.
+struct Round<'a> {
+    /// Item id of item 0; ids are unique over the pool's life, so a late
+    /// result of an earlier run is never taken for one of this run.
+    base: u64,
+    items: &'a [Vec<u8>],
+    results: Vec<Option<Vec<u8>>>,
+    queue: VecDeque<usize>,
+    done: usize,
+}
+
+impl Round<'_> {
+    fn index_of(&self, item_id: u64) -> Option<usize> {
+        let index = usize::try_from(item_id.checked_sub(self.base)?).ok()?;
+        (index < self.items.len()).then_some(index)
+    }
+}
+
+/// A running publisher and set of workers serving one target store.
+///
+/// Dropping the pool stops the children and removes the run's shared memory.
+pub struct Pool {
+    // Field order is drop order: requests before ports before the node.
+    peers: Vec<Peer>,
+    ports: CoordinatorPorts,
+    _node: Node<ipc::Service>,
+    spec: RunSpec,
+    options: PoolOptions,
+    publisher: Proc,
+    workers: Vec<Proc>,
+    next_item_id: u64,
+    rejections: Vec<Rejection>,
+    // Last: its drop runs after the node is gone.
+    _leftovers: Leftovers,
+}
+
+/// Removes the run's remaining shared memory once every port and node of
+/// the pool has been dropped.
+struct Leftovers(RunSpec);
+
+impl Drop for Leftovers {
+    fn drop(&mut self) {
+        match self.0.remove_leftovers() {
+            Ok(true) => {}
+            Ok(false) => eprintln!(
+                "coordinator: nodes of run {} are still alive; its shared memory stays",
+                self.0.prefix
+            ),
+            Err(e) => eprintln!("coordinator: cleaning up run {}: {e}", self.0.prefix),
+        }
+    }
+}
+
+fn bin_dir(options: &PoolOptions) -> Result<PathBuf, PoolError> {
+    if let Some(dir) = &options.bin_dir {
+        return Ok(dir.clone());
+    }
+    let exe = std::env::current_exe().map_err(PoolError::BinDir)?;
+    exe.parent().map(Path::to_path_buf).ok_or_else(|| {
+        PoolError::BinDir(io::Error::new(
+            io::ErrorKind::NotFound,
+            format!("{} has no parent directory", exe.display()),
+        ))
+    })
+}
+
+fn spawn(binary: PathBuf, spec: &RunSpec) -> Result<Proc, PoolError> {
+    let mut child = Command::new(&binary)
+        .arg("--prefix")
+        .arg(&spec.prefix)
+        .arg("--capacity")
+        .arg(spec.capacity.to_string())
+        .stdin(Stdio::piped())
+        // Own process group: a terminal's Ctrl-C reaches only the
+        // coordinator, which then stops the children in order.
+        .process_group(0)
+        .spawn()
+        .map_err(|source| PoolError::Spawn {
+            binary: binary.clone(),
+            source,
+        })?;
+    let stdin = child.stdin.take();
+    Ok(Proc {
+        child,
+        stdin,
+        exited: None,
+    })
+}
+
+impl Pool {
+    /// Starts the publisher with the store `(index, data)` and the workers,
+    /// and returns once every worker has the store and has said hello.
+    pub fn start(options: PoolOptions, store: (Vec<u8>, Vec<f64>)) -> Result<Self, PoolError> {
+        if options.workers == 0 {
+            return Err(PoolError::NoWorkers);
+        }
+        let spec = match &options.prefix {
+            Some(prefix) => RunSpec {
+                prefix: prefix.clone(),
+                capacity: options.workers,
+            },
+            None => RunSpec::unique(options.workers),
+        };
+        let dir = bin_dir(&options)?;
+        for stale in RunSpec::stale_runs() {
+            // Best effort: a run that cannot be removed now is tried next time.
+            let _ = stale.remove_leftovers();
+        }
+        // Declared before the node, so dropped after it on an early error.
+        let leftovers = Leftovers(spec.clone());
+        let node = spec.node()?;
+        // A crashed earlier run with this very prefix may have left nodes behind.
+        spec.cleanup_dead_nodes()?;
+        let ports = CoordinatorPorts::create(&node, &spec)?;
+        let mut publisher = spawn(dir.join("publisher"), &spec)?;
+        let mut pool = Self {
+            peers: Vec::new(),
+            ports,
+            _node: node,
+            spec,
+            publisher: Proc {
+                child: publisher.child,
+                stdin: None,
+                exited: None,
+            },
+            workers: Vec::new(),
+            next_item_id: 1,
+            rejections: Vec::new(),
+            _leftovers: leftovers,
+            options,
+        };
+        // From here on, an error drops the pool, which stops what was started.
+        if let Some(mut stdin) = publisher.stdin.take() {
+            write_store(&mut stdin, &store.0, &store.1).map_err(|source| PoolError::SendStore {
+                pid: pool.publisher.pid(),
+                source,
+            })?;
+            pool.publisher.stdin = Some(stdin);
+        }
+        drop(store);
+        for _ in 0..pool.options.workers {
+            let worker = spawn(dir.join("worker"), &pool.spec)?;
+            pool.workers.push(worker);
+        }
+        pool.await_hellos()?;
+        Ok(pool)
+    }
+
+    /// The run's iceoryx2 identity (prefix and capacity).
+    pub fn spec(&self) -> &RunSpec {
+        &self.spec
+    }
+
+    /// Pids of the worker processes this pool spawned.
+    pub fn worker_pids(&self) -> Vec<u32> {
+        self.workers.iter().map(Proc::pid).collect()
+    }
+
+    /// Pid of the publisher process.
+    pub fn publisher_pid(&self) -> u32 {
+        self.publisher.pid()
+    }
+
+    /// Messages rejected so far (also logged to stderr).
+    pub fn rejections(&self) -> &[Rejection] {
+        &self.rejections
+    }
+
+    /// Computes every item on the workers; returns the results in item order.
+    ///
+    /// `progress(done, total)` is called at the start and after each result.
+    pub fn run(
+        &mut self,
+        items: Vec<Vec<u8>>,
+        progress: &dyn Fn(usize, usize),
+    ) -> Result<Vec<Vec<u8>>, PoolError> {
+        let total = items.len();
+        let mut round = Round {
+            base: self.next_item_id,
+            items: &items,
+            results: vec![None; total],
+            queue: (0..total).collect(),
+            done: 0,
+        };
+        self.next_item_id += total as u64;
+        progress(0, total);
+        while round.done < total {
+            if self
+                .options
+                .cancel
+                .as_ref()
+                .is_some_and(|c| c.load(Ordering::Relaxed))
+            {
+                return Err(PoolError::Cancelled);
+            }
+            self.reap_children(Some(&mut round))?;
+            let before = round.done;
+            self.serve(Some(&mut round))?;
+            if round.done > before {
+                progress(round.done, total);
+            }
+            if round.done == total {
+                break;
+            }
+            self.dispatch(&mut round)?;
+            self.check_timeouts()?;
+            self.ports.wait(TICK)?;
+        }
+        // Every slot was filled before `done` reached `total`.
+        Ok(round.results.into_iter().flatten().collect())
+    }
+
+    /// Waits until every spawned worker has said hello.
+    fn await_hellos(&mut self) -> Result<(), PoolError> {
+        let start = Instant::now();
+        loop {
+            self.serve(None)?;
+            for worker in &mut self.workers {
+                if let Some(status) = worker.poll() {
+                    return Err(PoolError::WorkerExited {
+                        pid: worker.child.id(),
+                        status,
+                    });
+                }
+            }
+            self.reap_children(None)?;
+            let missing: Vec<u32> = self
+                .workers
+                .iter()
+                .map(Proc::pid)
+                .filter(|pid| !self.peers.iter().any(|p| p.pid == *pid && !p.refused))
+                .collect();
+            if missing.is_empty() {
+                return Ok(());
+            }
+            if start.elapsed() > self.options.startup_timeout {
+                return Err(PoolError::StartupTimeout {
+                    missing,
+                    waited: self.options.startup_timeout,
+                });
+            }
+            self.ports.wait(TICK)?;
+        }
+    }
+
+    /// Handles every request that has arrived.
+    fn serve(&mut self, mut round: Option<&mut Round>) -> Result<(), PoolError> {
+        while let Some(request) = self.ports.receive()? {
+            self.handle(request, round.as_deref_mut())?;
+        }
+        Ok(())
+    }
+
+    fn handle(&mut self, request: WorkRequest, round: Option<&mut Round>) -> Result<(), PoolError> {
+        let header = *request.user_header();
+        let origin = request.origin();
+        let known = self.peers.iter().position(|p| p.origin == origin);
+        let pid = known.map_or(header.pid, |i| self.peers[i].pid);
+        if known.is_some_and(|i| self.peers[i].refused) {
+            return self.refuse(&request, None, pid, header.item_id, "refused earlier");
+        }
+        let kind = match header.decode(request.payload()) {
+            Ok(kind) => kind,
+            Err(e @ ProtocolError::Version { .. }) => {
+                let reason = format!("worker pid {pid}: {e}");
+                self.refuse(&request, known, pid, header.item_id, &reason)?;
+                return if self.is_our_worker(pid) {
+                    Err(PoolError::WorkerRefused { pid, reason })
+                } else {
+                    Ok(())
+                };
+            }
+            Err(e) => {
+                let reason = format!("undecodable message: {e}");
+                return self.refuse(&request, known, pid, header.item_id, &reason);
+            }
+        };
+        let slot = match (kind, known) {
+            (WorkerKind::Hello, Some(i)) => {
+                let reason = "second hello from a connected worker";
+                return self.refuse(&request, Some(i), pid, header.item_id, reason);
+            }
+            (WorkerKind::Hello, None) => {
+                self.peers.push(Peer {
+                    origin,
+                    pid,
+                    parked: Some(request),
+                    assigned: None,
+                    refused: false,
+                });
+                return Ok(());
+            }
+            (_, None) => {
+                let reason = "message from a worker that never said hello";
+                return self.refuse(&request, None, pid, header.item_id, reason);
+            }
+            (_, Some(i)) => i,
+        };
+        if self.peers[slot].assigned.map(|(id, _)| id) != Some(header.item_id) {
+            let reason = format!("item id {} is not assigned to this worker", header.item_id);
+            return self.refuse(&request, Some(slot), pid, header.item_id, &reason);
+        }
+        let index = round.as_ref().and_then(|r| r.index_of(header.item_id));
+        let failure = (kind == WorkerKind::Failed)
+            .then(|| String::from_utf8_lossy(request.payload()).into_owned());
+        if let (Some(round), Some(index), None) = (round, index, &failure) {
+            if round.results[index].is_none() {
+                round.results[index] = Some(request.payload().to_vec());
+                round.done += 1;
+            }
+        }
+        // Without a current index, the item belonged to a run that ended
+        // with an error: the late answer is dropped, the worker kept.
+        let peer = &mut self.peers[slot];
+        peer.assigned = None;
+        peer.parked = Some(request);
+        match (index, failure) {
+            (Some(item), Some(message)) => Err(PoolError::JobFailed { item, pid, message }),
+            _ => Ok(()),
+        }
+    }
+
+    fn is_our_worker(&self, pid: u32) -> bool {
+        self.workers.iter().any(|w| w.pid() == pid)
+    }
+
+    /// Logs and records a rejected message, answers it with `Refused` and
+    /// drops the sender from the pool; its item (if any) goes back to
+    /// the queue when the round notices (see `requeue_lost`).
+    fn refuse(
+        &mut self,
+        request: &WorkRequest,
+        slot: Option<usize>,
+        pid: u32,
+        item_id: u64,
+        reason: &str,
+    ) -> Result<(), PoolError> {
+        eprintln!("coordinator: rejected a message from worker pid {pid}: {reason}");
+        self.rejections.push(Rejection {
+            pid,
+            item_id,
+            reason: reason.to_string(),
+        });
+        let header = CoordinatorHeader::new(CoordinatorKind::Refused, 0, reason.len());
+        respond(request, header, reason.as_bytes())?;
+        self.ports.wake_workers()?;
+        match slot {
+            Some(i) => self.peers[i].refused = true,
+            None => self.peers.push(Peer {
+                origin: request.origin(),
+                pid,
+                parked: None,
+                assigned: None,
+                refused: true,
+            }),
+        }
+        Ok(())
+    }
+
+    /// Hands queued items to workers with a parked request.
+    fn dispatch(&mut self, round: &mut Round) -> Result<(), PoolError> {
+        requeue_lost(&mut self.peers, round);
+        let mut sent = false;
+        for peer in &mut self.peers {
+            if peer.refused || peer.assigned.is_some() || peer.parked.is_none() {
+                continue;
+            }
+            let Some(index) = round.queue.pop_front() else {
+                break;
+            };
+            let Some(request) = peer.parked.take() else {
+                continue;
+            };
+            let item = &round.items[index];
+            let header =
+                CoordinatorHeader::new(CoordinatorKind::Item, round.base + index as u64, item.len());
+            match respond(&request, header, item) {
+                Ok(()) => {
+                    peer.assigned = Some((header.item_id, Instant::now()));
+                    sent = true;
+                }
+                Err(e) => {
+                    // The worker went away between asking and our answer.
+                    eprintln!("coordinator: cannot send item {index} to worker pid {}: {e}", peer.pid);
+                    round.queue.push_front(index);
+                    peer.refused = true;
+                }
+            }
+        }
+        if sent {
+            self.ports.wake_workers()?;
+        }
+        Ok(())
+    }
+
+    /// Notices exited children; their items go back to the queue.
+    fn reap_children(&mut self, round: Option<&mut Round>) -> Result<(), PoolError> {
+        if let Some(status) = self.publisher.poll() {
+            return Err(PoolError::PublisherExited {
+                pid: self.publisher.pid(),
+                status,
+            });
+        }
+        for worker in &mut self.workers {
+            let was_running = worker.exited.is_none();
+            if worker.poll().is_some() && was_running {
+                let pid = worker.pid();
+                for peer in self.peers.iter_mut().filter(|p| p.pid == pid) {
+                    // A refused peer's process exiting is expected.
+                    if !peer.refused {
+                        eprintln!(
+                            "coordinator: worker pid {pid} exited ({}); its work goes to the others",
+                            worker.exited.map_or(String::new(), |s| s.to_string())
+                        );
+                    }
+                    peer.refused = true;
+                    peer.parked = None;
+                }
+            }
+        }
+        if let Some(round) = round {
+            requeue_lost(&mut self.peers, round);
+            let alive = self.peers.iter().any(|p| !p.refused);
+            if !alive && round.done < round.items.len() {
+                return Err(PoolError::AllWorkersLost {
+                    pending: round.items.len() - round.done,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    fn check_timeouts(&self) -> Result<(), PoolError> {
+        for peer in &self.peers {
+            if let Some((item_id, since)) = peer.assigned {
+                if since.elapsed() > self.options.item_timeout {
+                    return Err(PoolError::Unresponsive {
+                        pid: peer.pid,
+                        item_id,
+                        waited: self.options.item_timeout,
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Stops the children: `Done` to waiting workers, closed stdin pipes,
+    /// then SIGKILL after the shutdown timeout, then removal of what killed
+    /// children left in shared memory.
+    fn shutdown(&mut self) {
+        for peer in &mut self.peers {
+            if let Some(request) = peer.parked.take() {
+                let header = CoordinatorHeader::new(CoordinatorKind::Done, 0, 0);
+                // A worker that is gone needs no goodbye.
+                let _ = respond(&request, header, &[]);
+            }
+        }
+        let _ = self.ports.wake_workers();
+        self.peers.clear();
+        let procs: Vec<&mut Proc> = std::iter::once(&mut self.publisher)
+            .chain(self.workers.iter_mut())
+            .collect();
+        let deadline = Instant::now() + self.options.shutdown_timeout;
+        let mut procs = procs;
+        for proc in &mut procs {
+            proc.stdin = None;
+        }
+        while Instant::now() < deadline && procs.iter_mut().any(|p| p.poll().is_none()) {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let mut killed = false;
+        for proc in &mut procs {
+            if proc.poll().is_none() {
+                let _ = proc.child.kill();
+                let _ = proc.child.wait();
+                killed = true;
+            }
+        }
+        if killed {
+            if let Err(e) = self.spec.cleanup_dead_nodes() {
+                eprintln!("coordinator: cleaning up killed children: {e}");
+            }
+        }
+    }
+}
+
+/// Puts items of peers that were dropped back at the front of the queue.
+fn requeue_lost(peers: &mut [Peer], round: &mut Round) {
+    for peer in peers.iter_mut().filter(|p| p.refused) {
+        if let Some((id, _)) = peer.assigned.take() {
+            if let Some(index) = round.index_of(id).filter(|&i| round.results[i].is_none()) {
+                round.queue.push_front(index);
+            }
+        }
+    }
+}
+
+impl Drop for Pool {
+    fn drop(&mut self) {
+        self.shutdown();
+    }
+}
