@@ -27,11 +27,21 @@ fn shutdown_leaves_no_shared_memory_and_no_children() {
     let store = store(1_000);
     let pool = Pool::start(options(2), store).unwrap();
     let prefix = pool.spec().prefix.clone();
-    let pids: Vec<u32> = pool.worker_pids().into_iter().chain([pool.publisher_pid()]).collect();
-    assert!(!leftovers(&prefix).is_empty(), "the run should have files while it lives");
+    let pids: Vec<u32> = pool
+        .worker_pids()
+        .into_iter()
+        .chain([pool.publisher_pid()])
+        .collect();
+    assert!(
+        !leftovers(&prefix).is_empty(),
+        "the run should have files while it lives"
+    );
     drop(pool);
     assert_eq!(leftovers(&prefix), Vec::<std::path::PathBuf>::new());
     for pid in pids {
-        assert!(!std::path::Path::new(&format!("/proc/{pid}")).exists(), "pid {pid} still runs");
+        assert!(
+            !std::path::Path::new(&format!("/proc/{pid}")).exists(),
+            "pid {pid} still runs"
+        );
     }
 }

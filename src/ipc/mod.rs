@@ -36,7 +36,9 @@ pub enum IpcError {
     #[error("invalid run prefix '{0}': expected 1 to 64 characters of [A-Za-z0-9_]")]
     Prefix(String),
     /// A store of other sizes than the publisher was created for.
-    #[error("store has (index bytes, values) = {got:?}, the publisher was created for {expected:?}")]
+    #[error(
+        "store has (index bytes, values) = {got:?}, the publisher was created for {expected:?}"
+    )]
     StoreSize {
         /// Sizes the publisher was created for.
         expected: (u64, u64),

@@ -20,9 +20,7 @@ use iceoryx2::identifiers::UniqueClientId;
 use iceoryx2::prelude::{ipc, Node};
 
 use super::ports::{respond, CoordinatorPorts, WorkRequest};
-use super::protocol::{
-    write_store, CoordinatorHeader, CoordinatorKind, ProtocolError, WorkerKind,
-};
+use super::protocol::{write_store, CoordinatorHeader, CoordinatorKind, ProtocolError, WorkerKind};
 use super::{IpcError, RunSpec};
 
 /// How long the coordinator sleeps between checks when nothing happens;
@@ -496,11 +494,14 @@ impl Pool {
             }
             (_, Some(i)) => i,
         };
+        let index = round.as_ref().and_then(|r| r.index_of(header.item_id));
         if self.peers[slot].assigned.map(|(id, _)| id) != Some(header.item_id) {
-            let reason = format!("item id {} is not assigned to this worker", header.item_id);
+            let reason = match index {
+                Some(_) => format!("item id {} is not assigned to this worker", header.item_id),
+                None => format!("unknown item id {}", header.item_id),
+            };
             return self.refuse(&request, Some(slot), pid, header.item_id, &reason);
         }
-        let index = round.as_ref().and_then(|r| r.index_of(header.item_id));
         let failure = (kind == WorkerKind::Failed)
             .then(|| String::from_utf8_lossy(request.payload()).into_owned());
         if let (Some(round), Some(index), None) = (round, index, &failure) {
@@ -572,8 +573,11 @@ impl Pool {
                 continue;
             };
             let item = &round.items[index];
-            let header =
-                CoordinatorHeader::new(CoordinatorKind::Item, round.base + index as u64, item.len());
+            let header = CoordinatorHeader::new(
+                CoordinatorKind::Item,
+                round.base + index as u64,
+                item.len(),
+            );
             match respond(&request, header, item) {
                 Ok(()) => {
                     peer.assigned = Some((header.item_id, Instant::now()));
@@ -581,7 +585,10 @@ impl Pool {
                 }
                 Err(e) => {
                     // The worker went away between asking and our answer.
-                    eprintln!("coordinator: cannot send item {index} to worker pid {}: {e}", peer.pid);
+                    eprintln!(
+                        "coordinator: cannot send item {index} to worker pid {}: {e}",
+                        peer.pid
+                    );
                     round.queue.push_front(index);
                     peer.refused = true;
                 }

@@ -36,7 +36,8 @@ const INITIAL_WORK_SLICE: usize = 64 * 1024;
 /// A request as the coordinator holds it until it answers.
 pub type WorkRequest = ActiveRequest<ipc::Service, [u8], WorkerHeader, [u8], CoordinatorHeader>;
 type WorkPending = PendingResponse<ipc::Service, [u8], WorkerHeader, [u8], CoordinatorHeader>;
-type WorkService = request_response::PortFactory<ipc::Service, [u8], WorkerHeader, [u8], CoordinatorHeader>;
+type WorkService =
+    request_response::PortFactory<ipc::Service, [u8], WorkerHeader, [u8], CoordinatorHeader>;
 
 fn name(service: &str) -> Result<ServiceName, IpcError> {
     ServiceName::new(service).map_err(|e| IpcError::iceoryx("service name", e))
@@ -129,7 +130,13 @@ impl StorePublisher {
             .map_err(|e| IpcError::iceoryx("loan store sample", e))?;
         *sample.user_header_mut() = self.header;
         let words = packed.len();
-        let sample = sample.write_from_fn(|i| if i < words { packed[i] } else { data[i - words] });
+        let sample = sample.write_from_fn(|i| {
+            if i < words {
+                packed[i]
+            } else {
+                data[i - words]
+            }
+        });
         sample
             .send()
             .map_err(|e| IpcError::iceoryx("send store", e))?;
@@ -334,6 +341,8 @@ impl WorkerPorts {
                 // this check (ICEORYX2.md): look once more before giving up.
                 return match take_reply(&pending)? {
                     Some(reply) => Ok(Some(reply)),
+                    // A coordinator that is stopping may close requests.
+                    None if !keep_waiting() => Ok(None),
                     None => Err(IpcError::Disconnected),
                 };
             }

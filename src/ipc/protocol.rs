@@ -350,8 +350,14 @@ mod tests {
         header.version = PROTOCOL_VERSION + 1;
         let err = header.decode(&[]).unwrap_err();
         let text = err.to_string();
-        assert!(text.contains(&format!("version {}", PROTOCOL_VERSION + 1)), "{text}");
-        assert!(text.contains(&format!("version {PROTOCOL_VERSION}")), "{text}");
+        assert!(
+            text.contains(&format!("version {}", PROTOCOL_VERSION + 1)),
+            "{text}"
+        );
+        assert!(
+            text.contains(&format!("version {PROTOCOL_VERSION}")),
+            "{text}"
+        );
     }
 
     #[test]

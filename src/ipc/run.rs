@@ -186,9 +186,16 @@ mod tests {
     #[test]
     fn stale_prefix_needs_the_pattern_and_a_dead_pid() {
         let me = std::process::id();
-        assert_eq!(stale_prefix(&format!("bd{me}t5_x")), None, "own pid is alive");
+        assert_eq!(
+            stale_prefix(&format!("bd{me}t5_x")),
+            None,
+            "own pid is alive"
+        );
         // Linux pids stay below 2^22, so this one cannot run.
-        assert_eq!(stale_prefix("bd9999999t5_x.global_mgmt"), Some("bd9999999t5_".into()));
+        assert_eq!(
+            stale_prefix("bd9999999t5_x.global_mgmt"),
+            Some("bd9999999t5_".into())
+        );
         assert_eq!(stale_prefix("bd9999999t_x"), None);
         assert_eq!(stale_prefix("iox2_bd9999999t5_x"), None);
     }

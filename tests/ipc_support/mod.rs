@@ -28,7 +28,16 @@ pub fn build_binaries() -> PathBuf {
     BUILD.call_once(|| {
         let target_dir = dir.parent().expect("target dir");
         let status = Command::new(env!("CARGO"))
-            .args(["build", "--release", "-p", "worker", "-p", "publisher", "-p", "coordinator"])
+            .args([
+                "build",
+                "--release",
+                "-p",
+                "worker",
+                "-p",
+                "publisher",
+                "-p",
+                "coordinator",
+            ])
             .arg("--target-dir")
             .arg(target_dir)
             .current_dir(env!("CARGO_MANIFEST_DIR"))
@@ -60,7 +69,10 @@ pub fn store(values: usize) -> (Vec<u8>, Vec<f64>) {
 /// Files of the run `prefix` left in `/dev/shm` or under the iceoryx2 root.
 pub fn leftovers(prefix: &str) -> Vec<PathBuf> {
     let mut found = Vec::new();
-    let root = iceoryx2::config::Config::default().global.root_path().to_string();
+    let root = iceoryx2::config::Config::default()
+        .global
+        .root_path()
+        .to_string();
     for dir in [PathBuf::from("/dev/shm"), PathBuf::from(root)] {
         collect(&dir, prefix, &mut found);
     }

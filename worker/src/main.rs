@@ -70,7 +70,10 @@ fn run() -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::SUCCESS);
         }
         if start.elapsed() > timeout {
-            bail!("no target store arrived within {timeout:?} (run prefix {})", spec.prefix);
+            bail!(
+                "no target store arrived within {timeout:?} (run prefix {})",
+                spec.prefix
+            );
         }
         std::thread::sleep(Duration::from_millis(1));
     };
@@ -97,12 +100,17 @@ fn run() -> anyhow::Result<ExitCode> {
             }
             CoordinatorKind::Item => {
                 let id = reply.header.item_id;
-                (header, payload) = match job::handle(&reply.payload, store.index(), store.data())
-                {
-                    Ok(result) => (WorkerHeader::new(WorkerKind::Result, pid, id, result.len()), result),
+                (header, payload) = match job::handle(&reply.payload, store.index(), store.data()) {
+                    Ok(result) => (
+                        WorkerHeader::new(WorkerKind::Result, pid, id, result.len()),
+                        result,
+                    ),
                     Err(message) => {
                         let message = message.into_bytes();
-                        (WorkerHeader::new(WorkerKind::Failed, pid, id, message.len()), message)
+                        (
+                            WorkerHeader::new(WorkerKind::Failed, pid, id, message.len()),
+                            message,
+                        )
                     }
                 };
                 header.version = args.protocol_version;

@@ -1,0 +1,318 @@
+//! Reliability of the worker pool, each fault really provoked: killed,
+//! stopped, missing and foreign workers, malformed results, crashed runs,
+//! and SIGTERM of the coordinator.
+
+mod ipc_support;
+
+use std::cell::Cell;
+use std::io::{BufRead, BufReader, Write};
+use std::os::unix::fs::PermissionsExt;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use biodyn::ipc::ports::WorkerPorts;
+use biodyn::ipc::protocol::{write_store, CoordinatorKind, WorkerHeader, WorkerKind};
+use biodyn::ipc::{Pool, PoolError, RunSpec, PROTOCOL_VERSION};
+use ipc_support::{build_binaries, expected, job, leftovers, options, signal, store};
+
+fn alive(pid: u32) -> bool {
+    // A zombie still has /proc/<pid>; its state field is 'Z'.
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .map(|s| !s.split_whitespace().nth(2).is_some_and(|st| st == "Z"))
+        .unwrap_or(false)
+}
+
+/// A directory with the real publisher and a `worker` shell script.
+fn fake_bin_dir(name: &str, worker_script: &str) -> PathBuf {
+    let real = build_binaries();
+    let dir = std::env::temp_dir().join(format!("biodyn_ipc_{name}_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let publisher = dir.join("publisher");
+    let _ = std::fs::remove_file(&publisher);
+    std::os::unix::fs::symlink(real.join("publisher"), &publisher).unwrap();
+    let worker = dir.join("worker");
+    std::fs::write(&worker, format!("#!/bin/sh\n{worker_script}\n")).unwrap();
+    std::fs::set_permissions(&worker, std::fs::Permissions::from_mode(0o755)).unwrap();
+    dir
+}
+
+#[test]
+fn worker_killed_with_sigkill_mid_run_its_items_go_to_the_others() {
+    let store = store(100_000);
+    let items: Vec<Vec<u8>> = (0..30).map(|k| job(k, 40)).collect();
+    let want: Vec<Vec<u8>> = (0..30).map(|k| expected(k, 40, &store)).collect();
+    let mut pool = Pool::start(options(3), store).unwrap();
+    let victim = pool.worker_pids()[0];
+    let killed = Cell::new(false);
+    let got = pool
+        .run(items, &|done, _| {
+            if done >= 3 && !killed.get() {
+                signal(victim, "KILL");
+                killed.set(true);
+            }
+        })
+        .unwrap();
+    assert!(killed.get());
+    assert!(!alive(victim));
+    assert_eq!(got, want);
+}
+
+#[test]
+fn stopped_worker_is_reported_after_the_item_timeout() {
+    let mut opts = options(1);
+    opts.item_timeout = Duration::from_secs(1);
+    let mut pool = Pool::start(opts, store(1_000)).unwrap();
+    let pid = pool.worker_pids()[0];
+    signal(pid, "STOP");
+    let start = Instant::now();
+    let err = pool.run(vec![job(1, 1)], &|_, _| {}).unwrap_err();
+    assert!(start.elapsed() < Duration::from_secs(10));
+    match &err {
+        PoolError::Unresponsive { pid: p, .. } => assert_eq!(*p, pid),
+        other => panic!("expected Unresponsive, got {other}"),
+    }
+    assert!(err
+        .to_string()
+        .contains(&format!("worker pid {pid} has not answered")));
+    drop(pool); // SIGKILL also ends a stopped process
+    assert!(!alive(pid));
+}
+
+#[test]
+fn worker_that_never_comes_up_is_reported_after_the_startup_timeout() {
+    let mut opts = options(1);
+    opts.bin_dir = Some(fake_bin_dir("silent", "exec sleep 30"));
+    opts.startup_timeout = Duration::from_secs(1);
+    let start = Instant::now();
+    let err = Pool::start(opts, store(10)).err().expect("start must fail");
+    assert!(start.elapsed() < Duration::from_secs(10));
+    assert!(matches!(err, PoolError::StartupTimeout { ref missing, .. } if missing.len() == 1));
+    assert!(
+        err.to_string().contains("did not come up within 1s"),
+        "{err}"
+    );
+}
+
+#[test]
+fn worker_that_exits_at_once_is_reported_with_its_status() {
+    let mut opts = options(2);
+    opts.bin_dir = Some(fake_bin_dir("exits", "exit 3"));
+    let err = Pool::start(opts, store(10)).err().expect("start must fail");
+    assert!(err.to_string().contains("exit status: 3"), "{err}");
+}
+
+#[test]
+fn worker_of_another_protocol_version_is_refused_naming_both_versions() {
+    let real = build_binaries();
+    let log = std::env::temp_dir().join(format!("biodyn_ipc_refused_{}.log", std::process::id()));
+    let script = format!(
+        "exec {} --protocol-version 999 \"$@\" 2>{}",
+        real.join("worker").display(),
+        log.display()
+    );
+    let mut opts = options(1);
+    opts.bin_dir = Some(fake_bin_dir("version", &script));
+    let err = Pool::start(opts, store(10)).err().expect("start must fail");
+    let text = err.to_string();
+    assert!(matches!(err, PoolError::WorkerRefused { .. }), "{text}");
+    assert!(text.contains("version 999") && text.contains(&format!("version {PROTOCOL_VERSION}")));
+    // The pool is gone, so the worker has exited and written its side.
+    let worker_said = std::fs::read_to_string(&log).unwrap();
+    assert!(
+        worker_said.contains("refused by the coordinator"),
+        "{worker_said}"
+    );
+    assert!(worker_said.contains("version 999"), "{worker_said}");
+}
+
+/// What a rogue client does with the item it is given.
+#[derive(Clone, Copy)]
+enum Rogue {
+    UnknownId,
+    OthersItem,
+    BadLength,
+}
+
+/// Joins the run like a worker, gets an item, answers it wrongly; returns
+/// the kind of the coordinator's answer to the wrong result.
+fn rogue(spec: RunSpec, how: Rogue) -> Option<CoordinatorKind> {
+    let node = spec.node().unwrap();
+    let ports = WorkerPorts::create(&node, &spec).unwrap();
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let keep = || Instant::now() < deadline;
+    let tick = Duration::from_millis(10);
+    let pid = std::process::id();
+    let hello = WorkerHeader::new(WorkerKind::Hello, pid, 0, 0);
+    let item = ports.call(hello, &[], tick, &keep).unwrap()?;
+    let id = item.header.item_id;
+    let result = [1u8, 2, 3];
+    let header = match how {
+        Rogue::UnknownId => WorkerHeader::new(WorkerKind::Result, pid, id + 1_000_000, 3),
+        Rogue::OthersItem => {
+            let other = if id > 1 { id - 1 } else { id + 1 };
+            WorkerHeader::new(WorkerKind::Result, pid, other, 3)
+        }
+        Rogue::BadLength => WorkerHeader::new(WorkerKind::Result, pid, id, 8),
+    };
+    let reply = ports.call(header, &result, tick, &keep).unwrap()?;
+    reply.header.decode(&reply.payload).ok()
+}
+
+#[test]
+fn malformed_results_are_rejected_and_never_folded_in() {
+    let store = store(100_000);
+    let items: Vec<Vec<u8>> = (0..40).map(|k| job(k, 40)).collect();
+    let want: Vec<Vec<u8>> = (0..40).map(|k| expected(k, 40, &store)).collect();
+    let mut pool = Pool::start(options(1), store).unwrap();
+    let rogues: Vec<_> = [Rogue::UnknownId, Rogue::OthersItem, Rogue::BadLength]
+        .into_iter()
+        .map(|how| {
+            let spec = pool.spec().clone();
+            std::thread::spawn(move || rogue(spec, how))
+        })
+        .collect();
+    let got = pool.run(items, &|_, _| {}).unwrap();
+    assert_eq!(got, want);
+    drop(pool);
+    for handle in rogues {
+        assert_eq!(handle.join().unwrap(), Some(CoordinatorKind::Refused));
+    }
+}
+
+#[test]
+fn malformed_results_are_logged_with_their_reason() {
+    let store = store(100_000);
+    let items: Vec<Vec<u8>> = (0..30).map(|k| job(k, 40)).collect();
+    let mut pool = Pool::start(options(1), store).unwrap();
+    let spec = pool.spec().clone();
+    let rogue = std::thread::spawn(move || rogue(spec, Rogue::UnknownId));
+    pool.run(items, &|_, _| {}).unwrap();
+    let reasons: Vec<String> = pool.rejections().iter().map(|r| r.reason.clone()).collect();
+    drop(pool);
+    assert_eq!(rogue.join().unwrap(), Some(CoordinatorKind::Refused));
+    assert_eq!(reasons.len(), 1, "{reasons:?}");
+    assert!(reasons[0].starts_with("unknown item id"), "{reasons:?}");
+}
+
+/// Starts a publisher (and optionally a worker) of `prefix` by hand and
+/// kills them with SIGKILL once the store is out, like a crashed run.
+fn crash_a_run(prefix: &str, with_worker: bool) {
+    let bin = build_binaries();
+    let spawn = |name: &str| {
+        Command::new(bin.join(name))
+            .args(["--prefix", prefix, "--capacity", "2"])
+            .stdin(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let mut publisher = spawn("publisher");
+    let (index, data) = store(1_000);
+    write_store(publisher.stdin.as_mut().unwrap(), &index, &data).unwrap();
+    let mut children = vec![publisher];
+    if with_worker {
+        children.push(spawn("worker"));
+    }
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while leftovers(prefix).len() < 4 && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(200)); // let the worker take the store
+    for child in &mut children {
+        signal(child.id(), "KILL");
+        child.wait().unwrap();
+    }
+    assert!(
+        !leftovers(prefix).is_empty(),
+        "the crash should leave files"
+    );
+}
+
+#[test]
+fn segments_of_a_crashed_run_with_the_same_prefix_do_not_break_the_next() {
+    let prefix = format!("bdcrash{}_", std::process::id());
+    crash_a_run(&prefix, true);
+    let store = store(1_000);
+    let mut opts = options(2);
+    opts.prefix = Some(prefix.clone());
+    let mut pool = Pool::start(opts, store.clone()).unwrap();
+    let got = pool.run(vec![job(3, 2), job(4, 1)], &|_, _| {}).unwrap();
+    assert_eq!(got, vec![expected(3, 2, &store), expected(4, 1, &store)]);
+    drop(pool);
+    assert_eq!(leftovers(&prefix), Vec::<PathBuf>::new());
+}
+
+#[test]
+fn runs_of_dead_coordinators_are_swept_at_start() {
+    // Linux pids stay below 2^22: no coordinator with this pid can run.
+    let prefix = format!("bd9999999t{}_", std::process::id());
+    crash_a_run(&prefix, false);
+    let pool = Pool::start(options(1), store(10)).unwrap();
+    assert_eq!(leftovers(&prefix), Vec::<PathBuf>::new());
+    drop(pool);
+}
+
+const CHILD_ENV: &str = "BIODYN_IPC_SIGTERM_CHILD";
+
+/// Runs only as the child of the SIGTERM test: handles signals like the
+/// coordinator binary, prints its run, and works until cancelled.
+#[test]
+#[ignore = "child process of sigterm_of_the_coordinator_stops_children_and_removes_shared_memory"]
+fn sigterm_child() {
+    if std::env::var_os(CHILD_ENV).is_none() {
+        return;
+    }
+    let cancel = Arc::new(AtomicBool::new(false));
+    let flag = Arc::clone(&cancel);
+    ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed)).unwrap();
+    let mut opts = options(2);
+    opts.cancel = Some(cancel);
+    let mut pool = Pool::start(opts, store(100_000)).unwrap();
+    let pids: Vec<String> = pool
+        .worker_pids()
+        .into_iter()
+        .chain([pool.publisher_pid()])
+        .map(|p| p.to_string())
+        .collect();
+    println!("RUN {} {}", pool.spec().prefix, pids.join(" "));
+    std::io::stdout().flush().unwrap();
+    let items: Vec<Vec<u8>> = (0..100_000).map(|k| job(k, 40)).collect();
+    let err = pool.run(items, &|_, _| {}).unwrap_err();
+    println!("ENDED {err}");
+}
+
+#[test]
+fn sigterm_of_the_coordinator_stops_children_and_removes_shared_memory() {
+    build_binaries();
+    let mut child = Command::new(std::env::current_exe().unwrap())
+        .args(["--exact", "sigterm_child", "--ignored", "--nocapture"])
+        .env(CHILD_ENV, "1")
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+    let run = lines
+        .by_ref()
+        .map_while(Result::ok)
+        .find(|l| l.starts_with("RUN "))
+        .expect("child reports its run");
+    let mut words = run.split_whitespace().skip(1);
+    let prefix = words.next().unwrap().to_string();
+    let pids: Vec<u32> = words.map(|w| w.parse().unwrap()).collect();
+    assert_eq!(pids.len(), 3);
+    std::thread::sleep(Duration::from_millis(300)); // mid-run
+    signal(child.id(), "TERM");
+    // Read to the end: a closed pipe would fail the child's harness.
+    let rest: Vec<String> = lines.map_while(Result::ok).collect();
+    assert!(rest.iter().any(|l| l == "ENDED cancelled"), "{rest:?}");
+    assert!(child.wait().unwrap().success());
+    for pid in pids {
+        assert!(
+            !Path::new(&format!("/proc/{pid}")).exists(),
+            "pid {pid} still runs"
+        );
+    }
+    assert_eq!(leftovers(&prefix), Vec::<PathBuf>::new());
+}
