@@ -9,10 +9,13 @@
 //! - [`model`]: lumped occupant models and the published model library.
 //! - [`sim`]: exact discretisation of linear models, nonlinear integration.
 //! - [`armax`]: ARMAX estimation (prediction-error method), order search, Bode data.
+//! - [`ipc`]: the process transport (shared-memory store, work protocol,
+//!   worker pool); the science above never depends on it.
 
 pub mod armax;
 pub mod dataset;
 pub mod dsp;
+pub mod ipc;
 pub mod fit;
 pub mod metrics;
 pub mod model;
