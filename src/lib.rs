@@ -15,8 +15,8 @@
 pub mod armax;
 pub mod dataset;
 pub mod dsp;
-pub mod ipc;
 pub mod fit;
+pub mod ipc;
 pub mod metrics;
 pub mod model;
 pub mod preprocess;

@@ -1,5 +1,6 @@
 //! `coordinator`: the command-line front of `biodyn`.
 
+mod fit;
 mod inspect;
 
 use clap::{Parser, Subcommand};
@@ -7,21 +8,28 @@ use std::process::ExitCode;
 
 /// Identify seated-human biodynamic models from vibration measurements.
 #[derive(Parser)]
-#[command(version)]
+#[command(version, args_conflicts_with_subcommands = true)]
 struct Cli {
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
+    /// With no subcommand: fit (the bump study's model on the bundled campaign by default).
+    #[command(flatten)]
+    fit: fit::FitArgs,
 }
 
 #[derive(Subcommand)]
 enum Command {
+    /// Fit a model to a dataset with worker processes (the default).
+    Fit(fit::FitArgs),
     /// Check a wbv-dataset/1 directory and describe it.
     Inspect(inspect::InspectArgs),
 }
 
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
-        Command::Inspect(args) => inspect::run(&args),
+        None => fit::run(&cli.fit),
+        Some(Command::Fit(args)) => fit::run(&args),
+        Some(Command::Inspect(args)) => inspect::run(&args),
     }
 }
 

@@ -1,0 +1,318 @@
+//! `coordinator [fit]`: fits a model of the library to a dataset with the
+//! worker processes and prints the report (the bump study's 2-DOF model on
+//! the bundled speed-bump campaign by default).
+
+use anyhow::{bail, Context};
+use biodyn::dataset;
+use biodyn::fit::report::{self, FitReport};
+use biodyn::fit::{
+    fit_targets, Criterion, Executor, FitError, FitOptions, FitPlan, Job, JobResult, ModelSpec,
+    Objective, TargetKind, TargetStore,
+};
+use biodyn::ipc::{Pool, PoolOptions};
+use biodyn::preprocess::{preprocess, PreprocessOptions};
+use clap::Args;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+/// The bundled default campaign.
+pub fn default_dataset() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/bump40")
+}
+
+/// Options of a fit.
+#[derive(Args, Debug, Clone)]
+pub struct FitArgs {
+    /// Dataset directory (wbv-dataset/1); default: the bundled speed-bump campaign.
+    #[arg(long)]
+    pub dataset: Option<PathBuf>,
+    /// Model of the library.
+    #[arg(long, default_value = "bump-2dof")]
+    pub model: String,
+    /// Effects added to the model (canonical names), in order.
+    #[arg(long = "effect")]
+    pub effects: Vec<String>,
+    /// Free parameters, comma-separated; default: the model's stiffness and damping.
+    #[arg(long, value_delimiter = ',')]
+    pub free: Vec<String>,
+    /// Channels scored, with weights: `head=1,trunk=1`; default: every model site the data has, weight 1.
+    #[arg(long, value_delimiter = ',')]
+    pub weights: Vec<String>,
+    /// Criterion maximised: `pcc` (the bump study's) or `rmsd`.
+    #[arg(long, default_value = "pcc")]
+    pub criterion: String,
+    /// Worker processes; default: the number of cores.
+    #[arg(long)]
+    pub workers: Option<usize>,
+    /// Grid levels.
+    #[arg(long, default_value_t = FitOptions::default().levels)]
+    pub levels: usize,
+    /// Grid points per free parameter and level (odd).
+    #[arg(long, default_value_t = FitOptions::default().points_per_axis)]
+    pub points: usize,
+    /// Best points refined at the next level.
+    #[arg(long, default_value_t = FitOptions::default().survivors)]
+    pub survivors: usize,
+    /// Bounds: default ÷ span to default × span.
+    #[arg(long, default_value_t = FitOptions::default().span)]
+    pub span: f64,
+    /// Nelder–Mead iterations after the grid (0: none).
+    #[arg(long, default_value_t = FitOptions::default().polish_iters)]
+    pub polish_iters: u64,
+    /// Write the JSON report here.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Overwrite `--out` if it exists.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// Runs jobs on the worker pool: JSON in, JSON out, results in job order.
+struct PoolExecutor<'a> {
+    pool: &'a mut Pool,
+    bar: &'a Progress,
+}
+
+impl Executor for PoolExecutor<'_> {
+    fn run(&mut self, jobs: &[Job]) -> Result<Vec<JobResult>, FitError> {
+        let items = jobs
+            .iter()
+            .map(|j| serde_json::to_vec(j).map_err(|e| FitError::Job(e.to_string())))
+            .collect::<Result<Vec<_>, _>>()?;
+        let out = self
+            .pool
+            .run(items, &|done, total| self.bar.items(done, total))
+            .map_err(|e| FitError::Executor(format!("{e:#}")))?;
+        out.iter()
+            .enumerate()
+            .map(|(i, b)| {
+                serde_json::from_slice(b)
+                    .map_err(|e| FitError::Executor(format!("result {i} is not a job result: {e}")))
+            })
+            .collect()
+    }
+}
+
+/// Progress on a terminal (a bar) or in logs (a line per stage).
+pub struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+}
+
+impl Progress {
+    /// A bar when stderr is a terminal, plain lines otherwise.
+    pub fn new() -> Self {
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let b = indicatif::ProgressBar::new(0);
+            b.set_style(
+                indicatif::ProgressStyle::with_template("{msg:>18} [{bar:40}] {pos}/{len} items")
+                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            b
+        });
+        Progress { bar }
+    }
+
+    fn items(&self, done: usize, total: usize) {
+        if let Some(b) = &self.bar {
+            b.set_length(total as u64);
+            b.set_position(done as u64);
+        }
+    }
+
+    /// Reports a finished stage.
+    pub fn stage(&self, p: &biodyn::fit::Progress) {
+        match &self.bar {
+            Some(b) => b.set_message(p.stage.clone()),
+            None => eprintln!(
+                "{}: {} jobs, {} evaluations so far",
+                p.stage, p.jobs, p.evaluations
+            ),
+        }
+    }
+
+    /// Clears the bar.
+    pub fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+    }
+}
+
+/// Refuses to overwrite a user's file unless asked: checked before the
+/// work starts, and again at the end with `create_new`.
+pub fn check_out(out: &Option<PathBuf>, force: bool) -> anyhow::Result<()> {
+    if let Some(p) = out {
+        if p.exists() && !force {
+            bail!("{} exists; pass --force to overwrite it", p.display());
+        }
+    }
+    Ok(())
+}
+
+/// Writes `text` to `path` (refusing an existing file without `force`).
+pub fn write_out(path: &Path, text: &str, force: bool) -> anyhow::Result<()> {
+    use std::io::Write;
+    let mut f = if force {
+        std::fs::File::create(path)
+    } else {
+        std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(path)
+    }
+    .with_context(|| format!("cannot write {}", path.display()))?;
+    f.write_all(text.as_bytes())
+        .with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Loads and preprocesses a dataset into fit targets.
+pub fn load_targets(dir: &Path, trials: bool) -> anyhow::Result<TargetStore> {
+    let ds =
+        dataset::read(dir).with_context(|| format!("cannot load dataset {}", dir.display()))?;
+    let pre = preprocess(&ds, &PreprocessOptions::default())
+        .with_context(|| format!("cannot preprocess {}", dir.display()))?;
+    Ok(TargetStore::from_preprocessed(&ds, &pre, trials)?)
+}
+
+/// Starts the worker pool for `store` with `workers` processes and a
+/// Ctrl-C handler that cancels the run (the pool then stops its children
+/// and removes the run's shared memory).
+pub fn start_pool(store: &TargetStore, workers: Option<usize>) -> anyhow::Result<Pool> {
+    let cancel = Arc::new(AtomicBool::new(false));
+    let flag = cancel.clone();
+    // A second handler cannot be installed; the first one's flag serves.
+    let _ = ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::Relaxed));
+    let mut opts = PoolOptions {
+        cancel: Some(cancel),
+        ..PoolOptions::default()
+    };
+    if let Some(n) = workers {
+        if n == 0 {
+            bail!("--workers must be at least 1");
+        }
+        opts.workers = n;
+    }
+    Ok(Pool::start(opts, store.to_parts())?)
+}
+
+/// Builds the fit plan: population and subject targets, the model's free
+/// parameters (or `--free`), its defaults as the centres of the bounds.
+pub fn plan(args: &FitArgs, store: &TargetStore) -> anyhow::Result<FitPlan> {
+    let spec = ModelSpec {
+        name: args.model.clone(),
+        effects: args.effects.clone(),
+        set: Vec::new(),
+    };
+    let view = store.view();
+    let targets: Vec<usize> = (0..view.index.targets.len())
+        .filter(|&t| view.index.targets[t].kind != TargetKind::Trial)
+        .collect();
+    let population = targets
+        .iter()
+        .copied()
+        .find(|&t| view.index.targets[t].kind == TargetKind::Population)
+        .context("the dataset gave no population average")?;
+    let model = spec.build(&view, population)?;
+    let free: Vec<String> = if args.free.is_empty() {
+        model
+            .free_indices()
+            .iter()
+            .map(|&i| model.params[i].name.clone())
+            .collect()
+    } else {
+        args.free.clone()
+    };
+    let defaults = free
+        .iter()
+        .map(|n| Ok(model.params[model.param_index(n)?].value))
+        .collect::<Result<Vec<f64>, biodyn::model::ModelError>>()?;
+    let criterion = match args.criterion.as_str() {
+        "pcc" => Criterion::Pcc,
+        "rmsd" => Criterion::Rmsd,
+        other => bail!("--criterion {other}: expected pcc or rmsd"),
+    };
+    let weights = if args.weights.is_empty() {
+        view.index
+            .channels
+            .iter()
+            .filter(|c| model.site_index(c).is_ok())
+            .map(|c| (c.clone(), 1.0))
+            .collect()
+    } else {
+        args.weights
+            .iter()
+            .map(|w| {
+                let (c, v) = w
+                    .split_once('=')
+                    .with_context(|| format!("--weights {w}: expected channel=weight"))?;
+                let v: f64 = v
+                    .parse()
+                    .with_context(|| format!("--weights {w}: the weight is not a number"))?;
+                Ok((c.to_string(), v))
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?
+    };
+    if weights.is_empty() {
+        bail!(
+            "model {} has no site among the dataset's channels {:?}",
+            args.model,
+            view.index.channels
+        );
+    }
+    Ok(FitPlan {
+        model: spec,
+        free,
+        defaults,
+        targets,
+        objective: Objective { criterion, weights },
+        options: FitOptions {
+            levels: args.levels,
+            points_per_axis: args.points,
+            survivors: args.survivors,
+            span: args.span,
+            block: FitOptions::default().block,
+            polish_iters: args.polish_iters,
+        },
+    })
+}
+
+/// Fits with the pool and builds the report.
+pub fn fit_with_pool(
+    plan: &FitPlan,
+    store: &TargetStore,
+    pool: &mut Pool,
+    progress: &Progress,
+) -> anyhow::Result<FitReport> {
+    let mut exec = PoolExecutor {
+        pool,
+        bar: progress,
+    };
+    let fits = fit_targets(plan, &mut exec, &mut |p| progress.stage(p))?;
+    Ok(report::build(plan, &store.view(), &fits)?)
+}
+
+/// `coordinator [fit]`.
+pub fn run(args: &FitArgs) -> anyhow::Result<ExitCode> {
+    check_out(&args.out, args.force)?;
+    let dir = args.dataset.clone().unwrap_or_else(default_dataset);
+    let started = std::time::Instant::now();
+    let store = load_targets(&dir, false)?;
+    let plan = plan(args, &store)?;
+    let mut pool = start_pool(&store, args.workers)?;
+    let progress = Progress::new();
+    let report = fit_with_pool(&plan, &store, &mut pool, &progress);
+    progress.finish();
+    drop(pool);
+    let report = report?;
+    print!("{}", report.to_table());
+    eprintln!("fit took {:.2} s", started.elapsed().as_secs_f64());
+    if let Some(out) = &args.out {
+        let json = serde_json::to_string_pretty(&report)?;
+        write_out(out, &(json + "\n"), args.force)?;
+        eprintln!("report written to {}", out.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
