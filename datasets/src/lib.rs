@@ -3,10 +3,16 @@
 //!
 //! The chain, each stage in its own module: a road [`profile`] (speed bump,
 //! sticks, ISO 8608 roughness) → the [`vehicle`] (half-car and seat) → the
-//! occupant (a `biodyn` model, optionally with unmodelled effects) → the
-//! [`sensor`] (ADXL325-class accelerometer and a 16-bit DAQ). The campaigns of
-//! the source studies (seeds 000, 002, 003) are described in `datasets/README.md`.
+//! [`occupant`] (a `biodyn` model, optionally with unmodelled effects) → the
+//! [`sensor`] (ADXL325-class accelerometer and a 16-bit DAQ). [`campaign`]
+//! holds the three campaigns of the source studies (seeds 000, 002, 003),
+//! [`generate`] runs one and collects its truth in a key; [`output`] writes
+//! both. Every value and its source: `datasets/README.md`.
 
+pub mod campaign;
+pub mod generate;
+pub mod occupant;
+pub mod output;
 pub mod profile;
 pub mod sensor;
 pub mod vehicle;

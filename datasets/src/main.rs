@@ -1,1 +1,92 @@
-fn main() {}
+//! `datasets`: the measurement generator's command line.
+//!
+//! `datasets generate CAMPAIGN --out DIR --key FILE [--seed N] [--effect NAME]...
+//! [--effect-param NAME=VALUE]... [--noise-free] [--force]`; `datasets list`.
+
+use anyhow::{bail, Context};
+use clap::{Parser, Subcommand};
+use datasets::campaign::CampaignKind;
+use datasets::generate::{generate, Options};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Physically grounded whole-body-vibration measurement generator.
+#[derive(Parser)]
+#[command(version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Generate a campaign: bump40 (seed 000), road30 (seed 002), sth62 (seed 003).
+    Generate {
+        /// bump40, road30 or sth62.
+        campaign: String,
+        /// Dataset directory to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Key file (the truth); must be outside the dataset directory.
+        #[arg(long)]
+        key: PathBuf,
+        /// Master seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Effect to switch on (EFFECTS.md name); repeat for several.
+        #[arg(long = "effect")]
+        effects: Vec<String>,
+        /// Population mean of an occupant parameter, NAME=VALUE; repeatable.
+        #[arg(long = "effect-param")]
+        params: Vec<String>,
+        /// No sensor noise, bias or quantisation.
+        #[arg(long)]
+        noise_free: bool,
+        /// Overwrite existing output.
+        #[arg(long)]
+        force: bool,
+    },
+    /// List the campaigns.
+    List,
+}
+
+fn run() -> anyhow::Result<ExitCode> {
+    match Cli::parse().command {
+        Command::List => {
+            for c in CampaignKind::ALL {
+                println!("{}\t{}", c.name(), c.description());
+            }
+        }
+        Command::Generate { campaign, out, key, seed, effects, params, noise_free, force } => {
+            let Some(kind) = CampaignKind::from_name(&campaign) else {
+                bail!("unknown campaign `{campaign}` (known: bump40, road30, sth62)");
+            };
+            let params = params
+                .iter()
+                .map(|p| {
+                    let (name, value) =
+                        p.split_once('=').with_context(|| format!("--effect-param `{p}`: expected NAME=VALUE"))?;
+                    let value: f64 = value
+                        .parse()
+                        .with_context(|| format!("--effect-param `{p}`: `{value}` is not a number"))?;
+                    Ok((name.to_string(), value))
+                })
+                .collect::<anyhow::Result<Vec<_>>>()?;
+            let gen = generate(kind, &Options { seed, effects, params, noise_free })
+                .with_context(|| format!("generating {campaign}"))?;
+            datasets::output::write(&gen, &out, &key, force)?;
+            println!("wrote {} ({} trials) and key {}", out.display(), gen.dataset.trials.len(), key.display());
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}

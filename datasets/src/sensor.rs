@@ -64,14 +64,14 @@ impl Sensor {
     /// Records one channel: `accel` (true acceleration, m/s², at `fs_sim_hz`)
     /// to the recording rate `fs_sim_hz / factor`. `rng` draws the noise and
     /// bias; `None` is the noise-free mode (no noise, bias or quantisation;
-    /// filter, sampling and clipping stay).
+    /// filter, sampling and clipping stay). Returns the samples and the bias.
     pub fn record(
         &self,
         accel: &[f64],
         fs_sim_hz: f64,
         factor: usize,
         rng: Option<&mut ChaCha8Rng>,
-    ) -> Vec<f64> {
+    ) -> (Vec<f64>, f64) {
         let mut x = accel.to_vec();
         let mut bias = 0.0;
         let noisy = rng.is_some();
@@ -92,14 +92,15 @@ impl Sensor {
         }
         let full = self.range_g * G;
         let step = self.step_m_s2();
-        decimate(&x, factor)
+        let out = decimate(&x, factor)
             .into_iter()
             .map(|v| {
                 let reading = (v + bias + G).clamp(-full, full);
                 let reading = if noisy { (reading / step).round() * step } else { reading };
                 reading - G
             })
-            .collect()
+            .collect();
+        (out, bias)
     }
 }
 
@@ -153,7 +154,7 @@ mod tests {
         assert!((s.step_m_s2() - 10.0 * G / 65536.0).abs() < 1e-15);
         // With noise on, every reading (gravity included) lies on the grid.
         let mut rng = ChaCha8Rng::seed_from_u64(1);
-        let out = s.record(&vec![0.3; 4000], 4000.0, 4, Some(&mut rng));
+        let (out, _) = s.record(&vec![0.3; 4000], 4000.0, 4, Some(&mut rng));
         for v in out {
             let k = (v + G) / s.step_m_s2();
             assert!((k - k.round()).abs() < 1e-6, "{v} is off the grid");
@@ -167,7 +168,7 @@ mod tests {
         let s = Sensor::adxl325();
         let mut a = vec![7.0 * G; 8000];
         a[4000..].iter_mut().for_each(|v| *v = -7.0 * G);
-        let out = s.record(&a, 4000.0, 4, None);
+        let (out, _) = s.record(&a, 4000.0, 4, None);
         assert!((out[700] - 4.0 * G).abs() < 1e-9);
         assert!((out[1900] + 6.0 * G).abs() < 1e-9);
     }
@@ -176,7 +177,7 @@ mod tests {
     fn noise_rms_follows_the_datasheet_formula() {
         let s = Sensor::adxl325();
         let mut rng = ChaCha8Rng::seed_from_u64(2);
-        let out = s.record(&vec![0.0; 400_000], 4000.0, 4, Some(&mut rng));
+        let (out, _) = s.record(&vec![0.0; 400_000], 4000.0, 4, Some(&mut rng));
         let mean = out.iter().sum::<f64>() / out.len() as f64;
         let rms = (out.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / out.len() as f64).sqrt();
         // The datasheet figure integrates the single pole to infinity; the

@@ -1,0 +1,238 @@
+//! One campaign, end to end: subjects and trials drawn from the seed, each
+//! trial driven, felt by the occupant, recorded, and the truth collected in a
+//! key that is written apart from the dataset.
+//!
+//! Random streams: every draw comes from a ChaCha8 generator seeded with the
+//! user's seed, one stream per subject (its parameters) and one per trial
+//! (speed, trigger, road, trial parameters, sensor noise and bias, in that
+//! order), so a trial's data do not depend on how many others are generated.
+
+use crate::campaign::{clamped_normal, CampaignKind, TrialDrive};
+use crate::occupant::{self, OccupantError};
+use crate::sensor::Sensor;
+use crate::vehicle::{Drive, HalfCar};
+use biodyn::dataset::{Dataset, Excitation, Manifest, Subject, Trial, TrialEntry, FORMAT};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+use serde_json::{Map, Value};
+use std::collections::BTreeMap;
+
+/// Format string of key files.
+pub const KEY_FORMAT: &str = "wbv-key/1";
+
+/// What to generate.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Options {
+    /// Master seed.
+    pub seed: u64,
+    /// Effects switched on (EFFECTS.md names; empty or `none`: the base model).
+    pub effects: Vec<String>,
+    /// Population means set on the occupant's parameters (base or effect), by name.
+    pub params: Vec<(String, f64)>,
+    /// No sensor noise, bias or quantisation (for comparing effects).
+    pub noise_free: bool,
+}
+
+/// A generation error.
+#[derive(Debug, thiserror::Error)]
+pub enum GenerateError {
+    /// The occupant could not be built or simulated.
+    #[error(transparent)]
+    Occupant(#[from] OccupantError),
+}
+
+/// The truth behind a generated dataset.
+#[derive(Clone, Debug, Serialize)]
+pub struct Key {
+    /// Always [`KEY_FORMAT`].
+    pub format: String,
+    /// The dataset's name.
+    pub dataset: String,
+    /// Generator crate and version.
+    pub generator: String,
+    /// Master seed.
+    pub seed: u64,
+    /// Effects switched on, with their population-mean parameters.
+    pub effects: Vec<EffectKey>,
+    /// Whether noise, bias and quantisation were off.
+    pub noise_free: bool,
+    /// The vehicle.
+    pub vehicle: HalfCar,
+    /// The sensor chain.
+    pub sensor: Sensor,
+    /// Simulation rate, Hz.
+    pub simulation_rate_hz: f64,
+    /// Each subject's true occupant parameters.
+    pub subjects: Vec<SubjectKey>,
+    /// Each trial's true parameters and excitation.
+    pub trials: Vec<TrialKey>,
+}
+
+/// An effect in the key.
+#[derive(Clone, Debug, Serialize)]
+pub struct EffectKey {
+    /// Canonical name.
+    pub name: String,
+    /// Its parameters' population means.
+    pub params: BTreeMap<String, f64>,
+}
+
+/// A subject in the key.
+#[derive(Clone, Debug, Serialize)]
+pub struct SubjectKey {
+    /// Subject id.
+    pub id: String,
+    /// Segment masses used, kg.
+    pub segments_kg: BTreeMap<String, f64>,
+    /// The subject's parameter values (before trial scatter).
+    pub params: BTreeMap<String, f64>,
+}
+
+/// A trial in the key.
+#[derive(Clone, Debug, Serialize)]
+pub struct TrialKey {
+    /// Subject id.
+    pub subject: String,
+    /// Trial number.
+    pub trial: u32,
+    /// File in the dataset.
+    pub file: String,
+    /// The parameter values this trial was simulated with.
+    pub params: BTreeMap<String, f64>,
+    /// The constant bias added per channel, m/s².
+    pub bias_m_s2: BTreeMap<String, f64>,
+    /// Speed, trigger and road of this trial.
+    pub excitation: Value,
+}
+
+/// A generated dataset and its key.
+#[derive(Clone, Debug)]
+pub struct Generated {
+    /// The dataset (goes to the output directory).
+    pub dataset: Dataset,
+    /// The truth (goes to the key file, never into the dataset).
+    pub key: Key,
+}
+
+/// Generates campaign `kind` with `opts`.
+pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, GenerateError> {
+    let effects: Vec<String> = opts.effects.iter().filter(|e| *e != "none").cloned().collect();
+    let car = HalfCar::compact_car();
+    let sensor = Sensor::adxl325();
+    let fs_sim = kind.fs_hz() * kind.factor() as f64;
+    let channels = kind.channels();
+    let subjects = kind.subjects();
+    let mut manifest_subjects = Vec::new();
+    let mut entries = Vec::new();
+    let mut trials = Vec::new();
+    let mut subject_keys = Vec::new();
+    let mut trial_keys = Vec::new();
+    let population = occupant::population(kind, &subjects[0], &effects, &opts.params)?;
+    for (si, subject) in subjects.iter().enumerate() {
+        let mut srng = stream(opts.seed, si as u64, 0);
+        let segments = occupant::segments_kg(subject);
+        let subject_params: BTreeMap<String, f64> = population
+            .iter()
+            .map(|s| (s.name.clone(), s.mean * (1.0 + s.subject_rel_sd * clamped_normal(&mut srng))))
+            .collect();
+        for trial in 1..=kind.trials_per_subject() {
+            let mut rng = stream(opts.seed, si as u64, u64::from(trial));
+            let drive: TrialDrive = kind.trial_drive(trial, &mut rng);
+            let params: BTreeMap<String, f64> = population
+                .iter()
+                .map(|s| {
+                    let v = subject_params[&s.name];
+                    (s.name.clone(), v * (1.0 + s.trial_rel_sd * clamped_normal(&mut rng)))
+                })
+                .collect();
+            let n_sim = drive.preroll + drive.samples * kind.factor();
+            let ride = Drive::new(&car, &drive.profile, drive.speed_m_s, drive.front_start_m).run(fs_sim, n_sim);
+            let body = occupant::respond(kind, subject, &effects, &params, fs_sim, &ride.seat)?;
+            let mut recorded = Vec::with_capacity(channels.len());
+            let mut bias = BTreeMap::new();
+            for (ch, accel) in channels.iter().zip(std::iter::once(&ride.seat).chain(body.iter())) {
+                let rng = (!opts.noise_free).then_some(&mut rng);
+                let (rec, b) = sensor.record(&accel[drive.preroll..], fs_sim, kind.factor(), rng);
+                recorded.push(rec[..drive.samples].to_vec());
+                bias.insert(ch.to_string(), b);
+            }
+            let file = format!("{}_T{:02}.csv", subject.id, trial);
+            entries.push(TrialEntry { subject: subject.id.clone(), trial, file: file.clone() });
+            trials.push(Trial { subject: subject.id.clone(), trial, t0_s: 0.0, channels: recorded });
+            trial_keys.push(TrialKey {
+                subject: subject.id.clone(),
+                trial,
+                file,
+                params,
+                bias_m_s2: bias,
+                excitation: drive.key,
+            });
+        }
+        manifest_subjects.push(Subject {
+            id: subject.id.clone(),
+            mass_kg: subject.mass_kg,
+            height_cm: subject.height_cm,
+            age_years: subject.age_years,
+            segments_kg: Some(segments.clone()),
+        });
+        subject_keys.push(SubjectKey { id: subject.id.clone(), segments_kg: segments, params: subject_params });
+    }
+    let (exc_kind, exc_fields) = kind.excitation();
+    let fields = match exc_fields {
+        Value::Object(m) => m,
+        _ => Map::new(),
+    };
+    let manifest = Manifest {
+        format: FORMAT.into(),
+        name: kind.name().into(),
+        description: Some(kind.description().into()),
+        sample_rate_hz: kind.fs_hz(),
+        units: "m/s^2".into(),
+        input: "seat".into(),
+        channels: channels.iter().map(|c| c.to_string()).collect(),
+        excitation: Excitation { kind: exc_kind, fields },
+        filtered: None,
+        subjects: manifest_subjects,
+        trials: entries,
+        extra: Map::new(),
+    };
+    let effect_keys = effects
+        .iter()
+        .map(|e| EffectKey {
+            name: e.clone(),
+            params: population
+                .iter()
+                .filter(|s| s.effect.as_deref() == Some(e.as_str()))
+                .map(|s| (s.name.clone(), s.mean))
+                .collect(),
+        })
+        .collect();
+    let key = Key {
+        format: KEY_FORMAT.into(),
+        dataset: kind.name().into(),
+        generator: format!("datasets {}", env!("CARGO_PKG_VERSION")),
+        seed: opts.seed,
+        effects: effect_keys,
+        noise_free: opts.noise_free,
+        vehicle: car,
+        sensor,
+        simulation_rate_hz: fs_sim,
+        subjects: subject_keys,
+        trials: trial_keys,
+    };
+    Ok(Generated { dataset: Dataset { manifest, trials }, key })
+}
+
+/// The random stream of (subject, trial); trial 0 is the subject's own.
+fn stream(seed: u64, subject: u64, trial: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream((subject << 16) | trial);
+    rng
+}
+
+/// Decimal places that keep the 16-bit quantisation: a tenth of a step
+/// (1.5·10⁻³ m/s²) is 1.5·10⁻⁴, so 4 decimals.
+pub fn decimals(sensor: &Sensor) -> usize {
+    (-(sensor.step_m_s2() / 10.0).log10()).ceil() as usize
+}
