@@ -30,7 +30,11 @@ pub enum CampaignKind {
 
 impl CampaignKind {
     /// All campaigns, in CLI order.
-    pub const ALL: [CampaignKind; 3] = [CampaignKind::Bump40, CampaignKind::Road30, CampaignKind::Sth62];
+    pub const ALL: [CampaignKind; 3] = [
+        CampaignKind::Bump40,
+        CampaignKind::Road30,
+        CampaignKind::Sth62,
+    ];
 
     /// The dataset name (also the CLI word).
     pub fn name(self) -> &'static str {
@@ -248,9 +252,10 @@ impl CampaignKind {
                 let trigger_s = rng.random_range(BUMP_TRIGGER_S.0..BUMP_TRIGGER_S.1);
                 let v = speed_kmh / 3.6;
                 let front_start = -v * (PREROLL_S + trigger_s);
-                let profile = obstacle_road(front_start, v * (PREROLL_S + BUMP_RECORD_S), rng, |p| {
-                    p.add_haversine(0.0, BUMP_LENGTH_M, BUMP_HEIGHT_M)
-                });
+                let profile =
+                    obstacle_road(front_start, v * (PREROLL_S + BUMP_RECORD_S), rng, |p| {
+                        p.add_haversine(0.0, BUMP_LENGTH_M, BUMP_HEIGHT_M)
+                    });
                 TrialDrive {
                     profile,
                     speed_m_s: v,
@@ -263,7 +268,8 @@ impl CampaignKind {
                 }
             }
             CampaignKind::Road30 => {
-                let class = [RoadClass::C, RoadClass::B, RoadClass::A][((trial - 1) / 3) as usize % 3];
+                let class =
+                    [RoadClass::C, RoadClass::B, RoadClass::A][((trial - 1) / 3) as usize % 3];
                 let speed_kmh = ROAD_SPEED_KMH + ROAD_SPEED_SD_KMH * clamped_normal(rng);
                 let v = speed_kmh / 3.6;
                 let len = v * (PREROLL_S + ROAD_DURATION_S) + 20.0;
@@ -315,7 +321,13 @@ fn obstacle_road(
 ) -> Profile {
     let car = crate::vehicle::HalfCar::compact_car();
     let x0 = start_m - car.wheelbase_m() - 1.0;
-    let mut p = iso8608_profile(RoadClass::A, x0, len_m + car.wheelbase_m() + 2.0, OBSTACLE_DX_M, rng);
+    let mut p = iso8608_profile(
+        RoadClass::A,
+        x0,
+        len_m + car.wheelbase_m() + 2.0,
+        OBSTACLE_DX_M,
+        rng,
+    );
     obstacles(&mut p);
     p.rigid_wheel_envelope(car.tyre_radius_m)
 }

@@ -12,6 +12,7 @@ use crate::occupant::{self, OccupantError};
 use crate::sensor::Sensor;
 use crate::vehicle::{Drive, HalfCar};
 use biodyn::dataset::{Dataset, Excitation, Manifest, Subject, Trial, TrialEntry, FORMAT};
+use biodyn::model::effects::Effect;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -32,6 +33,8 @@ pub struct Options {
     pub params: Vec<(String, f64)>,
     /// No sensor noise, bias or quantisation (for comparing effects).
     pub noise_free: bool,
+    /// Only the first this many subjects (a quick look; `None`: all).
+    pub subjects: Option<usize>,
 }
 
 /// A generation error.
@@ -117,12 +120,19 @@ pub struct Generated {
 
 /// Generates campaign `kind` with `opts`.
 pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, GenerateError> {
-    let effects: Vec<String> = opts.effects.iter().filter(|e| *e != "none").cloned().collect();
+    let mut effects = Vec::new();
+    for name in &opts.effects {
+        let e: Effect = name.parse().map_err(OccupantError::from)?;
+        if e != Effect::None && !effects.contains(&e) {
+            effects.push(e);
+        }
+    }
     let car = HalfCar::compact_car();
     let sensor = Sensor::adxl325();
     let fs_sim = kind.fs_hz() * kind.factor() as f64;
     let channels = kind.channels();
-    let subjects = kind.subjects();
+    let mut subjects = kind.subjects();
+    subjects.truncate(opts.subjects.unwrap_or(usize::MAX).max(1));
     let mut manifest_subjects = Vec::new();
     let mut entries = Vec::new();
     let mut trials = Vec::new();
@@ -131,10 +141,14 @@ pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, Generat
     let population = occupant::population(kind, &subjects[0], &effects, &opts.params)?;
     for (si, subject) in subjects.iter().enumerate() {
         let mut srng = stream(opts.seed, si as u64, 0);
-        let segments = occupant::segments_kg(subject);
+        let segments = occupant::segments_kg(kind, subject);
+        let model = occupant::model(kind, subject, &effects, &opts.params)?;
         let subject_params: BTreeMap<String, f64> = population
             .iter()
-            .map(|s| (s.name.clone(), s.mean * (1.0 + s.subject_rel_sd * clamped_normal(&mut srng))))
+            .map(|s| {
+                let v = s.mean * (1.0 + s.subject_rel_sd * clamped_normal(&mut srng));
+                (s.name.clone(), v.clamp(s.bounds.0, s.bounds.1))
+            })
             .collect();
         for trial in 1..=kind.trials_per_subject() {
             let mut rng = stream(opts.seed, si as u64, u64::from(trial));
@@ -142,24 +156,38 @@ pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, Generat
             let params: BTreeMap<String, f64> = population
                 .iter()
                 .map(|s| {
-                    let v = subject_params[&s.name];
-                    (s.name.clone(), v * (1.0 + s.trial_rel_sd * clamped_normal(&mut rng)))
+                    let v =
+                        subject_params[&s.name] * (1.0 + s.trial_rel_sd * clamped_normal(&mut rng));
+                    (s.name.clone(), v.clamp(s.bounds.0, s.bounds.1))
                 })
                 .collect();
             let n_sim = drive.preroll + drive.samples * kind.factor();
-            let ride = Drive::new(&car, &drive.profile, drive.speed_m_s, drive.front_start_m).run(fs_sim, n_sim);
-            let body = occupant::respond(kind, subject, &effects, &params, fs_sim, &ride.seat)?;
+            let ride = Drive::new(&car, &drive.profile, drive.speed_m_s, drive.front_start_m)
+                .run(fs_sim, n_sim);
+            let body = occupant::respond(kind, &model, &params, fs_sim, &ride.seat)?;
             let mut recorded = Vec::with_capacity(channels.len());
             let mut bias = BTreeMap::new();
-            for (ch, accel) in channels.iter().zip(std::iter::once(&ride.seat).chain(body.iter())) {
+            for (ch, accel) in channels
+                .iter()
+                .zip(std::iter::once(&ride.seat).chain(body.iter()))
+            {
                 let rng = (!opts.noise_free).then_some(&mut rng);
                 let (rec, b) = sensor.record(&accel[drive.preroll..], fs_sim, kind.factor(), rng);
                 recorded.push(rec[..drive.samples].to_vec());
                 bias.insert(ch.to_string(), b);
             }
             let file = format!("{}_T{:02}.csv", subject.id, trial);
-            entries.push(TrialEntry { subject: subject.id.clone(), trial, file: file.clone() });
-            trials.push(Trial { subject: subject.id.clone(), trial, t0_s: 0.0, channels: recorded });
+            entries.push(TrialEntry {
+                subject: subject.id.clone(),
+                trial,
+                file: file.clone(),
+            });
+            trials.push(Trial {
+                subject: subject.id.clone(),
+                trial,
+                t0_s: 0.0,
+                channels: recorded,
+            });
             trial_keys.push(TrialKey {
                 subject: subject.id.clone(),
                 trial,
@@ -176,7 +204,11 @@ pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, Generat
             age_years: subject.age_years,
             segments_kg: Some(segments.clone()),
         });
-        subject_keys.push(SubjectKey { id: subject.id.clone(), segments_kg: segments, params: subject_params });
+        subject_keys.push(SubjectKey {
+            id: subject.id.clone(),
+            segments_kg: segments,
+            params: subject_params,
+        });
     }
     let (exc_kind, exc_fields) = kind.excitation();
     let fields = match exc_fields {
@@ -191,7 +223,10 @@ pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, Generat
         units: "m/s^2".into(),
         input: "seat".into(),
         channels: channels.iter().map(|c| c.to_string()).collect(),
-        excitation: Excitation { kind: exc_kind, fields },
+        excitation: Excitation {
+            kind: exc_kind,
+            fields,
+        },
         filtered: None,
         subjects: manifest_subjects,
         trials: entries,
@@ -200,10 +235,10 @@ pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, Generat
     let effect_keys = effects
         .iter()
         .map(|e| EffectKey {
-            name: e.clone(),
+            name: e.name().into(),
             params: population
                 .iter()
-                .filter(|s| s.effect.as_deref() == Some(e.as_str()))
+                .filter(|s| s.effect.as_deref() == Some(e.name()))
                 .map(|s| (s.name.clone(), s.mean))
                 .collect(),
         })
@@ -221,7 +256,10 @@ pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, Generat
         subjects: subject_keys,
         trials: trial_keys,
     };
-    Ok(Generated { dataset: Dataset { manifest, trials }, key })
+    Ok(Generated {
+        dataset: Dataset { manifest, trials },
+        key,
+    })
 }
 
 /// The random stream of (subject, trial); trial 0 is the subject's own.

@@ -1,7 +1,7 @@
 //! `datasets`: the measurement generator's command line.
 //!
 //! `datasets generate CAMPAIGN --out DIR --key FILE [--seed N] [--effect NAME]...
-//! [--effect-param NAME=VALUE]... [--noise-free] [--force]`; `datasets list`.
+//! [--effect-param NAME=VALUE]... [--noise-free] [--subjects N] [--force]`; `datasets list`.
 
 use anyhow::{bail, Context};
 use clap::{Parser, Subcommand};
@@ -42,6 +42,9 @@ enum Command {
         /// No sensor noise, bias or quantisation.
         #[arg(long)]
         noise_free: bool,
+        /// Only the first N subjects (a quick look).
+        #[arg(long)]
+        subjects: Option<usize>,
         /// Overwrite existing output.
         #[arg(long)]
         force: bool,
@@ -57,25 +60,50 @@ fn run() -> anyhow::Result<ExitCode> {
                 println!("{}\t{}", c.name(), c.description());
             }
         }
-        Command::Generate { campaign, out, key, seed, effects, params, noise_free, force } => {
+        Command::Generate {
+            campaign,
+            out,
+            key,
+            seed,
+            effects,
+            params,
+            noise_free,
+            subjects,
+            force,
+        } => {
             let Some(kind) = CampaignKind::from_name(&campaign) else {
                 bail!("unknown campaign `{campaign}` (known: bump40, road30, sth62)");
             };
             let params = params
                 .iter()
                 .map(|p| {
-                    let (name, value) =
-                        p.split_once('=').with_context(|| format!("--effect-param `{p}`: expected NAME=VALUE"))?;
-                    let value: f64 = value
-                        .parse()
-                        .with_context(|| format!("--effect-param `{p}`: `{value}` is not a number"))?;
+                    let (name, value) = p
+                        .split_once('=')
+                        .with_context(|| format!("--effect-param `{p}`: expected NAME=VALUE"))?;
+                    let value: f64 = value.parse().with_context(|| {
+                        format!("--effect-param `{p}`: `{value}` is not a number")
+                    })?;
                     Ok((name.to_string(), value))
                 })
                 .collect::<anyhow::Result<Vec<_>>>()?;
-            let gen = generate(kind, &Options { seed, effects, params, noise_free })
-                .with_context(|| format!("generating {campaign}"))?;
+            let gen = generate(
+                kind,
+                &Options {
+                    seed,
+                    effects,
+                    params,
+                    noise_free,
+                    subjects,
+                },
+            )
+            .with_context(|| format!("generating {campaign}"))?;
             datasets::output::write(&gen, &out, &key, force)?;
-            println!("wrote {} ({} trials) and key {}", out.display(), gen.dataset.trials.len(), key.display());
+            println!(
+                "wrote {} ({} trials) and key {}",
+                out.display(),
+                gen.dataset.trials.len(),
+                key.display()
+            );
         }
     }
     Ok(ExitCode::SUCCESS)

@@ -1,72 +1,44 @@
 //! The occupant of each campaign: which `biodyn` model, its segment masses,
-//! its parameter population, and how its response is read at the sensor sites.
+//! its parameter population, and which model site feeds which channel.
 //!
-//! PROVISIONAL: until `biodyn::model` and `biodyn::sim` land on main this
-//! module simulates the bump study's 2-DOF chain itself; it is replaced by the
-//! library's model, effects and simulation then.
+//! - `bump40`: the bump study's 2-DOF chain (`biodyn::model::library::bump_2dof`)
+//!   with Winter's segment masses per subject and seed 000's Table 2 as the
+//!   population of k1, c1, k2, c2 (see [`population`]).
+//! - `road30`: Boileau & Rakheja's 4-DOF chain with its published values for
+//!   the 55 kg subject of seed 002.
+//! - `sth62`: Wan & Schimmels' 4-DOF model, masses scaled from 55 to 66 kg
+//!   (seed 002 scaled segment masses to the subject the same way).
+//!
+//! Effects (`biodyn::model::effects`) attach to a model's `trunk` and `head`
+//! sites. The 4-DOF models have no `trunk` site; the generator adds one on
+//! the upper torso (the mass the neck joins), and reads the `upper_torso`
+//! channel from it, so that `trunk-flexibility` splits the upper torso and
+//! the channel follows the sensor onto its upper part.
 
-use crate::campaign::{CampaignKind, Spread, SubjectSpec};
+use crate::campaign::{CampaignKind, SubjectSpec, DEFAULT_SUBJECT_REL_SD, DEFAULT_TRIAL_REL_SD};
+use biodyn::model::anthropometry::winter_segments;
+use biodyn::model::effects::{augment, Effect};
+use biodyn::model::library::{boileau_rakheja_4dof, bump_2dof, wan_schimmels_4dof};
+use biodyn::model::{Model, ModelError};
+use biodyn::sim::{nonlinear, simulate, SimError};
 use std::collections::BTreeMap;
 
 /// An occupant error: unknown effect or parameter, or a simulation failure.
 #[derive(Debug, thiserror::Error)]
 pub enum OccupantError {
-    /// An effect name outside the catalogue (EFFECTS.md).
-    #[error("unknown effect `{0}` (known: trunk-flexibility, seat-nonlinearity, muscle-reflex, head-rotation, seat-separation, none)")]
-    UnknownEffect(String),
-    /// A parameter name the occupant model does not have.
-    #[error("the {model} occupant has no parameter `{name}` (it has: {known})")]
-    UnknownParam {
-        /// Model name.
-        model: String,
-        /// The name asked for.
-        name: String,
-        /// The names it has.
-        known: String,
-    },
-    /// Not available yet.
-    #[error("{0}")]
-    Unsupported(String),
+    /// An effect name outside the catalogue.
+    #[error(transparent)]
+    UnknownEffect(#[from] biodyn::model::effects::UnknownEffect),
+    /// The model refused an effect or a parameter.
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    /// The simulation failed.
+    #[error(transparent)]
+    Sim(#[from] SimError),
 }
 
-/// Segment masses (Winter 2009, *Biomechanics and Motor Control of Human
-/// Movement*, Table 4.1, as fractions of body mass): head and neck 0.081;
-/// trunk 0.497 plus both arms 0.100 (the arms ride with the trunk) = 0.597.
-pub fn segments_kg(subject: &SubjectSpec) -> BTreeMap<String, f64> {
-    BTreeMap::from([
-        ("head".to_string(), 0.081 * subject.mass_kg),
-        ("trunk".to_string(), 0.597 * subject.mass_kg),
-    ])
-}
-
-/// The parameter population of a campaign's base occupant.
-///
-/// Bump study (seed 000, Table 2, read as K1 = 48 ± 4 kN/m, B1 = 1482 ± 36
-/// N·s/m, K2 = 23 ± 4 kN/m, B2 = 238 ± 7 N·s/m: the extraction lost the "k"
-/// of the stiffness units). The table's SD is split into a between-subject
-/// part and a 3 % (stiffness) / 1.2–1.5 % (damping) trial part so that the
-/// total matches: √(3.5² + (0.03·48)²) ≈ 3.8, √(30² + (0.012·1482)²) ≈ 35,
-/// √(3.8² + (0.03·23)²) ≈ 3.9, √(6² + (0.015·238)²) ≈ 7.0.
-pub fn spreads(kind: CampaignKind) -> Vec<Spread> {
-    let s = |name: &str, mean: f64, sd: f64, trial: f64| Spread {
-        name: name.into(),
-        mean: Some(mean),
-        subject_rel_sd: sd / mean,
-        trial_rel_sd: trial,
-    };
-    match kind {
-        CampaignKind::Bump40 => vec![
-            s("k1", 48_000.0, 3_500.0, 0.03),
-            s("c1", 1_482.0, 30.0, 0.012),
-            s("k2", 23_000.0, 3_800.0, 0.03),
-            s("c2", 238.0, 6.0, 0.015),
-        ],
-        _ => Vec::new(),
-    }
-}
-
-/// One parameter of the occupant population, resolved: the mean is the
-/// campaign's value, the user's, or the model's default.
+/// One parameter of the occupant population: the mean is the campaign's
+/// value, the user's (`--effect-param`), or the model's default.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Param {
     /// Parameter name.
@@ -79,86 +51,178 @@ pub struct Param {
     pub subject_rel_sd: f64,
     /// Trial-to-trial relative SD.
     pub trial_rel_sd: f64,
+    /// Range every drawn value is clamped to.
+    pub bounds: (f64, f64),
+}
+
+/// Segment masses of a subject for the manifest and the model, kg.
+pub fn segments_kg(kind: CampaignKind, subject: &SubjectSpec) -> BTreeMap<String, f64> {
+    match kind {
+        // Winter's table (biodyn::model::anthropometry), as seed 000 did.
+        CampaignKind::Bump40 => bump_segments(subject),
+        // The published models' own masses, scaled to the subject.
+        CampaignKind::Road30 | CampaignKind::Sth62 => {
+            let m = base_model(kind, subject);
+            let v = m.values();
+            m.dofs
+                .iter()
+                .map(|d| (d.name.clone(), d.inertia.eval(&v)))
+                .collect()
+        }
+    }
+}
+
+/// Winter's head and trunk masses rounded to grams, so the manifest states
+/// exactly the masses the data were simulated with.
+fn bump_segments(subject: &SubjectSpec) -> BTreeMap<String, f64> {
+    let mut s = winter_segments(subject.mass_kg);
+    s.retain(|k, _| k == "head" || k == "trunk");
+    s.values_mut()
+        .for_each(|v| *v = (*v * 1000.0).round() / 1000.0);
+    s
+}
+
+/// The base model of a campaign for a subject, before effects.
+fn base_model(kind: CampaignKind, subject: &SubjectSpec) -> Model {
+    match kind {
+        CampaignKind::Bump40 => {
+            let s = bump_segments(subject);
+            bump_2dof(s["head"], s["trunk"])
+        }
+        CampaignKind::Road30 | CampaignKind::Sth62 => {
+            let mut m = if kind == CampaignKind::Road30 {
+                boileau_rakheja_4dof()
+            } else {
+                wan_schimmels_4dof()
+            };
+            // Both library models are for 55 kg (seed 002).
+            let scale = subject.mass_kg / 55.0;
+            for p in m.params.iter_mut().filter(|p| p.name.starts_with("m_")) {
+                p.value *= scale;
+            }
+            if let Some(upper) = m.dof_index("upper_torso") {
+                m.add_site("trunk", upper);
+            }
+            m
+        }
+    }
+}
+
+/// The occupant model of `kind` for `subject` with `effects` added and the
+/// parameters of `overrides` (name, value) set.
+pub fn model(
+    kind: CampaignKind,
+    subject: &SubjectSpec,
+    effects: &[Effect],
+    overrides: &[(String, f64)],
+) -> Result<Model, OccupantError> {
+    let mut m = base_model(kind, subject);
+    for e in effects {
+        m = augment(&m, *e)?;
+    }
+    for (name, value) in overrides {
+        m.set_param(name, *value)?;
+    }
+    Ok(m)
 }
 
 /// The parameter population of campaign `kind` with `effects` on, means
-/// overridden by `overrides` (name, value).
+/// overridden by `overrides` (name, value). Only the model's free parameters
+/// vary; fixed ones (masses, preload, pitch inertia) stay as built.
+///
+/// Bump study (seed 000, Table 2, read as K1 = 48 ± 4 kN/m, B1 = 1482 ± 36
+/// N·s/m, K2 = 23 ± 4 kN/m, B2 = 238 ± 7 N·s/m: the extraction lost the "k"
+/// of the stiffness units; the library's `bump_2dof` defaults are these
+/// means). The table's SD is split into a between-subject part and a trial
+/// part so that the totals match: √(3.5² + (0.03·48)²) ≈ 3.8 kN/m,
+/// √(30² + (0.012·1482)²) ≈ 35 N·s/m, √(3.8² + (0.03·23)²) ≈ 3.9 kN/m,
+/// √(6² + (0.015·238)²) ≈ 7.0 N·s/m. Everything else: 10 % between subjects,
+/// 3 % between trials ([`DEFAULT_SUBJECT_REL_SD`], [`DEFAULT_TRIAL_REL_SD`]).
 pub fn population(
     kind: CampaignKind,
-    _subject: &SubjectSpec,
-    effects: &[String],
+    subject: &SubjectSpec,
+    effects: &[Effect],
     overrides: &[(String, f64)],
 ) -> Result<Vec<Param>, OccupantError> {
-    if let Some(e) = effects.first() {
-        return Err(OccupantError::UnknownEffect(e.clone()));
-    }
-    let mut pop: Vec<Param> = spreads(kind)
-        .into_iter()
-        .map(|s| Param {
-            name: s.name,
-            effect: None,
-            mean: s.mean.unwrap_or(f64::NAN),
-            subject_rel_sd: s.subject_rel_sd,
-            trial_rel_sd: s.trial_rel_sd,
-        })
+    let m = model(kind, subject, effects, overrides)?;
+    let bump_sd: BTreeMap<&str, (f64, f64)> = match kind {
+        CampaignKind::Bump40 => BTreeMap::from([
+            ("k1", (3_500.0 / 48_000.0, 0.03)),
+            ("c1", (30.0 / 1_482.0, 0.012)),
+            ("k2", (3_800.0 / 23_000.0, 0.03)),
+            ("c2", (6.0 / 238.0, 0.015)),
+        ]),
+        _ => BTreeMap::new(),
+    };
+    let added: BTreeMap<&str, &str> = effects
+        .iter()
+        .flat_map(|e| e.param_names().iter().map(move |p| (*p, e.name())))
         .collect();
-    for (name, value) in overrides {
-        match pop.iter_mut().find(|p| &p.name == name) {
-            Some(p) => p.mean = *value,
-            None => {
-                return Err(OccupantError::UnknownParam {
-                    model: kind.name().into(),
-                    name: name.clone(),
-                    known: pop.iter().map(|p| p.name.as_str()).collect::<Vec<_>>().join(", "),
-                })
+    Ok(m.params
+        .iter()
+        .filter(|p| p.free)
+        .map(|p| {
+            let (s, t) = bump_sd
+                .get(p.name.as_str())
+                .copied()
+                .unwrap_or((DEFAULT_SUBJECT_REL_SD, DEFAULT_TRIAL_REL_SD));
+            Param {
+                name: p.name.clone(),
+                effect: added.get(p.name.as_str()).map(|e| e.to_string()),
+                mean: p.value,
+                subject_rel_sd: s,
+                trial_rel_sd: t,
+                // EFFECTS.md: the lower/upper split lies between 45/55 and 75/25.
+                bounds: if p.name == "trunk_split" {
+                    (0.45, 0.75)
+                } else {
+                    (0.0, f64::INFINITY)
+                },
             }
-        }
-    }
-    Ok(pop)
+        })
+        .collect())
 }
 
-/// Builds the occupant with parameter values `params` and returns its
-/// absolute accelerations at the campaign's channels after the seat.
+/// Simulates the occupant with parameter values `params` on the seat
+/// acceleration `seat` (at `fs_hz`, from rest) and returns the absolute
+/// accelerations of the campaign's channels after the seat, in order.
 pub fn respond(
     kind: CampaignKind,
-    subject: &SubjectSpec,
-    effects: &[String],
+    model: &Model,
     params: &BTreeMap<String, f64>,
     fs_hz: f64,
     seat: &[f64],
 ) -> Result<Vec<Vec<f64>>, OccupantError> {
-    if kind != CampaignKind::Bump40 || !effects.iter().all(|e| e == "none") {
-        return Err(OccupantError::Unsupported("waiting for biodyn::model".into()));
+    let mut m = model.clone();
+    for (name, value) in params {
+        m.set_param(name, *value)?;
     }
-    let seg = segments_kg(subject);
-    let (m1, m2) = (seg["trunk"], seg["head"]);
-    let p = |n: &str| params[n];
-    let (k1, c1, k2, c2) = (p("k1"), p("c1"), p("k2"), p("c2"));
-    // Relative coordinates to the seat: u1 trunk, u2 head.
-    let h = 1.0 / fs_hz;
-    let f = |a0: f64, x: [f64; 4]| {
-        let [u1, v1, u2, v2] = x;
-        let f1 = -k1 * u1 - c1 * v1;
-        let f2 = -k2 * (u2 - u1) - c2 * (v2 - v1);
-        [v1, (f1 - f2) / m1 - a0, v2, f2 / m2 - a0]
-    };
-    let mut x = [0.0; 4];
-    let (mut trunk, mut head) = (Vec::new(), Vec::new());
-    for i in 0..seat.len() {
-        let a0 = seat[i];
-        let d = f(a0, x);
-        trunk.push(d[1] + a0);
-        head.push(d[3] + a0);
-        let a1 = if i + 1 < seat.len() { seat[i + 1] } else { a0 };
-        let am = 0.5 * (a0 + a1);
-        let add = |x: [f64; 4], k: [f64; 4], s: f64| [x[0] + s * k[0], x[1] + s * k[1], x[2] + s * k[2], x[3] + s * k[3]];
-        let k1_ = f(a0, x);
-        let k2_ = f(am, add(x, k1_, 0.5 * h));
-        let k3_ = f(am, add(x, k2_, 0.5 * h));
-        let k4_ = f(a1, add(x, k3_, h));
-        for j in 0..4 {
-            x[j] += h / 6.0 * (k1_[j] + 2.0 * k2_[j] + 2.0 * k3_[j] + k4_[j]);
+    let accel = if m.is_linear() {
+        simulate(&m, fs_hz, seat)?.accel
+    } else {
+        // The generator's rate (≈ 4 kHz) is already far above every mode of
+        // the occupant, so no further oversampling (the library's default of
+        // 8 is meant for measured rates).
+        let a = nonlinear::simulate(&m, &m.values(), fs_hz, seat, 1)?;
+        if let Some(sample) = a
+            .iter()
+            .filter_map(|ch| ch.iter().position(|v| !v.is_finite()))
+            .min()
+        {
+            return Err(SimError::Diverged {
+                model: m.name.clone(),
+                sample,
+            }
+            .into());
         }
-    }
-    Ok(vec![trunk, head])
+        a
+    };
+    kind.channels()[1..]
+        .iter()
+        .map(|ch| {
+            let site = if *ch == "upper_torso" { "trunk" } else { ch };
+            // Accelerations are listed in the model's site order.
+            Ok(accel[m.site_index(site)?].clone())
+        })
+        .collect()
 }

@@ -33,7 +33,10 @@ pub enum OutputError {
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError + '_ {
-    move |source| OutputError::Io { path: path.to_path_buf(), source }
+    move |source| OutputError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
 }
 
 /// Lexical absolute form (the paths may not exist yet, so no canonicalize).
@@ -57,7 +60,10 @@ fn absolute(p: &Path) -> Result<PathBuf, OutputError> {
 pub fn write(gen: &Generated, out: &Path, key: &Path, force: bool) -> Result<(), OutputError> {
     let (out_abs, key_abs) = (absolute(out)?, absolute(key)?);
     if key_abs.starts_with(&out_abs) {
-        return Err(OutputError::KeyInsideDataset { key: key.into(), dir: out.into() });
+        return Err(OutputError::KeyInsideDataset {
+            key: key.into(),
+            dir: out.into(),
+        });
     }
     for p in [out, key] {
         if p.exists() && !force {
@@ -65,11 +71,15 @@ pub fn write(gen: &Generated, out: &Path, key: &Path, force: bool) -> Result<(),
         }
     }
     // --force replaces a dataset, never some other directory.
-    if out.exists() && !out.join("manifest.json").is_file() && out.read_dir().map_err(io(out))?.next().is_some() {
+    if out.exists()
+        && !out.join("manifest.json").is_file()
+        && out.read_dir().map_err(io(out))?.next().is_some()
+    {
         return Err(OutputError::NotADataset(out.into()));
     }
     write_dataset(gen, out, decimals(&Sensor::adxl325()))?;
-    let mut text = serde_json::to_string_pretty(&gen.key).expect("the key holds only finite numbers and strings");
+    let mut text = serde_json::to_string_pretty(&gen.key)
+        .expect("the key holds only finite numbers and strings");
     text.push('\n');
     std::fs::write(key, text).map_err(io(key))
 }
@@ -98,7 +108,13 @@ fn write_dataset(gen: &Generated, out: &Path, decimals: usize) -> Result<(), Out
             for ch in &trial.channels {
                 let v = format!("{:.*}", decimals, ch[i]);
                 s.push(',');
-                s.push_str(if v.starts_with("-") && v[1..].bytes().all(|b| b == b'0' || b == b'.') { &v[1..] } else { &v });
+                s.push_str(
+                    if v.starts_with("-") && v[1..].bytes().all(|b| b == b'0' || b == b'.') {
+                        &v[1..]
+                    } else {
+                        &v
+                    },
+                );
             }
             s.push('\n');
         }

@@ -25,7 +25,11 @@ impl Profile {
     /// A flat profile of `len_m` metres starting at `x0_m`.
     pub fn flat(x0_m: f64, len_m: f64, dx_m: f64) -> Self {
         let n = (len_m / dx_m).ceil() as usize + 1;
-        Self { x0_m, dx_m, h_m: vec![0.0; n] }
+        Self {
+            x0_m,
+            dx_m,
+            h_m: vec![0.0; n],
+        }
     }
 
     /// Position of sample `i`, m.
@@ -41,7 +45,11 @@ impl Profile {
         }
         let i = u.floor() as usize;
         if i + 1 >= self.h_m.len() {
-            return if i + 1 == self.h_m.len() { self.h_m[i] } else { 0.0 };
+            return if i + 1 == self.h_m.len() {
+                self.h_m[i]
+            } else {
+                0.0
+            };
         }
         let f = u - i as f64;
         self.h_m[i] * (1.0 - f) + self.h_m[i + 1] * f
@@ -89,13 +97,18 @@ impl Profile {
                 let mut best = f64::NEG_INFINITY;
                 for j in (i - reach).max(0)..=(i + reach).min(n - 1) {
                     let d = (j - i) as f64 * self.dx_m;
-                    let lift = self.h_m[j as usize] - radius_m + (radius_m * radius_m - d * d).sqrt();
+                    let lift =
+                        self.h_m[j as usize] - radius_m + (radius_m * radius_m - d * d).sqrt();
                     best = best.max(lift);
                 }
                 best
             })
             .collect();
-        Profile { x0_m: self.x0_m, dx_m: self.dx_m, h_m: h }
+        Profile {
+            x0_m: self.x0_m,
+            dx_m: self.dx_m,
+            h_m: h,
+        }
     }
 }
 
@@ -194,7 +207,11 @@ mod tests {
 
     #[test]
     fn interpolation_is_linear_and_zero_outside() {
-        let p = Profile { x0_m: 1.0, dx_m: 0.5, h_m: vec![0.0, 1.0, 3.0] };
+        let p = Profile {
+            x0_m: 1.0,
+            dx_m: 0.5,
+            h_m: vec![0.0, 1.0, 3.0],
+        };
         assert_eq!(p.height(0.9), 0.0);
         assert_eq!(p.height(1.25), 0.5);
         assert_eq!(p.height(1.75), 2.0);

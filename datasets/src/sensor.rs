@@ -96,7 +96,11 @@ impl Sensor {
             .into_iter()
             .map(|v| {
                 let reading = (v + bias + G).clamp(-full, full);
-                let reading = if noisy { (reading / step).round() * step } else { reading };
+                let reading = if noisy {
+                    (reading / step).round() * step
+                } else {
+                    reading
+                };
                 reading - G
             })
             .collect();
@@ -194,7 +198,11 @@ mod tests {
         // At 64× (4 kHz → 62.5 Hz): 10 Hz passes within 0.1 %, 40 Hz (would
         // alias to 22.5 Hz) is below -60 dB.
         let fs = 4000.0;
-        let sine = |f: f64| (0..64_000).map(|i| (std::f64::consts::TAU * f * i as f64 / fs).sin()).collect::<Vec<_>>();
+        let sine = |f: f64| {
+            (0..64_000)
+                .map(|i| (std::f64::consts::TAU * f * i as f64 / fs).sin())
+                .collect::<Vec<_>>()
+        };
         // rms over 600 samples = 96 whole periods of 10 Hz; a unit sine has 1/√2.
         let rms = |y: &[f64]| (y[200..800].iter().map(|v| v * v).sum::<f64>() / 600.0).sqrt();
         assert!((rms(&decimate(&sine(10.0), 64)) * 2f64.sqrt() - 1.0).abs() < 1e-3);

@@ -18,6 +18,7 @@
 //! is small beside the car's.
 
 use crate::profile::Profile;
+use biodyn::sim::ode::{OdeSystem, Rk4};
 
 /// Standard gravity, m/s².
 pub const G: f64 = 9.80665;
@@ -125,7 +126,13 @@ impl<'a> Drive<'a> {
     /// the front axle at `front_start_m` at time zero.
     pub fn new(car: &'a HalfCar, profile: &'a Profile, speed_m_s: f64, front_start_m: f64) -> Self {
         let static_loads = car.static_tyre_loads();
-        Self { car, profile, speed_m_s, front_start_m, static_loads }
+        Self {
+            car,
+            profile,
+            speed_m_s,
+            front_start_m,
+            static_loads,
+        }
     }
 
     /// Integrates `n` steps of `1 / fs_hz` from static equilibrium and returns
@@ -134,13 +141,17 @@ impl<'a> Drive<'a> {
         let h = 1.0 / fs_hz;
         let d = self.car.seat_ahead_of_cg_m;
         let mut x = [0.0; STATES];
-        let mut ride = Ride { floor: Vec::with_capacity(n), seat: Vec::with_capacity(n) };
+        let mut rk = Rk4::new(STATES);
+        let mut ride = Ride {
+            floor: Vec::with_capacity(n),
+            seat: Vec::with_capacity(n),
+        };
         for i in 0..n {
-            let t = i as f64 * h;
-            let dx = self.derivatives(t, &x);
+            rk.step(self, i as f64 * h, h, &mut x);
+            // The derivative at the start of the step is the state's at t_i.
+            let dx = rk.start_derivative();
             ride.floor.push(dx[1] + d * dx[3]);
             ride.seat.push(dx[9]);
-            x = rk4_step(|t, x| self.derivatives(t, x), t, &x, h);
         }
         ride
     }
@@ -148,13 +159,24 @@ impl<'a> Drive<'a> {
     /// Road heights under the front and rear wheels at time `t_s`.
     fn road(&self, t_s: f64) -> (f64, f64) {
         let xf = self.front_start_m + self.speed_m_s * t_s;
-        (self.profile.height(xf), self.profile.height(xf - self.car.wheelbase_m()))
+        (
+            self.profile.height(xf),
+            self.profile.height(xf - self.car.wheelbase_m()),
+        )
+    }
+}
+
+impl OdeSystem for Drive<'_> {
+    fn dim(&self) -> usize {
+        STATES
     }
 
-    /// State derivative at `t_s` (the equations of motion).
-    pub fn derivatives(&self, t_s: f64, x: &[f64; STATES]) -> [f64; STATES] {
+    /// The equations of motion.
+    fn rhs(&self, t_s: f64, x: &[f64], dx: &mut [f64]) {
         let c = self.car;
-        let [z, zd, th, thd, zf, zfd, zr, zrd, zs, zsd] = *x;
+        let &[z, zd, th, thd, zf, zfd, zr, zrd, zs, zsd] = x else {
+            unreachable!("the integrator passes states of dim() = {STATES}")
+        };
         let (rf, rr) = self.road(t_s);
         let (wf, wr) = self.static_loads;
         // Suspension deflections: body point above the axle minus the axle.
@@ -172,7 +194,7 @@ impl<'a> Drive<'a> {
         let (fl, fld) = (z + d * th, zd + d * thd);
         let w = std::f64::consts::TAU * c.seat_freq_hz;
         let zsdd = -2.0 * c.seat_damping_ratio * w * (zsd - fld) - w * w * (zs - fl);
-        [
+        dx.copy_from_slice(&[
             zd,
             (ff + fr) / c.sprung_kg,
             thd,
@@ -183,30 +205,6 @@ impl<'a> Drive<'a> {
             (tr - fr) / c.unsprung_rear_kg,
             zsd,
             zsdd,
-        ]
+        ]);
     }
-}
-
-/// One classical Runge–Kutta step. Temporary: replaced by `biodyn::sim::ode`
-/// when it lands on main.
-fn rk4_step(
-    f: impl Fn(f64, &[f64; STATES]) -> [f64; STATES],
-    t: f64,
-    x: &[f64; STATES],
-    h: f64,
-) -> [f64; STATES] {
-    let add = |a: &[f64; STATES], k: &[f64; STATES], s: f64| {
-        let mut r = *a;
-        r.iter_mut().zip(k).for_each(|(r, k)| *r += s * k);
-        r
-    };
-    let k1 = f(t, x);
-    let k2 = f(t + 0.5 * h, &add(x, &k1, 0.5 * h));
-    let k3 = f(t + 0.5 * h, &add(x, &k2, 0.5 * h));
-    let k4 = f(t + h, &add(x, &k3, h));
-    let mut r = *x;
-    for i in 0..STATES {
-        r[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-    }
-    r
 }
