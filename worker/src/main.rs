@@ -5,13 +5,12 @@
 //! answers "done" or "refused", or closes the worker's stdin.
 //! Exit codes: 0 done, 1 error, 2 refused by the coordinator.
 
-mod job;
-
 use std::process::ExitCode;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context};
+use biodyn::fit::TargetView;
 use biodyn::ipc::ports::{StoreSubscriber, WorkerPorts};
 use biodyn::ipc::protocol::{CoordinatorKind, WorkerHeader, WorkerKind};
 use biodyn::ipc::run::stdin_closed;
@@ -77,6 +76,9 @@ fn run() -> anyhow::Result<ExitCode> {
         }
         std::thread::sleep(Duration::from_millis(1));
     };
+    // The targets are read in place from shared memory for the whole run.
+    let view = TargetView::from_parts(store.index(), store.data())
+        .context("the published targets are unreadable")?;
     let pid = std::process::id();
     let mut header = WorkerHeader::new(WorkerKind::Hello, pid, 0, 0);
     header.version = args.protocol_version;
@@ -100,13 +102,13 @@ fn run() -> anyhow::Result<ExitCode> {
             }
             CoordinatorKind::Item => {
                 let id = reply.header.item_id;
-                (header, payload) = match job::handle(&reply.payload, store.index(), store.data()) {
+                (header, payload) = match biodyn::fit::handle(&reply.payload, &view) {
                     Ok(result) => (
                         WorkerHeader::new(WorkerKind::Result, pid, id, result.len()),
                         result,
                     ),
-                    Err(message) => {
-                        let message = message.into_bytes();
+                    Err(e) => {
+                        let message = e.to_string().into_bytes();
                         (
                             WorkerHeader::new(WorkerKind::Failed, pid, id, message.len()),
                             message,
