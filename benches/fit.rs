@@ -1,0 +1,96 @@
+//! Speed of the fit's inner loop: one model evaluation (discretise,
+//! simulate, score), a work item of 1024 grid points, and the
+//! discretisation alone.
+
+use biodyn::fit::{evaluate, Job, ModelSpec, Objective, TargetKind, TargetMeta, TargetSeries, TargetStore};
+use biodyn::model::anthropometry::winter_segments;
+use biodyn::model::library::bump_2dof_for_mass;
+use biodyn::sim::batch::score_batch;
+use biodyn::sim::{simulate, Discrete};
+use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+
+const FS: f64 = 1000.0;
+const N: usize = 4000;
+
+fn store() -> TargetStore {
+    let input: Vec<f64> = (0..N).map(|k| (k as f64 * 0.02).sin() * (-((k as f64 - 800.0) / 300.0).powi(2)).exp()).collect();
+    let m = bump_2dof_for_mass(80.0);
+    let r = simulate(&m, FS, &input).unwrap();
+    let mut s = TargetStore::new("bench", FS, 0.0, "seat", vec!["trunk".into(), "head".into()]);
+    s.push(TargetSeries {
+        meta: TargetMeta {
+            id: "population".into(),
+            kind: TargetKind::Population,
+            subject: None,
+            trials: 1,
+            mass_kg: 80.0,
+            segments_kg: winter_segments(80.0),
+            peak_input: 1.0,
+            len: 0,
+            offset: 0,
+        },
+        input,
+        outputs: vec![r.accel[0].clone(), r.accel[1].clone()],
+        se: vec![vec![0.0; N]; 2],
+    })
+    .unwrap();
+    s
+}
+
+fn points(n: usize) -> Vec<Vec<f64>> {
+    (0..n)
+        .map(|i| {
+            let f = 1.0 + 0.001 * i as f64;
+            vec![48_000.0 * f, 1482.0 / f, 23_000.0 * f, 238.0]
+        })
+        .collect()
+}
+
+fn grid_job(n: usize) -> Job {
+    Job::Grid {
+        model: ModelSpec::named("bump-2dof"),
+        target: 0,
+        free: ["k1", "c1", "k2", "c2"].map(String::from).to_vec(),
+        points: points(n),
+        objective: Objective::pcc(&["trunk", "head"]),
+    }
+}
+
+fn bench(c: &mut Criterion) {
+    let store = store();
+    let view = store.view();
+    let mut g = c.benchmark_group("fit");
+    for n in [1usize, 1024] {
+        let job = grid_job(n);
+        g.throughput(Throughput::Elements((n * N) as u64));
+        g.bench_with_input(BenchmarkId::new("grid_item_2dof_4000_samples", n), &job, |b, job| {
+            b.iter(|| evaluate(black_box(job), &view).unwrap())
+        });
+    }
+    let m = bump_2dof_for_mass(80.0);
+    let systems: Vec<Discrete> = points(1024)
+        .iter()
+        .map(|p| {
+            let mut v = m.values();
+            for (name, x) in ["k1", "c1", "k2", "c2"].iter().zip(p) {
+                v[m.param_index(name).unwrap()] = *x;
+            }
+            Discrete::new(&m, &v, 1.0 / FS).unwrap()
+        })
+        .collect();
+    let input = view.input(0).unwrap();
+    let targets = [view.output(0, 0).unwrap(), view.output(0, 1).unwrap()];
+    g.throughput(Throughput::Elements((1024 * N) as u64));
+    g.bench_function("kernel_only_1024_sets_4000_samples", |b| {
+        b.iter(|| score_batch(black_box(&systems), input, &[0, 1], &targets))
+    });
+    g.throughput(Throughput::Elements(1));
+    g.bench_function("discretise_2dof", |b| {
+        let v = m.values();
+        b.iter(|| Discrete::new(&m, black_box(&v), 1.0 / FS).unwrap())
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
