@@ -68,20 +68,27 @@ impl Biquad {
 
     /// Filters `x` in place in the given direction, starting from state `z`
     /// (transposed direct form II, as scipy's `sosfilt`).
-    fn run(&self, x: &mut [f64], mut z: [f64; 2], backward: bool) {
+    fn run(&self, x: &mut [f64], z: [f64; 2], backward: bool) {
+        if backward {
+            self.run_iter(x.iter_mut().rev(), z);
+        } else {
+            self.run_iter(x.iter_mut(), z);
+        }
+    }
+
+    /// The recurrence over `samples`; the state lives in locals so it stays
+    /// in registers.
+    #[inline(always)]
+    fn run_iter<'a>(&self, samples: impl Iterator<Item = &'a mut f64>, z: [f64; 2]) {
         let [b0, b1, b2] = self.b;
         let [a1, a2] = self.a;
-        let mut step = |v: &mut f64| {
+        let [mut z0, mut z1] = z;
+        for v in samples {
             let u = *v;
-            let y = b0 * u + z[0];
-            z[0] = b1 * u - a1 * y + z[1];
-            z[1] = b2 * u - a2 * y;
+            let y = b0 * u + z0;
+            z0 = b1 * u - a1 * y + z1;
+            z1 = b2 * u - a2 * y;
             *v = y;
-        };
-        if backward {
-            x.iter_mut().rev().for_each(&mut step);
-        } else {
-            x.iter_mut().for_each(&mut step);
         }
     }
 }
