@@ -10,8 +10,8 @@
 //!    `onset - guard` and is subtracted from the filtered channel, which
 //!    equals filtering the bias-removed record because the filter is linear
 //!    with unit DC gain and maps a constant to itself;
-//! 4. optionally the onset is refined by cross-correlation with the
-//!    average of the input channel ([`align::refine_by_xcorr`]);
+//! 4. the onset is refined by cross-correlation with the average of the
+//!    input channel ([`align::refine_by_xcorr`]; on by default, can be off);
 //! 5. all trials are cropped to `[onset - pre, onset + post]`.
 //!
 //! Then per-subject (its trials) and population (all trials) averages.
@@ -45,14 +45,17 @@ pub struct PreprocessOptions {
     /// allows.
     pub post_s: Option<f64>,
     /// Refine each onset by cross-correlation with the input channel's
-    /// average within this many seconds either way; `None` (default) = the
-    /// threshold onset only.
+    /// average within this many seconds either way; `None` = the threshold
+    /// onset only. Default 20 ms: on real floor noise (tests/
+    /// preprocess_real_noise.rs) threshold onsets scatter over ~10 samples
+    /// at 500 Hz, refined ones over ~3.
     pub xcorr_max_lag_s: Option<f64>,
 }
 
 impl Default for PreprocessOptions {
     /// Bias removal, the bump study's 2nd-order 15 Hz filter, threshold
-    /// alignment, 20 ms bias guard, the longest common window.
+    /// onsets refined by cross-correlation within 20 ms, 20 ms bias guard,
+    /// the longest common window.
     fn default() -> Self {
         PreprocessOptions {
             remove_bias: true,
@@ -61,7 +64,7 @@ impl Default for PreprocessOptions {
             bias_guard_s: 0.02,
             pre_s: None,
             post_s: None,
-            xcorr_max_lag_s: None,
+            xcorr_max_lag_s: Some(0.02),
         }
     }
 }
