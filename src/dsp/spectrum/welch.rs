@@ -343,6 +343,25 @@ mod tests {
     }
 
     #[test]
+    fn h1_of_white_noise_through_an_fir_is_its_frequency_response() {
+        use rand::{Rng, SeedableRng};
+        // y[n] = x[n] + 0.5 x[n-1]: H(f) = 1 + 0.5 exp(-j 2 pi f / fs).
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let x: Vec<f64> = (0..20000).map(|_| rng.random::<f64>() - 0.5).collect();
+        let y: Vec<f64> = (0..x.len())
+            .map(|n| x[n] + if n > 0 { 0.5 * x[n - 1] } else { 0.0 })
+            .collect();
+        let fs = 1000.0;
+        let c = cross_spectra(&x, &y, fs, &WelchOptions::default()).unwrap();
+        for (f, h1) in c.freq_hz.iter().zip(c.transmissibility_h1()) {
+            let w = 2.0 * std::f64::consts::PI * f / fs;
+            let h = Complex::new(1.0 + 0.5 * w.cos(), -0.5 * w.sin());
+            // Only the segment edges (1 sample of memory in 256) bias H1.
+            assert!((h1 - h).norm() < 0.02 * h.norm(), "{f} Hz: H1 {h1}, H {h}");
+        }
+    }
+
+    #[test]
     fn errors_name_the_problem() {
         assert!(matches!(
             welch(&[0.0; 100], 1000.0, &WelchOptions::default()),
