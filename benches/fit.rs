@@ -2,7 +2,9 @@
 //! simulate, score), a work item of 1024 grid points, and the
 //! discretisation alone.
 
-use biodyn::fit::{evaluate, Job, ModelSpec, Objective, TargetKind, TargetMeta, TargetSeries, TargetStore};
+use biodyn::fit::{
+    evaluate, Job, ModelSpec, Objective, TargetKind, TargetMeta, TargetSeries, TargetStore,
+};
 use biodyn::model::anthropometry::winter_segments;
 use biodyn::model::library::bump_2dof_for_mass;
 use biodyn::sim::batch::score_batch;
@@ -13,10 +15,18 @@ const FS: f64 = 1000.0;
 const N: usize = 4000;
 
 fn store() -> TargetStore {
-    let input: Vec<f64> = (0..N).map(|k| (k as f64 * 0.02).sin() * (-((k as f64 - 800.0) / 300.0).powi(2)).exp()).collect();
+    let input: Vec<f64> = (0..N)
+        .map(|k| (k as f64 * 0.02).sin() * (-((k as f64 - 800.0) / 300.0).powi(2)).exp())
+        .collect();
     let m = bump_2dof_for_mass(80.0);
     let r = simulate(&m, FS, &input).unwrap();
-    let mut s = TargetStore::new("bench", FS, 0.0, "seat", vec!["trunk".into(), "head".into()]);
+    let mut s = TargetStore::new(
+        "bench",
+        FS,
+        0.0,
+        "seat",
+        vec!["trunk".into(), "head".into()],
+    );
     s.push(TargetSeries {
         meta: TargetMeta {
             id: "population".into(),
@@ -63,9 +73,11 @@ fn bench(c: &mut Criterion) {
     for n in [1usize, 1024] {
         let job = grid_job(n);
         g.throughput(Throughput::Elements((n * N) as u64));
-        g.bench_with_input(BenchmarkId::new("grid_item_2dof_4000_samples", n), &job, |b, job| {
-            b.iter(|| evaluate(black_box(job), &view).unwrap())
-        });
+        g.bench_with_input(
+            BenchmarkId::new("grid_item_2dof_4000_samples", n),
+            &job,
+            |b, job| b.iter(|| evaluate(black_box(job), &view).unwrap()),
+        );
     }
     let m = bump_2dof_for_mass(80.0);
     let systems: Vec<Discrete> = points(1024)

@@ -63,14 +63,20 @@ pub struct SimSums {
 
 impl SimSums {
     /// Adds simulated sample `s` with its measured sample `m`.
+    ///
+    /// Products are accumulated with fused multiply–add: the fitting
+    /// kernel (`sim::batch`) does exactly this on FMA hardware, and
+    /// `mul_add` is exactly rounded everywhere (in software where the CPU
+    /// lacks FMA), so kernel and slice scores agree to the bit on any
+    /// machine.
     #[inline]
     pub fn push(&mut self, s: f64, m: f64) {
         let e = m - s;
         self.n += 1;
         self.sum += s;
-        self.sum_sq += s * s;
-        self.sum_cross += s * m;
-        self.sum_sq_err += e * e;
+        self.sum_sq = s.mul_add(s, self.sum_sq);
+        self.sum_cross = s.mul_add(m, self.sum_cross);
+        self.sum_sq_err = e.mul_add(e, self.sum_sq_err);
     }
 
     /// Sums of `simulated` against `measured` in sample order, over the

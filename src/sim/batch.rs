@@ -9,9 +9,12 @@
 //! (`Σs`, `Σs²`, `Σs·m`, `Σ(m−s)²`), which is all that PCC and normalised
 //! RMSD need.
 //!
-//! Hand-written: no crate offers a lane-parallel linear recurrence. An
-//! AVX2 copy of the same kernel is selected at run time; it uses no fused
-//! multiply–add, so both copies give bit-identical results.
+//! Hand-written: no crate offers a lane-parallel linear recurrence. Eight
+//! lanes fill one AVX-512 register; AVX-512 and AVX2 builds of the same
+//! kernel are chosen at run time. Every product is a fused multiply–add
+//! (`mul_add`: exactly rounded on any CPU, in software without FMA), in the
+//! order of [`Discrete::run_into`] and [`SimSums::push`], so all paths give
+//! the same bits.
 
 use super::Discrete;
 use crate::metrics::SimSums;
@@ -82,8 +85,15 @@ fn dispatch<const N: usize>(
     let k = Kernel::<N>::new(chunk, rows);
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2, checked just above.
+        if std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the CPU supports AVX-512F and FMA, checked just above.
+            return unsafe { k.run_avx512(input, targets) }[..chunk.len()].to_vec();
+        }
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the CPU supports AVX2 and FMA, checked just above.
             return unsafe { k.run_avx2(input, targets) }[..chunk.len()].to_vec();
         }
     }
@@ -131,7 +141,13 @@ impl<const N: usize> Kernel<N> {
     }
 
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx512f,fma")]
+    unsafe fn run_avx512(&self, input: &[f64], targets: &[&[f64]]) -> Vec<Vec<SimSums>> {
+        self.run(input, targets)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
     unsafe fn run_avx2(&self, input: &[f64], targets: &[&[f64]]) -> Vec<Vec<SimSums>> {
         self.run(input, targets)
     }
@@ -153,16 +169,16 @@ impl<const N: usize> Kernel<N> {
                 let mut y = [0.0; LANES];
                 for j in 0..N {
                     for l in 0..LANES {
-                        y[l] += self.cy[c][j][l] * x[j][l];
+                        y[l] = self.cy[c][j][l].mul_add(x[j][l], y[l]);
                     }
                 }
                 // The same operations in the same order as SimSums::push.
                 for l in 0..LANES {
                     let e = m - y[l];
                     s1[c][l] += y[l];
-                    s2[c][l] += y[l] * y[l];
-                    sm[c][l] += y[l] * m;
-                    se[c][l] += e * e;
+                    s2[c][l] = y[l].mul_add(y[l], s2[c][l]);
+                    sm[c][l] = y[l].mul_add(m, sm[c][l]);
+                    se[c][l] = e.mul_add(e, se[c][l]);
                 }
             }
             let u0 = input[k];
@@ -171,11 +187,11 @@ impl<const N: usize> Kernel<N> {
             for i in 0..N {
                 let mut acc = [0.0; LANES];
                 for l in 0..LANES {
-                    acc[l] = self.g0[i][l] * u0 + self.g1[i][l] * u1;
+                    acc[l] = self.g1[i][l].mul_add(u1, self.g0[i][l] * u0);
                 }
                 for j in 0..N {
                     for l in 0..LANES {
-                        acc[l] += self.phi[i][j][l] * x[j][l];
+                        acc[l] = self.phi[i][j][l].mul_add(x[j][l], acc[l]);
                     }
                 }
                 next[i] = acc;

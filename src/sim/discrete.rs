@@ -65,19 +65,42 @@ impl Discrete {
 
     /// Runs the recurrence from rest on `input`, writing the site
     /// accelerations into `out[site][sample]` (each `input.len()` long).
+    ///
+    /// Every product is a fused multiply–add (`mul_add`, exactly rounded on
+    /// any CPU), in the same order as the lane kernel of [`super::batch`],
+    /// so both give the same bits; an FMA build of the loop is chosen at run
+    /// time where the CPU has it.
     pub fn run_into(&self, input: &[f64], out: &mut [Vec<f64>]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("fma") {
+                // SAFETY: the CPU supports FMA, checked just above.
+                return unsafe { self.run_fma(input, out) };
+            }
+        }
+        self.run_impl(input, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "fma")]
+    unsafe fn run_fma(&self, input: &[f64], out: &mut [Vec<f64>]) {
+        self.run_impl(input, out)
+    }
+
+    #[inline(always)]
+    fn run_impl(&self, input: &[f64], out: &mut [Vec<f64>]) {
         let n = self.states();
         let mut x = vec![0.0; n];
         let mut next = vec![0.0; n];
         for (k, &u) in input.iter().enumerate() {
             for (s, o) in out.iter_mut().enumerate() {
-                o[k] = (0..n).map(|j| self.cy[(s, j)] * x[j]).sum();
+                o[k] = (0..n).fold(0.0, |y, j| self.cy[(s, j)].mul_add(x[j], y));
             }
             let u1 = input.get(k + 1).copied().unwrap_or(u);
             for (i, xi) in next.iter_mut().enumerate() {
-                let mut acc = self.g0[i] * u + self.g1[i] * u1;
+                let mut acc = self.g1[i].mul_add(u1, self.g0[i] * u);
                 for (j, xj) in x.iter().enumerate() {
-                    acc += self.phi[(i, j)] * xj;
+                    acc = self.phi[(i, j)].mul_add(*xj, acc);
                 }
                 *xi = acc;
             }

@@ -87,7 +87,7 @@ mod tests {
 
     #[test]
     fn fourth_order() {
-        let ratio = error(10) / error(20);
+        let ratio = error(40) / error(80);
         assert!((ratio - 16.0).abs() < 0.5, "ratio {ratio}");
     }
 }
