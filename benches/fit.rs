@@ -9,7 +9,7 @@ use biodyn::model::anthropometry::winter_segments;
 use biodyn::model::library::bump_2dof_for_mass;
 use biodyn::sim::batch::score_batch;
 use biodyn::sim::{simulate, Discrete};
-use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 
 const FS: f64 = 1000.0;
 const N: usize = 4000;

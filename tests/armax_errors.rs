@@ -104,7 +104,7 @@ fn non_finite_samples_and_dead_input() {
             .unwrap();
     assert_eq!(
         fit(
-            &[silent.clone()],
+            std::slice::from_ref(&silent),
             orders(1, 1, 0, 1),
             &ArmaxOptions::default()
         )

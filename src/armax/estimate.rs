@@ -50,7 +50,8 @@ pub fn fit(
         // Expected relative improvement of a full Gauss–Newton step (MATLAB's Tolerance test).
         if let Some(gn) = Cholesky::new(h.clone()) {
             let expected = g.dot(&gn.solve(&g)) / problem.n as f64;
-            if loss.is_nan() || loss <= 0.0 || 100.0 * expected / loss <= options.tolerance_percent {
+            if loss.is_nan() || loss <= 0.0 || 100.0 * expected / loss <= options.tolerance_percent
+            {
                 break Termination::Converged;
             }
         }
