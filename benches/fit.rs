@@ -10,6 +10,7 @@ use biodyn::model::library::bump_2dof_for_mass;
 use biodyn::sim::batch::score_batch;
 use biodyn::sim::{simulate, Discrete};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use std::hint::black_box;
 
 const FS: f64 = 1000.0;
 const N: usize = 4000;
