@@ -16,6 +16,26 @@ use super::SimError;
 use crate::model::{Model, StateSpace};
 use nalgebra::{DMatrix, DVector};
 
+/// Matrix exponential; the small sizes of the 1- to 4-DOF models go
+/// through nalgebra's stack-allocated matrices (the same Padé algorithm),
+/// which is several times faster for the grid search's per-point
+/// discretisation.
+fn exp(m: DMatrix<f64>) -> DMatrix<f64> {
+    macro_rules! fixed {
+        ($d:literal) => {{
+            let s = nalgebra::SMatrix::<f64, $d, $d>::from_iterator(m.iter().copied()).exp();
+            DMatrix::from_iterator($d, $d, s.iter().copied())
+        }};
+    }
+    match m.nrows() {
+        4 => fixed!(4),
+        6 => fixed!(6),
+        8 => fixed!(8),
+        10 => fixed!(10),
+        _ => m.exp(),
+    }
+}
+
 /// A linear model discretised for one sample period.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Discrete {
@@ -46,7 +66,7 @@ impl Discrete {
         big.view_mut((0, 0), (n, n)).copy_from(&(&ss.a * dt));
         big.view_mut((0, n), (n, 1)).copy_from(&(&ss.b * dt));
         big[(n, n + 1)] = 1.0;
-        let e = big.exp();
+        let e = exp(big);
         let phi = e.view((0, 0), (n, n)).into_owned();
         let ga: DVector<f64> = e.view((0, n), (n, 1)).column(0).into_owned();
         let gb: DVector<f64> = e.view((0, n + 1), (n, 1)).column(0).into_owned();
@@ -89,6 +109,40 @@ impl Discrete {
 
     #[inline(always)]
     fn run_impl(&self, input: &[f64], out: &mut [Vec<f64>]) {
+        match self.states() {
+            2 => self.run_fixed::<2>(input, out),
+            4 => self.run_fixed::<4>(input, out),
+            6 => self.run_fixed::<6>(input, out),
+            8 => self.run_fixed::<8>(input, out),
+            _ => self.run_dynamic(input, out),
+        }
+    }
+
+    /// The recurrence on stack arrays for the small models (several times
+    /// faster than indexing the dynamic matrices).
+    #[inline(always)]
+    fn run_fixed<const N: usize>(&self, input: &[f64], out: &mut [Vec<f64>]) {
+        let phi: [[f64; N]; N] = std::array::from_fn(|i| std::array::from_fn(|j| self.phi[(i, j)]));
+        let g0: [f64; N] = std::array::from_fn(|i| self.g0[i]);
+        let g1: [f64; N] = std::array::from_fn(|i| self.g1[i]);
+        let cy: Vec<[f64; N]> = (0..self.cy.nrows())
+            .map(|s| std::array::from_fn(|j| self.cy[(s, j)]))
+            .collect();
+        let mut x = [0.0; N];
+        for (k, &u) in input.iter().enumerate() {
+            for (o, c) in out.iter_mut().zip(&cy) {
+                o[k] = (0..N).fold(0.0, |y, j| c[j].mul_add(x[j], y));
+            }
+            let u1 = input.get(k + 1).copied().unwrap_or(u);
+            x = std::array::from_fn(|i| {
+                (0..N).fold(g1[i].mul_add(u1, g0[i] * u), |acc, j| {
+                    phi[i][j].mul_add(x[j], acc)
+                })
+            });
+        }
+    }
+
+    fn run_dynamic(&self, input: &[f64], out: &mut [Vec<f64>]) {
         let n = self.states();
         let mut x = vec![0.0; n];
         let mut next = vec![0.0; n];
