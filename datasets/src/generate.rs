@@ -274,3 +274,32 @@ fn stream(seed: u64, subject: u64, trial: u64) -> ChaCha8Rng {
 pub fn decimals(sensor: &Sensor) -> usize {
     (-(sensor.step_m_s2() / 10.0).log10()).ceil() as usize
 }
+
+/// The bundled sets (`datasets/<name>/` with `datasets/<name>.key.json`) and
+/// the options they are generated with; a test regenerates them byte for byte.
+///
+/// `bump40` carries `trunk-flexibility` (seed 000's own conclusion: the trunk
+/// is not a solid mass): a soft, lightly damped spine (15 kN/m, 20 N·s/m,
+/// 60 % of the trunk below it) gives a second trunk mode near 4.5 Hz.
+pub fn bundled() -> Vec<(CampaignKind, Options)> {
+    vec![
+        (
+            CampaignKind::Bump40,
+            Options {
+                seed: 0,
+                effects: vec!["trunk-flexibility".into()],
+                params: vec![
+                    ("k_spine".into(), 15_000.0),
+                    ("c_spine".into(), 20.0),
+                    ("trunk_split".into(), 0.6),
+                ],
+                noise_free: false,
+                subjects: None,
+            },
+        ),
+        (
+            CampaignKind::Sth62,
+            Options { seed: 0, effects: Vec::new(), params: Vec::new(), noise_free: false, subjects: None },
+        ),
+    ]
+}

@@ -1,7 +1,8 @@
 //! `datasets`: the measurement generator's command line.
 //!
 //! `datasets generate CAMPAIGN --out DIR --key FILE [--seed N] [--effect NAME]...
-//! [--effect-param NAME=VALUE]... [--noise-free] [--subjects N] [--force]`; `datasets list`.
+//! [--effect-param NAME=VALUE]... [--noise-free] [--subjects N] [--force]`; `datasets list`;
+//! `datasets bundled DIR [--force]` (regenerates `datasets/bump40`, `datasets/sth62`).
 
 use anyhow::{bail, Context};
 use clap::{Parser, Subcommand};
@@ -51,6 +52,15 @@ enum Command {
     },
     /// List the campaigns.
     List,
+    /// Regenerate the bundled sets (bump40, sth62) and their keys into DIR
+    /// (normally `datasets/`).
+    Bundled {
+        /// Directory that holds `<name>/` and `<name>.key.json`.
+        dir: PathBuf,
+        /// Overwrite existing output.
+        #[arg(long)]
+        force: bool,
+    },
 }
 
 fn run() -> anyhow::Result<ExitCode> {
@@ -58,6 +68,15 @@ fn run() -> anyhow::Result<ExitCode> {
         Command::List => {
             for c in CampaignKind::ALL {
                 println!("{}\t{}", c.name(), c.description());
+            }
+        }
+        Command::Bundled { dir, force } => {
+            for (kind, opts) in datasets::generate::bundled() {
+                let gen = generate(kind, &opts).with_context(|| format!("generating {}", kind.name()))?;
+                let out = dir.join(kind.name());
+                let key = dir.join(format!("{}.key.json", kind.name()));
+                datasets::output::write(&gen, &out, &key, force)?;
+                println!("wrote {} and {}", out.display(), key.display());
             }
         }
         Command::Generate {
