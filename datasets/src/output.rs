@@ -3,6 +3,7 @@
 
 use crate::generate::{decimals, Generated};
 use crate::sensor::Sensor;
+use biodyn::dataset::WriteOptions;
 use std::path::{Path, PathBuf};
 
 /// An output error, naming the path.
@@ -22,6 +23,9 @@ pub enum OutputError {
     /// `--force` on a non-empty directory that is not a dataset.
     #[error("{0} is a non-empty directory without manifest.json: not replacing it")]
     NotADataset(PathBuf),
+    /// The dataset writer refused or failed.
+    #[error(transparent)]
+    Dataset(#[from] biodyn::dataset::DatasetError),
     /// A file system error.
     #[error("{path}: {source}")]
     Io {
@@ -77,49 +81,15 @@ pub fn write(gen: &Generated, out: &Path, key: &Path, force: bool) -> Result<(),
     {
         return Err(OutputError::NotADataset(out.into()));
     }
-    write_dataset(gen, out, decimals(&Sensor::adxl325()))?;
+    // A replaced dataset goes entirely, so no stale trial file of a larger
+    // earlier set stays behind.
+    if out.join("manifest.json").is_file() {
+        std::fs::remove_dir_all(out).map_err(io(out))?;
+    }
+    let opts = WriteOptions { decimals: Some(decimals(&Sensor::adxl325())), overwrite: false };
+    biodyn::dataset::write(out, &gen.dataset, &opts)?;
     let mut text = serde_json::to_string_pretty(&gen.key)
         .expect("the key holds only finite numbers and strings");
     text.push('\n');
     std::fs::write(key, text).map_err(io(key))
-}
-
-/// PROVISIONAL local writer, replaced by `biodyn::dataset::write` when it lands.
-fn write_dataset(gen: &Generated, out: &Path, decimals: usize) -> Result<(), OutputError> {
-    use std::fmt::Write;
-    if out.exists() {
-        std::fs::remove_dir_all(out).map_err(io(out))?;
-    }
-    std::fs::create_dir_all(out).map_err(io(out))?;
-    let m = &gen.dataset.manifest;
-    let mut text = serde_json::to_string_pretty(m).expect("manifest is plain data");
-    text.push('\n');
-    let mp = out.join("manifest.json");
-    std::fs::write(&mp, text).map_err(io(&mp))?;
-    for (entry, trial) in m.trials.iter().zip(&gen.dataset.trials) {
-        let mut s = String::from("time_s");
-        for c in &m.channels {
-            s.push(',');
-            s.push_str(c);
-        }
-        s.push('\n');
-        for i in 0..trial.channels[0].len() {
-            write!(s, "{}", trial.t0_s + i as f64 / m.sample_rate_hz).expect("string write");
-            for ch in &trial.channels {
-                let v = format!("{:.*}", decimals, ch[i]);
-                s.push(',');
-                s.push_str(
-                    if v.starts_with("-") && v[1..].bytes().all(|b| b == b'0' || b == b'.') {
-                        &v[1..]
-                    } else {
-                        &v
-                    },
-                );
-            }
-            s.push('\n');
-        }
-        let p = out.join(&entry.file);
-        std::fs::write(&p, s).map_err(io(&p))?;
-    }
-    Ok(())
 }
