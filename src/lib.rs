@@ -1,7 +1,7 @@
 //! `biodyn`: identification of seated-human biodynamic models from vibration
 //! measurements.
 //!
-//! The library holds the science and knows nothing of processes:
+//! The library holds the science, which knows nothing of processes:
 //! - [`dataset`]: the `wbv-dataset/1` on-disk format (read, validate, write).
 //! - [`preprocess`]: bias removal, zero-phase filtering, alignment, averages.
 //! - [`dsp`]: Butterworth design and `filtfilt`, Welch spectra, FFT peaks.
@@ -15,8 +15,8 @@
 pub mod armax;
 pub mod dataset;
 pub mod dsp;
-pub mod ipc;
 pub mod fit;
+pub mod ipc;
 pub mod metrics;
 pub mod model;
 pub mod preprocess;

@@ -41,9 +41,9 @@ fn fake_bin_dir(name: &str, worker_script: &str) -> PathBuf {
 
 #[test]
 fn worker_killed_with_sigkill_mid_run_its_items_go_to_the_others() {
-    let store = store(100_000);
+    let store = store(4_000);
     let items: Vec<Vec<u8>> = (0..30).map(|k| job(k, 40)).collect();
-    let want: Vec<Vec<u8>> = (0..30).map(|k| expected(k, 40, &store)).collect();
+    let want: Vec<Vec<u8>> = (0..30).map(|k| expected(&job(k, 40), &store)).collect();
     let mut pool = Pool::start(options(3), store).unwrap();
     let victim = pool.worker_pids()[0];
     let killed = Cell::new(false);
@@ -163,9 +163,9 @@ fn rogue(spec: RunSpec, how: Rogue) -> Option<CoordinatorKind> {
 
 #[test]
 fn malformed_results_are_rejected_and_never_folded_in() {
-    let store = store(100_000);
+    let store = store(4_000);
     let items: Vec<Vec<u8>> = (0..40).map(|k| job(k, 40)).collect();
-    let want: Vec<Vec<u8>> = (0..40).map(|k| expected(k, 40, &store)).collect();
+    let want: Vec<Vec<u8>> = (0..40).map(|k| expected(&job(k, 40), &store)).collect();
     let mut pool = Pool::start(options(1), store).unwrap();
     let rogues: Vec<_> = [Rogue::UnknownId, Rogue::OthersItem, Rogue::BadLength]
         .into_iter()
@@ -184,7 +184,7 @@ fn malformed_results_are_rejected_and_never_folded_in() {
 
 #[test]
 fn malformed_results_are_logged_with_their_reason() {
-    let store = store(100_000);
+    let store = store(4_000);
     let items: Vec<Vec<u8>> = (0..30).map(|k| job(k, 40)).collect();
     let mut pool = Pool::start(options(1), store).unwrap();
     let spec = pool.spec().clone();
@@ -239,7 +239,10 @@ fn segments_of_a_crashed_run_with_the_same_prefix_do_not_break_the_next() {
     opts.prefix = Some(prefix.clone());
     let mut pool = Pool::start(opts, store.clone()).unwrap();
     let got = pool.run(vec![job(3, 2), job(4, 1)], &|_, _| {}).unwrap();
-    assert_eq!(got, vec![expected(3, 2, &store), expected(4, 1, &store)]);
+    assert_eq!(
+        got,
+        vec![expected(&job(3, 2), &store), expected(&job(4, 1), &store)]
+    );
     drop(pool);
     assert_eq!(leftovers(&prefix), Vec::<PathBuf>::new());
 }
@@ -269,7 +272,7 @@ fn sigterm_child() {
     ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed)).unwrap();
     let mut opts = options(2);
     opts.cancel = Some(cancel);
-    let mut pool = Pool::start(opts, store(100_000)).unwrap();
+    let mut pool = Pool::start(opts, store(4_000)).unwrap();
     let pids: Vec<String> = pool
         .worker_pids()
         .into_iter()
@@ -278,7 +281,7 @@ fn sigterm_child() {
         .collect();
     println!("RUN {} {}", pool.spec().prefix, pids.join(" "));
     std::io::stdout().flush().unwrap();
-    let items: Vec<Vec<u8>> = (0..100_000).map(|k| job(k, 40)).collect();
+    let items: Vec<Vec<u8>> = (0..2_000).map(|k| job(k, 40)).collect();
     let err = pool.run(items, &|_, _| {}).unwrap_err();
     println!("ENDED {err}");
 }

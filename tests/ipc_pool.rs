@@ -8,9 +8,11 @@ use ipc_support::{expected, job, leftovers, options, store};
 
 #[test]
 fn results_come_back_in_item_order_for_one_and_three_workers() {
-    let store = store(10_000);
-    let items: Vec<Vec<u8>> = (0..40).map(|k| job(k, 1 + k % 3)).collect();
-    let want: Vec<Vec<u8>> = (0..40).map(|k| expected(k, 1 + k % 3, &store)).collect();
+    let store = store(2_000);
+    let items: Vec<Vec<u8>> = (0..40).map(|k| job(k, 1 + k as usize % 3)).collect();
+    let want: Vec<Vec<u8>> = (0..40)
+        .map(|k| expected(&job(k, 1 + k as usize % 3), &store))
+        .collect();
     for workers in [1, 3] {
         let mut pool = Pool::start(options(workers), store.clone()).unwrap();
         let got = pool.run(items.clone(), &|_, _| {}).unwrap();
@@ -44,4 +46,16 @@ fn shutdown_leaves_no_shared_memory_and_no_children() {
             "pid {pid} still runs"
         );
     }
+}
+
+#[test]
+fn megabyte_jobs_and_results_grow_the_message_segments() {
+    // Far beyond the 64 KiB initial slice in both directions.
+    let store = store(50);
+    let items = vec![job(1, 20_000), job(2, 3)];
+    assert!(items[0].len() > 1 << 20, "{} bytes", items[0].len());
+    let want: Vec<Vec<u8>> = items.iter().map(|j| expected(j, &store)).collect();
+    assert!(want[0].len() > 1 << 20, "{} bytes", want[0].len());
+    let mut pool = Pool::start(options(2), store).unwrap();
+    assert_eq!(pool.run(items, &|_, _| {}).unwrap(), want);
 }

@@ -8,7 +8,12 @@ use std::process::Command;
 use std::sync::Once;
 use std::time::Duration;
 
+use biodyn::fit::{
+    handle, Job, ModelSpec, Objective, TargetKind, TargetMeta, TargetSeries, TargetStore,
+    TargetView,
+};
 use biodyn::ipc::PoolOptions;
+use biodyn::model::anthropometry::winter_segments;
 
 /// `target/release` (or whichever profile dir holds this test executable).
 pub fn bin_dir() -> PathBuf {
@@ -59,11 +64,73 @@ pub fn options(workers: usize) -> PoolOptions {
     }
 }
 
-/// A store whose values are all distinct, so every result depends on the data.
-pub fn store(values: usize) -> (Vec<u8>, Vec<f64>) {
-    let index = format!("{{\"values\":{values}}}").into_bytes();
-    let data = (0..values).map(|i| (i as f64 * 0.37).sin()).collect();
-    (index, data)
+/// Fit targets of one synthetic subject, `samples` long: a bump-like seat
+/// input and smooth trunk and head responses (what the scores are does not
+/// matter here, only that they depend on the data).
+pub fn fit_store(samples: usize) -> TargetStore {
+    let mut store = TargetStore::new(
+        "ipc-test",
+        1000.0,
+        0.0,
+        "seat",
+        vec!["trunk".into(), "head".into()],
+    );
+    let wave = |f: f64, phase: f64| -> Vec<f64> {
+        (0..samples)
+            .map(|k| (f * k as f64 / 1000.0 + phase).sin() * (-(k as f64) / 2000.0).exp())
+            .collect()
+    };
+    let mass_kg = 75.0;
+    store
+        .push(TargetSeries {
+            meta: TargetMeta {
+                id: "S1".into(),
+                kind: TargetKind::Subject,
+                subject: Some("S1".into()),
+                trials: 1,
+                mass_kg,
+                segments_kg: winter_segments(mass_kg),
+                peak_input: 1.0,
+                len: 0,
+                offset: 0,
+            },
+            input: wave(40.0, 0.0),
+            outputs: vec![wave(30.0, 0.3), wave(20.0, 0.7)],
+            se: vec![vec![0.01; samples]; 2],
+        })
+        .expect("consistent test targets");
+    store
+}
+
+/// [`fit_store`] as the parts the pool publishes.
+pub fn store(samples: usize) -> (Vec<u8>, Vec<f64>) {
+    fit_store(samples).to_parts()
+}
+
+/// A grid job of `points` parameter points of the 2-DOF bump model, all
+/// different for different `k`.
+pub fn job(k: u64, points: usize) -> Vec<u8> {
+    let points = (0..points)
+        .map(|p| {
+            let s = 1.0 + 0.01 * (k as f64) + 0.001 * p as f64;
+            vec![48_000.0 * s, 1482.0 / s, 23_000.0 * s, 238.0 * s]
+        })
+        .collect();
+    let job = Job::Grid {
+        model: ModelSpec::named("bump-2dof"),
+        target: 0,
+        free: ["k1", "c1", "k2", "c2"].map(String::from).to_vec(),
+        points,
+        objective: Objective::pcc(&["trunk", "head"]),
+    };
+    serde_json::to_vec(&job).expect("jobs serialise")
+}
+
+/// The result of `job`, computed in this process: the reference the
+/// workers must reproduce bit for bit.
+pub fn expected(job: &[u8], store: &(Vec<u8>, Vec<f64>)) -> Vec<u8> {
+    let view = TargetView::from_parts(&store.0, &store.1).expect("test store");
+    handle(job, &view).expect("test job")
 }
 
 /// Files of the run `prefix` left in `/dev/shm` or under the iceoryx2 root.
@@ -102,24 +169,4 @@ pub fn signal(pid: u32, signal: &str) {
         .status()
         .expect("run kill");
     assert!(status.success(), "kill -{signal} {pid} failed");
-}
-
-/// A development job (see `worker/src/job.rs`).
-pub fn job(k: u64, rounds: u64) -> Vec<u8> {
-    let mut bytes = k.to_le_bytes().to_vec();
-    bytes.extend(rounds.to_le_bytes());
-    bytes
-}
-
-/// The result the worker must return for [`job`], computed here independently.
-pub fn expected(k: u64, rounds: u64, store: &(Vec<u8>, Vec<f64>)) -> Vec<u8> {
-    let mut acc = 0.0;
-    for r in 0..rounds {
-        for (i, x) in store.1.iter().enumerate() {
-            acc += x * ((k + i as u64 + r) % 7) as f64;
-        }
-    }
-    let mut out = f64::to_le_bytes(acc).to_vec();
-    out.extend((store.0.len() as u64).to_le_bytes());
-    out
 }

@@ -5,13 +5,12 @@
 //! answers "done" or "refused", or closes the worker's stdin.
 //! Exit codes: 0 done, 1 error, 2 refused by the coordinator.
 
-mod job;
-
 use std::process::ExitCode;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context};
+use biodyn::fit::{handle, TargetView};
 use biodyn::ipc::ports::{StoreSubscriber, WorkerPorts};
 use biodyn::ipc::protocol::{CoordinatorKind, WorkerHeader, WorkerKind};
 use biodyn::ipc::run::stdin_closed;
@@ -77,6 +76,9 @@ fn run() -> anyhow::Result<ExitCode> {
         }
         std::thread::sleep(Duration::from_millis(1));
     };
+    // Borrows the shared-memory sample for the worker's whole life: no copy.
+    let view = TargetView::from_parts(store.index(), store.data())
+        .context("the published target store does not match its index")?;
     let pid = std::process::id();
     let mut header = WorkerHeader::new(WorkerKind::Hello, pid, 0, 0);
     header.version = args.protocol_version;
@@ -100,13 +102,13 @@ fn run() -> anyhow::Result<ExitCode> {
             }
             CoordinatorKind::Item => {
                 let id = reply.header.item_id;
-                (header, payload) = match job::handle(&reply.payload, store.index(), store.data()) {
+                (header, payload) = match handle(&reply.payload, &view) {
                     Ok(result) => (
                         WorkerHeader::new(WorkerKind::Result, pid, id, result.len()),
                         result,
                     ),
-                    Err(message) => {
-                        let message = message.into_bytes();
+                    Err(e) => {
+                        let message = e.to_string().into_bytes();
                         (
                             WorkerHeader::new(WorkerKind::Failed, pid, id, message.len()),
                             message,
