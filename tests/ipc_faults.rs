@@ -21,7 +21,7 @@ use ipc_support::{build_binaries, expected, job, leftovers, options, signal, sto
 fn alive(pid: u32) -> bool {
     // A zombie still has /proc/<pid>; its state field is 'Z'.
     std::fs::read_to_string(format!("/proc/{pid}/stat"))
-        .map(|s| !s.split_whitespace().nth(2).is_some_and(|st| st == "Z"))
+        .map(|s| s.split_whitespace().nth(2) != Some("Z"))
         .unwrap_or(false)
 }
 
