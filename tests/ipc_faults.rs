@@ -1,16 +1,13 @@
 //! Reliability of the worker pool, each fault really provoked: killed,
-//! stopped, missing and foreign workers, malformed results, crashed runs,
-//! and SIGTERM of the coordinator.
+//! stopped, missing and foreign workers, malformed results, crashed runs
+//! (signals to the coordinator binary: `ipc_cli.rs`).
 
 mod ipc_support;
 
 use std::cell::Cell;
-use std::io::{BufRead, BufReader, Write};
 use std::os::unix::fs::PermissionsExt;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Command, Stdio};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use biodyn::ipc::ports::WorkerPorts;
@@ -255,67 +252,4 @@ fn runs_of_dead_coordinators_are_swept_at_start() {
     let pool = Pool::start(options(1), store(10)).unwrap();
     assert_eq!(leftovers(&prefix), Vec::<PathBuf>::new());
     drop(pool);
-}
-
-const CHILD_ENV: &str = "BIODYN_IPC_SIGTERM_CHILD";
-
-/// Runs only as the child of the SIGTERM test: handles signals like the
-/// coordinator binary, prints its run, and works until cancelled.
-#[test]
-#[ignore = "child process of sigterm_of_the_coordinator_stops_children_and_removes_shared_memory"]
-fn sigterm_child() {
-    if std::env::var_os(CHILD_ENV).is_none() {
-        return;
-    }
-    let cancel = Arc::new(AtomicBool::new(false));
-    let flag = Arc::clone(&cancel);
-    ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed)).unwrap();
-    let mut opts = options(2);
-    opts.cancel = Some(cancel);
-    let mut pool = Pool::start(opts, store(4_000)).unwrap();
-    let pids: Vec<String> = pool
-        .worker_pids()
-        .into_iter()
-        .chain([pool.publisher_pid()])
-        .map(|p| p.to_string())
-        .collect();
-    println!("RUN {} {}", pool.spec().prefix, pids.join(" "));
-    std::io::stdout().flush().unwrap();
-    let items: Vec<Vec<u8>> = (0..2_000).map(|k| job(k, 40)).collect();
-    let err = pool.run(items, &|_, _| {}).unwrap_err();
-    println!("ENDED {err}");
-}
-
-#[test]
-fn sigterm_of_the_coordinator_stops_children_and_removes_shared_memory() {
-    build_binaries();
-    let mut child = Command::new(std::env::current_exe().unwrap())
-        .args(["--exact", "sigterm_child", "--ignored", "--nocapture"])
-        .env(CHILD_ENV, "1")
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
-    let run = lines
-        .by_ref()
-        .map_while(Result::ok)
-        .find(|l| l.starts_with("RUN "))
-        .expect("child reports its run");
-    let mut words = run.split_whitespace().skip(1);
-    let prefix = words.next().unwrap().to_string();
-    let pids: Vec<u32> = words.map(|w| w.parse().unwrap()).collect();
-    assert_eq!(pids.len(), 3);
-    std::thread::sleep(Duration::from_millis(300)); // mid-run
-    signal(child.id(), "TERM");
-    // Read to the end: a closed pipe would fail the child's harness.
-    let rest: Vec<String> = lines.map_while(Result::ok).collect();
-    assert!(rest.iter().any(|l| l == "ENDED cancelled"), "{rest:?}");
-    assert!(child.wait().unwrap().success());
-    for pid in pids {
-        assert!(
-            !Path::new(&format!("/proc/{pid}")).exists(),
-            "pid {pid} still runs"
-        );
-    }
-    assert_eq!(leftovers(&prefix), Vec::<PathBuf>::new());
 }

@@ -25,8 +25,8 @@ pub fn bin_dir() -> PathBuf {
         .to_path_buf()
 }
 
-/// Builds the worker, publisher and coordinator binaries once per test
-/// binary: integration tests of the root package do not build them.
+/// Builds the worker, publisher, coordinator and datasets binaries once per
+/// test binary: integration tests of the root package do not build them.
 pub fn build_binaries() -> PathBuf {
     static BUILD: Once = Once::new();
     let dir = bin_dir();

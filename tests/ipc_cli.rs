@@ -1,0 +1,93 @@
+//! Signals to the real `coordinator` binary in the middle of a fit: it must
+//! stop its publisher and workers and leave no shared memory of its run.
+
+mod ipc_support;
+
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use ipc_support::{build_binaries, leftovers, signal};
+
+/// Pids whose parent is `parent` (from `/proc/<pid>/stat`).
+fn children_of(parent: u32) -> Vec<u32> {
+    let Ok(entries) = std::fs::read_dir("/proc") else {
+        return Vec::new();
+    };
+    entries
+        .flatten()
+        .filter_map(|e| e.file_name().to_str()?.parse::<u32>().ok())
+        .filter(|pid| {
+            std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|stat| {
+                // The command name (field 2) is in parentheses and may hold spaces.
+                stat.rsplit_once(')')
+                    .and_then(|(_, rest)| rest.split_whitespace().nth(1)?.parse::<u32>().ok())
+                    == Some(parent)
+            })
+        })
+        .collect()
+}
+
+fn wait_with_timeout(child: &mut Child, timeout: Duration) -> Option<std::process::ExitStatus> {
+    let deadline = Instant::now() + timeout;
+    while Instant::now() < deadline {
+        if let Some(status) = child.try_wait().expect("wait") {
+            return Some(status);
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    None
+}
+
+#[test]
+fn sigterm_and_sigint_stop_the_children_and_remove_the_shared_memory() {
+    let bin = build_binaries();
+    let tmp = tempfile::tempdir().unwrap();
+    let dataset = tmp.path().join("bump");
+    let status = Command::new(bin.join("datasets"))
+        .args(["generate", "bump40", "--subjects", "2", "--out"])
+        .arg(&dataset)
+        .arg("--key")
+        .arg(tmp.path().join("key.json"))
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    for sig in ["TERM", "INT"] {
+        // A fine grid keeps the fit busy for seconds (13 s on 2 cores).
+        let mut coordinator = Command::new(bin.join("coordinator"))
+            .arg("--dataset")
+            .arg(&dataset)
+            .args(["--workers", "2", "--points", "15"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let pid = coordinator.id();
+        let run_prefix = format!("bd{pid}t");
+        let deadline = Instant::now() + Duration::from_secs(30);
+        let mut children = Vec::new();
+        while children.len() < 3 || leftovers(&run_prefix).is_empty() {
+            assert!(
+                Instant::now() < deadline,
+                "the fit did not start its children"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+            children = children_of(pid);
+        }
+        std::thread::sleep(Duration::from_millis(500)); // well into the grid
+        signal(pid, sig);
+        let status = wait_with_timeout(&mut coordinator, Duration::from_secs(10))
+            .unwrap_or_else(|| panic!("coordinator still runs 10 s after SIG{sig}"));
+        let stderr = std::io::read_to_string(coordinator.stderr.take().unwrap()).unwrap();
+        assert_eq!(status.code(), Some(1), "SIG{sig}: {stderr}");
+        assert!(stderr.contains("cancelled"), "SIG{sig}: {stderr}");
+        for child in children {
+            assert!(
+                !PathBuf::from(format!("/proc/{child}")).exists(),
+                "SIG{sig}: child {child} still runs"
+            );
+        }
+        assert_eq!(leftovers(&run_prefix), Vec::<PathBuf>::new(), "SIG{sig}");
+    }
+}
