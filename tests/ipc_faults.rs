@@ -194,43 +194,31 @@ fn malformed_results_are_logged_with_their_reason() {
     assert!(reasons[0].starts_with("unknown item id"), "{reasons:?}");
 }
 
-/// Starts a publisher (and optionally a worker) of `prefix` by hand and
-/// kills them with SIGKILL once the store is out, like a crashed run.
-fn crash_a_run(prefix: &str, with_worker: bool) {
+/// Starts a publisher of `prefix` by hand and kills it with SIGKILL once
+/// the store is out, like a crashed run.
+fn crash_a_run(prefix: &str) {
     let bin = build_binaries();
-    let spawn = |name: &str| {
-        Command::new(bin.join(name))
-            .args(["--prefix", prefix, "--capacity", "2"])
-            .stdin(Stdio::piped())
-            .spawn()
-            .unwrap()
-    };
-    let mut publisher = spawn("publisher");
+    let mut publisher = Command::new(bin.join("publisher"))
+        .args(["--prefix", prefix, "--capacity", "2"])
+        .stdin(Stdio::piped())
+        .spawn()
+        .unwrap();
     let (index, data) = store(1_000);
     write_store(publisher.stdin.as_mut().unwrap(), &index, &data).unwrap();
-    let mut children = vec![publisher];
-    if with_worker {
-        children.push(spawn("worker"));
-    }
     let deadline = Instant::now() + Duration::from_secs(10);
+    // The node and the store service's files: the store is out.
     while leftovers(prefix).len() < 4 && Instant::now() < deadline {
         std::thread::sleep(Duration::from_millis(20));
     }
-    std::thread::sleep(Duration::from_millis(200)); // let the worker take the store
-    for child in &mut children {
-        signal(child.id(), "KILL");
-        child.wait().unwrap();
-    }
-    assert!(
-        !leftovers(prefix).is_empty(),
-        "the crash should leave files"
-    );
+    signal(publisher.id(), "KILL");
+    publisher.wait().unwrap();
+    assert!(!leftovers(prefix).is_empty(), "the crash should leave files");
 }
 
 #[test]
 fn segments_of_a_crashed_run_with_the_same_prefix_do_not_break_the_next() {
     let prefix = format!("bdcrash{}_", std::process::id());
-    crash_a_run(&prefix, true);
+    crash_a_run(&prefix);
     let store = store(1_000);
     let mut opts = options(2);
     opts.prefix = Some(prefix.clone());
@@ -248,7 +236,7 @@ fn segments_of_a_crashed_run_with_the_same_prefix_do_not_break_the_next() {
 fn runs_of_dead_coordinators_are_swept_at_start() {
     // Linux pids stay below 2^22: no coordinator with this pid can run.
     let prefix = format!("bd9999999t{}_", std::process::id());
-    crash_a_run(&prefix, false);
+    crash_a_run(&prefix);
     let pool = Pool::start(options(1), store(10)).unwrap();
     assert_eq!(leftovers(&prefix), Vec::<PathBuf>::new());
     drop(pool);
