@@ -212,7 +212,10 @@ fn crash_a_run(prefix: &str) {
     }
     signal(publisher.id(), "KILL");
     publisher.wait().unwrap();
-    assert!(!leftovers(prefix).is_empty(), "the crash should leave files");
+    assert!(
+        !leftovers(prefix).is_empty(),
+        "the crash should leave files"
+    );
 }
 
 #[test]

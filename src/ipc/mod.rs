@@ -9,6 +9,22 @@
 //! - [`ports`]: the run's services and wrappers around their ports.
 //! - [`pool`]: the coordinator's worker pool ([`Pool`]).
 //!
+//! Protocol (version [`PROTOCOL_VERSION`] in every header):
+//! 1. The coordinator creates a run prefix and the work services, spawns the
+//!    publisher (store written to its stdin) and N workers (`--prefix P
+//!    --capacity N`), each in its own process group with a stdin pipe whose
+//!    closing tells it to stop.
+//! 2. The publisher sends the store once (history 1) and keeps updating
+//!    connections so late workers get it; a worker reads it zero-copy.
+//! 3. A worker sends `Hello`; afterwards each request carries the previous
+//!    answer (`Result` bytes or `Failed` message) and asks for more. The
+//!    coordinator (the single server) answers `Item(id, job bytes)`,
+//!    `Done`, or `Refused(reason)`; it keeps a request open while it has
+//!    nothing to hand out.
+//! 4. Results for an unknown id, for an item not assigned to the sender, or
+//!    with a broken header are refused and recorded ([`Rejection`]); the
+//!    sender is dropped and its item handed to another worker.
+//!
 //! Built on iceoryx2 0.10 (`shared/notes/ICEORYX2.md` lists the measured
 //! behaviour this design relies on).
 

@@ -383,14 +383,7 @@ impl Pool {
         self.next_item_id += total as u64;
         progress(0, total);
         while round.done < total {
-            if self
-                .options
-                .cancel
-                .as_ref()
-                .is_some_and(|c| c.load(Ordering::Relaxed))
-            {
-                return Err(PoolError::Cancelled);
-            }
+            self.check_cancel()?;
             self.reap_children(Some(&mut round))?;
             let before = round.done;
             self.serve(Some(&mut round))?;
@@ -408,10 +401,18 @@ impl Pool {
         Ok(round.results.into_iter().flatten().collect())
     }
 
+    fn check_cancel(&self) -> Result<(), PoolError> {
+        match &self.options.cancel {
+            Some(flag) if flag.load(Ordering::Relaxed) => Err(PoolError::Cancelled),
+            _ => Ok(()),
+        }
+    }
+
     /// Waits until every spawned worker has said hello.
     fn await_hellos(&mut self) -> Result<(), PoolError> {
         let start = Instant::now();
         loop {
+            self.check_cancel()?;
             self.serve(None)?;
             for worker in &mut self.workers {
                 if let Some(status) = worker.poll() {
@@ -455,7 +456,7 @@ impl Pool {
         let known = self.peers.iter().position(|p| p.origin == origin);
         let pid = known.map_or(header.pid, |i| self.peers[i].pid);
         if known.is_some_and(|i| self.peers[i].refused) {
-            return self.refuse(&request, None, pid, header.item_id, "refused earlier");
+            return self.refuse(&request, known, pid, header.item_id, "refused earlier");
         }
         let kind = match header.decode(request.payload()) {
             Ok(kind) => kind,

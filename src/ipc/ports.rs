@@ -17,7 +17,7 @@ use std::time::Duration;
 use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::pending_response::PendingResponse;
 use iceoryx2::port::client::Client;
-use iceoryx2::port::listener::Listener;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::server::Server;
@@ -247,12 +247,9 @@ impl CoordinatorPorts {
             .map_err(|e| IpcError::iceoryx("receive work request", e))
     }
 
-    /// Sleeps until a worker signals or `timeout` passes.
+    /// Sleeps until a worker signals, a signal interrupts, or `timeout` passes.
     pub fn wait(&self, timeout: Duration) -> Result<(), IpcError> {
-        self.woken
-            .timed_wait(|_| {}, timeout)
-            .map(|_| ())
-            .map_err(|e| IpcError::iceoryx("wait for workers", e))
+        timed_wait(&self.woken, timeout, "wait for workers")
     }
 
     /// Wakes the workers so they look for their responses.
@@ -349,9 +346,7 @@ impl WorkerPorts {
             if !keep_waiting() {
                 return Ok(None);
             }
-            self.woken
-                .timed_wait(|_| {}, tick)
-                .map_err(|e| IpcError::iceoryx("wait for coordinator", e))?;
+            timed_wait(&self.woken, tick, "wait for the coordinator")?;
         }
     }
 
@@ -369,6 +364,19 @@ impl WorkerPorts {
             .notify()
             .map_err(|e| IpcError::iceoryx("wake coordinator", e))?;
         Ok(pending)
+    }
+}
+
+/// Waits on `listener`; an interrupting signal (EINTR) counts as a wake-up,
+/// so the caller's loop can look at its cancel flag.
+fn timed_wait(
+    listener: &Listener<ipc::Service>,
+    timeout: Duration,
+    what: &str,
+) -> Result<(), IpcError> {
+    match listener.timed_wait(|_| {}, timeout) {
+        Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(()),
+        Err(e) => Err(IpcError::iceoryx(what, e)),
     }
 }
 
