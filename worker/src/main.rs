@@ -10,7 +10,7 @@ use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context};
-use biodyn::fit::TargetView;
+use biodyn::fit::{handle, TargetView};
 use biodyn::ipc::ports::{StoreSubscriber, WorkerPorts};
 use biodyn::ipc::protocol::{CoordinatorKind, WorkerHeader, WorkerKind};
 use biodyn::ipc::run::stdin_closed;
@@ -76,9 +76,9 @@ fn run() -> anyhow::Result<ExitCode> {
         }
         std::thread::sleep(Duration::from_millis(1));
     };
-    // The targets are read in place from shared memory for the whole run.
+    // Borrows the shared-memory sample for the worker's whole life: no copy.
     let view = TargetView::from_parts(store.index(), store.data())
-        .context("the published targets are unreadable")?;
+        .context("the published target store does not match its index")?;
     let pid = std::process::id();
     let mut header = WorkerHeader::new(WorkerKind::Hello, pid, 0, 0);
     header.version = args.protocol_version;
@@ -102,7 +102,7 @@ fn run() -> anyhow::Result<ExitCode> {
             }
             CoordinatorKind::Item => {
                 let id = reply.header.item_id;
-                (header, payload) = match biodyn::fit::handle(&reply.payload, &view) {
+                (header, payload) = match handle(&reply.payload, &view) {
                     Ok(result) => (
                         WorkerHeader::new(WorkerKind::Result, pid, id, result.len()),
                         result,
