@@ -3,14 +3,12 @@
 //! the bundled speed-bump campaign by default).
 
 use anyhow::{bail, Context};
-use biodyn::dataset;
 use biodyn::fit::report::{self, FitReport};
 use biodyn::fit::{
     fit_targets, Criterion, Executor, FitError, FitOptions, FitPlan, Job, JobResult, ModelSpec,
     Objective, TargetKind, TargetStore,
 };
 use biodyn::ipc::{Pool, PoolOptions};
-use biodyn::preprocess::{preprocess, PreprocessOptions};
 use clap::Args;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -170,11 +168,7 @@ pub fn write_out(path: &Path, text: &str, force: bool) -> anyhow::Result<()> {
 
 /// Loads and preprocesses a dataset into fit targets.
 pub fn load_targets(dir: &Path, trials: bool) -> anyhow::Result<TargetStore> {
-    let ds =
-        dataset::read(dir).with_context(|| format!("cannot load dataset {}", dir.display()))?;
-    let pre = preprocess(&ds, &PreprocessOptions::default())
-        .with_context(|| format!("cannot preprocess {}", dir.display()))?;
-    Ok(TargetStore::from_preprocessed(&ds, &pre, trials)?)
+    TargetStore::load(dir, trials).with_context(|| format!("cannot use dataset {}", dir.display()))
 }
 
 /// Starts the worker pool for `store` with `workers` processes and a

@@ -3,14 +3,19 @@
 //!
 //! Started by the coordinator, which writes the store to its stdin
 //! (`biodyn::ipc::protocol::write_store`) and closes stdin to stop it.
+//! Stand-alone, `publisher --dataset DIR --prefix P` loads and preprocesses
+//! the dataset itself and publishes until Ctrl-C; workers started with
+//! `worker --prefix P` then read it.
 //! iceoryx2 delivers history to a late subscriber only when the publisher
 //! updates its connections, hence the polling loop (ICEORYX2.md).
 
 use std::process::ExitCode;
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::Context;
+use biodyn::fit::TargetStore;
 use biodyn::ipc::ports::StorePublisher;
 use biodyn::ipc::protocol::read_store;
 use biodyn::ipc::run::stdin_closed;
@@ -27,6 +32,12 @@ struct Args {
     /// Number of worker slots the services are sized for.
     #[arg(long, default_value_t = 8)]
     capacity: usize,
+    /// Load and preprocess this dataset instead of reading a store from stdin.
+    #[arg(long)]
+    dataset: Option<std::path::PathBuf>,
+    /// With --dataset: publish single trials too, not only the averages.
+    #[arg(long)]
+    trials: bool,
     /// Interval between connection updates for late workers, milliseconds.
     #[arg(long, default_value_t = 10)]
     poll_ms: u64,
@@ -48,9 +59,26 @@ fn run() -> anyhow::Result<ExitCode> {
         prefix: args.prefix,
         capacity: args.capacity,
     };
-    let (index, data) =
-        read_store(std::io::stdin().lock()).context("reading the target store from stdin")?;
-    let stop = stdin_closed();
+    let ((index, data), stop) = match &args.dataset {
+        Some(dir) => {
+            let store = TargetStore::load(dir, args.trials)
+                .with_context(|| format!("cannot use dataset {}", dir.display()))?;
+            let stop = Arc::new(AtomicBool::new(false));
+            let flag = stop.clone();
+            ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
+                .context("cannot install the Ctrl-C handler")?;
+            eprintln!(
+                "publisher: serving {} for run prefix {}; Ctrl-C stops",
+                dir.display(),
+                spec.prefix
+            );
+            (store.to_parts(), stop)
+        }
+        None => (
+            read_store(std::io::stdin().lock()).context("reading the target store from stdin")?,
+            stdin_closed(),
+        ),
+    };
     let node = spec.node()?;
     let publisher = StorePublisher::create(&node, &spec, index.len(), data.len())?;
     publisher.publish(&index, &data)?;

@@ -331,3 +331,16 @@ impl TargetStore {
         Ok(store)
     }
 }
+
+impl TargetStore {
+    /// Reads a dataset directory, preprocesses it with the defaults of
+    /// [`PreprocessOptions`](crate::preprocess::PreprocessOptions) and
+    /// builds its targets (see [`TargetStore::from_preprocessed`]).
+    pub fn load(dir: &std::path::Path, trials: bool) -> Result<Self, FitError> {
+        let ds = crate::dataset::read(dir).map_err(|e| FitError::Targets(e.to_string()))?;
+        let pre =
+            crate::preprocess::preprocess(&ds, &crate::preprocess::PreprocessOptions::default())
+                .map_err(|e| FitError::Targets(format!("{}: {e}", dir.display())))?;
+        Self::from_preprocessed(&ds, &pre, trials)
+    }
+}
