@@ -299,7 +299,13 @@ pub fn bundled() -> Vec<(CampaignKind, Options)> {
         ),
         (
             CampaignKind::Sth62,
-            Options { seed: 0, effects: Vec::new(), params: Vec::new(), noise_free: false, subjects: None },
+            Options {
+                seed: 0,
+                effects: Vec::new(),
+                params: Vec::new(),
+                noise_free: false,
+                subjects: None,
+            },
         ),
     ]
 }

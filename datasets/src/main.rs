@@ -72,7 +72,8 @@ fn run() -> anyhow::Result<ExitCode> {
         }
         Command::Bundled { dir, force } => {
             for (kind, opts) in datasets::generate::bundled() {
-                let gen = generate(kind, &opts).with_context(|| format!("generating {}", kind.name()))?;
+                let gen =
+                    generate(kind, &opts).with_context(|| format!("generating {}", kind.name()))?;
                 let out = dir.join(kind.name());
                 let key = dir.join(format!("{}.key.json", kind.name()));
                 datasets::output::write(&gen, &out, &key, force)?;

@@ -86,7 +86,10 @@ pub fn write(gen: &Generated, out: &Path, key: &Path, force: bool) -> Result<(),
     if out.join("manifest.json").is_file() {
         std::fs::remove_dir_all(out).map_err(io(out))?;
     }
-    let opts = WriteOptions { decimals: Some(decimals(&Sensor::adxl325())), overwrite: false };
+    let opts = WriteOptions {
+        decimals: Some(decimals(&Sensor::adxl325())),
+        overwrite: false,
+    };
     biodyn::dataset::write(out, &gen.dataset, &opts)?;
     let mut text = serde_json::to_string_pretty(&gen.key)
         .expect("the key holds only finite numbers and strings");
