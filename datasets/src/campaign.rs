@@ -83,21 +83,6 @@ pub const BUMP_TABLE1: [(f64, f64, f64); 15] = [
     (24.0, 84.0, 180.0),
 ];
 
-/// The population of one occupant parameter: a subject's value is
-/// `mean + subject_sd·z`, a trial's `subject value · (1 + trial_rel_sd·z')`,
-/// `z`, `z'` standard normal clamped to ±2.5 (no negative stiffness).
-#[derive(Clone, Debug, PartialEq)]
-pub struct Spread {
-    /// Parameter name in the occupant model.
-    pub name: String,
-    /// Population mean; `None`: the model's own default.
-    pub mean: Option<f64>,
-    /// Between-subject standard deviation, relative to the mean.
-    pub subject_rel_sd: f64,
-    /// Within-subject (trial-to-trial) standard deviation, relative.
-    pub trial_rel_sd: f64,
-}
-
 /// Relative spreads for effect parameters and for the published one-subject
 /// models: 10 % between people, 3 % between trials (posture and muscle tone
 /// change from ride to ride).

@@ -77,13 +77,6 @@ impl Profile {
         }
     }
 
-    /// Adds `other` (sampled on the same grid spacing) point by point where the grids overlap.
-    pub fn add(&mut self, other: &Profile) {
-        for i in 0..self.h_m.len() {
-            self.h_m[i] += other.height(self.x(i));
-        }
-    }
-
     /// The path of the centre of a rigid wheel of radius `radius_m` rolling on
     /// this profile, minus the radius: the geometric "enveloping" filter that
     /// turns a sharp obstacle into the smooth lift a tyre actually follows
