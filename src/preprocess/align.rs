@@ -29,12 +29,17 @@ pub struct OnsetOptions {
 }
 
 impl Default for OnsetOptions {
-    /// 0.2 s baseline, 5 sigma, 5 % of the peak.
+    /// 0.2 s baseline, 5 sigma, 20 % of the peak. The floor is a fifth of
+    /// the event rather than a twentieth: cruising before a bump wanders at
+    /// low frequency (±0.5 m/s² against a 7 m/s² event in the bundled
+    /// campaign, and more on rough roads), and a slow swing inside the
+    /// baseline window must not count as the event; the cross-correlation
+    /// refinement then places every onset against the average.
     fn default() -> Self {
         OnsetOptions {
             baseline_s: 0.2,
             k_noise: 5.0,
-            min_fraction: 0.05,
+            min_fraction: 0.2,
         }
     }
 }

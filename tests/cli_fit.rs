@@ -1,0 +1,153 @@
+//! The main job end to end: `coordinator` on generated campaigns — the
+//! report is byte-identical for 1, 2 and 4 workers and when a worker is
+//! killed mid-run, and a campaign without unmodelled effects gives back the
+//! parameters of its key.
+
+mod ipc_support;
+
+use ipc_support::{build_binaries, children_of, signal, wait_with_timeout};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+/// A `none`-effect speed-bump campaign and its key, generated once.
+fn campaign(dir: &Path) -> (PathBuf, Value) {
+    let bin = build_binaries();
+    let data = dir.join("bump");
+    let key = dir.join("key.json");
+    let status = Command::new(bin.join("datasets"))
+        .args(["generate", "bump40", "--seed", "11", "--out"])
+        .arg(&data)
+        .arg("--key")
+        .arg(&key)
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let key: Value = serde_json::from_str(&std::fs::read_to_string(&key).unwrap()).unwrap();
+    (data, key)
+}
+
+fn coordinator(data: &Path, workers: usize, out: &Path, extra: &[&str]) -> Command {
+    let mut c = Command::new(build_binaries().join("coordinator"));
+    c.arg("--dataset")
+        .arg(data)
+        .args(["--workers", &workers.to_string(), "--out"])
+        .arg(out)
+        .args(extra)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null());
+    c
+}
+
+#[test]
+fn reports_are_identical_for_any_worker_count_and_recover_the_truth() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (data, key) = campaign(tmp.path());
+    let mut reports = Vec::new();
+    for workers in [1, 2, 4] {
+        let out = tmp.path().join(format!("fit{workers}.json"));
+        assert!(coordinator(&data, workers, &out, &[])
+            .status()
+            .unwrap()
+            .success());
+        reports.push(std::fs::read(&out).unwrap());
+    }
+    assert!(
+        reports.windows(2).all(|w| w[0] == w[1]),
+        "reports differ between worker counts"
+    );
+
+    // The truth: every subject's parameters in the key.
+    let report: Value = serde_json::from_slice(&reports[0]).unwrap();
+    for name in ["k1", "c1", "k2", "c2"] {
+        let truth: Vec<f64> = key["subjects"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| s["params"][name].as_f64().unwrap())
+            .collect();
+        let mean = truth.iter().sum::<f64>() / truth.len() as f64;
+        let (lo, hi) = truth
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(*v), b.max(*v))
+            });
+        let p = &report["parameters"][name];
+        let (pop, fitted_mean) = (
+            p["population"].as_f64().unwrap(),
+            p["mean"].as_f64().unwrap(),
+        );
+        assert!(
+            (lo..=hi).contains(&fitted_mean),
+            "{name}: mean of subject fits {fitted_mean} outside the truth's spread {lo}..{hi}"
+        );
+        // "A few percent": the population average is not exactly the
+        // response of the mean parameters (c2 is the farthest, 5.2 % at seed 11).
+        assert!(
+            (pop - mean).abs() / mean < 0.08,
+            "{name}: population fit {pop} vs true mean {mean}"
+        );
+    }
+}
+
+#[test]
+fn a_worker_killed_mid_run_changes_nothing_in_the_report() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (data, _) = campaign(tmp.path());
+    // A finer grid keeps two workers busy for seconds.
+    let fine = ["--points", "9", "--levels", "2", "--polish-iters", "50"];
+    let reference = tmp.path().join("ref.json");
+    assert!(coordinator(&data, 1, &reference, &fine)
+        .status()
+        .unwrap()
+        .success());
+    let out = tmp.path().join("killed.json");
+    let mut child = coordinator(&data, 2, &out, &fine).spawn().unwrap();
+    // Wait until both workers (and the publisher) are up, then kill one.
+    let mut victim = None;
+    for _ in 0..500 {
+        std::thread::sleep(Duration::from_millis(20));
+        let kids = children_of(child.id());
+        let workers: Vec<u32> = kids
+            .into_iter()
+            .filter(|p| {
+                std::fs::read_to_string(format!("/proc/{p}/comm"))
+                    .is_ok_and(|c| c.trim() == "worker")
+            })
+            .collect();
+        if workers.len() == 2 {
+            std::thread::sleep(Duration::from_millis(300));
+            victim = Some(workers[0]);
+            break;
+        }
+    }
+    let victim = victim.expect("two workers came up");
+    signal(victim, "KILL");
+    let status =
+        wait_with_timeout(&mut child, Duration::from_secs(300)).expect("coordinator finished");
+    assert!(
+        status.success(),
+        "the run did not survive the killed worker"
+    );
+    assert_eq!(
+        std::fs::read(&out).unwrap(),
+        std::fs::read(&reference).unwrap()
+    );
+}
+
+#[test]
+fn an_existing_report_is_not_overwritten_without_force() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("mine.json");
+    std::fs::write(&out, "precious").unwrap();
+    let status = Command::new(build_binaries().join("coordinator"))
+        .arg("--out")
+        .arg(&out)
+        .stderr(Stdio::null())
+        .status()
+        .unwrap();
+    assert_eq!(status.code(), Some(1));
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "precious");
+}
