@@ -5,7 +5,10 @@
 #[path = "../tests/ipc_support/mod.rs"]
 mod ipc_support;
 
-use biodyn::fit::{handle, TargetView};
+use biodyn::fit::{
+    fit_targets, handle, Executor, FitError, FitOptions, FitPlan, Job, JobResult, LocalExecutor, ModelSpec,
+    Objective, TargetStore, TargetView,
+};
 use biodyn::ipc::ports::{StorePublisher, StoreSubscriber};
 use biodyn::ipc::{Pool, RunSpec};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
@@ -77,5 +80,48 @@ fn dispatch(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, store_publish, pool_start, dispatch);
+/// The whole 2-DOF population fit of the bundled campaign (grid levels and
+/// polish, default options) through a pool of 1 and of 2 workers.
+fn population_fit(c: &mut Criterion) {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/bump40");
+    let store = TargetStore::load(&dir, false).expect("bundled campaign");
+    let model = ModelSpec::named("bump-2dof");
+    let view = store.view();
+    let m = model.build(&view, 0).expect("model");
+    let free: Vec<String> = m.free_indices().iter().map(|&i| m.params[i].name.clone()).collect();
+    let plan = FitPlan {
+        defaults: free.iter().map(|n| m.param(n).expect("param")).collect(),
+        free,
+        model,
+        targets: vec![0],
+        objective: Objective::pcc(&["trunk", "head"]),
+        options: FitOptions::default(),
+    };
+    let mut group = c.benchmark_group("population_fit");
+    group.sample_size(10);
+    group.bench_function(BenchmarkId::new("in_process", "rayon"), |b| {
+        b.iter(|| fit_targets(&plan, &mut LocalExecutor { view: store.view() }, &mut |_| {}).expect("fit"))
+    });
+    for workers in [1, 2] {
+        let mut pool = Pool::start(ipc_support::options(workers), store.to_parts()).expect("pool");
+        let mut exec = PoolJobs(&mut pool);
+        group.bench_function(BenchmarkId::new("workers", workers), |b| {
+            b.iter(|| fit_targets(&plan, &mut exec, &mut |_| {}).expect("fit"))
+        });
+    }
+    group.finish();
+}
+
+/// Jobs through a pool, JSON in and out (what the coordinator does).
+struct PoolJobs<'a>(&'a mut Pool);
+
+impl Executor for PoolJobs<'_> {
+    fn run(&mut self, jobs: &[Job]) -> Result<Vec<JobResult>, FitError> {
+        let items = jobs.iter().map(|j| serde_json::to_vec(j).expect("job")).collect();
+        let out = self.0.run(items, &|_, _| {}).map_err(|e| FitError::Executor(e.to_string()))?;
+        Ok(out.iter().map(|b| serde_json::from_slice(b).expect("result")).collect())
+    }
+}
+
+criterion_group!(benches, store_publish, pool_start, dispatch, population_fit);
 criterion_main!(benches);
