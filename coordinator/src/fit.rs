@@ -71,9 +71,11 @@ pub struct FitArgs {
 }
 
 /// Runs jobs on the worker pool: JSON in, JSON out, results in job order.
-struct PoolExecutor<'a> {
-    pool: &'a mut Pool,
-    bar: &'a Progress,
+pub struct PoolExecutor<'a> {
+    /// The workers.
+    pub pool: &'a mut Pool,
+    /// Where item progress goes.
+    pub bar: &'a Progress,
 }
 
 impl Executor for PoolExecutor<'_> {

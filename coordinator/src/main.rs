@@ -1,5 +1,6 @@
 //! `coordinator`: the command-line front of `biodyn`.
 
+mod armax;
 mod fit;
 mod inspect;
 
@@ -23,6 +24,8 @@ enum Command {
     Fit(fit::FitArgs),
     /// Check a wbv-dataset/1 directory and describe it.
     Inspect(inspect::InspectArgs),
+    /// Estimate seat-to-head ARMAX models (seed 003) and search their orders with the workers.
+    Armax(armax::ArmaxArgs),
 }
 
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
@@ -30,6 +33,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         None => fit::run(&cli.fit),
         Some(Command::Fit(args)) => fit::run(&args),
         Some(Command::Inspect(args)) => inspect::run(&args),
+        Some(Command::Armax(args)) => armax::run(&args),
     }
 }
 

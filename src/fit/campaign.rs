@@ -302,6 +302,12 @@ pub fn fit_targets(
                 ..
             } => (best, score, evaluations),
             JobResult::Grid(mut s) => (starts[i].clone(), s.remove(0), 1),
+            // check_answers already refused a result of another kind.
+            JobResult::Armax(_) => {
+                return Err(FitError::Job(
+                    "an ARMAX result answered a polish job".into(),
+                ))
+            }
         };
         fits.push(TargetFit {
             target: targets[i],

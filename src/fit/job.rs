@@ -3,12 +3,15 @@
 //!
 //! A job names the model (library name, effects, fixed overrides), the
 //! target, the free parameters and either a block of parameter points
-//! (grid search) or a local optimisation (polish). It travels as JSON
+//! (grid search) or a local optimisation (polish); or, for an ARMAX order
+//! search (seed 003), one candidate's orders, options and the trial targets
+//! it is estimated on and scored on. It travels as JSON
 //! (serde_json with exact float round trip), so a worker needs nothing
 //! but the job and the targets.
 
 use super::objective::{Objective, Scorer};
 use super::{FitError, TargetView};
+use crate::armax::{self, ArmaxData, ArmaxError, ArmaxFit, ArmaxOptions, Orders};
 use crate::dataset::Subject;
 use crate::model::effects::{augment, Effect};
 use crate::model::{library, Model};
@@ -97,6 +100,22 @@ pub enum Job {
         /// What is scored.
         objective: Objective,
     },
+    /// Estimate one ARMAX candidate from the seat input to `output` of the
+    /// `estimation` targets (separate experiments, never stitched), then
+    /// score its one-step prediction loss on the `held_out` targets (if any).
+    Armax {
+        /// Output channel (e.g. `head`); the input is the targets' input.
+        output: String,
+        /// Target indices of the estimation trials, in order.
+        estimation: Vec<usize>,
+        /// Target indices of the validation trials (empty: none).
+        held_out: Vec<usize>,
+        /// The candidate's orders.
+        orders: Orders,
+        /// Estimation settings; `options.start` is the order search's
+        /// common first predicted sample, so all candidates share samples.
+        options: ArmaxOptions,
+    },
 }
 
 /// The scores of one parameter point.
@@ -126,14 +145,18 @@ pub enum JobResult {
         /// Why the optimiser stopped.
         termination: String,
     },
+    /// The estimated ARMAX candidate (with its held-out loss if asked).
+    Armax(Box<ArmaxFit>),
 }
 
 impl JobResult {
-    /// Number of model evaluations this result cost.
+    /// Number of model evaluations this result cost (Gauss–Newton
+    /// iterations for an ARMAX fit).
     pub fn evaluations(&self) -> u64 {
         match self {
             JobResult::Grid(s) => s.len() as u64,
             JobResult::Polish { evaluations, .. } => *evaluations,
+            JobResult::Armax(fit) => fit.iterations as u64,
         }
     }
 
@@ -164,6 +187,23 @@ impl JobResult {
                     Err(FitError::Job(
                         "polish result is malformed or not finite".into(),
                     ))
+                } else {
+                    Ok(())
+                }
+            }
+            (JobResult::Armax(fit), Job::Armax { orders, .. }) => {
+                let finite = fit
+                    .parameters
+                    .iter()
+                    .chain(&fit.std_errors)
+                    .all(|v| v.is_finite())
+                    && [fit.loss, fit.aic, fit.bic, fit.fpe]
+                        .iter()
+                        .all(|v| v.is_finite());
+                if fit.orders != *orders || fit.parameters.len() != orders.parameters() || !finite {
+                    Err(FitError::Job(format!(
+                        "ARMAX result for orders {orders} is malformed or not finite"
+                    )))
                 } else {
                     Ok(())
                 }
@@ -201,6 +241,68 @@ pub fn evaluate(job: &Job, view: &TargetView) -> Result<JobResult, FitError> {
             let scorer = Scorer::new(&m, view, *target, free, objective)?;
             super::polish::polish(&scorer, start, lower, upper, *max_iters)
         }
+        Job::Armax {
+            output,
+            estimation,
+            held_out,
+            orders,
+            options,
+        } => {
+            let data = armax_trials(view, estimation, output)?;
+            let named = |e: ArmaxError, targets: &[usize]| armax_error(view, targets, *orders, e);
+            let mut fit = armax::fit(&data, *orders, options).map_err(|e| named(e, estimation))?;
+            if !held_out.is_empty() {
+                let validation = armax_trials(view, held_out, output)?;
+                fit = fit
+                    .with_held_out(&validation)
+                    .map_err(|e| named(e, held_out))?;
+            }
+            Ok(JobResult::Armax(Box::new(fit)))
+        }
+    }
+}
+
+/// The ARMAX trials (input, `output`) of `targets`, in order.
+///
+/// Errors: an unknown target or channel, or a series that ARMAX refuses
+/// (non-finite sample), naming the target.
+pub fn armax_trials(
+    view: &TargetView,
+    targets: &[usize],
+    output: &str,
+) -> Result<Vec<ArmaxData>, FitError> {
+    let c = view.channel(output).ok_or_else(|| {
+        FitError::Targets(format!(
+            "no output channel `{output}` (the targets have {:?})",
+            view.index.channels
+        ))
+    })?;
+    targets
+        .iter()
+        .map(|&t| {
+            let (u, y) = (view.input(t)?, view.output(t, c)?);
+            ArmaxData::from_channels(u.to_vec(), y.to_vec())
+                .map_err(|e| FitError::Job(format!("target `{}`: {e}", view.index.targets[t].id)))
+        })
+        .collect()
+}
+
+/// An ARMAX error with the trial index replaced by the target's id.
+fn armax_error(view: &TargetView, targets: &[usize], orders: Orders, e: ArmaxError) -> FitError {
+    let id = |trial: usize| {
+        targets
+            .get(trial)
+            .and_then(|&t| view.index.targets.get(t))
+            .map_or_else(|| format!("trial {trial}"), |m| format!("`{}`", m.id))
+    };
+    match e {
+        ArmaxError::TrialTooShort {
+            trial, len, needed, ..
+        } => FitError::Job(format!(
+            "ARMAX orders {orders}: target {} has {len} samples but needs at least {needed}",
+            id(trial)
+        )),
+        e => FitError::Job(format!("ARMAX orders {orders}: {e}")),
     }
 }
 

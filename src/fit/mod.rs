@@ -17,7 +17,7 @@ mod targets;
 pub use campaign::{
     fit_targets, Executor, FitOptions, FitPlan, LocalExecutor, Progress, TargetFit,
 };
-pub use job::{evaluate, handle, Job, JobResult, ModelSpec, PointScore};
+pub use job::{armax_trials, evaluate, handle, Job, JobResult, ModelSpec, PointScore};
 pub use objective::{Criterion, Objective};
 pub use targets::{TargetIndex, TargetKind, TargetMeta, TargetSeries, TargetStore, TargetView};
 
