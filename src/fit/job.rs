@@ -145,8 +145,10 @@ pub enum JobResult {
         /// Why the optimiser stopped.
         termination: String,
     },
-    /// The estimated ARMAX candidate (with its held-out loss if asked).
-    Armax(Box<ArmaxFit>),
+    /// The estimated ARMAX candidate (with its held-out loss if asked). A
+    /// simulation fit that is not finite (the simulation of an unstable
+    /// `B/A` diverged) travels as `null` and arrives as NaN.
+    Armax(#[serde(with = "armax_wire")] Box<ArmaxFit>),
 }
 
 impl JobResult {
@@ -210,6 +212,34 @@ impl JobResult {
             }
             _ => Err(FitError::Job("result kind does not match the job".into())),
         }
+    }
+}
+
+/// JSON has no infinities or NaN (serde_json writes `null` and cannot read
+/// it back into an `f64`), but a diverging simulation fit is a legitimate
+/// answer: the simulation fits travel beside the fit as options.
+mod armax_wire {
+    use crate::armax::ArmaxFit;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(fit: &ArmaxFit, s: S) -> Result<S::Ok, S::Error> {
+        let simulation: Vec<Option<f64>> = fit
+            .fit_percent_simulation
+            .iter()
+            .map(|v| v.is_finite().then_some(*v))
+            .collect();
+        let mut rest = fit.clone();
+        rest.fit_percent_simulation.clear();
+        (rest, simulation).serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Box<ArmaxFit>, D::Error> {
+        let (mut fit, simulation): (ArmaxFit, Vec<Option<f64>>) = Deserialize::deserialize(d)?;
+        fit.fit_percent_simulation = simulation
+            .into_iter()
+            .map(|v| v.unwrap_or(f64::NAN))
+            .collect();
+        Ok(Box::new(fit))
     }
 }
 
