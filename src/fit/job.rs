@@ -344,3 +344,122 @@ pub fn handle(job: &[u8], view: &TargetView) -> Result<Vec<u8>, FitError> {
     let result = evaluate(&job, view)?;
     serde_json::to_vec(&result).map_err(|e| FitError::Job(e.to_string()))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fit::{TargetKind, TargetMeta, TargetSeries, TargetStore};
+
+    /// Two trial targets of `y(t) = 0.5 y(t-1) + 2 u(t-1)` (no noise) driven by a
+    /// deterministic chirp-like input, plus a 1-sample trial.
+    fn store() -> TargetStore {
+        let mut store = TargetStore::new("t", 62.5, 0.0, "seat", vec!["head".into()]);
+        for (i, len) in [200usize, 150, 1].into_iter().enumerate() {
+            let u: Vec<f64> = (0..len)
+                .map(|n| ((n * n) as f64 * 0.013 + i as f64).sin())
+                .collect();
+            let mut y = vec![0.0; len];
+            for t in 1..len {
+                y[t] = 0.5 * y[t - 1] + 2.0 * u[t - 1];
+            }
+            store
+                .push(TargetSeries {
+                    meta: TargetMeta {
+                        id: format!("S01/{}", i + 1),
+                        kind: TargetKind::Trial,
+                        subject: Some("S01".into()),
+                        trials: 1,
+                        mass_kg: 66.0,
+                        segments_kg: Default::default(),
+                        peak_input: 1.0,
+                        len: 0,
+                        offset: 0,
+                    },
+                    input: u,
+                    outputs: vec![y],
+                    se: vec![vec![0.0; len]],
+                })
+                .unwrap();
+        }
+        store
+    }
+
+    fn job(estimation: Vec<usize>, held_out: Vec<usize>) -> Job {
+        Job::Armax {
+            output: "head".into(),
+            estimation,
+            held_out,
+            orders: Orders {
+                na: 1,
+                nb: 1,
+                nc: 0,
+                nk: 1,
+            },
+            options: ArmaxOptions::default(),
+        }
+    }
+
+    #[test]
+    fn armax_job_recovers_a_noise_free_arx_system_through_json() {
+        let store = store();
+        let job = job(vec![0], vec![1]);
+        let bytes = handle(&serde_json::to_vec(&job).unwrap(), &store.view()).unwrap();
+        let result: JobResult = serde_json::from_slice(&bytes).unwrap();
+        result.validate(&job).unwrap();
+        let JobResult::Armax(fit) = result else {
+            panic!("not an ARMAX result")
+        };
+        // A(q) = 1 - 0.5 q^-1, B = 2 (analytic: the simulated system).
+        assert!(
+            (fit.parameters[0] + 0.5).abs() < 1e-9,
+            "{:?}",
+            fit.parameters
+        );
+        assert!(
+            (fit.parameters[1] - 2.0).abs() < 1e-9,
+            "{:?}",
+            fit.parameters
+        );
+        assert!(fit.held_out_loss.unwrap() < 1e-18);
+    }
+
+    #[test]
+    fn diverging_simulation_fit_survives_the_wire_as_nan() {
+        let store = store();
+        let JobResult::Armax(mut fit) = evaluate(&job(vec![0, 1], vec![]), &store.view()).unwrap()
+        else {
+            panic!("not an ARMAX result")
+        };
+        fit.fit_percent_simulation[1] = f64::NEG_INFINITY;
+        let sent = JobResult::Armax(fit.clone());
+        let back: JobResult = serde_json::from_slice(&serde_json::to_vec(&sent).unwrap()).unwrap();
+        let JobResult::Armax(got) = back else {
+            panic!("not an ARMAX result")
+        };
+        assert_eq!(got.fit_percent_simulation[0], fit.fit_percent_simulation[0]);
+        assert!(got.fit_percent_simulation[1].is_nan());
+        // NaN != NaN: compare everything else.
+        let (mut got, mut fit) = (got, fit);
+        got.fit_percent_simulation.clear();
+        fit.fit_percent_simulation.clear();
+        assert_eq!(got, fit);
+    }
+
+    #[test]
+    fn armax_errors_name_the_target() {
+        let store = store();
+        let e = evaluate(&job(vec![0, 2], vec![]), &store.view()).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("target `S01/3` has 1 samples but needs at least 2"),
+            "{e}"
+        );
+        let e = evaluate(&job(vec![0], vec![2]), &store.view()).unwrap_err();
+        assert!(e.to_string().contains("target `S01/3`"), "{e}");
+        let Job::Armax { estimation, .. } = job(vec![0], vec![]) else {
+            unreachable!()
+        };
+        let e = armax_trials(&store.view(), &estimation, "trunk").unwrap_err();
+        assert!(e.to_string().contains("no output channel `trunk`"), "{e}");
+    }
+}
