@@ -152,6 +152,34 @@ fn seed_003_configuration_writes_the_report() {
 }
 
 #[test]
+fn seed_003_command_runs_on_the_bundled_set() {
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("sth62.json");
+    ok(&armax(&[
+        "--na",
+        "8",
+        "--nb",
+        "8",
+        "--nc",
+        "3",
+        "--nk",
+        "2",
+        "--workers",
+        "1",
+        "--out",
+        report.to_str().unwrap(),
+    ]));
+    let json = read_json(&report);
+    assert_eq!(json["dataset"], "sth62");
+    assert_eq!(json["fs_hz"], 62.5);
+    assert_eq!(
+        json["estimation_trials"],
+        serde_json::json!(["S01/1", "S01/2", "S01/3"])
+    );
+    assert_eq!(json["best"]["a"].as_array().unwrap().len(), 8);
+}
+
+#[test]
 fn order_search_is_identical_for_one_and_two_workers() {
     let dir = tempfile::tempdir().unwrap();
     write_dataset(dir.path(), &["seat", "head"], 3, 600);

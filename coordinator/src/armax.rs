@@ -644,7 +644,8 @@ pub fn run(args: &ArmaxArgs) -> anyhow::Result<ExitCode> {
         input: store.index().input.clone(),
         output: args.output.clone(),
         preprocessing: "biodyn::preprocess defaults per trial: pre-event bias removed, zero-phase \
-            2nd-order Butterworth low-pass at 15 Hz, onset-aligned, longest common window",
+            2nd-order Butterworth low-pass at 15 Hz (skipped when the manifest's `filtered` says \
+            the data already are), onset-aligned, longest common window",
         trials: estimation
             .iter()
             .chain(&held_out)
