@@ -6,11 +6,11 @@
 mod ipc_support;
 
 use biodyn::fit::{
-    fit_targets, handle, Executor, FitError, FitOptions, FitPlan, Job, JobResult, LocalExecutor, ModelSpec,
-    Objective, TargetStore, TargetView,
+    fit_targets, handle, FitOptions, FitPlan, LocalExecutor, ModelSpec, Objective, TargetStore,
+    TargetView,
 };
 use biodyn::ipc::ports::{StorePublisher, StoreSubscriber};
-use biodyn::ipc::{Pool, RunSpec};
+use biodyn::ipc::{Pool, PoolExecutor, RunSpec};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use std::hint::black_box;
 
@@ -88,7 +88,11 @@ fn population_fit(c: &mut Criterion) {
     let model = ModelSpec::named("bump-2dof");
     let view = store.view();
     let m = model.build(&view, 0).expect("model");
-    let free: Vec<String> = m.free_indices().iter().map(|&i| m.params[i].name.clone()).collect();
+    let free: Vec<String> = m
+        .free_indices()
+        .iter()
+        .map(|&i| m.params[i].name.clone())
+        .collect();
     let plan = FitPlan {
         defaults: free.iter().map(|n| m.param(n).expect("param")).collect(),
         free,
@@ -100,27 +104,26 @@ fn population_fit(c: &mut Criterion) {
     let mut group = c.benchmark_group("population_fit");
     group.sample_size(10);
     group.bench_function(BenchmarkId::new("in_process", "rayon"), |b| {
-        b.iter(|| fit_targets(&plan, &mut LocalExecutor { view: store.view() }, &mut |_| {}).expect("fit"))
+        b.iter(|| {
+            fit_targets(
+                &plan,
+                &mut LocalExecutor { view: store.view() },
+                &mut |_| {},
+            )
+            .expect("fit")
+        })
     });
     for workers in [1, 2] {
         let mut pool = Pool::start(ipc_support::options(workers), store.to_parts()).expect("pool");
-        let mut exec = PoolJobs(&mut pool);
+        let mut exec = PoolExecutor {
+            pool: &mut pool,
+            progress: &|_, _| {},
+        };
         group.bench_function(BenchmarkId::new("workers", workers), |b| {
             b.iter(|| fit_targets(&plan, &mut exec, &mut |_| {}).expect("fit"))
         });
     }
     group.finish();
-}
-
-/// Jobs through a pool, JSON in and out (what the coordinator does).
-struct PoolJobs<'a>(&'a mut Pool);
-
-impl Executor for PoolJobs<'_> {
-    fn run(&mut self, jobs: &[Job]) -> Result<Vec<JobResult>, FitError> {
-        let items = jobs.iter().map(|j| serde_json::to_vec(j).expect("job")).collect();
-        let out = self.0.run(items, &|_, _| {}).map_err(|e| FitError::Executor(e.to_string()))?;
-        Ok(out.iter().map(|b| serde_json::from_slice(b).expect("result")).collect())
-    }
 }
 
 criterion_group!(benches, store_publish, pool_start, dispatch, population_fit);

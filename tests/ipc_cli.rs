@@ -4,7 +4,7 @@
 mod ipc_support;
 
 use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use ipc_support::{build_binaries, children_of, leftovers, signal, wait_with_timeout};

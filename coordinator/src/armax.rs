@@ -9,11 +9,12 @@
 //! with the same zero-phase filter leaves `B/A` unbiased, so the low-pass only limits where the
 //! identified curve is supported by data (below ~15 Hz).
 
-use crate::fit::{check_out, load_targets, start_pool, write_out, PoolExecutor, Progress};
+use crate::fit::{check_out, load_targets, start_pool, write_out, Progress};
 use anyhow::{bail, Context};
 use biodyn::armax::search::{common_start, grid, rank, Criterion, Ranked};
 use biodyn::armax::{ArmaxFit, ArmaxOptions, BodeData, BodePeak, Orders, Termination};
 use biodyn::fit::{Executor, Job, JobResult, ModelSpec, TargetKind, TargetStore};
+use biodyn::ipc::PoolExecutor;
 use clap::Args;
 use serde::Serialize;
 use std::ops::RangeInclusive;
@@ -618,7 +619,7 @@ pub fn run(args: &ArmaxArgs) -> anyhow::Result<ExitCode> {
     let progress = Progress::new();
     let results = PoolExecutor {
         pool: &mut pool,
-        bar: &progress,
+        progress: &|done, total| progress.items(done, total),
     }
     .run(&jobs);
     progress.finish();

@@ -5,10 +5,9 @@
 use anyhow::{bail, Context};
 use biodyn::fit::report::{self, FitReport};
 use biodyn::fit::{
-    fit_targets, Criterion, Executor, FitError, FitOptions, FitPlan, Job, JobResult, ModelSpec,
-    Objective, TargetKind, TargetStore,
+    fit_targets, Criterion, FitOptions, FitPlan, ModelSpec, Objective, TargetKind, TargetStore,
 };
-use biodyn::ipc::{Pool, PoolOptions};
+use biodyn::ipc::{Pool, PoolExecutor, PoolOptions};
 use clap::Args;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -68,34 +67,6 @@ pub struct FitArgs {
     pub force: bool,
 }
 
-/// Runs jobs on the worker pool: JSON in, JSON out, results in job order.
-pub struct PoolExecutor<'a> {
-    /// The workers.
-    pub pool: &'a mut Pool,
-    /// Where item progress goes.
-    pub bar: &'a Progress,
-}
-
-impl Executor for PoolExecutor<'_> {
-    fn run(&mut self, jobs: &[Job]) -> Result<Vec<JobResult>, FitError> {
-        let items = jobs
-            .iter()
-            .map(|j| serde_json::to_vec(j).map_err(|e| FitError::Job(e.to_string())))
-            .collect::<Result<Vec<_>, _>>()?;
-        let out = self
-            .pool
-            .run(items, &|done, total| self.bar.items(done, total))
-            .map_err(|e| FitError::Executor(format!("{e:#}")))?;
-        out.iter()
-            .enumerate()
-            .map(|(i, b)| {
-                serde_json::from_slice(b)
-                    .map_err(|e| FitError::Executor(format!("result {i} is not a job result: {e}")))
-            })
-            .collect()
-    }
-}
-
 /// Progress on a terminal (a bar) or in logs (a line per stage).
 pub struct Progress {
     bar: Option<indicatif::ProgressBar>,
@@ -115,7 +86,8 @@ impl Progress {
         Progress { bar }
     }
 
-    fn items(&self, done: usize, total: usize) {
+    /// Shows item progress within a stage.
+    pub fn items(&self, done: usize, total: usize) {
         if let Some(b) = &self.bar {
             b.set_length(total as u64);
             b.set_position(done as u64);
@@ -284,7 +256,7 @@ pub fn fit_with_pool(
 ) -> anyhow::Result<FitReport> {
     let mut exec = PoolExecutor {
         pool,
-        bar: progress,
+        progress: &|done, total| progress.items(done, total),
     };
     let fits = fit_targets(plan, &mut exec, &mut |p| progress.stage(p))?;
     Ok(report::build(plan, &store.view(), &fits)?)
