@@ -141,8 +141,14 @@ pub fn write_out(path: &Path, text: &str, force: bool) -> anyhow::Result<()> {
 }
 
 /// Loads and preprocesses a dataset into fit targets.
+/// Clipped samples are reported on stderr, naming trial and channel.
 pub fn load_targets(dir: &Path, trials: bool) -> anyhow::Result<TargetStore> {
-    TargetStore::load(dir, trials).with_context(|| format!("cannot use dataset {}", dir.display()))
+    let (store, warnings) = TargetStore::load(dir, trials)
+        .with_context(|| format!("cannot use dataset {}", dir.display()))?;
+    for w in warnings {
+        eprintln!("warning: {w}");
+    }
+    Ok(store)
 }
 
 /// Starts the worker pool for `store` with `workers` processes and a
@@ -269,14 +275,23 @@ pub fn run(args: &FitArgs) -> anyhow::Result<ExitCode> {
     let started = std::time::Instant::now();
     let store = load_targets(&dir, false)?;
     let plan = plan(args, &store)?;
+    let loaded = started.elapsed();
     let mut pool = start_pool(&store, args.workers)?;
+    let up = started.elapsed();
     let progress = Progress::new();
     let report = fit_with_pool(&plan, &store, &mut pool, &progress);
     progress.finish();
+    let fitted = started.elapsed();
     drop(pool);
     let report = report?;
     print!("{}", report.to_table());
-    eprintln!("fit took {:.2} s", started.elapsed().as_secs_f64());
+    eprintln!(
+        "took {:.2} s: load and preprocess {:.2} s, start workers {:.2} s, fit and report {:.2} s",
+        started.elapsed().as_secs_f64(),
+        loaded.as_secs_f64(),
+        (up - loaded).as_secs_f64(),
+        (fitted - up).as_secs_f64()
+    );
     if let Some(out) = &args.out {
         let json = serde_json::to_string_pretty(&report)?;
         write_out(out, &(json + "\n"), args.force)?;

@@ -88,6 +88,27 @@ fn table(s: &Summary) -> String {
         s.duration_s.min,
         s.duration_s.max
     ));
+    let onsets: Vec<f64> = s.trials.iter().filter_map(|t| t.onset_s).collect();
+    if onsets.is_empty() {
+        line("onsets       none found on the input channel".to_string());
+    } else {
+        let (lo, hi) = onsets
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(*v), b.max(*v))
+            });
+        line(format!(
+            "onsets       {} of {} trials, at {lo:.3}-{hi:.3} s",
+            onsets.len(),
+            s.trials.len()
+        ));
+    }
+    for t in s.trials.iter().filter(|t| t.onset_s.is_none()) {
+        line(format!(
+            "warning: no event onset found in {} trial {} ({})",
+            t.subject, t.trial, t.file
+        ));
+    }
     line(String::new());
     let width = s
         .channels

@@ -61,8 +61,11 @@ fn run() -> anyhow::Result<ExitCode> {
     };
     let ((index, data), stop) = match &args.dataset {
         Some(dir) => {
-            let store = TargetStore::load(dir, args.trials)
+            let (store, warnings) = TargetStore::load(dir, args.trials)
                 .with_context(|| format!("cannot use dataset {}", dir.display()))?;
+            for w in warnings {
+                eprintln!("publisher: warning: {w}");
+            }
             let stop = Arc::new(AtomicBool::new(false));
             let flag = stop.clone();
             ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))

@@ -2,6 +2,7 @@
 //! who and what was measured, how long, how strong, and what is clipped.
 
 use super::{Dataset, Excitation};
+use crate::preprocess::align::detect_onset;
 use crate::preprocess::clip::{count_clipped, ClipOptions, ClipWarning};
 use serde::Serialize;
 use serde_json::Value;
@@ -41,6 +42,9 @@ pub struct TrialSummary {
     pub duration_s: f64,
     /// Clipped samples over all channels of the trial.
     pub clipped_samples: usize,
+    /// Event onset on the input channel, s from the trial's first sample
+    /// ([`detect_onset`]); `None` when no event stands out.
+    pub onset_s: Option<f64>,
 }
 
 /// One channel over all trials.
@@ -96,6 +100,7 @@ pub fn summary(ds: &Dataset) -> Summary {
         clipped[c.trial_index][c.channel_index] = c.samples;
     }
 
+    let input = m.channels.iter().position(|c| *c == m.input);
     let trials: Vec<TrialSummary> = m
         .trials
         .iter()
@@ -108,6 +113,9 @@ pub fn summary(ds: &Dataset) -> Summary {
             samples: trial.len(),
             duration_s: trial.len() as f64 / fs,
             clipped_samples: clipped[t].iter().sum(),
+            onset_s: input
+                .and_then(|c| detect_onset(&trial.channels[c], fs))
+                .map(|i| i as f64 / fs),
         })
         .collect();
     let duration_s = trials.iter().fold(

@@ -7,6 +7,7 @@ use super::FitError;
 use crate::dataset::{Dataset, Subject};
 use crate::model::anthropometry::segments_for;
 use crate::preprocess::average::Average;
+use crate::preprocess::clip::{count_clipped, ClipOptions, ClipWarning};
 use crate::preprocess::{AlignedTrial, Preprocessed};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -335,12 +336,17 @@ impl TargetStore {
 impl TargetStore {
     /// Reads a dataset directory, preprocesses it with the defaults of
     /// [`PreprocessOptions`](crate::preprocess::PreprocessOptions) and
-    /// builds its targets (see [`TargetStore::from_preprocessed`]).
-    pub fn load(dir: &std::path::Path, trials: bool) -> Result<Self, FitError> {
+    /// builds its targets (see [`TargetStore::from_preprocessed`]); also
+    /// returns a warning for every trial and channel with clipped samples.
+    pub fn load(dir: &std::path::Path, trials: bool) -> Result<(Self, Vec<ClipWarning>), FitError> {
         let ds = crate::dataset::read(dir).map_err(|e| FitError::Targets(e.to_string()))?;
+        let warnings = count_clipped(&ds, &ClipOptions::default())
+            .iter()
+            .filter_map(|c| c.warning())
+            .collect();
         let pre =
             crate::preprocess::preprocess(&ds, &crate::preprocess::PreprocessOptions::default())
                 .map_err(|e| FitError::Targets(format!("{}: {e}", dir.display())))?;
-        Self::from_preprocessed(&ds, &pre, trials)
+        Ok((Self::from_preprocessed(&ds, &pre, trials)?, warnings))
     }
 }

@@ -35,6 +35,12 @@ pub fn score_batch(
     assert_eq!(rows.len(), targets.len(), "one target per output row");
     let mut out = Vec::with_capacity(systems.len());
     for chunk in systems.chunks(LANES) {
+        // A lone system (a polish step) would pay for eight lanes; the
+        // scalar path gives the same bits at an eighth of the work.
+        if chunk.len() == 1 {
+            out.push(scalar(&chunk[0], input, rows, targets));
+            continue;
+        }
         let sums = match chunk[0].states() {
             2 => dispatch::<2>(chunk, input, rows, targets),
             4 => dispatch::<4>(chunk, input, rows, targets),
