@@ -61,3 +61,47 @@ fn sigterm_and_sigint_stop_the_children_and_remove_the_shared_memory() {
         assert_eq!(leftovers(&run_prefix), Vec::<PathBuf>::new(), "SIG{sig}");
     }
 }
+
+#[test]
+fn a_stand_alone_publisher_serves_a_dataset_until_ctrl_c() {
+    let bin = build_binaries();
+    let spec = biodyn::ipc::RunSpec {
+        prefix: format!("bdsolo{}_", std::process::id()),
+        capacity: 8,
+    };
+    let dataset = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("datasets/bump40");
+    let mut publisher = Command::new(bin.join("publisher"))
+        .arg("--dataset")
+        .arg(&dataset)
+        .args(["--prefix", &spec.prefix])
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let node = spec.node().unwrap();
+    let subscriber = biodyn::ipc::ports::StoreSubscriber::create(&node, &spec).unwrap();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let store = loop {
+        if let Some(s) = subscriber.try_receive().unwrap() {
+            break s;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "no store from the stand-alone publisher"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    let view = biodyn::fit::TargetView::from_parts(store.index(), store.data()).unwrap();
+    // The population average and the 15 subject averages.
+    assert_eq!(view.index.targets.len(), 16);
+    assert_eq!(view.index.dataset, "bump40");
+    drop((store, subscriber, node));
+    signal(publisher.id(), "INT");
+    let status =
+        wait_with_timeout(&mut publisher, Duration::from_secs(10)).expect("publisher stopped");
+    assert!(status.success());
+    assert!(
+        leftovers(&spec.prefix).is_empty(),
+        "{:?}",
+        leftovers(&spec.prefix)
+    );
+}

@@ -91,5 +91,11 @@ fn run() -> anyhow::Result<ExitCode> {
         publisher.update_connections()?;
         std::thread::sleep(poll);
     }
+    if args.dataset.is_some() {
+        // Stand-alone, this process owns the run: remove what iceoryx2
+        // leaves of it (the coordinator does this for the runs it starts).
+        drop((publisher, node));
+        spec.remove_leftovers()?;
+    }
     Ok(ExitCode::SUCCESS)
 }
