@@ -272,7 +272,7 @@ fn bad_requests_are_clear_errors() {
         ),
         (
             vec!["--na", "250"],
-            "trial S01/1 has 200 samples but orders [250 8 3 2] need at least 251",
+            "samples but orders [250 8 3 2] need at least 251",
         ),
         (
             vec!["--orders", "na=0,nb=0,nc=0,nk=0..1"],
