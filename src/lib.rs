@@ -8,12 +8,14 @@
 //! - [`metrics`]: PCC, normalised RMSD, correlation percent.
 //! - [`model`]: lumped occupant models and the published model library.
 //! - [`sim`]: exact discretisation of linear models, nonlinear integration.
+//! - [`diagnose`]: the sim-to-real gap diagnosis (which unmodelled effect).
 //! - [`armax`]: ARMAX estimation (prediction-error method), order search, Bode data.
 //! - [`ipc`]: the process transport (shared-memory store, work protocol,
 //!   worker pool); the science above never depends on it.
 
 pub mod armax;
 pub mod dataset;
+pub mod diagnose;
 pub mod dsp;
 pub mod fit;
 pub mod ipc;

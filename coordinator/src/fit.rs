@@ -71,9 +71,11 @@ pub struct FitArgs {
 }
 
 /// Runs jobs on the worker pool: JSON in, JSON out, results in job order.
-struct PoolExecutor<'a> {
-    pool: &'a mut Pool,
-    bar: &'a Progress,
+pub(crate) struct PoolExecutor<'a> {
+    /// The workers.
+    pub(crate) pool: &'a mut Pool,
+    /// Where item progress goes.
+    pub(crate) bar: &'a Progress,
 }
 
 impl Executor for PoolExecutor<'_> {
@@ -130,6 +132,14 @@ impl Progress {
                 "{}: {} jobs, {} evaluations so far",
                 p.stage, p.jobs, p.evaluations
             ),
+        }
+    }
+
+    /// Reports a stage by name.
+    pub fn note(&self, stage: &str) {
+        match &self.bar {
+            Some(b) => b.set_message(stage.to_string()),
+            None => eprintln!("{stage}"),
         }
     }
 

@@ -1,5 +1,6 @@
 //! `coordinator`: the command-line front of `biodyn`.
 
+mod diagnose;
 mod fit;
 mod inspect;
 
@@ -21,6 +22,8 @@ struct Cli {
 enum Command {
     /// Fit a model to a dataset with worker processes (the default).
     Fit(fit::FitArgs),
+    /// Diagnose the gap between a fitted model and the data: where, which effect, how much.
+    Diagnose(diagnose::DiagnoseArgs),
     /// Check a wbv-dataset/1 directory and describe it.
     Inspect(inspect::InspectArgs),
 }
@@ -30,6 +33,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         None => fit::run(&cli.fit),
         Some(Command::Fit(args)) => fit::run(&args),
         Some(Command::Inspect(args)) => inspect::run(&args),
+        Some(Command::Diagnose(args)) => diagnose::run(&args),
     }
 }
 

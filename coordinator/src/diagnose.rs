@@ -1,0 +1,95 @@
+//! `coordinator diagnose`: the sim-to-real gap diagnosis of a dataset
+//! (`biodyn::diagnose`), every fit on the worker processes.
+
+use crate::fit::{check_out, default_dataset, start_pool, write_out, PoolExecutor, Progress};
+use anyhow::{bail, Context};
+use biodyn::dataset;
+use biodyn::diagnose::{self, DiagnoseOptions};
+use biodyn::model::effects::Effect;
+use biodyn::preprocess::{preprocess, PreprocessOptions};
+use clap::Args;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Options of a diagnosis.
+#[derive(Args, Debug, Clone)]
+pub struct DiagnoseArgs {
+    /// Dataset directory (wbv-dataset/1); default: the bundled speed-bump campaign.
+    #[arg(long)]
+    pub dataset: Option<PathBuf>,
+    /// Base model of the library.
+    #[arg(long, default_value = "bump-2dof")]
+    pub model: String,
+    /// Candidate effects, comma-separated; default: the whole catalogue.
+    #[arg(long, value_delimiter = ',')]
+    pub candidates: Vec<String>,
+    /// Worker processes; default: the number of cores.
+    #[arg(long)]
+    pub workers: Option<usize>,
+    /// Random re-splits of the noise-floor null distribution.
+    #[arg(long, default_value_t = DiagnoseOptions::default().null_splits)]
+    pub null_splits: usize,
+    /// Write the JSON report here.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Overwrite `--out` if it exists.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// `coordinator diagnose`.
+pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
+    check_out(&args.out, args.force)?;
+    let dir = args.dataset.clone().unwrap_or_else(default_dataset);
+    let started = std::time::Instant::now();
+    let ds =
+        dataset::read(&dir).with_context(|| format!("cannot load dataset {}", dir.display()))?;
+    let pre = preprocess(&ds, &PreprocessOptions::default())
+        .with_context(|| format!("cannot preprocess {}", dir.display()))?;
+    let mut opts = DiagnoseOptions {
+        model: args.model.clone(),
+        null_splits: args.null_splits,
+        ..DiagnoseOptions::default()
+    };
+    if args.null_splits < 100 {
+        bail!("--null-splits must be at least 100 (the critical value is a tail quantile)");
+    }
+    if !args.candidates.is_empty() {
+        opts.candidates = args
+            .candidates
+            .iter()
+            .map(|c| {
+                c.parse::<Effect>()
+                    .map_err(anyhow::Error::from)
+                    .and_then(|e| match e {
+                        Effect::None => bail!("--candidates: `none` is not a candidate"),
+                        e => Ok(e),
+                    })
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?;
+    }
+    let mut design = diagnose::design(&ds, &pre, opts.null_splits)
+        .with_context(|| format!("cannot diagnose {}", dir.display()))?;
+    let mut pool = start_pool(&design.store, args.workers)?;
+    let progress = Progress::new();
+    let report = {
+        let mut exec = PoolExecutor {
+            pool: &mut pool,
+            bar: &progress,
+        };
+        diagnose::diagnose(&mut design, &mut exec, &opts, &mut |stage| {
+            progress.note(stage)
+        })
+    };
+    progress.finish();
+    drop(pool);
+    let report = report.with_context(|| format!("diagnosis of {} failed", dir.display()))?;
+    print!("{}", report.to_table());
+    eprintln!("diagnosis took {:.2} s", started.elapsed().as_secs_f64());
+    if let Some(out) = &args.out {
+        let json = serde_json::to_string_pretty(&report)?;
+        write_out(out, &(json + "\n"), args.force)?;
+        eprintln!("report written to {}", out.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}

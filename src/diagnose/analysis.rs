@@ -1,0 +1,449 @@
+//! Where a model's held-out residual lies against the noise floor: per
+//! channel, in time windows relative to the event, in frequency bands, and
+//! (for the base model) its coherence with the input and the drift of the
+//! fitted parameters with excitation strength.
+
+use super::design::Design;
+use super::stats;
+use super::DiagnoseError;
+use crate::dsp::spectrum::{Complex, Welch};
+use crate::metrics;
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// Names of the time windows, in order.
+pub const WINDOWS: [&str; 4] = ["pre-event", "impact", "first-rebound", "free-decay"];
+
+/// The gap on one channel (held out, pooled over subjects).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ChannelGap {
+    /// Mean over subjects of the PCC of model and measured test average.
+    pub pcc: f64,
+    /// Normalised RMSD, `sqrt(Σ residual² / Σ measured²)` over subjects.
+    pub rmsd: f64,
+    /// The same with the noise floor in place of the residual.
+    pub noise_floor_rmsd: f64,
+    /// Share of the residual energy above the floor, `max(0, 1 − floor/residual)`.
+    pub above_floor_fraction: f64,
+    /// The gap statistic `Q = Σ residual² / Σ se²`.
+    pub q: f64,
+    /// Its critical value (split-half null, α / channels).
+    pub q_critical: f64,
+    /// `q > q_critical`: a gap above the floor.
+    pub significant: bool,
+    /// Σ residual² over subjects and samples, (m/s²)².
+    #[serde(skip)]
+    pub energy: f64,
+    /// Σ se² over subjects and samples, (m/s²)².
+    #[serde(skip)]
+    pub floor_energy: f64,
+}
+
+/// One cell of the channel × window map.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Cell {
+    /// Channel.
+    pub channel: String,
+    /// Window or band name.
+    pub place: String,
+    /// Share of the channel's residual energy here.
+    pub residual_share: f64,
+    /// Share of the channel's above-floor energy here (residual − floor, ≥ 0).
+    pub above_floor_share: f64,
+    /// Residual energy over floor energy here.
+    pub ratio_to_floor: f64,
+}
+
+/// A time window (mean bounds over subjects).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Window {
+    /// Name.
+    pub name: String,
+    /// Start, s after the onset.
+    pub start_s: f64,
+    /// End, s after the onset.
+    pub end_s: f64,
+}
+
+/// Input–residual coherence in one band (base model, trial residuals).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct BandCoherence {
+    /// Band.
+    pub band: String,
+    /// Power-weighted mean magnitude-squared coherence of input and residual.
+    pub coherence: f64,
+    /// Share of the above-floor residual power that is coherent with the
+    /// input: near 1 for unmodelled linear dynamics, lower for nonlinear.
+    pub coherent_fraction: f64,
+    /// Coherence significance level for the segments averaged (α = 0.01).
+    pub coherence_critical: f64,
+}
+
+/// Drift of one fitted parameter with the trial's peak input.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ParamDrift {
+    /// Parameter.
+    pub name: String,
+    /// Within-subject slope of ln(parameter) on ln(peak input).
+    pub slope: f64,
+    /// Its standard error.
+    pub se: f64,
+    /// `|slope / se|` against the critical value.
+    pub t: f64,
+    /// Whether `t` exceeds the Bonferroni critical value.
+    pub significant: bool,
+}
+
+/// Whether the base model's best parameters drift with excitation strength.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct AmplitudeDrift {
+    /// Per base parameter.
+    pub params: Vec<ParamDrift>,
+    /// Smallest and largest trial peak input, m/s².
+    pub peak_input_range: [f64; 2],
+    /// Critical |t|.
+    pub t_critical: f64,
+    /// Any parameter drifts.
+    pub significant: bool,
+}
+
+/// Where a residual lies.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Gap {
+    /// Per channel.
+    pub channels: BTreeMap<String, ChannelGap>,
+    /// The windows (mean bounds).
+    pub windows: Vec<Window>,
+    /// The channel × window map.
+    pub window_map: Vec<Cell>,
+    /// The channel × band map.
+    pub band_map: Vec<Cell>,
+    /// Cells of the window map holding most of the above-floor energy, largest first.
+    pub top_windows: Vec<Cell>,
+    /// The same for the bands.
+    pub top_bands: Vec<Cell>,
+}
+
+/// Octave bands from the first bin above 0 up to Nyquist: `[0, f1)`, `[f1, 2 f1)`, …
+pub fn bands(freq_hz: &[f64]) -> Vec<(f64, f64)> {
+    let nyq = freq_hz.last().copied().unwrap_or(0.0);
+    let mut lo = 1.0;
+    let mut out = vec![(0.0, lo)];
+    while lo < nyq {
+        out.push((lo, (2.0 * lo).min(nyq + 1e-9)));
+        lo *= 2.0;
+    }
+    out
+}
+
+fn band_name(b: (f64, f64)) -> String {
+    format!("{:.0}-{:.0} Hz", b.0, b.1)
+}
+
+/// Window bounds of one subject, as sample ranges: before the onset; then
+/// up to 50 % of the input energy after the onset (the impact), up to
+/// 95 % (the first rebound), and the rest (free decay). Energy quantiles,
+/// not times, so that any excitation's own duration sets them.
+fn window_ranges(input: &[f64], onset: usize) -> [(usize, usize); 4] {
+    let total: f64 = input[onset..].iter().map(|v| v * v).sum();
+    let (mut i50, mut i95) = (input.len(), input.len());
+    let mut acc = 0.0;
+    for (k, v) in input.iter().enumerate().skip(onset) {
+        acc += v * v;
+        if acc >= 0.5 * total && i50 == input.len() {
+            i50 = k + 1;
+        }
+        if acc >= 0.95 * total {
+            i95 = k + 1;
+            break;
+        }
+    }
+    [
+        (0, onset),
+        (onset, i50),
+        (i50, i95.max(i50)),
+        (i95.max(i50), input.len()),
+    ]
+}
+
+/// Cells from per-place residual and floor energies of one channel.
+fn cells(channel: &str, places: &[String], res: &[f64], floor: &[f64]) -> Vec<Cell> {
+    let total: f64 = res.iter().sum();
+    let above: Vec<f64> = res
+        .iter()
+        .zip(floor)
+        .map(|(r, f)| (r - f).max(0.0))
+        .collect();
+    let total_above: f64 = above.iter().sum();
+    places
+        .iter()
+        .enumerate()
+        .map(|(i, p)| Cell {
+            channel: channel.to_string(),
+            place: p.clone(),
+            residual_share: if total > 0.0 { res[i] / total } else { 0.0 },
+            above_floor_share: if total_above > 0.0 {
+                above[i] / total_above
+            } else {
+                0.0
+            },
+            ratio_to_floor: if floor[i] > 0.0 {
+                res[i] / floor[i]
+            } else {
+                f64::NAN
+            },
+        })
+        .collect()
+}
+
+/// The cells holding most (≥ 80 %) of the above-floor energy, at most
+/// three, of channels whose gap is significant; largest first.
+fn top(cells: &[Cell], significant: &BTreeMap<String, bool>) -> Vec<Cell> {
+    let mut out = Vec::new();
+    for (ch, sig) in significant {
+        if !sig {
+            continue;
+        }
+        let mut c: Vec<&Cell> = cells.iter().filter(|c| &c.channel == ch).collect();
+        c.sort_by(|a, b| b.above_floor_share.total_cmp(&a.above_floor_share));
+        let mut acc = 0.0;
+        for cell in c.into_iter().take(3) {
+            if acc >= 0.8 {
+                break;
+            }
+            acc += cell.above_floor_share;
+            out.push(cell.clone());
+        }
+    }
+    out.sort_by(|a, b| b.above_floor_share.total_cmp(&a.above_floor_share));
+    out
+}
+
+/// Analyses held-out residuals `residual[s][c][t]` of the test halves
+/// (`measured[s][c][t]` the test averages, `model[s][c][t]` the predictions).
+///
+/// `scored[k]` is the design channel of the k-th channel of `measured` and
+/// `model`.
+pub fn gap(
+    d: &Design,
+    scored: &[usize],
+    measured: &[Vec<&[f64]>],
+    model: &[Vec<Vec<f64>>],
+    inputs: &[&[f64]],
+) -> Result<Gap, DiagnoseError> {
+    let onset = d.time_s.iter().position(|&t| t >= 0.0).unwrap_or(0);
+    let band_edges = bands(&d.freq_hz);
+    let band_names: Vec<String> = band_edges.iter().map(|&b| band_name(b)).collect();
+    let window_names: Vec<String> = WINDOWS.iter().map(|s| s.to_string()).collect();
+    let mut w = Welch::new(d.fs_hz, &d.welch)?;
+    let mut psd = vec![0.0; w.n_freqs()];
+    let df = d.freq_hz.get(1).copied().unwrap_or(1.0);
+    let mut channels = BTreeMap::new();
+    let mut window_map = Vec::new();
+    let mut band_map = Vec::new();
+    let mut bounds = [[0.0f64; 2]; 4];
+    for (k, &c) in scored.iter().enumerate() {
+        let (mut e, mut f, mut m2) = (0.0, 0.0, 0.0);
+        let mut pcc = Vec::new();
+        let mut we = [0.0; 4];
+        let mut wf = [0.0; 4];
+        let mut be = vec![0.0; band_edges.len()];
+        let mut bf = vec![0.0; band_edges.len()];
+        for (s, sub) in d.subjects.iter().enumerate() {
+            let meas = measured[s][k];
+            let pred = &model[s][k];
+            let res: Vec<f64> = meas.iter().zip(pred).map(|(m, p)| m - p).collect();
+            e += res.iter().map(|r| r * r).sum::<f64>();
+            f += sub.floor_se2[k].iter().sum::<f64>();
+            m2 += meas.iter().map(|v| v * v).sum::<f64>();
+            pcc.push(metrics::pcc(meas, pred).unwrap_or(0.0));
+            let ranges = window_ranges(inputs[s], onset);
+            let last = d.time_s.len() - 1;
+            let ns = d.subjects.len() as f64;
+            for (i, &(a, b)) in ranges.iter().enumerate() {
+                we[i] += res[a..b].iter().map(|r| r * r).sum::<f64>();
+                wf[i] += sub.floor_se2[k][a..b].iter().sum::<f64>();
+                if k == 0 {
+                    bounds[i][0] += d.time_s[a.min(last)] / ns;
+                    bounds[i][1] += d.time_s[b.saturating_sub(1).min(last)] / ns;
+                }
+            }
+            w.psd_into(&res, &mut psd)?;
+            for (&fr, (&p, &pf)) in d.freq_hz.iter().zip(psd.iter().zip(&sub.floor_psd[k])) {
+                if let Some(b) = band_edges.iter().position(|&(lo, hi)| fr >= lo && fr < hi) {
+                    be[b] += p * df;
+                    bf[b] += pf * df;
+                }
+            }
+        }
+        let q = e / f;
+        let crit = d.null[k].critical;
+        channels.insert(
+            d.channels[c].clone(),
+            ChannelGap {
+                pcc: stats::mean_sd(&pcc).0,
+                rmsd: (e / m2).sqrt(),
+                noise_floor_rmsd: (f / m2).sqrt(),
+                above_floor_fraction: (1.0 - f / e).max(0.0),
+                q,
+                q_critical: crit,
+                significant: q > crit,
+                energy: e,
+                floor_energy: f,
+            },
+        );
+        window_map.extend(cells(&d.channels[c], &window_names, &we, &wf));
+        band_map.extend(cells(&d.channels[c], &band_names, &be, &bf));
+    }
+    let significant: BTreeMap<String, bool> = channels
+        .iter()
+        .map(|(k, v): (&String, &ChannelGap)| (k.clone(), v.significant))
+        .collect();
+    Ok(Gap {
+        top_windows: top(&window_map, &significant),
+        top_bands: top(&band_map, &significant),
+        channels,
+        windows: WINDOWS
+            .iter()
+            .zip(bounds)
+            .map(|(n, b)| Window {
+                name: n.to_string(),
+                start_s: b[0],
+                end_s: b[1],
+            })
+            .collect(),
+        window_map,
+        band_map,
+    })
+}
+
+/// Input–residual coherence per channel and band, pooled over the trials
+/// (`inputs[i]`, `residuals[i][k]` for design channel `scored[k]`); the
+/// per-trial scatter (no model can explain it) is taken from the floor.
+pub fn coherence(
+    d: &Design,
+    scored: &[usize],
+    inputs: &[&[f64]],
+    residuals: &[Vec<Vec<f64>>],
+) -> Result<BTreeMap<String, Vec<BandCoherence>>, DiagnoseError> {
+    let mut w = Welch::new(d.fs_hz, &d.welch)?;
+    let nf = w.n_freqs();
+    let band_edges = bands(&d.freq_hz);
+    // Scatter of one trial: the test-half floor PSD times its trial count.
+    let trial_floor: Vec<Vec<f64>> = (0..scored.len())
+        .map(|c| {
+            let mut acc = vec![0.0; nf];
+            for s in &d.subjects {
+                let n = d.store.index().targets[s.test].trials as f64;
+                acc.iter_mut()
+                    .zip(&s.floor_psd[c])
+                    .for_each(|(a, v)| *a += v * n / d.subjects.len() as f64);
+            }
+            acc
+        })
+        .collect();
+    let segments = w.n_segments(d.time_s.len()) * inputs.len();
+    // Coherence exceeded by chance with probability α over `segments` averages.
+    let critical = 1.0 - stats::ALPHA.powf(1.0 / (segments.max(2) - 1) as f64);
+    let mut out = BTreeMap::new();
+    for (c, name) in scored.iter().map(|&c| &d.channels[c]).enumerate() {
+        let (mut sxx, mut syy) = (vec![0.0; nf], vec![0.0; nf]);
+        let mut sxy = vec![Complex::new(0.0, 0.0); nf];
+        let (mut pxx, mut pyy) = (vec![0.0; nf], vec![0.0; nf]);
+        let mut pxy = vec![Complex::new(0.0, 0.0); nf];
+        for (u, r) in inputs.iter().zip(residuals) {
+            w.cross_into(u, &r[c], &mut pxx, &mut pyy, &mut pxy)?;
+            for k in 0..nf {
+                sxx[k] += pxx[k];
+                syy[k] += pyy[k];
+                sxy[k] += pxy[k];
+            }
+        }
+        let n = inputs.len().max(1) as f64;
+        let bandsc = band_edges
+            .iter()
+            .map(|&(lo, hi)| {
+                let (mut coh_w, mut wsum, mut coherent, mut above) = (0.0, 0.0, 0.0, 0.0);
+                for k in 0..nf {
+                    let f = d.freq_hz[k];
+                    if f < lo || f >= hi || sxx[k] <= 0.0 || syy[k] <= 0.0 {
+                        continue;
+                    }
+                    let g = sxy[k].norm_sqr() / (sxx[k] * syy[k]);
+                    let p = syy[k] / n;
+                    coh_w += g * p;
+                    wsum += p;
+                    coherent += g * p;
+                    above += (p - trial_floor[c][k]).max(0.0);
+                }
+                BandCoherence {
+                    band: band_name((lo, hi)),
+                    coherence: if wsum > 0.0 { coh_w / wsum } else { f64::NAN },
+                    coherent_fraction: if above > 0.0 {
+                        (coherent / above).min(1.0)
+                    } else {
+                        f64::NAN
+                    },
+                    coherence_critical: critical,
+                }
+            })
+            .collect();
+        out.insert(name.clone(), bandsc);
+    }
+    Ok(out)
+}
+
+/// Within-subject regression of ln(fitted parameter) on ln(peak input)
+/// over trials: `values[s][i][p]` of subject `s`, trial `i`.
+pub fn drift(names: &[String], peaks: &[Vec<f64>], values: &[Vec<Vec<f64>>]) -> AmplitudeDrift {
+    let t_critical = stats::z_critical(names.len());
+    let all: Vec<f64> = peaks.iter().flatten().copied().collect();
+    let range = [
+        all.iter().copied().fold(f64::INFINITY, f64::min),
+        all.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+    ];
+    let params: Vec<ParamDrift> = (0..names.len())
+        .map(|p| {
+            let (mut sxx, mut sxy, mut n) = (0.0, 0.0, 0usize);
+            let mut pairs = Vec::new();
+            for (pk, vals) in peaks.iter().zip(values) {
+                let x: Vec<f64> = pk.iter().map(|v| v.max(1e-300).ln()).collect();
+                let y: Vec<f64> = vals.iter().map(|v| v[p].max(1e-300).ln()).collect();
+                let mx = x.iter().sum::<f64>() / x.len() as f64;
+                let my = y.iter().sum::<f64>() / y.len() as f64;
+                for (a, b) in x.iter().zip(&y) {
+                    sxx += (a - mx) * (a - mx);
+                    sxy += (a - mx) * (b - my);
+                    pairs.push((a - mx, b - my));
+                    n += 1;
+                }
+            }
+            let slope = if sxx > 0.0 { sxy / sxx } else { 0.0 };
+            let dof = n.saturating_sub(peaks.len() + 1).max(1) as f64;
+            let s2 = pairs
+                .iter()
+                .map(|(a, b)| (b - slope * a).powi(2))
+                .sum::<f64>()
+                / dof;
+            let se = if sxx > 0.0 {
+                (s2 / sxx).sqrt()
+            } else {
+                f64::INFINITY
+            };
+            let t = if se > 0.0 { (slope / se).abs() } else { 0.0 };
+            ParamDrift {
+                name: names[p].clone(),
+                slope,
+                se,
+                t,
+                significant: t > t_critical,
+            }
+        })
+        .collect();
+    AmplitudeDrift {
+        significant: params.iter().any(|p| p.significant),
+        params,
+        peak_input_range: range,
+        t_critical,
+    }
+}

@@ -1,0 +1,134 @@
+//! The candidates: each effect of the catalogue with its extra parameters,
+//! their search ranges and coarse start grids, and the physical signature
+//! EFFECTS.md gives for it (checked against the gap's place).
+//!
+//! Ranges are physical (EFFECTS.md and the effect module's own defaults as
+//! the grid centres) and wide — a decade or more either side — so that
+//! they do not encode what our generator injects.
+
+use crate::model::effects::Effect;
+use crate::model::Model;
+
+/// One extra parameter of a candidate.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Axis {
+    /// Parameter name.
+    pub name: &'static str,
+    /// Lower bound (> 0).
+    pub lower: f64,
+    /// Upper bound.
+    pub upper: f64,
+    /// Start grid.
+    pub grid: Vec<f64>,
+}
+
+fn axis(name: &'static str, lower: f64, upper: f64, grid: &[f64]) -> Axis {
+    Axis {
+        name,
+        lower,
+        upper,
+        grid: grid.to_vec(),
+    }
+}
+
+/// The extra parameters searched for `effect` added to `model` (already
+/// augmented: it holds the effect's defaults).
+pub fn axes(effect: Effect, model: &Model) -> Vec<Axis> {
+    match effect {
+        Effect::None => Vec::new(),
+        // A second trunk mode from ~4 to ~16 Hz over the split range of EFFECTS.md.
+        Effect::TrunkFlexibility => vec![
+            axis("k_spine", 5e3, 2e6, &[1.5e4, 6e4, 2.4e5]),
+            axis("c_spine", 20.0, 2e4, &[175.0, 700.0, 2800.0]),
+            axis("trunk_split", 0.45, 0.75, &[0.5, 0.6, 0.7]),
+        ],
+        // From barely hardening (α = 0.001 at d_ref) to 30× stiffer.
+        Effect::SeatNonlinearity => vec![axis(
+            "seat_alpha",
+            1e-3,
+            30.0,
+            &[0.01, 0.04, 0.15, 0.5, 1.5, 5.0, 15.0],
+        )],
+        // Delays of reflexes: a few to a few hundred ms.
+        Effect::MuscleReflex => vec![
+            axis("reflex_gain", 50.0, 2e5, &[1250.0, 5000.0, 20000.0]),
+            axis("reflex_velocity_gain", 2.0, 5000.0, &[40.0, 150.0, 600.0]),
+            axis("reflex_delay_s", 0.005, 0.25, &[0.02, 0.04, 0.08]),
+        ],
+        // Pitch modes from below 1 Hz to ~10 Hz; levers up to a head's size.
+        Effect::HeadRotation => vec![
+            axis("k_pitch", 1.0, 1000.0, &[5.0, 20.0, 80.0]),
+            axis("c_pitch", 0.01, 50.0, &[0.15, 0.6, 2.4]),
+            axis("lever_arm_m", 0.005, 0.5, &[0.02, 0.08, 0.3]),
+        ],
+        // The static compression: a fraction to a multiple of the weight.
+        Effect::SeatSeparation => {
+            let w = model.param("seat_preload_n").unwrap_or(500.0);
+            vec![axis(
+                "seat_preload_n",
+                0.2 * w,
+                5.0 * w,
+                &[0.35 * w, 0.6 * w, w, 1.7 * w, 3.0 * w],
+            )]
+        }
+    }
+}
+
+/// The channels EFFECTS.md says the effect shows on (`None`: every channel).
+pub fn expected_channels(effect: Effect) -> Option<&'static [&'static str]> {
+    match effect {
+        Effect::TrunkFlexibility => Some(&["trunk"]),
+        Effect::MuscleReflex | Effect::HeadRotation => Some(&["head"]),
+        _ => None,
+    }
+}
+
+/// Whether the effect keeps the model linear in its input (then its missing
+/// dynamics leave a residual coherent with the input).
+pub fn is_linear(effect: Effect) -> bool {
+    matches!(
+        effect,
+        Effect::TrunkFlexibility | Effect::HeadRotation | Effect::MuscleReflex
+    )
+}
+
+/// Every combination of the axes' grids, the last fastest.
+pub fn grid_points(axes: &[Axis]) -> Vec<Vec<f64>> {
+    axes.iter().fold(vec![Vec::new()], |acc, a| {
+        acc.iter()
+            .flat_map(|p| {
+                a.grid.iter().map(move |&v| {
+                    let mut q = p.clone();
+                    q.push(v);
+                    q
+                })
+            })
+            .collect()
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::effects::augment;
+    use crate::model::library::bump_2dof_for_mass;
+
+    #[test]
+    fn every_candidate_searches_its_parameters_inside_their_bounds() {
+        let base = bump_2dof_for_mass(80.0);
+        for e in Effect::CANDIDATES {
+            let m = augment(&base, e).unwrap();
+            let ax = axes(e, &m);
+            assert!(!ax.is_empty(), "{e}");
+            for a in &ax {
+                assert!(m.param(a.name).is_some(), "{e}: {}", a.name);
+                assert!(a.grid.iter().all(|&g| g > a.lower && g < a.upper));
+                // The effect's own default lies inside the range.
+                let v = m.param(a.name).unwrap();
+                assert!(v > a.lower && v < a.upper, "{e}: {}", a.name);
+            }
+            let n: usize = ax.iter().map(|a| a.grid.len()).product();
+            assert_eq!(grid_points(&ax).len(), n);
+        }
+    }
+}

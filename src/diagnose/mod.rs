@@ -1,0 +1,458 @@
+//! Sim-to-real gap diagnosis: where a fitted base model misses the
+//! measured averages beyond their noise floor, which unmodelled effect of
+//! the catalogue (`shared/EFFECTS.md`) closes the gap, and by how much.
+//!
+//! The bump study (seed 000) fitted a 2-DOF model and found the trunk
+//! "correlated less", suggesting a more complex trunk and Hill-type
+//! muscles; the multibody study (seed 001) names the seat foam's
+//! nonlinearity. This module turns such suspicions into a test on the data:
+//!
+//! 1. [`design`]: a held-out split of each subject's trials (fit half, test
+//!    half), the noise floor (SE of the test-half average, per sample and
+//!    per frequency) and a split-half null distribution of the gap statistic.
+//! 2. The base model is fitted per subject on the fit half
+//!    ([`crate::fit::fit_targets`] through any [`Executor`]); its held-out
+//!    residual is located ([`analysis`]): per channel, channel × window,
+//!    channel × band, coherence with the input, parameter drift with
+//!    excitation strength (per-trial refits against peak seat acceleration).
+//! 3. Every candidate effect is fitted the same way (a coarse grid over its
+//!    extra parameters from the base optimum, then a Nelder–Mead polish of
+//!    all parameters, all as worker jobs) and scored on the test halves.
+//!    Rank: a held-out likelihood-ratio statistic with a BIC-like penalty.
+//!
+//! Every decision rests on the data's own floor and held-out scores; the
+//! tests and their thresholds are stated in [`stats`] and in the report.
+
+pub mod analysis;
+pub mod candidates;
+pub mod design;
+mod report;
+pub mod stats;
+
+pub use design::{design, Design, SubjectSplit};
+pub use report::{Candidate, ChannelShrink, Diagnosis, Holdout, Remaining, Tests, Uncertain};
+
+use crate::fit::{
+    fit_targets, Criterion, Executor, FitError, FitOptions, FitPlan, Job, JobResult, ModelSpec,
+    Objective, TargetView,
+};
+use crate::model::effects::Effect;
+use analysis::Gap;
+use std::collections::BTreeMap;
+use thiserror::Error;
+
+/// Errors of the diagnosis.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum DiagnoseError {
+    /// A fit, a model or a job failed.
+    #[error(transparent)]
+    Fit(#[from] FitError),
+    /// A model could not be built.
+    #[error(transparent)]
+    Model(#[from] crate::model::ModelError),
+    /// A simulation failed.
+    #[error(transparent)]
+    Sim(#[from] crate::sim::SimError),
+    /// Averaging failed.
+    #[error(transparent)]
+    Preprocess(#[from] crate::preprocess::PreprocessError),
+    /// A spectrum could not be estimated.
+    #[error(transparent)]
+    Dsp(#[from] crate::dsp::DspError),
+    /// The data do not allow the diagnosis.
+    #[error("diagnosis: {0}")]
+    Design(String),
+}
+
+/// Settings of a diagnosis.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DiagnoseOptions {
+    /// Base model (a name of the model library).
+    pub model: String,
+    /// Candidate effects.
+    pub candidates: Vec<Effect>,
+    /// Random re-splits for the null distribution of the gap statistic.
+    pub null_splits: usize,
+    /// Search of the base model on each fit half.
+    pub base_fit: FitOptions,
+    /// Polish iterations of candidates that stay linear.
+    pub linear_polish_iters: u64,
+    /// Polish iterations of nonlinear candidates (RK4, ~100× dearer).
+    pub nonlinear_polish_iters: u64,
+    /// Polish iterations of the per-trial base refits (amplitude drift).
+    pub trial_polish_iters: u64,
+}
+
+impl Default for DiagnoseOptions {
+    /// The bump study's model, all five candidates, 400 re-splits, the
+    /// fit's default search for the base, 400 / 120 / 150 polish iterations.
+    fn default() -> Self {
+        DiagnoseOptions {
+            model: "bump-2dof".into(),
+            candidates: Effect::CANDIDATES.to_vec(),
+            null_splits: 400,
+            base_fit: FitOptions::default(),
+            linear_polish_iters: 400,
+            nonlinear_polish_iters: 120,
+            trial_polish_iters: 150,
+        }
+    }
+}
+
+/// Predicted outputs `[channel][sample]` at `sites` of `spec` for `target`
+/// with the parameters `free` set to `values`.
+fn predict(
+    view: &TargetView,
+    spec: &ModelSpec,
+    target: usize,
+    free: &[String],
+    values: &[f64],
+    sites: &[String],
+) -> Result<Vec<Vec<f64>>, DiagnoseError> {
+    let mut m = spec.build(view, target)?;
+    for (n, v) in free.iter().zip(values) {
+        m.set_param(n, *v)?;
+    }
+    let r = crate::sim::simulate(&m, view.index.fs_hz, view.input(target)?)?;
+    sites
+        .iter()
+        .map(|s| {
+            r.site(s)
+                .map(<[f64]>::to_vec)
+                .ok_or_else(|| DiagnoseError::Design(format!("model has no site `{s}`")))
+        })
+        .collect()
+}
+
+/// Held-out predictions of every subject's test half and their gap.
+struct Scored {
+    gap: Gap,
+}
+
+fn score(
+    d: &Design,
+    view: &TargetView,
+    scored: &[usize],
+    spec: &ModelSpec,
+    free: &[String],
+    values: &[Vec<f64>],
+) -> Result<Scored, DiagnoseError> {
+    let sites: Vec<String> = scored.iter().map(|&c| d.channels[c].clone()).collect();
+    let mut measured = Vec::new();
+    let mut model = Vec::new();
+    let mut inputs = Vec::new();
+    for (s, v) in d.subjects.iter().zip(values) {
+        model.push(predict(view, spec, s.test, free, v, &sites)?);
+        measured.push(
+            scored
+                .iter()
+                .map(|&c| view.output(s.test, c))
+                .collect::<Result<Vec<_>, _>>()?,
+        );
+        inputs.push(view.input(s.test)?);
+    }
+    Ok(Scored {
+        gap: analysis::gap(d, scored, &measured, &model, &inputs)?,
+    })
+}
+
+fn uncertain(v: &[f64]) -> Uncertain {
+    let (mean, sd) = stats::mean_sd(v);
+    Uncertain {
+        mean,
+        sd,
+        se: sd / (v.len() as f64).sqrt(),
+    }
+}
+
+fn polish_job(
+    spec: ModelSpec,
+    target: usize,
+    free: Vec<String>,
+    start: Vec<f64>,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    max_iters: u64,
+    objective: &Objective,
+) -> Job {
+    // Start strictly inside the bounds (the polish works in log space).
+    let start = start
+        .iter()
+        .zip(lower.iter().zip(&upper))
+        .map(|(s, (l, u))| s.clamp(*l, *u))
+        .collect();
+    Job::Polish {
+        model: spec,
+        target,
+        free,
+        start,
+        lower,
+        upper,
+        max_iters,
+        objective: objective.clone(),
+    }
+}
+
+/// Runs the diagnosis of design `d` with `opts`, every fit through `exec`.
+pub fn diagnose(
+    d: &mut Design,
+    exec: &mut dyn Executor,
+    opts: &DiagnoseOptions,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Diagnosis, DiagnoseError> {
+    let store = d.store.clone();
+    let view = store.view();
+    let spec = ModelSpec::named(&opts.model);
+    let first = d.subjects[0].fit;
+    let base = spec.build(&view, first)?;
+    let scored: Vec<usize> = (0..d.channels.len())
+        .filter(|&c| base.site_index(&d.channels[c]).is_ok())
+        .collect();
+    if scored.is_empty() {
+        return Err(DiagnoseError::Design(format!(
+            "model `{}` has no site among the channels {:?}",
+            opts.model, d.channels
+        )));
+    }
+    let objective = Objective {
+        criterion: Criterion::Rmsd,
+        weights: scored
+            .iter()
+            .map(|&c| (d.channels[c].clone(), 1.0))
+            .collect(),
+    };
+    let free: Vec<String> = base
+        .free_indices()
+        .iter()
+        .map(|&i| base.params[i].name.clone())
+        .collect();
+    let mut evaluations = 0u64;
+
+    // 1. The base model on every fit half.
+    let plan = FitPlan {
+        model: spec.clone(),
+        free: free.clone(),
+        defaults: base
+            .free_indices()
+            .iter()
+            .map(|&i| base.params[i].value)
+            .collect(),
+        targets: d.subjects.iter().map(|s| s.fit).collect(),
+        objective: objective.clone(),
+        options: opts.base_fit.clone(),
+    };
+    progress("base model: fit halves");
+    let fits = fit_targets(&plan, exec, &mut |p| progress(&format!("base {}", p.stage)))?;
+    evaluations += fits.iter().map(|f| f.evaluations).sum::<u64>();
+    let base_opt: Vec<Vec<f64>> = fits.iter().map(|f| f.best.clone()).collect();
+    // Per-trial residuals of the base model (subject's fit-half optimum,
+    // each trial's own input): the noise floor and the coherence.
+    let sites: Vec<String> = scored.iter().map(|&c| d.channels[c].clone()).collect();
+    let mut inputs = Vec::new();
+    let mut residuals = Vec::new();
+    let mut by_subject = Vec::new();
+    for (s, opt) in d.subjects.iter().zip(&base_opt) {
+        let mut mine = Vec::new();
+        for &t in &s.trials {
+            let pred = predict(&view, &spec, t, &free, opt, &sites)?;
+            let res = scored
+                .iter()
+                .zip(pred)
+                .map(|(&c, p)| {
+                    Ok(view
+                        .output(t, c)?
+                        .iter()
+                        .zip(p)
+                        .map(|(m, p)| m - p)
+                        .collect())
+                })
+                .collect::<Result<Vec<Vec<f64>>, FitError>>()?;
+            inputs.push(view.input(t)?);
+            residuals.push(res.clone());
+            mine.push(res);
+        }
+        by_subject.push(mine);
+    }
+    d.set_floor(&sites, &by_subject)?;
+    let d: &Design = d;
+    let base_scored = score(d, &view, &scored, &spec, &free, &base_opt)?;
+    let span = opts.base_fit.span;
+    let bounds = |v: &[f64]| -> (Vec<f64>, Vec<f64>) {
+        (
+            v.iter().map(|x| x / span).collect(),
+            v.iter().map(|x| x * span).collect(),
+        )
+    };
+
+    // 2. Per-trial refits of the base model: drift with excitation strength.
+    progress("base model: per-trial refits");
+    let mut jobs = Vec::new();
+    for (s, opt) in d.subjects.iter().zip(&base_opt) {
+        let (lo, hi) = bounds(opt);
+        for &t in &s.trials {
+            jobs.push(polish_job(
+                spec.clone(),
+                t,
+                free.clone(),
+                opt.clone(),
+                lo.clone(),
+                hi.clone(),
+                opts.trial_polish_iters,
+                &objective,
+            ));
+        }
+    }
+    let results = exec.run(&jobs)?;
+    let mut it = results.into_iter();
+    let mut trial_values = Vec::new();
+    for s in &d.subjects {
+        let mut v = Vec::new();
+        for _ in &s.trials {
+            match it.next() {
+                Some(r @ JobResult::Polish { .. }) => {
+                    evaluations += r.evaluations();
+                    if let JobResult::Polish { best, .. } = r {
+                        v.push(best);
+                    }
+                }
+                _ => return Err(FitError::Executor("per-trial refit: wrong result".into()).into()),
+            }
+        }
+        trial_values.push(v);
+    }
+    let peaks: Vec<Vec<f64>> = d.subjects.iter().map(|s| s.peaks.clone()).collect();
+    let amplitude = analysis::drift(&free, &peaks, &trial_values);
+    let coherence = analysis::coherence(d, &scored, &inputs, &residuals)?;
+
+    // 3. Candidates: a grid over the extra parameters at the base optimum…
+    progress("candidates: grids");
+    let mut cand = Vec::new();
+    let mut grid_jobs = Vec::new();
+    for &e in &opts.candidates {
+        let cspec = ModelSpec {
+            name: opts.model.clone(),
+            effects: vec![e.name().to_string()],
+            set: Vec::new(),
+        };
+        let mut axes_of = Vec::new();
+        for (s, opt) in d.subjects.iter().zip(&base_opt) {
+            let m = cspec.build(&view, s.fit)?;
+            let axes = candidates::axes(e, &m);
+            grid_jobs.push(Job::Grid {
+                model: ModelSpec {
+                    set: free.iter().cloned().zip(opt.iter().copied()).collect(),
+                    ..cspec.clone()
+                },
+                target: s.fit,
+                free: axes.iter().map(|a| a.name.to_string()).collect(),
+                points: candidates::grid_points(&axes),
+                objective: objective.clone(),
+            });
+            axes_of.push(axes);
+        }
+        cand.push((e, cspec, axes_of));
+    }
+    let grid = exec.run(&grid_jobs)?;
+    // …then a polish of base and extra parameters together.
+    progress("candidates: polish");
+    let mut jobs = Vec::new();
+    let mut k = 0;
+    for (_, cspec, axes_of) in &cand {
+        for ((s, opt), axes) in d.subjects.iter().zip(&base_opt).zip(axes_of) {
+            let JobResult::Grid(scores) = &grid[k] else {
+                return Err(FitError::Executor("candidate grid: wrong result".into()).into());
+            };
+            evaluations += scores.len() as u64;
+            let Job::Grid { points, .. } = &grid_jobs[k] else {
+                return Err(FitError::Executor("candidate grid: wrong job".into()).into());
+            };
+            let best = (0..scores.len())
+                .max_by(|&a, &b| {
+                    scores[a]
+                        .objective
+                        .total_cmp(&scores[b].objective)
+                        .then(b.cmp(&a))
+                })
+                .unwrap_or(0);
+            let (mut lo, mut hi) = bounds(opt);
+            lo.extend(axes.iter().map(|a| a.lower));
+            hi.extend(axes.iter().map(|a| a.upper));
+            let mut names = free.clone();
+            names.extend(axes.iter().map(|a| a.name.to_string()));
+            let mut start = opt.clone();
+            start.extend(points[best].iter().copied());
+            let iters = if cspec.build(&view, s.fit)?.is_linear() {
+                opts.linear_polish_iters
+            } else {
+                opts.nonlinear_polish_iters
+            };
+            jobs.push(polish_job(
+                cspec.clone(),
+                s.fit,
+                names,
+                start,
+                lo,
+                hi,
+                iters,
+                &objective,
+            ));
+            k += 1;
+        }
+    }
+    let polished = exec.run(&jobs)?;
+    let mut out = Vec::new();
+    let mut k = 0;
+    for (e, cspec, axes_of) in &cand {
+        let mut best = Vec::new();
+        for _ in &d.subjects {
+            match &polished[k] {
+                JobResult::Polish {
+                    best: b,
+                    evaluations: n,
+                    ..
+                } => {
+                    evaluations += n;
+                    best.push(b.clone());
+                }
+                JobResult::Grid(_) => {
+                    return Err(FitError::Executor("candidate polish: wrong result".into()).into())
+                }
+            }
+            k += 1;
+        }
+        let axes = &axes_of[0];
+        let mut names = free.clone();
+        names.extend(axes.iter().map(|a| a.name.to_string()));
+        let sc = score(d, &view, &scored, cspec, &names, &best)?;
+        let mut parameters = BTreeMap::new();
+        for (i, n) in names.iter().enumerate() {
+            let v: Vec<f64> = best.iter().map(|b| b[i]).collect();
+            parameters.insert(n.clone(), uncertain(&v));
+        }
+        out.push(report::candidate(
+            *e,
+            axes.len(),
+            parameters,
+            &base_scored.gap,
+            sc.gap,
+            d,
+            &amplitude,
+            &coherence,
+        ));
+    }
+    let mut base_parameters = BTreeMap::new();
+    for (i, n) in free.iter().enumerate() {
+        let v: Vec<f64> = base_opt.iter().map(|b| b[i]).collect();
+        base_parameters.insert(n.clone(), uncertain(&v));
+    }
+    Ok(report::assemble(
+        d,
+        &opts.model,
+        base_scored.gap,
+        base_parameters,
+        coherence,
+        amplitude,
+        out,
+        evaluations,
+    ))
+}
