@@ -29,6 +29,9 @@ pub struct DiagnoseArgs {
     /// Random re-splits of the noise-floor null distribution.
     #[arg(long, default_value_t = DiagnoseOptions::default().null_splits)]
     pub null_splits: usize,
+    /// Nelder–Mead iterations of the nonlinear candidates (RK4: the dearest fits).
+    #[arg(long, default_value_t = DiagnoseOptions::default().nonlinear_polish_iters)]
+    pub nonlinear_polish_iters: u64,
     /// Write the JSON report here.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -49,6 +52,7 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
     let mut opts = DiagnoseOptions {
         model: args.model.clone(),
         null_splits: args.null_splits,
+        nonlinear_polish_iters: args.nonlinear_polish_iters,
         ..DiagnoseOptions::default()
     };
     if args.null_splits < 100 {

@@ -447,3 +447,53 @@ pub fn drift(names: &[String], peaks: &[Vec<f64>], values: &[Vec<Vec<f64>>]) -> 
         t_critical,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn drift_recovers_a_power_law_and_ignores_subject_offsets() {
+        // Parameter 0 ∝ peak^0.5 with a different constant per subject;
+        // parameter 1 does not depend on the peak.
+        let peaks = vec![vec![1.0, 1.5, 2.0, 3.0], vec![2.0, 2.5, 4.0, 5.0]];
+        let values: Vec<Vec<Vec<f64>>> = peaks
+            .iter()
+            .enumerate()
+            .map(|(s, pk)| {
+                pk.iter()
+                    .enumerate()
+                    .map(|(i, &p)| {
+                        let wiggle = if i % 2 == 0 { 1.01 } else { 0.99 };
+                        vec![(3.0 + s as f64) * p.sqrt() * wiggle, 7.0 * wiggle]
+                    })
+                    .collect()
+            })
+            .collect();
+        let d = drift(&["a".into(), "b".into()], &peaks, &values);
+        assert!((d.params[0].slope - 0.5).abs() < 0.02, "{:?}", d.params[0]);
+        assert!(d.params[0].significant);
+        assert!(d.params[1].slope.abs() < 0.02 && !d.params[1].significant);
+        assert_eq!(d.peak_input_range, [1.0, 5.0]);
+    }
+
+    #[test]
+    fn windows_split_the_input_energy() {
+        // Energy 1 at samples 10 and 20, 18 at 30: 50 % is reached at 30.
+        let mut u = vec![0.0; 50];
+        u[10] = 1.0;
+        u[20] = 1.0;
+        u[30] = 18f64.sqrt();
+        let w = window_ranges(&u, 5);
+        assert_eq!(w, [(0, 5), (5, 31), (31, 31), (31, 50)]);
+    }
+
+    #[test]
+    fn octave_bands_cover_up_to_nyquist() {
+        let f: Vec<f64> = (0..=64).map(|k| k as f64 * 500.0 / 64.0).collect();
+        let b = bands(&f);
+        assert_eq!(b[0], (0.0, 1.0));
+        assert_eq!(b[1], (1.0, 2.0));
+        assert!(b.last().unwrap().1 >= 500.0);
+    }
+}

@@ -85,7 +85,7 @@ pub struct DiagnoseOptions {
 
 impl Default for DiagnoseOptions {
     /// The bump study's model, all five candidates, 400 re-splits, the
-    /// fit's default search for the base, 400 / 120 / 150 polish iterations.
+    /// fit's default search for the base, 400 / 80 / 150 polish iterations.
     fn default() -> Self {
         DiagnoseOptions {
             model: "bump-2dof".into(),
@@ -93,7 +93,7 @@ impl Default for DiagnoseOptions {
             null_splits: 400,
             base_fit: FitOptions::default(),
             linear_polish_iters: 400,
-            nonlinear_polish_iters: 120,
+            nonlinear_polish_iters: 80,
             trial_polish_iters: 150,
         }
     }
@@ -324,10 +324,13 @@ pub fn diagnose(
     let amplitude = analysis::drift(&free, &peaks, &trial_values);
     let coherence = analysis::coherence(d, &scored, &inputs, &residuals)?;
 
-    // 3. Candidates: a grid over the extra parameters at the base optimum…
+    // 3. Candidates: a grid over the extra parameters from two starts of
+    // the base parameters — the base optimum (which may have bent to mimic
+    // the missing effect) and the library's published values — …
     progress("candidates: grids");
     let mut cand = Vec::new();
     let mut grid_jobs = Vec::new();
+    let mut starts = Vec::new();
     for &e in &opts.candidates {
         let cspec = ModelSpec {
             name: opts.model.clone(),
@@ -338,49 +341,66 @@ pub fn diagnose(
         for (s, opt) in d.subjects.iter().zip(&base_opt) {
             let m = cspec.build(&view, s.fit)?;
             let axes = candidates::axes(e, &m);
-            grid_jobs.push(Job::Grid {
-                model: ModelSpec {
-                    set: free.iter().cloned().zip(opt.iter().copied()).collect(),
-                    ..cspec.clone()
-                },
-                target: s.fit,
-                free: axes.iter().map(|a| a.name.to_string()).collect(),
-                points: candidates::grid_points(&axes),
-                objective: objective.clone(),
-            });
+            let published = free
+                .iter()
+                .map(|n| Ok(m.params[m.param_index(n)?].value))
+                .collect::<Result<Vec<f64>, crate::model::ModelError>>()?;
+            for start in [opt.clone(), published] {
+                grid_jobs.push(Job::Grid {
+                    model: ModelSpec {
+                        set: free.iter().cloned().zip(start.iter().copied()).collect(),
+                        ..cspec.clone()
+                    },
+                    target: s.fit,
+                    free: axes.iter().map(|a| a.name.to_string()).collect(),
+                    points: candidates::grid_points(&axes),
+                    objective: objective.clone(),
+                });
+                starts.push(start);
+            }
             axes_of.push(axes);
         }
         cand.push((e, cspec, axes_of));
     }
     let grid = exec.run(&grid_jobs)?;
-    // …then a polish of base and extra parameters together.
+    // …then a polish of base and extra parameters together from the best.
     progress("candidates: polish");
     let mut jobs = Vec::new();
     let mut k = 0;
     for (_, cspec, axes_of) in &cand {
-        for ((s, opt), axes) in d.subjects.iter().zip(&base_opt).zip(axes_of) {
-            let JobResult::Grid(scores) = &grid[k] else {
-                return Err(FitError::Executor("candidate grid: wrong result".into()).into());
+        for (s, axes) in d.subjects.iter().zip(axes_of) {
+            let mut best: Option<(f64, Vec<f64>)> = None;
+            for j in [k, k + 1] {
+                let (JobResult::Grid(scores), Job::Grid { points, .. }) = (&grid[j], &grid_jobs[j])
+                else {
+                    return Err(FitError::Executor("candidate grid: wrong result".into()).into());
+                };
+                evaluations += scores.len() as u64;
+                for (sc, p) in scores.iter().zip(points) {
+                    // Ties keep the earlier point: the order is the plan's.
+                    if best.as_ref().is_none_or(|b| sc.objective > b.0) {
+                        let mut start = starts[j].clone();
+                        start.extend(p.iter().copied());
+                        best = Some((sc.objective, start));
+                    }
+                }
+            }
+            let start = best
+                .map(|b| b.1)
+                .ok_or_else(|| FitError::Executor("candidate grid: no point".into()))?;
+            let lo_hi = |f: fn(f64, f64) -> f64, scale: f64| -> Vec<f64> {
+                starts[k]
+                    .iter()
+                    .zip(&starts[k + 1])
+                    .map(|(a, b)| f(*a, *b) * scale)
+                    .collect()
             };
-            evaluations += scores.len() as u64;
-            let Job::Grid { points, .. } = &grid_jobs[k] else {
-                return Err(FitError::Executor("candidate grid: wrong job".into()).into());
-            };
-            let best = (0..scores.len())
-                .max_by(|&a, &b| {
-                    scores[a]
-                        .objective
-                        .total_cmp(&scores[b].objective)
-                        .then(b.cmp(&a))
-                })
-                .unwrap_or(0);
-            let (mut lo, mut hi) = bounds(opt);
+            let mut lo = lo_hi(f64::min, 1.0 / span);
+            let mut hi = lo_hi(f64::max, span);
             lo.extend(axes.iter().map(|a| a.lower));
             hi.extend(axes.iter().map(|a| a.upper));
             let mut names = free.clone();
             names.extend(axes.iter().map(|a| a.name.to_string()));
-            let mut start = opt.clone();
-            start.extend(points[best].iter().copied());
             let iters = if cspec.build(&view, s.fit)?.is_linear() {
                 opts.linear_polish_iters
             } else {
@@ -396,7 +416,7 @@ pub fn diagnose(
                 iters,
                 &objective,
             ));
-            k += 1;
+            k += 2;
         }
     }
     let polished = exec.run(&jobs)?;
