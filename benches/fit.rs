@@ -9,7 +9,8 @@ use biodyn::model::anthropometry::winter_segments;
 use biodyn::model::library::bump_2dof_for_mass;
 use biodyn::sim::batch::score_batch;
 use biodyn::sim::{simulate, Discrete};
-use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use std::hint::black_box;
 
 const FS: f64 = 1000.0;
 const N: usize = 4000;

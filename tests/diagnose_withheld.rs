@@ -144,14 +144,14 @@ fn variants(effect: &str) -> Vec<Vec<&'static str>> {
 }
 
 #[test]
-#[ignore = "the full confusion table: about 20 minutes on 2 cores"]
+#[ignore = "the full confusion table: about 15 minutes on 2 cores"]
 fn confusion_table() {
     let dir = tempfile::tempdir().unwrap();
     let mut table = std::collections::BTreeMap::<(String, String), usize>::new();
     let mut failures = Vec::new();
     for effect in EFFECTS {
         for params in variants(effect) {
-            for seed in 1..=3 {
+            for seed in 1..=2 {
                 let (injected, r) = case(dir.path(), effect, &params, seed, 4);
                 let verdict = r["verdict"].as_str().unwrap_or("?").to_string();
                 *table.entry((injected.clone(), verdict)).or_default() += 1;

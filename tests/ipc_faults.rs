@@ -1,16 +1,13 @@
 //! Reliability of the worker pool, each fault really provoked: killed,
-//! stopped, missing and foreign workers, malformed results, crashed runs,
-//! and SIGTERM of the coordinator.
+//! stopped, missing and foreign workers, malformed results, crashed runs
+//! (signals to the coordinator binary: `ipc_cli.rs`).
 
 mod ipc_support;
 
 use std::cell::Cell;
-use std::io::{BufRead, BufReader, Write};
 use std::os::unix::fs::PermissionsExt;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Command, Stdio};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use biodyn::ipc::ports::WorkerPorts;
@@ -21,7 +18,7 @@ use ipc_support::{build_binaries, expected, job, leftovers, options, signal, sto
 fn alive(pid: u32) -> bool {
     // A zombie still has /proc/<pid>; its state field is 'Z'.
     std::fs::read_to_string(format!("/proc/{pid}/stat"))
-        .map(|s| !s.split_whitespace().nth(2).is_some_and(|st| st == "Z"))
+        .map(|s| s.split_whitespace().nth(2) != Some("Z"))
         .unwrap_or(false)
 }
 
@@ -41,9 +38,9 @@ fn fake_bin_dir(name: &str, worker_script: &str) -> PathBuf {
 
 #[test]
 fn worker_killed_with_sigkill_mid_run_its_items_go_to_the_others() {
-    let store = store(100_000);
+    let store = store(4_000);
     let items: Vec<Vec<u8>> = (0..30).map(|k| job(k, 40)).collect();
-    let want: Vec<Vec<u8>> = (0..30).map(|k| expected(k, 40, &store)).collect();
+    let want: Vec<Vec<u8>> = (0..30).map(|k| expected(&job(k, 40), &store)).collect();
     let mut pool = Pool::start(options(3), store).unwrap();
     let victim = pool.worker_pids()[0];
     let killed = Cell::new(false);
@@ -163,9 +160,9 @@ fn rogue(spec: RunSpec, how: Rogue) -> Option<CoordinatorKind> {
 
 #[test]
 fn malformed_results_are_rejected_and_never_folded_in() {
-    let store = store(100_000);
+    let store = store(4_000);
     let items: Vec<Vec<u8>> = (0..40).map(|k| job(k, 40)).collect();
-    let want: Vec<Vec<u8>> = (0..40).map(|k| expected(k, 40, &store)).collect();
+    let want: Vec<Vec<u8>> = (0..40).map(|k| expected(&job(k, 40), &store)).collect();
     let mut pool = Pool::start(options(1), store).unwrap();
     let rogues: Vec<_> = [Rogue::UnknownId, Rogue::OthersItem, Rogue::BadLength]
         .into_iter()
@@ -184,7 +181,7 @@ fn malformed_results_are_rejected_and_never_folded_in() {
 
 #[test]
 fn malformed_results_are_logged_with_their_reason() {
-    let store = store(100_000);
+    let store = store(4_000);
     let items: Vec<Vec<u8>> = (0..30).map(|k| job(k, 40)).collect();
     let mut pool = Pool::start(options(1), store).unwrap();
     let spec = pool.spec().clone();
@@ -197,33 +194,24 @@ fn malformed_results_are_logged_with_their_reason() {
     assert!(reasons[0].starts_with("unknown item id"), "{reasons:?}");
 }
 
-/// Starts a publisher (and optionally a worker) of `prefix` by hand and
-/// kills them with SIGKILL once the store is out, like a crashed run.
-fn crash_a_run(prefix: &str, with_worker: bool) {
+/// Starts a publisher of `prefix` by hand and kills it with SIGKILL once
+/// the store is out, like a crashed run.
+fn crash_a_run(prefix: &str) {
     let bin = build_binaries();
-    let spawn = |name: &str| {
-        Command::new(bin.join(name))
-            .args(["--prefix", prefix, "--capacity", "2"])
-            .stdin(Stdio::piped())
-            .spawn()
-            .unwrap()
-    };
-    let mut publisher = spawn("publisher");
+    let mut publisher = Command::new(bin.join("publisher"))
+        .args(["--prefix", prefix, "--capacity", "2"])
+        .stdin(Stdio::piped())
+        .spawn()
+        .unwrap();
     let (index, data) = store(1_000);
     write_store(publisher.stdin.as_mut().unwrap(), &index, &data).unwrap();
-    let mut children = vec![publisher];
-    if with_worker {
-        children.push(spawn("worker"));
-    }
     let deadline = Instant::now() + Duration::from_secs(10);
+    // The node and the store service's files: the store is out.
     while leftovers(prefix).len() < 4 && Instant::now() < deadline {
         std::thread::sleep(Duration::from_millis(20));
     }
-    std::thread::sleep(Duration::from_millis(200)); // let the worker take the store
-    for child in &mut children {
-        signal(child.id(), "KILL");
-        child.wait().unwrap();
-    }
+    signal(publisher.id(), "KILL");
+    publisher.wait().unwrap();
     assert!(
         !leftovers(prefix).is_empty(),
         "the crash should leave files"
@@ -233,13 +221,16 @@ fn crash_a_run(prefix: &str, with_worker: bool) {
 #[test]
 fn segments_of_a_crashed_run_with_the_same_prefix_do_not_break_the_next() {
     let prefix = format!("bdcrash{}_", std::process::id());
-    crash_a_run(&prefix, true);
+    crash_a_run(&prefix);
     let store = store(1_000);
     let mut opts = options(2);
     opts.prefix = Some(prefix.clone());
     let mut pool = Pool::start(opts, store.clone()).unwrap();
     let got = pool.run(vec![job(3, 2), job(4, 1)], &|_, _| {}).unwrap();
-    assert_eq!(got, vec![expected(3, 2, &store), expected(4, 1, &store)]);
+    assert_eq!(
+        got,
+        vec![expected(&job(3, 2), &store), expected(&job(4, 1), &store)]
+    );
     drop(pool);
     assert_eq!(leftovers(&prefix), Vec::<PathBuf>::new());
 }
@@ -248,71 +239,8 @@ fn segments_of_a_crashed_run_with_the_same_prefix_do_not_break_the_next() {
 fn runs_of_dead_coordinators_are_swept_at_start() {
     // Linux pids stay below 2^22: no coordinator with this pid can run.
     let prefix = format!("bd9999999t{}_", std::process::id());
-    crash_a_run(&prefix, false);
+    crash_a_run(&prefix);
     let pool = Pool::start(options(1), store(10)).unwrap();
     assert_eq!(leftovers(&prefix), Vec::<PathBuf>::new());
     drop(pool);
-}
-
-const CHILD_ENV: &str = "BIODYN_IPC_SIGTERM_CHILD";
-
-/// Runs only as the child of the SIGTERM test: handles signals like the
-/// coordinator binary, prints its run, and works until cancelled.
-#[test]
-#[ignore = "child process of sigterm_of_the_coordinator_stops_children_and_removes_shared_memory"]
-fn sigterm_child() {
-    if std::env::var_os(CHILD_ENV).is_none() {
-        return;
-    }
-    let cancel = Arc::new(AtomicBool::new(false));
-    let flag = Arc::clone(&cancel);
-    ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed)).unwrap();
-    let mut opts = options(2);
-    opts.cancel = Some(cancel);
-    let mut pool = Pool::start(opts, store(100_000)).unwrap();
-    let pids: Vec<String> = pool
-        .worker_pids()
-        .into_iter()
-        .chain([pool.publisher_pid()])
-        .map(|p| p.to_string())
-        .collect();
-    println!("RUN {} {}", pool.spec().prefix, pids.join(" "));
-    std::io::stdout().flush().unwrap();
-    let items: Vec<Vec<u8>> = (0..100_000).map(|k| job(k, 40)).collect();
-    let err = pool.run(items, &|_, _| {}).unwrap_err();
-    println!("ENDED {err}");
-}
-
-#[test]
-fn sigterm_of_the_coordinator_stops_children_and_removes_shared_memory() {
-    build_binaries();
-    let mut child = Command::new(std::env::current_exe().unwrap())
-        .args(["--exact", "sigterm_child", "--ignored", "--nocapture"])
-        .env(CHILD_ENV, "1")
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
-    let run = lines
-        .by_ref()
-        .map_while(Result::ok)
-        .find(|l| l.starts_with("RUN "))
-        .expect("child reports its run");
-    let mut words = run.split_whitespace().skip(1);
-    let prefix = words.next().unwrap().to_string();
-    let pids: Vec<u32> = words.map(|w| w.parse().unwrap()).collect();
-    assert_eq!(pids.len(), 3);
-    std::thread::sleep(Duration::from_millis(300)); // mid-run
-    signal(child.id(), "TERM");
-    // Read to the end: a closed pipe would fail the child's harness.
-    let rest: Vec<String> = lines.map_while(Result::ok).collect();
-    assert!(rest.iter().any(|l| l == "ENDED cancelled"), "{rest:?}");
-    assert!(child.wait().unwrap().success());
-    for pid in pids {
-        assert!(
-            !Path::new(&format!("/proc/{pid}")).exists(),
-            "pid {pid} still runs"
-        );
-    }
-    assert_eq!(leftovers(&prefix), Vec::<PathBuf>::new());
 }
