@@ -29,7 +29,11 @@ fn bench(c: &mut Criterion) {
         .map(|s| {
             s.trials
                 .iter()
-                .map(|&t| (0..2).map(|c| view.output(t, c).unwrap().to_vec()).collect())
+                .map(|&t| {
+                    (0..2)
+                        .map(|c| view.output(t, c).unwrap().to_vec())
+                        .collect()
+                })
                 .collect()
         })
         .collect();

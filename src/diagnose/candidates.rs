@@ -39,7 +39,7 @@ pub fn axes(effect: Effect, model: &Model) -> Vec<Axis> {
         // A second trunk mode from ~4 to ~16 Hz over the split range of EFFECTS.md.
         Effect::TrunkFlexibility => vec![
             axis("k_spine", 5e3, 2e6, &[1.5e4, 6e4, 2.4e5]),
-            axis("c_spine", 2.0, 2e4, &[175.0, 700.0, 2800.0]),
+            axis("c_spine", 2.0, 2e4, &[25.0, 175.0, 700.0, 2800.0]),
             axis("trunk_split", 0.45, 0.75, &[0.5, 0.6, 0.7]),
         ],
         // From barely hardening (α = 0.001 at d_ref) to 30× stiffer.

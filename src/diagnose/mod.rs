@@ -419,7 +419,49 @@ pub fn diagnose(
             k += 2;
         }
     }
-    let polished = exec.run(&jobs)?;
+    let mut polished = exec.run(&jobs)?;
+    // Nelder–Mead stalls in long valleys (base and extra parameters trade
+    // off); one restart from its own optimum costs little for the linear
+    // candidates and moves them on. Nonlinear ones (RK4) keep one pass.
+    let mut again = Vec::new();
+    let mut which = Vec::new();
+    for (i, (job, res)) in jobs.iter().zip(&polished).enumerate() {
+        if let (
+            Job::Polish {
+                model,
+                target,
+                free,
+                lower,
+                upper,
+                max_iters,
+                ..
+            },
+            JobResult::Polish {
+                best,
+                evaluations: n,
+                ..
+            },
+        ) = (job, res)
+        {
+            if model.build(&view, *target)?.is_linear() {
+                evaluations += n;
+                again.push(polish_job(
+                    model.clone(),
+                    *target,
+                    free.clone(),
+                    best.clone(),
+                    lower.clone(),
+                    upper.clone(),
+                    *max_iters,
+                    &objective,
+                ));
+                which.push(i);
+            }
+        }
+    }
+    for (i, r) in which.into_iter().zip(exec.run(&again)?) {
+        polished[i] = r;
+    }
     let mut out = Vec::new();
     let mut k = 0;
     for (e, cspec, axes_of) in &cand {

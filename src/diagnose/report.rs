@@ -38,7 +38,7 @@ pub struct ChannelShrink {
     /// Normalised RMSD of the noise floor.
     pub noise_floor_rmsd: f64,
     /// Share of the base model's above-floor residual energy removed (NaN
-    /// when the channel had none).
+    /// when the channel had no significant gap).
     pub gap_closed_fraction: f64,
 }
 
