@@ -456,14 +456,14 @@ mod tests {
     fn drift_recovers_a_power_law_and_ignores_subject_offsets() {
         // Parameter 0 ∝ peak^0.5 with a different constant per subject;
         // parameter 1 does not depend on the peak.
-        let peaks = vec![vec![1.0, 1.5, 2.0, 3.0], vec![2.0, 2.5, 4.0, 5.0]];
+        let peaks: Vec<Vec<f64>> = vec![vec![1.0, 1.5, 2.0, 3.0], vec![2.0, 2.5, 4.0, 5.0]];
         let values: Vec<Vec<Vec<f64>>> = peaks
             .iter()
             .enumerate()
             .map(|(s, pk)| {
                 pk.iter()
                     .enumerate()
-                    .map(|(i, &p)| {
+                    .map(|(i, &p): (usize, &f64)| {
                         let wiggle = if i % 2 == 0 { 1.01 } else { 0.99 };
                         vec![(3.0 + s as f64) * p.sqrt() * wiggle, 7.0 * wiggle]
                     })
