@@ -5,12 +5,12 @@
 //! the workers; the whole diagnosis is timed by `coordinator diagnose`.
 
 #[path = "../tests/dataset_support/mod.rs"]
-#[allow(dead_code)]
 mod dataset_support;
 
 use biodyn::diagnose::design;
 use biodyn::preprocess::{preprocess, PreprocessOptions};
-use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, Criterion};
+use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
     let ds = dataset_support::synthetic(&["seat", "trunk", "head"], 1000.0, 15, 8, 3500, 7);

@@ -102,7 +102,7 @@ fn check(injected: &str, r: &Value) -> Result<(), String> {
         .and_then(|a| a.iter().find(|c| c["effect"] == injected))
         .ok_or("the injected effect is not among the candidates")?;
     let closed = c["gap_closed_fraction"].as_f64().unwrap_or(f64::NAN);
-    if !(closed >= 0.8) {
+    if closed.is_nan() || closed < 0.8 {
         return Err(format!("{injected} closes only {closed:.2} of the gap"));
     }
     Ok(())

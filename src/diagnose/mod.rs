@@ -170,8 +170,7 @@ fn polish_job(
     target: usize,
     free: Vec<String>,
     start: Vec<f64>,
-    lower: Vec<f64>,
-    upper: Vec<f64>,
+    (lower, upper): (Vec<f64>, Vec<f64>),
     max_iters: u64,
     objective: &Objective,
 ) -> Job {
@@ -295,8 +294,7 @@ pub fn diagnose(
                 t,
                 free.clone(),
                 opt.clone(),
-                lo.clone(),
-                hi.clone(),
+                (lo.clone(), hi.clone()),
                 opts.trial_polish_iters,
                 &objective,
             ));
@@ -411,8 +409,7 @@ pub fn diagnose(
                 s.fit,
                 names,
                 start,
-                lo,
-                hi,
+                (lo, hi),
                 iters,
                 &objective,
             ));
@@ -450,8 +447,7 @@ pub fn diagnose(
                     *target,
                     free.clone(),
                     best.clone(),
-                    lower.clone(),
-                    upper.clone(),
+                    (lower.clone(), upper.clone()),
                     *max_iters,
                     &objective,
                 ));
