@@ -5,9 +5,12 @@
 #[path = "../tests/ipc_support/mod.rs"]
 mod ipc_support;
 
-use biodyn::fit::{handle, TargetView};
+use biodyn::fit::{
+    fit_targets, handle, FitOptions, FitPlan, LocalExecutor, ModelSpec, Objective, TargetStore,
+    TargetView,
+};
 use biodyn::ipc::ports::{StorePublisher, StoreSubscriber};
-use biodyn::ipc::{Pool, RunSpec};
+use biodyn::ipc::{Pool, PoolExecutor, RunSpec};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use std::hint::black_box;
 
@@ -77,5 +80,51 @@ fn dispatch(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, store_publish, pool_start, dispatch);
+/// The whole 2-DOF population fit of the bundled campaign (grid levels and
+/// polish, default options) through a pool of 1 and of 2 workers.
+fn population_fit(c: &mut Criterion) {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/bump40");
+    let (store, _) = TargetStore::load(&dir, false).expect("bundled campaign");
+    let model = ModelSpec::named("bump-2dof");
+    let view = store.view();
+    let m = model.build(&view, 0).expect("model");
+    let free: Vec<String> = m
+        .free_indices()
+        .iter()
+        .map(|&i| m.params[i].name.clone())
+        .collect();
+    let plan = FitPlan {
+        defaults: free.iter().map(|n| m.param(n).expect("param")).collect(),
+        free,
+        model,
+        targets: vec![0],
+        objective: Objective::pcc(&["trunk", "head"]),
+        options: FitOptions::default(),
+    };
+    let mut group = c.benchmark_group("population_fit");
+    group.sample_size(10);
+    group.bench_function(BenchmarkId::new("in_process", "rayon"), |b| {
+        b.iter(|| {
+            fit_targets(
+                &plan,
+                &mut LocalExecutor { view: store.view() },
+                &mut |_| {},
+            )
+            .expect("fit")
+        })
+    });
+    for workers in [1, 2] {
+        let mut pool = Pool::start(ipc_support::options(workers), store.to_parts()).expect("pool");
+        let mut exec = PoolExecutor {
+            pool: &mut pool,
+            progress: &|_, _| {},
+        };
+        group.bench_function(BenchmarkId::new("workers", workers), |b| {
+            b.iter(|| fit_targets(&plan, &mut exec, &mut |_| {}).expect("fit"))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, store_publish, pool_start, dispatch, population_fit);
 criterion_main!(benches);

@@ -1,10 +1,11 @@
 //! `coordinator diagnose`: the sim-to-real gap diagnosis of a dataset
 //! (`biodyn::diagnose`), every fit on the worker processes.
 
-use crate::fit::{check_out, default_dataset, start_pool, write_out, PoolExecutor, Progress};
+use crate::fit::{check_out, default_dataset, start_pool, write_out, Progress};
 use anyhow::{bail, Context};
 use biodyn::dataset;
 use biodyn::diagnose::{self, DiagnoseOptions};
+use biodyn::ipc::PoolExecutor;
 use biodyn::model::effects::Effect;
 use biodyn::preprocess::{preprocess, PreprocessOptions};
 use clap::Args;
@@ -79,7 +80,7 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
     let report = {
         let mut exec = PoolExecutor {
             pool: &mut pool,
-            bar: &progress,
+            progress: &|done, total| progress.items(done, total),
         };
         diagnose::diagnose(&mut design, &mut exec, &opts, &mut |stage| {
             progress.note(stage)

@@ -5,10 +5,9 @@
 use anyhow::{bail, Context};
 use biodyn::fit::report::{self, FitReport};
 use biodyn::fit::{
-    fit_targets, Criterion, Executor, FitError, FitOptions, FitPlan, Job, JobResult, ModelSpec,
-    Objective, TargetKind, TargetStore,
+    fit_targets, Criterion, FitOptions, FitPlan, ModelSpec, Objective, TargetKind, TargetStore,
 };
-use biodyn::ipc::{Pool, PoolOptions};
+use biodyn::ipc::{Pool, PoolExecutor, PoolOptions};
 use clap::Args;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -68,34 +67,6 @@ pub struct FitArgs {
     pub force: bool,
 }
 
-/// Runs jobs on the worker pool: JSON in, JSON out, results in job order.
-pub(crate) struct PoolExecutor<'a> {
-    /// The workers.
-    pub(crate) pool: &'a mut Pool,
-    /// Where item progress goes.
-    pub(crate) bar: &'a Progress,
-}
-
-impl Executor for PoolExecutor<'_> {
-    fn run(&mut self, jobs: &[Job]) -> Result<Vec<JobResult>, FitError> {
-        let items = jobs
-            .iter()
-            .map(|j| serde_json::to_vec(j).map_err(|e| FitError::Job(e.to_string())))
-            .collect::<Result<Vec<_>, _>>()?;
-        let out = self
-            .pool
-            .run(items, &|done, total| self.bar.items(done, total))
-            .map_err(|e| FitError::Executor(format!("{e:#}")))?;
-        out.iter()
-            .enumerate()
-            .map(|(i, b)| {
-                serde_json::from_slice(b)
-                    .map_err(|e| FitError::Executor(format!("result {i} is not a job result: {e}")))
-            })
-            .collect()
-    }
-}
-
 /// Progress on a terminal (a bar) or in logs (a line per stage).
 pub struct Progress {
     bar: Option<indicatif::ProgressBar>,
@@ -115,7 +86,8 @@ impl Progress {
         Progress { bar }
     }
 
-    fn items(&self, done: usize, total: usize) {
+    /// Shows item progress within a stage.
+    pub fn items(&self, done: usize, total: usize) {
         if let Some(b) = &self.bar {
             b.set_length(total as u64);
             b.set_position(done as u64);
@@ -177,8 +149,14 @@ pub fn write_out(path: &Path, text: &str, force: bool) -> anyhow::Result<()> {
 }
 
 /// Loads and preprocesses a dataset into fit targets.
+/// Clipped samples are reported on stderr, naming trial and channel.
 pub fn load_targets(dir: &Path, trials: bool) -> anyhow::Result<TargetStore> {
-    TargetStore::load(dir, trials).with_context(|| format!("cannot use dataset {}", dir.display()))
+    let (store, warnings) = TargetStore::load(dir, trials)
+        .with_context(|| format!("cannot use dataset {}", dir.display()))?;
+    for w in warnings {
+        eprintln!("warning: {w}");
+    }
+    Ok(store)
 }
 
 /// Starts the worker pool for `store` with `workers` processes and a
@@ -292,7 +270,7 @@ pub fn fit_with_pool(
 ) -> anyhow::Result<FitReport> {
     let mut exec = PoolExecutor {
         pool,
-        bar: progress,
+        progress: &|done, total| progress.items(done, total),
     };
     let fits = fit_targets(plan, &mut exec, &mut |p| progress.stage(p))?;
     Ok(report::build(plan, &store.view(), &fits)?)
@@ -305,14 +283,23 @@ pub fn run(args: &FitArgs) -> anyhow::Result<ExitCode> {
     let started = std::time::Instant::now();
     let store = load_targets(&dir, false)?;
     let plan = plan(args, &store)?;
+    let loaded = started.elapsed();
     let mut pool = start_pool(&store, args.workers)?;
+    let up = started.elapsed();
     let progress = Progress::new();
     let report = fit_with_pool(&plan, &store, &mut pool, &progress);
     progress.finish();
+    let fitted = started.elapsed();
     drop(pool);
     let report = report?;
     print!("{}", report.to_table());
-    eprintln!("fit took {:.2} s", started.elapsed().as_secs_f64());
+    eprintln!(
+        "took {:.2} s: load and preprocess {:.2} s, start workers {:.2} s, fit and report {:.2} s",
+        started.elapsed().as_secs_f64(),
+        loaded.as_secs_f64(),
+        (up - loaded).as_secs_f64(),
+        (fitted - up).as_secs_f64()
+    );
     if let Some(out) = &args.out {
         let json = serde_json::to_string_pretty(&report)?;
         write_out(out, &(json + "\n"), args.force)?;

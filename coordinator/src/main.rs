@@ -1,5 +1,6 @@
 //! `coordinator`: the command-line front of `biodyn`.
 
+mod armax;
 mod diagnose;
 mod fit;
 mod inspect;
@@ -26,6 +27,8 @@ enum Command {
     Diagnose(diagnose::DiagnoseArgs),
     /// Check a wbv-dataset/1 directory and describe it.
     Inspect(inspect::InspectArgs),
+    /// Estimate seat-to-head ARMAX models (seed 003) and search their orders with the workers.
+    Armax(armax::ArmaxArgs),
 }
 
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
@@ -34,6 +37,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Fit(args)) => fit::run(&args),
         Some(Command::Inspect(args)) => inspect::run(&args),
         Some(Command::Diagnose(args)) => diagnose::run(&args),
+        Some(Command::Armax(args)) => armax::run(&args),
     }
 }
 

@@ -61,8 +61,11 @@ fn run() -> anyhow::Result<ExitCode> {
     };
     let ((index, data), stop) = match &args.dataset {
         Some(dir) => {
-            let store = TargetStore::load(dir, args.trials)
+            let (store, warnings) = TargetStore::load(dir, args.trials)
                 .with_context(|| format!("cannot use dataset {}", dir.display()))?;
+            for w in warnings {
+                eprintln!("publisher: warning: {w}");
+            }
             let stop = Arc::new(AtomicBool::new(false));
             let flag = stop.clone();
             ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
@@ -87,6 +90,12 @@ fn run() -> anyhow::Result<ExitCode> {
     while !stop.load(Ordering::Relaxed) {
         publisher.update_connections()?;
         std::thread::sleep(poll);
+    }
+    if args.dataset.is_some() {
+        // Stand-alone, this process owns the run: remove what iceoryx2
+        // leaves of it (the coordinator does this for the runs it starts).
+        drop((publisher, node));
+        spec.remove_leftovers()?;
     }
     Ok(ExitCode::SUCCESS)
 }

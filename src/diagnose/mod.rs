@@ -472,9 +472,7 @@ pub fn diagnose(
                     evaluations += n;
                     best.push(b.clone());
                 }
-                JobResult::Grid(_) => {
-                    return Err(FitError::Executor("candidate polish: wrong result".into()).into())
-                }
+                _ => return Err(FitError::Executor("candidate polish: wrong result".into()).into()),
             }
             k += 1;
         }
