@@ -105,6 +105,14 @@ impl Progress {
         }
     }
 
+    /// Reports a stage by name.
+    pub fn note(&self, stage: &str) {
+        match &self.bar {
+            Some(b) => b.set_message(stage.to_string()),
+            None => eprintln!("{stage}"),
+        }
+    }
+
     /// Clears the bar.
     pub fn finish(&self) {
         if let Some(b) = &self.bar {

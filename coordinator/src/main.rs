@@ -1,6 +1,7 @@
 //! `coordinator`: the command-line front of `biodyn`.
 
 mod armax;
+mod diagnose;
 mod fit;
 mod inspect;
 
@@ -22,6 +23,8 @@ struct Cli {
 enum Command {
     /// Fit a model to a dataset with worker processes (the default).
     Fit(fit::FitArgs),
+    /// Diagnose the gap between a fitted model and the data: where, which effect, how much.
+    Diagnose(diagnose::DiagnoseArgs),
     /// Check a wbv-dataset/1 directory and describe it.
     Inspect(inspect::InspectArgs),
     /// Estimate seat-to-head ARMAX models (seed 003) and search their orders with the workers.
@@ -33,6 +36,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         None => fit::run(&cli.fit),
         Some(Command::Fit(args)) => fit::run(&args),
         Some(Command::Inspect(args)) => inspect::run(&args),
+        Some(Command::Diagnose(args)) => diagnose::run(&args),
         Some(Command::Armax(args)) => armax::run(&args),
     }
 }
