@@ -49,7 +49,7 @@ pub enum DatasetError {
         /// What was found and what was expected.
         message: String,
     },
-    /// Trial data handed to [`write`](super::write) does not fit its manifest.
+    /// Trial data handed to [`write`](fn@super::write) does not fit its manifest.
     #[error("{}: subject {subject} trial {trial}: {message}", path.display())]
     Trial {
         /// The trial file that would have been written.
@@ -61,7 +61,7 @@ pub enum DatasetError {
         /// What was found and what was expected.
         message: String,
     },
-    /// [`write`](super::write) would replace an existing file.
+    /// [`write`](fn@super::write) would replace an existing file.
     #[error(
         "{}: already exists; refusing to overwrite it (set WriteOptions::overwrite to replace it)",
         path.display()

@@ -2,7 +2,7 @@
 //! directory with `manifest.json` and one CSV file per trial.
 //!
 //! [`read`] accepts exactly that format and reports anything else as a
-//! [`DatasetError`] naming the file, the line and what was expected; [`write`]
+//! [`DatasetError`] naming the file, the line and what was expected; [`write()`]
 //! produces it byte-deterministically; [`summary`] describes a loaded dataset.
 
 mod error;
@@ -37,7 +37,7 @@ pub struct Trial {
 }
 
 impl Trial {
-    /// Number of samples (of the first channel; [`read`] and [`write`]
+    /// Number of samples (of the first channel; [`read`] and [`write()`]
     /// guarantee all channels are equally long).
     pub fn len(&self) -> usize {
         self.channels.first().map_or(0, Vec::len)

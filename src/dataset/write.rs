@@ -8,7 +8,7 @@ use std::fs::{self, OpenOptions};
 use std::io::{self, Write as _};
 use std::path::Path;
 
-/// How [`write`] formats numbers and treats existing files.
+/// How [`write()`] formats numbers and treats existing files.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct WriteOptions {
     /// `None`: the shortest text that reads back as the identical `f64`.
