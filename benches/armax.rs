@@ -68,6 +68,14 @@ fn bench_fit(c: &mut Bench) {
         start: Some(common_start(&candidates)),
         ..ArmaxOptions::default()
     };
+    let summary: Vec<String> = candidates
+        .iter()
+        .map(|&o| {
+            let f = fit(&data, o, &search_options).expect("fit of a search candidate");
+            format!("{o}: {} it {:?}", f.iterations, f.termination)
+        })
+        .collect();
+    eprintln!("search candidates: {}", summary.join(", "));
     group.bench_function(BenchmarkId::new("search_18_candidates", "3x3750"), |bch| {
         bch.iter(|| {
             let fits: Vec<ArmaxFit> = candidates

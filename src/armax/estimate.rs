@@ -50,7 +50,7 @@ pub fn fit(
         // Expected relative improvement of a full Gauss–Newton step (MATLAB's Tolerance test).
         if let Some(gn) = Cholesky::new(h.clone()) {
             let expected = g.dot(&gn.solve(&g)) / problem.n as f64;
-            if !(loss > 0.0) || 100.0 * expected / loss <= options.tolerance_percent {
+            if loss <= 0.0 || 100.0 * expected / loss <= options.tolerance_percent {
                 break Termination::Converged;
             }
         }
@@ -262,8 +262,7 @@ impl<'a> Problem<'a> {
         let Orders { na, nb, nc, nk } = self.orders;
         let d = self.orders.parameters();
         let c = &theta[na + nb..];
-        let mut h = DMatrix::<f64>::zeros(d, d);
-        let mut g = DVector::<f64>::zeros(d);
+        let mut gram = Gram::new(d);
         let mut psi: Vec<f64> = Vec::new();
         for (x, e) in self.data.iter().zip(errors) {
             let (y, u) = (x.y(), x.u());
@@ -294,17 +293,10 @@ impl<'a> Problem<'a> {
                     Some(s) if e[t].abs() > s => s / e[t].abs(),
                     _ => 1.0,
                 };
-                for i in 0..d {
-                    let wi = w * row[i];
-                    g[i] += wi * e[t];
-                    for j in i..d {
-                        h[(i, j)] += wi * row[j];
-                    }
-                }
+                gram.add(row, w, e[t]);
             }
         }
-        h.fill_lower_triangle_with_upper_triangle();
-        (h, g)
+        gram.finish()
     }
 
     /// Statistics of the final estimate.
@@ -402,8 +394,7 @@ fn least_squares(
 ) -> Vec<f64> {
     let Orders { na, nb, nc, nk } = orders;
     let d = orders.parameters();
-    let mut h = DMatrix::<f64>::zeros(d, d);
-    let mut g = DVector::<f64>::zeros(d);
+    let mut gram = Gram::new(d);
     let mut row = vec![0.0; d];
     for (trial, x) in data.iter().enumerate() {
         let (y, u) = (x.y(), x.u());
@@ -419,16 +410,47 @@ fn least_squares(
                     row[na + nb + k] = ehat[trial][t - k - 1];
                 }
             }
-            for i in 0..d {
-                g[i] += row[i] * y[t];
-                for j in i..d {
-                    h[(i, j)] += row[i] * row[j];
-                }
+            gram.add(&row, 1.0, y[t]);
+        }
+    }
+    let (h, g) = gram.finish();
+    (pseudo_inverse(&h) * g).iter().copied().collect()
+}
+
+/// Accumulates `Σ w φφᵀ` and `Σ w φ target` row by row (upper triangle, row-major so the inner
+/// loop runs over contiguous memory).
+struct Gram {
+    d: usize,
+    h: Vec<f64>,
+    g: Vec<f64>,
+}
+
+impl Gram {
+    fn new(d: usize) -> Self {
+        Self {
+            d,
+            h: vec![0.0; d * d],
+            g: vec![0.0; d],
+        }
+    }
+
+    fn add(&mut self, row: &[f64], w: f64, target: f64) {
+        for (i, &ri) in row.iter().enumerate() {
+            let wi = w * ri;
+            self.g[i] += wi * target;
+            let h_row = &mut self.h[i * self.d + i..(i + 1) * self.d];
+            for (h, &rj) in h_row.iter_mut().zip(&row[i..]) {
+                *h += wi * rj;
             }
         }
     }
-    h.fill_lower_triangle_with_upper_triangle();
-    (pseudo_inverse(&h) * g).iter().copied().collect()
+
+    /// `(H, g)` with the lower triangle of H filled in.
+    fn finish(self) -> (DMatrix<f64>, DVector<f64>) {
+        let d = self.d;
+        let h = DMatrix::from_fn(d, d, |i, j| self.h[i.min(j) * d + i.max(j)]);
+        (h, DVector::from_vec(self.g))
+    }
 }
 
 /// Pseudo-inverse of a symmetric positive semi-definite matrix, with Jacobi scaling so that the

@@ -49,13 +49,16 @@ impl ResidualAnalysis {
     }
 }
 
+/// A trial's `(e, u)` from its first prediction error on.
+type Segment<'a> = (&'a [f64], &'a [f64]);
+
 /// Analyses `(e, u)` segments, one per trial, of equal length within each pair.
-pub(crate) fn analyse<'a>(segments: &[(&'a [f64], &'a [f64])]) -> ResidualAnalysis {
+pub(crate) fn analyse<'a>(segments: &[Segment<'a>]) -> ResidualAnalysis {
     let m = RESID_MAX_LAG as i64;
     let n: usize = segments.iter().map(|(e, _)| e.len()).sum();
     let lags: Vec<i64> = (-m..=m).collect();
     // (1/N) Σ x(t + lag) z(t), pairs inside one trial only; `pick` chooses x and z of a trial.
-    let corr = |pick: fn(&(&'a [f64], &'a [f64])) -> (&'a [f64], &'a [f64]), lag: i64| -> f64 {
+    let corr = |pick: fn(&Segment<'a>) -> Segment<'a>, lag: i64| -> f64 {
         segments
             .iter()
             .map(|s| {
@@ -68,9 +71,9 @@ pub(crate) fn analyse<'a>(segments: &[(&'a [f64], &'a [f64])]) -> ResidualAnalys
             .sum::<f64>()
             / n as f64
     };
-    let ee = |s: &(&'a [f64], &'a [f64])| (s.0, s.0);
-    let uu = |s: &(&'a [f64], &'a [f64])| (s.1, s.1);
-    let eu = |s: &(&'a [f64], &'a [f64])| (s.0, s.1);
+    let ee = |s: &Segment<'a>| (s.0, s.0);
+    let uu = |s: &Segment<'a>| (s.1, s.1);
+    let eu = |s: &Segment<'a>| (s.0, s.1);
     let r_e: Vec<f64> = lags.iter().map(|&l| corr(ee, l)).collect();
     let r_u: Vec<f64> = lags.iter().map(|&l| corr(uu, l)).collect();
     let zero = RESID_MAX_LAG;
@@ -112,7 +115,7 @@ mod tests {
         assert!((a.autocorrelation[at(1)] - (-3.0 / 15.0)).abs() < 1e-15);
         assert!((a.autocorrelation[at(-1)] - a.autocorrelation[at(1)]).abs() < 1e-15);
         // R_eu(1) = (1*1 + -1*-1 + 2*2 + 3*3)/6 = 15/6.
-        let expect = (15.0 / 6.0) / ((15.0 / 6.0) * (16.0 / 6.0) as f64).sqrt();
+        let expect: f64 = (15.0 / 6.0) / (15.0f64 / 6.0 * (16.0 / 6.0)).sqrt();
         assert!((a.cross_correlation[at(1)] - expect).abs() < 1e-15);
         assert!((a.autocorrelation_bound - Z_99 / 6f64.sqrt()).abs() < 1e-15);
     }
