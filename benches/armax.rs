@@ -54,9 +54,16 @@ fn bench_fit(c: &mut Bench) {
     let orders = truth.orders();
     let options = ArmaxOptions::default();
     let once = fit(&data, orders, &options).expect("fit of the bench data");
+    let true_theta = [truth.a.clone(), truth.b.clone(), truth.c.clone()].concat();
+    let max_err = once
+        .parameters
+        .iter()
+        .zip(&true_theta)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
     eprintln!(
-        "ARMAX{orders}: {} iterations, {:?}, fit % {:?}",
-        once.iterations, once.termination, once.fit_percent_prediction
+        "ARMAX{orders}: {} iterations, {:?}, loss {:.6e}, max |θ - true| {max_err:.3}, fit % {:?}",
+        once.iterations, once.termination, once.loss, once.fit_percent_prediction
     );
     let mut group = c.benchmark_group("armax");
     group.sample_size(10);

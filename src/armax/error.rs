@@ -71,6 +71,18 @@ pub enum ArmaxError {
         /// What is accepted.
         expected: &'static str,
     },
+    /// `rank` by AIC/BIC over candidates scored on different samples (their criteria do not compare).
+    #[error("candidate {index} (orders {orders}) has {n_samples} prediction errors, candidate 0 has {expected}: fit all candidates with ArmaxOptions::start = search::common_start(..)")]
+    IncomparableCandidates {
+        /// Candidate index.
+        index: usize,
+        /// Its orders, as `[na nb nc nk]`.
+        orders: String,
+        /// Its number of prediction errors.
+        n_samples: usize,
+        /// Candidate 0's number of prediction errors.
+        expected: usize,
+    },
     /// `rank` by held-out loss but a candidate was never scored on held-out data.
     #[error("candidate {index} (orders {orders}) has no held-out loss: call ArmaxFit::with_held_out first")]
     HeldOutMissing {

@@ -47,14 +47,11 @@ pub fn rank(candidates: &[ArmaxFit], criterion: Criterion) -> Result<Vec<Ranked>
                 })?,
         };
         if criterion != Criterion::HeldOut && fit.n_samples != candidates[0].n_samples {
-            return Err(ArmaxError::InvalidOption {
-                name: "candidates",
-                value: format!(
-                    "candidate {index} (orders {}) has {} prediction errors, candidate 0 has {}",
-                    fit.orders, fit.n_samples, candidates[0].n_samples
-                ),
-                expected:
-                    "candidates fitted on the same samples (ArmaxOptions::start = common_start)",
+            return Err(ArmaxError::IncomparableCandidates {
+                index,
+                orders: fit.orders.to_string(),
+                n_samples: fit.n_samples,
+                expected: candidates[0].n_samples,
             });
         }
         ranked.push(Ranked {
