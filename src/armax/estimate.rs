@@ -15,7 +15,7 @@
 use super::model::prediction_errors;
 use super::resid::analyse;
 use super::{ArmaxData, ArmaxError, ArmaxFit, ArmaxModel, ArmaxOptions, Orders, Termination};
-use nalgebra::{Cholesky, Complex, DMatrix, DVector};
+use nalgebra::{Cholesky, Complex, DMatrix, DVector, Schur};
 
 /// Damping factor of the first Levenberg–Marquardt step (relative to diag(ψᵀψ)).
 const LAMBDA_START: f64 = 1e-4;
@@ -38,7 +38,9 @@ pub fn fit(
     options.check()?;
     let problem = Problem::new(data, orders, options)?;
     let mut theta = problem.initial_estimate();
-    stabilize_c(&mut theta[orders.na + orders.nb..]);
+    if !stabilize_c(&mut theta[orders.na + orders.nb..]) {
+        theta[orders.na + orders.nb..].fill(0.0);
+    }
 
     let mut errors = problem.errors(&theta);
     let scale = problem.huber_scale(&errors, options.limit_error);
@@ -71,11 +73,12 @@ pub fn fit(
                 let step = ch.solve(&g);
                 let mut trial: Vec<f64> =
                     theta.iter().zip(step.iter()).map(|(t, s)| t + s).collect();
-                stabilize_c(&mut trial[orders.na + orders.nb..]);
-                let trial_errors = problem.errors(&trial);
-                let trial_loss = problem.criterion(&trial_errors, scale);
-                if trial_loss < loss {
-                    break Some((trial, trial_errors, trial_loss));
+                if stabilize_c(&mut trial[orders.na + orders.nb..]) {
+                    let trial_errors = problem.errors(&trial);
+                    let trial_loss = problem.criterion(&trial_errors, scale);
+                    if trial_loss < loss {
+                        break Some((trial, trial_errors, trial_loss));
+                    }
                 }
             }
             lambda *= 10.0;
@@ -476,10 +479,16 @@ fn pseudo_inverse(h: &DMatrix<f64>) -> DMatrix<f64> {
 }
 
 /// Reflects roots of `1 + c1 z^-1 + … + c_n z^-n` outside the unit circle to `1/r̄`.
-fn stabilize_c(c: &mut [f64]) {
+///
+/// Returns false (leaving `c` as it is) when the roots cannot be computed: non-finite
+/// coefficients or a Schur iteration that does not converge.
+fn stabilize_c(c: &mut [f64]) -> bool {
     let n = c.len();
     if n == 0 {
-        return;
+        return true;
+    }
+    if c.iter().any(|v| !v.is_finite()) {
+        return false;
     }
     // Roots of z^n + c1 z^(n-1) + … + c_n are the eigenvalues of its companion matrix.
     let companion = DMatrix::from_fn(n, n, |i, j| {
@@ -491,9 +500,13 @@ fn stabilize_c(c: &mut [f64]) {
             0.0
         }
     });
-    let roots = companion.complex_eigenvalues();
+    // `try_new` with an iteration cap: `complex_eigenvalues` on the matrix would panic instead.
+    let Some(schur) = Schur::try_new(companion, f64::EPSILON, 10_000) else {
+        return false;
+    };
+    let roots = schur.complex_eigenvalues();
     if roots.iter().all(|r| r.norm() <= 1.0) {
-        return;
+        return true;
     }
     let mut poly = vec![Complex::new(1.0, 0.0)];
     for r in roots.iter() {
@@ -508,6 +521,7 @@ fn stabilize_c(c: &mut [f64]) {
     for (ck, p) in c.iter_mut().zip(&poly[1..]) {
         *ck = p.re;
     }
+    true
 }
 
 #[cfg(test)]
@@ -518,7 +532,7 @@ mod tests {
     fn reflection_keeps_stable_and_flips_unstable_roots() {
         // (1 − 2 z^-1)(1 − 0.5 z^-1) → both roots at 0.5: 1 − z^-1 + 0.25 z^-2.
         let mut c = vec![-2.5, 1.0];
-        stabilize_c(&mut c);
+        assert!(stabilize_c(&mut c));
         assert!(
             (c[0] + 1.0).abs() < 1e-12 && (c[1] - 0.25).abs() < 1e-12,
             "{c:?}"
@@ -530,6 +544,8 @@ mod tests {
         let phi: f64 = 0.7;
         let mut pair = vec![-2.0 * 1.25 * phi.cos(), 1.5625];
         stabilize_c(&mut pair);
+        let mut bad = vec![f64::NAN, 1.0];
+        assert!(!stabilize_c(&mut bad));
         assert!((pair[0] + 2.0 * 0.8 * phi.cos()).abs() < 1e-12 && (pair[1] - 0.64).abs() < 1e-12);
     }
 
