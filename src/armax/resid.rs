@@ -53,7 +53,7 @@ impl ResidualAnalysis {
 type Segment<'a> = (&'a [f64], &'a [f64]);
 
 /// Analyses `(e, u)` segments, one per trial, of equal length within each pair.
-pub(crate) fn analyse<'a>(segments: &[(&'a [f64], &'a [f64])]) -> ResidualAnalysis {
+pub(crate) fn analyse<'a>(segments: &[Segment<'a>]) -> ResidualAnalysis {
     let m = RESID_MAX_LAG as i64;
     let n: usize = segments.iter().map(|(e, _)| e.len()).sum();
     let lags: Vec<i64> = (-m..=m).collect();
@@ -71,9 +71,9 @@ pub(crate) fn analyse<'a>(segments: &[(&'a [f64], &'a [f64])]) -> ResidualAnalys
             .sum::<f64>()
             / n as f64
     };
-    let ee = |s: &(&'a [f64], &'a [f64])| (s.0, s.0);
-    let uu = |s: &(&'a [f64], &'a [f64])| (s.1, s.1);
-    let eu = |s: &(&'a [f64], &'a [f64])| (s.0, s.1);
+    let ee = |s: &Segment<'a>| (s.0, s.0);
+    let uu = |s: &Segment<'a>| (s.1, s.1);
+    let eu = |s: &Segment<'a>| (s.0, s.1);
     let r_e: Vec<f64> = lags.iter().map(|&l| corr(ee, l)).collect();
     let r_u: Vec<f64> = lags.iter().map(|&l| corr(uu, l)).collect();
     let zero = RESID_MAX_LAG;
