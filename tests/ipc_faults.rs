@@ -10,7 +10,7 @@ use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use biodyn::ipc::ports::WorkerPorts;
+use biodyn::ipc::ports::{StoreSubscriber, WorkerPorts};
 use biodyn::ipc::protocol::{write_store, CoordinatorKind, WorkerHeader, WorkerKind};
 use biodyn::ipc::{Pool, PoolError, RunSpec, PROTOCOL_VERSION};
 use ipc_support::{build_binaries, expected, job, leftovers, options, signal, store};
@@ -164,34 +164,61 @@ fn malformed_results_are_rejected_and_never_folded_in() {
     let items: Vec<Vec<u8>> = (0..40).map(|k| job(k, 40)).collect();
     let want: Vec<Vec<u8>> = (0..40).map(|k| expected(&job(k, 40), &store)).collect();
     let mut pool = Pool::start(options(1), store).unwrap();
-    let rogues: Vec<_> = [Rogue::UnknownId, Rogue::OthersItem, Rogue::BadLength]
-        .into_iter()
-        .map(|how| {
-            let spec = pool.spec().clone();
-            std::thread::spawn(move || rogue(spec, how))
-        })
-        .collect();
+    let rogues = with_rogues(
+        &mut pool,
+        &[Rogue::UnknownId, Rogue::OthersItem, Rogue::BadLength],
+    );
     let got = pool.run(items, &|_, _| {}).unwrap();
     assert_eq!(got, want);
-    drop(pool);
-    for handle in rogues {
-        assert_eq!(handle.join().unwrap(), Some(CoordinatorKind::Refused));
-    }
+    assert_eq!(
+        rogues.join().unwrap(),
+        vec![Some(CoordinatorKind::Refused); 3]
+    );
+    let reasons: Vec<&str> = pool
+        .rejections()
+        .iter()
+        .map(|r| r.reason.as_str())
+        .collect();
+    assert_eq!(reasons.len(), 3, "{reasons:?}");
+    assert!(
+        reasons.iter().any(|r| r.starts_with("unknown item id")),
+        "{reasons:?}"
+    );
+    assert!(
+        reasons
+            .iter()
+            .any(|r| r.ends_with("is not assigned to this worker")),
+        "{reasons:?}"
+    );
+    assert!(
+        reasons.iter().any(|r| r.starts_with("undecodable message")),
+        "{reasons:?}"
+    );
 }
 
-#[test]
-fn malformed_results_are_logged_with_their_reason() {
-    let store = store(4_000);
-    let items: Vec<Vec<u8>> = (0..30).map(|k| job(k, 40)).collect();
-    let mut pool = Pool::start(options(1), store).unwrap();
+/// Stops the pool's only real worker, so every item the rogues ask for is
+/// theirs, and lets it go on once they have all been answered. Returns the
+/// thread that yields the rogues' answers.
+fn with_rogues(
+    pool: &mut Pool,
+    kinds: &[Rogue],
+) -> std::thread::JoinHandle<Vec<Option<CoordinatorKind>>> {
+    let worker = pool.worker_pids()[0];
+    signal(worker, "STOP");
     let spec = pool.spec().clone();
-    let rogue = std::thread::spawn(move || rogue(spec, Rogue::UnknownId));
-    pool.run(items, &|_, _| {}).unwrap();
-    let reasons: Vec<String> = pool.rejections().iter().map(|r| r.reason.clone()).collect();
-    drop(pool);
-    assert_eq!(rogue.join().unwrap(), Some(CoordinatorKind::Refused));
-    assert_eq!(reasons.len(), 1, "{reasons:?}");
-    assert!(reasons[0].starts_with("unknown item id"), "{reasons:?}");
+    let kinds = kinds.to_vec();
+    std::thread::spawn(move || {
+        let rogues: Vec<_> = kinds
+            .into_iter()
+            .map(|how| {
+                let spec = spec.clone();
+                std::thread::spawn(move || rogue(spec, how))
+            })
+            .collect();
+        let answers = rogues.into_iter().map(|r| r.join().unwrap()).collect();
+        signal(worker, "CONT");
+        answers
+    })
 }
 
 /// Starts a publisher of `prefix` by hand and kills it with SIGKILL once
@@ -205,10 +232,20 @@ fn crash_a_run(prefix: &str) {
         .unwrap();
     let (index, data) = store(1_000);
     write_store(publisher.stdin.as_mut().unwrap(), &index, &data).unwrap();
-    let deadline = Instant::now() + Duration::from_secs(10);
-    // The node and the store service's files: the store is out.
-    while leftovers(prefix).len() < 4 && Instant::now() < deadline {
-        std::thread::sleep(Duration::from_millis(20));
+    {
+        // Kill only once the store is out: a kill halfway through creating
+        // the service is another (rarer) crash.
+        let spec = RunSpec {
+            prefix: prefix.to_string(),
+            capacity: 2,
+        };
+        let node = spec.node().unwrap();
+        let subscriber = StoreSubscriber::create(&node, &spec).unwrap();
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while subscriber.try_receive().unwrap().is_none() {
+            assert!(Instant::now() < deadline, "the store never arrived");
+            std::thread::sleep(Duration::from_millis(5));
+        }
     }
     signal(publisher.id(), "KILL");
     publisher.wait().unwrap();
