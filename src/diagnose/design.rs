@@ -163,23 +163,17 @@ pub fn design(
         for (h, (half, name)) in [(&fit, "fit"), (&test, "test")].into_iter().enumerate() {
             let avg = average(half.iter().copied())?;
             ids[h] = store.index().targets.len();
-            store.push(TargetSeries {
-                meta: meta(
+            store.push(TargetSeries::from_average(
+                meta(
                     format!("{}/{name}", subject.id),
                     TargetKind::Subject,
                     half.len(),
                     mean_peak,
                 ),
-                input: avg.channels[pre.input].mean.clone(),
-                outputs: outputs
-                    .iter()
-                    .map(|&c| avg.channels[c].mean.clone())
-                    .collect(),
-                se: outputs
-                    .iter()
-                    .map(|&c| avg.channels[c].se.clone())
-                    .collect(),
-            })?;
+                &avg,
+                pre.input,
+                &outputs,
+            ))?;
         }
         subjects.push(SubjectSplit {
             id: subject.id.clone(),

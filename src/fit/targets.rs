@@ -78,6 +78,25 @@ pub struct TargetSeries {
     pub se: Vec<Vec<f64>>,
 }
 
+impl TargetSeries {
+    /// A target from an average of trials: the mean of channel `input` as
+    /// input, the means and standard errors of the `outputs` channels.
+    pub fn from_average(meta: TargetMeta, avg: &Average, input: usize, outputs: &[usize]) -> Self {
+        TargetSeries {
+            meta,
+            input: avg.channels[input].mean.clone(),
+            outputs: outputs
+                .iter()
+                .map(|&c| avg.channels[c].mean.clone())
+                .collect(),
+            se: outputs
+                .iter()
+                .map(|&c| avg.channels[c].se.clone())
+                .collect(),
+        }
+    }
+}
+
 /// Owned targets: an index and the flat buffer.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TargetStore {
@@ -248,18 +267,8 @@ impl TargetStore {
                 .collect();
             p.iter().sum::<f64>() / p.len().max(1) as f64
         };
-        let from_average = |meta: TargetMeta, avg: &Average| TargetSeries {
-            meta,
-            input: avg.channels[pre.input].mean.clone(),
-            outputs: outputs
-                .iter()
-                .map(|&c| avg.channels[c].mean.clone())
-                .collect(),
-            se: outputs
-                .iter()
-                .map(|&c| avg.channels[c].se.clone())
-                .collect(),
-        };
+        let from_average =
+            |meta, avg: &Average| TargetSeries::from_average(meta, avg, pre.input, &outputs);
         let subjects: Vec<&Subject> = pre
             .subjects
             .iter()
