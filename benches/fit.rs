@@ -1,6 +1,7 @@
 //! Speed of the fit's inner loop: one model evaluation (discretise,
-//! simulate, score), a work item of 1024 grid points, and the
-//! discretisation alone.
+//! simulate, score), a work item of 1024 grid points (on the default rayon
+//! pool and on one thread: the whole evaluation per core), the lane kernel
+//! alone and the discretisation alone.
 
 use biodyn::fit::{
     evaluate, Job, ModelSpec, Objective, TargetKind, TargetMeta, TargetSeries, TargetStore,
@@ -80,6 +81,16 @@ fn bench(c: &mut Criterion) {
             |b, job| b.iter(|| evaluate(black_box(job), &view).unwrap()),
         );
     }
+    // The whole evaluation (discretise + simulate + score) per core.
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let job = grid_job(1024);
+    g.throughput(Throughput::Elements((1024 * N) as u64));
+    g.bench_function("grid_item_1_thread_1024_sets_4000_samples", |b| {
+        b.iter(|| one.install(|| evaluate(black_box(&job), &view).unwrap()))
+    });
     let m = bump_2dof_for_mass(80.0);
     let systems: Vec<Discrete> = points(1024)
         .iter()

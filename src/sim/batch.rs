@@ -82,50 +82,98 @@ fn dispatch<const N: usize>(
     rows: &[usize],
     targets: &[&[f64]],
 ) -> Vec<Vec<SimSums>> {
-    if rows.len() > MAX_CHANNELS {
-        return chunk
+    // The channel count is a type parameter so that the accumulators stay
+    // in registers (a run-time count kept them on the stack, 1.5× slower).
+    match rows.len() {
+        1 => channels::<N, 1>(chunk, input, rows, targets),
+        2 => channels::<N, 2>(chunk, input, rows, targets),
+        3 => channels::<N, 3>(chunk, input, rows, targets),
+        MAX_CHANNELS => channels::<N, MAX_CHANNELS>(chunk, input, rows, targets),
+        _ => chunk
             .iter()
             .map(|d| scalar(d, input, rows, targets))
-            .collect();
+            .collect(),
     }
-    let k = Kernel::<N>::new(chunk, rows);
+}
+
+fn channels<const N: usize, const C: usize>(
+    chunk: &[Discrete],
+    input: &[f64],
+    rows: &[usize],
+    targets: &[&[f64]],
+) -> Vec<Vec<SimSums>> {
+    let k = Kernel::<N, C>::new(chunk, rows);
+    let targets: [&[f64]; C] = std::array::from_fn(|c| &targets[c][..input.len()]);
+    let sums = run_best(&k, input, &targets);
+    sums[..chunk.len()].iter().map(|s| s.to_vec()).collect()
+}
+
+/// The kernel built for the best instruction set the CPU has.
+fn run_best<const N: usize, const C: usize>(
+    k: &Kernel<N, C>,
+    input: &[f64],
+    targets: &[&[f64]; C],
+) -> [[SimSums; C]; LANES] {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx512f")
             && std::arch::is_x86_feature_detected!("fma")
         {
             // SAFETY: the CPU supports AVX-512F and FMA, checked just above.
-            return unsafe { k.run_avx512(input, targets) }[..chunk.len()].to_vec();
+            return unsafe { k.run_avx512(input, targets) };
         }
         if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
         {
             // SAFETY: the CPU supports AVX2 and FMA, checked just above.
-            return unsafe { k.run_avx2(input, targets) }[..chunk.len()].to_vec();
+            return unsafe { k.run_avx2(input, targets) };
         }
     }
-    k.run(input, targets)[..chunk.len()].to_vec()
+    k.run(input, targets)
 }
 
-type Lane = [f64; LANES];
+/// One value per lane, aligned to 64 bytes so that each is one cache line
+/// (see [`Kernel::run`] for why that matters).
+#[derive(Clone, Copy)]
+#[repr(C, align(64))]
+struct Lane([f64; LANES]);
 
-/// The coefficients of up to eight systems, lane-major.
-struct Kernel<const N: usize> {
+impl Lane {
+    const ZERO: Lane = Lane([0.0; LANES]);
+}
+
+impl std::ops::Index<usize> for Lane {
+    type Output = f64;
+    #[inline(always)]
+    fn index(&self, l: usize) -> &f64 {
+        &self.0[l]
+    }
+}
+
+impl std::ops::IndexMut<usize> for Lane {
+    #[inline(always)]
+    fn index_mut(&mut self, l: usize) -> &mut f64 {
+        &mut self.0[l]
+    }
+}
+
+/// The coefficients of up to eight systems, lane-major, for `C` channels.
+struct Kernel<const N: usize, const C: usize> {
     phi: [[Lane; N]; N],
-    g0: [Lane; N],
+    h: [Lane; N],
     g1: [Lane; N],
-    cy: [[Lane; N]; MAX_CHANNELS],
-    channels: usize,
+    cy: [[Lane; N]; C],
+    d: [Lane; C],
 }
 
-impl<const N: usize> Kernel<N> {
+impl<const N: usize, const C: usize> Kernel<N, C> {
     #[allow(clippy::needless_range_loop)]
     fn new(chunk: &[Discrete], rows: &[usize]) -> Self {
         let mut k = Kernel {
-            phi: [[[0.0; LANES]; N]; N],
-            g0: [[0.0; LANES]; N],
-            g1: [[0.0; LANES]; N],
-            cy: [[[0.0; LANES]; N]; MAX_CHANNELS],
-            channels: rows.len(),
+            phi: [[Lane::ZERO; N]; N],
+            h: [Lane::ZERO; N],
+            g1: [Lane::ZERO; N],
+            cy: [[Lane::ZERO; N]; C],
+            d: [Lane::ZERO; C],
         };
         for lane in 0..LANES {
             // Unused lanes repeat the last system; their sums are dropped.
@@ -134,13 +182,14 @@ impl<const N: usize> Kernel<N> {
                 for j in 0..N {
                     k.phi[i][j][lane] = d.phi[(i, j)];
                 }
-                k.g0[i][lane] = d.g0[i];
+                k.h[i][lane] = d.h[i];
                 k.g1[i][lane] = d.g1[i];
             }
             for (c, &r) in rows.iter().enumerate() {
                 for j in 0..N {
                     k.cy[c][j][lane] = d.cy[(r, j)];
                 }
+                k.d[c][lane] = d.d[r];
             }
         }
         k
@@ -148,34 +197,50 @@ impl<const N: usize> Kernel<N> {
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,fma")]
-    unsafe fn run_avx512(&self, input: &[f64], targets: &[&[f64]]) -> Vec<Vec<SimSums>> {
+    unsafe fn run_avx512(&self, input: &[f64], targets: &[&[f64]; C]) -> [[SimSums; C]; LANES] {
         self.run(input, targets)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn run_avx2(&self, input: &[f64], targets: &[&[f64]]) -> Vec<Vec<SimSums>> {
+    unsafe fn run_avx2(&self, input: &[f64], targets: &[&[f64]; C]) -> [[SimSums; C]; LANES] {
         self.run(input, targets)
     }
 
     // Index loops over lanes and states are the layout that vectorises.
     #[allow(clippy::needless_range_loop)]
     #[inline(always)]
-    fn run(&self, input: &[f64], targets: &[&[f64]]) -> Vec<Vec<SimSums>> {
-        let mut x: [Lane; N] = [[0.0; LANES]; N];
-        let mut s1 = [[0.0; LANES]; MAX_CHANNELS];
-        let mut s2 = [[0.0; LANES]; MAX_CHANNELS];
-        let mut sm = [[0.0; LANES]; MAX_CHANNELS];
-        let mut se = [[0.0; LANES]; MAX_CHANNELS];
-        let nc = self.channels;
+    fn run(&self, input: &[f64], targets: &[&[f64]; C]) -> [[SimSums; C]; LANES] {
+        let u0 = input.first().copied().unwrap_or(0.0);
+        let mut w = [Lane::ZERO; N];
+        for i in 0..N {
+            for l in 0..LANES {
+                w[i][l] = -(self.g1[i][l] * u0);
+            }
+        }
+        let mut s1 = [Lane::ZERO; C];
+        let mut s2 = [Lane::ZERO; C];
+        let mut sm = [Lane::ZERO; C];
+        let mut se = [Lane::ZERO; C];
         let len = input.len();
-        for k in 0..len {
-            for c in 0..nc {
+        for (k, &u) in input.iter().enumerate() {
+            // The 30-odd coefficient vectors do not fit in registers. Left
+            // alone, the compiler hoists their loads out of the loop and
+            // spills them to stack slots that are not 64-byte aligned, so
+            // that, depending on where the thread's stack falls, every
+            // operand is a split load (measured 25 % slower on rayon's
+            // threads than on the main thread). Hiding the pointer makes it
+            // read them from `self`, which is aligned.
+            let this = std::hint::black_box(self);
+            for c in 0..C {
                 let m = targets[c][k];
-                let mut y = [0.0; LANES];
+                let mut y = Lane::ZERO;
+                for l in 0..LANES {
+                    y[l] = this.d[c][l] * u;
+                }
                 for j in 0..N {
                     for l in 0..LANES {
-                        y[l] = self.cy[c][j][l].mul_add(x[j][l], y[l]);
+                        y[l] = this.cy[c][j][l].mul_add(w[j][l], y[l]);
                     }
                 }
                 // The same operations in the same order as SimSums::push.
@@ -187,36 +252,30 @@ impl<const N: usize> Kernel<N> {
                     se[c][l] = e.mul_add(e, se[c][l]);
                 }
             }
-            let u0 = input[k];
-            let u1 = if k + 1 < len { input[k + 1] } else { u0 };
-            let mut next: [Lane; N] = [[0.0; LANES]; N];
+            let mut next = [Lane::ZERO; N];
             for i in 0..N {
-                let mut acc = [0.0; LANES];
+                let mut acc = Lane::ZERO;
                 for l in 0..LANES {
-                    acc[l] = self.g1[i][l].mul_add(u1, self.g0[i][l] * u0);
+                    acc[l] = this.h[i][l] * u;
                 }
                 for j in 0..N {
                     for l in 0..LANES {
-                        acc[l] = self.phi[i][j][l].mul_add(x[j][l], acc[l]);
+                        acc[l] = this.phi[i][j][l].mul_add(w[j][l], acc[l]);
                     }
                 }
                 next[i] = acc;
             }
-            x = next;
+            w = next;
         }
-        (0..LANES)
-            .map(|l| {
-                (0..nc)
-                    .map(|c| SimSums {
-                        n: len,
-                        sum: s1[c][l],
-                        sum_sq: s2[c][l],
-                        sum_cross: sm[c][l],
-                        sum_sq_err: se[c][l],
-                    })
-                    .collect()
+        std::array::from_fn(|l| {
+            std::array::from_fn(|c| SimSums {
+                n: len,
+                sum: s1[c][l],
+                sum_sq: s2[c][l],
+                sum_cross: sm[c][l],
+                sum_sq_err: se[c][l],
             })
-            .collect()
+        })
     }
 }
 

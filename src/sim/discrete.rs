@@ -11,6 +11,13 @@
 //! one matrix exponential of the block matrix `[[AT, BT, 0], [0, 0, 1], [0, 0, 0]]`
 //! (nalgebra's Padé scaling-and-squaring `exp`, accurate to 3e-16 here per
 //! shared/notes/CRATES.md).
+//!
+//! The recurrence runs on the shifted state `w[k] = x[k] − Γb u[k]`:
+//! `w[k+1] = Φ w[k] + h u[k]` with `h = Φ Γb + Γa − Γb`, and
+//! `y[k] = Cy w[k] + d u[k]` with `d = Cy Γb`, from `w[0] = −Γb u[0]` (rest).
+//! The same outputs with one input term per state instead of two, and no
+//! look-ahead at `u[k+1]`: the grid search's kernel does 40 instead of 42
+//! vector operations per sample of the 2-DOF model.
 
 use super::SimError;
 use crate::model::{Model, StateSpace};
@@ -36,17 +43,20 @@ fn exp(m: DMatrix<f64>) -> DMatrix<f64> {
     }
 }
 
-/// A linear model discretised for one sample period.
+/// A linear model discretised for one sample period, in the shifted state
+/// `w[k] = x[k] − Γb u[k]` (module docs).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Discrete {
     /// State transition Φ (2n × 2n).
     pub phi: DMatrix<f64>,
-    /// Input vector applied to `u[k]`.
-    pub g0: DVector<f64>,
-    /// Input vector applied to `u[k+1]`.
+    /// Input vector of the shifted recurrence, `Φ Γb + Γa − Γb`.
+    pub h: DVector<f64>,
+    /// The shift `Γb`; the shifted state starts at `−Γb u[0]`.
     pub g1: DVector<f64>,
     /// Output matrix (sites × 2n), absolute site accelerations.
     pub cy: DMatrix<f64>,
+    /// Input feed-through of the shifted outputs, `Cy Γb` (one per site).
+    pub d: DVector<f64>,
 }
 
 impl Discrete {
@@ -71,8 +81,9 @@ impl Discrete {
         let ga: DVector<f64> = e.view((0, n), (n, 1)).column(0).into_owned();
         let gb: DVector<f64> = e.view((0, n + 1), (n, 1)).column(0).into_owned();
         Discrete {
+            h: &phi * &gb + (&ga - &gb),
+            d: &ss.cy * &gb,
             phi,
-            g0: &ga - &gb,
             g1: gb,
             cy: ss.cy.clone(),
         }
@@ -123,42 +134,39 @@ impl Discrete {
     #[inline(always)]
     fn run_fixed<const N: usize>(&self, input: &[f64], out: &mut [Vec<f64>]) {
         let phi: [[f64; N]; N] = std::array::from_fn(|i| std::array::from_fn(|j| self.phi[(i, j)]));
-        let g0: [f64; N] = std::array::from_fn(|i| self.g0[i]);
-        let g1: [f64; N] = std::array::from_fn(|i| self.g1[i]);
+        let h: [f64; N] = std::array::from_fn(|i| self.h[i]);
         let cy: Vec<[f64; N]> = (0..self.cy.nrows())
             .map(|s| std::array::from_fn(|j| self.cy[(s, j)]))
             .collect();
-        let mut x = [0.0; N];
+        let u0 = input.first().copied().unwrap_or(0.0);
+        let mut w: [f64; N] = std::array::from_fn(|i| -(self.g1[i] * u0));
         for (k, &u) in input.iter().enumerate() {
-            for (o, c) in out.iter_mut().zip(&cy) {
-                o[k] = (0..N).fold(0.0, |y, j| c[j].mul_add(x[j], y));
+            for ((o, c), &d) in out.iter_mut().zip(&cy).zip(self.d.iter()) {
+                o[k] = (0..N).fold(d * u, |y, j| c[j].mul_add(w[j], y));
             }
-            let u1 = input.get(k + 1).copied().unwrap_or(u);
-            x = std::array::from_fn(|i| {
-                (0..N).fold(g1[i].mul_add(u1, g0[i] * u), |acc, j| {
-                    phi[i][j].mul_add(x[j], acc)
-                })
+            w = std::array::from_fn(|i| {
+                (0..N).fold(h[i] * u, |acc, j| phi[i][j].mul_add(w[j], acc))
             });
         }
     }
 
     fn run_dynamic(&self, input: &[f64], out: &mut [Vec<f64>]) {
-        let n = self.states();
-        let mut x = vec![0.0; n];
-        let mut next = vec![0.0; n];
+        let u0 = input.first().copied().unwrap_or(0.0);
+        let mut w: Vec<f64> = self.g1.iter().map(|g| -(g * u0)).collect();
+        let mut next = vec![0.0; w.len()];
         for (k, &u) in input.iter().enumerate() {
             for (s, o) in out.iter_mut().enumerate() {
-                o[k] = (0..n).fold(0.0, |y, j| self.cy[(s, j)].mul_add(x[j], y));
+                o[k] = w
+                    .iter()
+                    .enumerate()
+                    .fold(self.d[s] * u, |y, (j, wj)| self.cy[(s, j)].mul_add(*wj, y));
             }
-            let u1 = input.get(k + 1).copied().unwrap_or(u);
-            for (i, xi) in next.iter_mut().enumerate() {
-                let mut acc = self.g1[i].mul_add(u1, self.g0[i] * u);
-                for (j, xj) in x.iter().enumerate() {
-                    acc = self.phi[(i, j)].mul_add(*xj, acc);
-                }
-                *xi = acc;
+            for (i, wi) in next.iter_mut().enumerate() {
+                *wi = w.iter().enumerate().fold(self.h[i] * u, |acc, (j, wj)| {
+                    self.phi[(i, j)].mul_add(*wj, acc)
+                });
             }
-            std::mem::swap(&mut x, &mut next);
+            std::mem::swap(&mut w, &mut next);
         }
     }
 }
