@@ -21,26 +21,158 @@
 
 use super::SimError;
 use crate::model::{Model, StateSpace};
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 
-/// Matrix exponential; the small sizes of the 1- to 4-DOF models go
-/// through nalgebra's stack-allocated matrices (the same Padé algorithm),
-/// which is several times faster for the grid search's per-point
-/// discretisation.
-fn exp(m: DMatrix<f64>) -> DMatrix<f64> {
+/// The FOH terms `(Φ, Γa, Γb)` of `ẋ = A x + B u` for period `dt`.
+fn foh(a: &DMatrix<f64>, b: &DVector<f64>, dt: f64) -> (DMatrix<f64>, DVector<f64>, DVector<f64>) {
     macro_rules! fixed {
-        ($d:literal) => {{
-            let s = nalgebra::SMatrix::<f64, $d, $d>::from_iterator(m.iter().copied()).exp();
-            DMatrix::from_iterator($d, $d, s.iter().copied())
+        ($n:literal) => {{
+            let (p, ga, gb) = foh_taylor::<$n>(a, b, dt);
+            (
+                DMatrix::from_iterator($n, $n, p.iter().copied()),
+                DVector::from_iterator($n, ga.iter().copied()),
+                DVector::from_iterator($n, gb.iter().copied()),
+            )
         }};
     }
-    match m.nrows() {
+    match a.nrows() {
+        2 => fixed!(2),
         4 => fixed!(4),
         6 => fixed!(6),
         8 => fixed!(8),
-        10 => fixed!(10),
-        _ => m.exp(),
+        _ => foh_pade(a, b, dt),
     }
+}
+
+/// The FOH terms read off nalgebra's Padé exponential of the block matrix
+/// (module docs): the general path, and the reference of [`foh_taylor`].
+fn foh_pade(
+    a: &DMatrix<f64>,
+    b: &DVector<f64>,
+    dt: f64,
+) -> (DMatrix<f64>, DVector<f64>, DVector<f64>) {
+    let n = a.nrows();
+    let mut big = DMatrix::zeros(n + 2, n + 2);
+    big.view_mut((0, 0), (n, n)).copy_from(&(a * dt));
+    big.view_mut((0, n), (n, 1)).copy_from(&(b * dt));
+    big[(n, n + 1)] = 1.0;
+    let e = big.exp();
+    (
+        e.view((0, 0), (n, n)).into_owned(),
+        e.view((0, n), (n, 1)).column(0).into_owned(),
+        e.view((0, n + 1), (n, 1)).column(0).into_owned(),
+    )
+}
+
+/// The FOH terms of the small models (up to 4 DOF) on the stack.
+///
+/// Hand-written: the grid search discretises every point, and nalgebra's
+/// exponential of the `(n+2)²` block matrix (norm estimation, Padé solve,
+/// heap matrices around it) cost 1.3 µs per 2-DOF point, a quarter of the
+/// whole evaluation. Here the block structure is used directly. With
+/// `A' = A dt / 2^s`, `B' = B dt / 2^s` and `c = 2^-s`, the exponential of
+/// the scaled block matrix is `[[e^{A'}, φ₁(A') B', c φ₂(A') B'], [0, 1, c],
+/// [0, 0, 1]]` with `φ₁ = Σ A'^k/(k+1)!` and `φ₂ = Σ A'^k/(k+2)!`, summed as
+/// Taylor series until a term no longer changes any entry; `s` squarings
+/// of that block (`P ← P²`, `a ← P a + a`, `b ← P b + c a + b`, `c ← 2c`)
+/// give the terms for `dt`. `s` makes `‖A'‖₁ ≤ 1/2` after balancing. A test
+/// holds it to nalgebra's result within 1e-13 relative over the grid's
+/// ranges.
+fn foh_taylor<const N: usize>(
+    a: &DMatrix<f64>,
+    b: &DVector<f64>,
+    dt: f64,
+) -> (SMatrix<f64, N, N>, SVector<f64, N>, SVector<f64, N>) {
+    let mut a = SMatrix::<f64, N, N>::from_iterator(a.iter().map(|v| v * dt));
+    let mut b = SVector::<f64, N>::from_iterator(b.iter().map(|v| v * dt));
+    // Balancing `D⁻¹ A D` by powers of two (exact: no rounding) shrinks the
+    // norm, inflated by the stiffness terms, and with it the squarings
+    // whose rounding would dominate the error (1e-12 against 1e-14).
+    let d = balance(&mut a);
+    for i in 0..N {
+        b[i] /= d[i];
+    }
+    let norm = a
+        .column_iter()
+        .map(|c| c.iter().map(|v| v.abs()).sum::<f64>())
+        .fold(0.0, f64::max);
+    // A NaN norm leaves s = 0 and the NaNs propagate to the output, where
+    // the simulation reports divergence; 64 squarings cover any sane norm.
+    let mut s = 0;
+    while s < 64 && norm * 0.5f64.powi(s) > 0.5 {
+        s += 1;
+    }
+    let c0 = 0.5f64.powi(s);
+    let a = a * c0;
+    let b = b * c0;
+    let mut p = SMatrix::<f64, N, N>::identity();
+    let mut term = p;
+    let mut v = b;
+    let mut ga = v;
+    let mut gb = v * 0.5;
+    for k in 1..=40 {
+        let kf = k as f64;
+        term = (a * term) / kf;
+        v = (a * v) / (kf + 1.0);
+        let (p1, ga1, gb1) = (p + term, ga + v, gb + v / (kf + 2.0));
+        let done = p1 == p && ga1 == ga && gb1 == gb;
+        (p, ga, gb) = (p1, ga1, gb1);
+        if done {
+            break;
+        }
+    }
+    gb *= c0;
+    let mut c = c0;
+    for _ in 0..s {
+        gb = p * gb + ga * c + gb;
+        ga = p * ga + ga;
+        p = p * p;
+        c *= 2.0;
+    }
+    for i in 0..N {
+        ga[i] *= d[i];
+        gb[i] *= d[i];
+        for j in 0..N {
+            p[(i, j)] *= d[i] / d[j];
+        }
+    }
+    (p, ga, gb)
+}
+
+/// Balances `a` in place to `D⁻¹ a D` with `D` a diagonal of powers of
+/// two (LAPACK's `gebal` without permutations) and returns `D`'s diagonal.
+fn balance<const N: usize>(a: &mut SMatrix<f64, N, N>) -> [f64; N] {
+    let mut d = [1.0; N];
+    for _ in 0..8 {
+        let mut changed = false;
+        for i in 0..N {
+            let c: f64 = (0..N).filter(|&j| j != i).map(|j| a[(j, i)].abs()).sum();
+            let r: f64 = (0..N).filter(|&j| j != i).map(|j| a[(i, j)].abs()).sum();
+            if !(c > 0.0 && r > 0.0 && (c + r).is_finite()) {
+                continue;
+            }
+            // f: the power of two with c·f² closest to r within a factor 2.
+            let mut f = 1.0;
+            while c * f * f * 2.0 < r && f < 1e150 {
+                f *= 2.0;
+            }
+            while c * f * f > 2.0 * r && f > 1e-150 {
+                f *= 0.5;
+            }
+            if c * f + r / f < 0.95 * (c + r) {
+                for j in 0..N {
+                    a[(j, i)] *= f;
+                    a[(i, j)] /= f;
+                }
+                d[i] *= f;
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    d
 }
 
 /// A linear model discretised for one sample period, in the shifted state
@@ -71,15 +203,7 @@ impl Discrete {
 
     /// Discretises a continuous state-space model for period `dt` s.
     pub fn from_state_space(ss: &StateSpace, dt: f64) -> Self {
-        let n = ss.a.nrows();
-        let mut big = DMatrix::zeros(n + 2, n + 2);
-        big.view_mut((0, 0), (n, n)).copy_from(&(&ss.a * dt));
-        big.view_mut((0, n), (n, 1)).copy_from(&(&ss.b * dt));
-        big[(n, n + 1)] = 1.0;
-        let e = exp(big);
-        let phi = e.view((0, 0), (n, n)).into_owned();
-        let ga: DVector<f64> = e.view((0, n), (n, 1)).column(0).into_owned();
-        let gb: DVector<f64> = e.view((0, n + 1), (n, 1)).column(0).into_owned();
+        let (phi, ga, gb) = foh(&ss.a, &ss.b, dt);
         Discrete {
             h: &phi * &gb + (&ga - &gb),
             d: &ss.cy * &gb,
@@ -168,5 +292,71 @@ impl Discrete {
             }
             std::mem::swap(&mut w, &mut next);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::library::{
+        bump_2dof_for_mass, coermann_1dof, suggs_3dof, wan_schimmels_4dof,
+    };
+
+    /// Largest entry difference relative to the largest entry.
+    fn rel(a: &[f64], b: &[f64]) -> f64 {
+        let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        a.iter()
+            .zip(b)
+            .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
+            / scale
+    }
+
+    /// The hand-written Taylor path agrees with nalgebra's Padé exponential
+    /// of the block matrix over parameters scaled 1/4..4 (the grid's range)
+    /// and sample rates from 62.5 Hz to 2 kHz, for 1 to 4 DOF. (Against a
+    /// 50-digit mpmath `expm` of these 80 cases, once: Taylor worst 2.5e-14,
+    /// Padé worst 3.5e-14 relative.)
+    #[test]
+    fn taylor_matches_nalgebra_pade() {
+        let mut worst: f64 = 0.0;
+        for model in [
+            coermann_1dof(),
+            bump_2dof_for_mass(80.0),
+            suggs_3dof(),
+            wan_schimmels_4dof(),
+        ] {
+            for f in [0.25, 0.5, 1.0, 2.0, 4.0] {
+                for fs in [62.5, 200.0, 1000.0, 2000.0] {
+                    // Masses stay; the free stiffnesses and dampings
+                    // alternate up and down.
+                    let v: Vec<f64> = model
+                        .params
+                        .iter()
+                        .enumerate()
+                        .map(|(i, p)| match (p.free, i % 2) {
+                            (false, _) => p.value,
+                            (true, 0) => p.value * f,
+                            (true, _) => p.value / f,
+                        })
+                        .collect();
+                    let Ok(Some(ss)) = crate::sim::matrices(&model, &v).map(|m| m.state_space())
+                    else {
+                        continue;
+                    };
+                    let (p, ga, gb) = foh(&ss.a, &ss.b, 1.0 / fs);
+                    let (q, qa, qb) = foh_pade(&ss.a, &ss.b, 1.0 / fs);
+                    for (x, y) in [
+                        (p.as_slice(), q.as_slice()),
+                        (ga.as_slice(), qa.as_slice()),
+                        (gb.as_slice(), qb.as_slice()),
+                    ] {
+                        let e = rel(x, y);
+                        assert!(e < 1e-13, "{} f {f} fs {fs}: {e:e}", model.name);
+                        worst = worst.max(e);
+                    }
+                }
+            }
+        }
+        assert!(worst > 0.0, "the two paths are different computations");
     }
 }
