@@ -7,7 +7,10 @@
 //! this layout 3–5× faster than one set at a time). While simulating, the
 //! kernel accumulates per channel the [`SimSums`] against the target `m`
 //! (`Σs`, `Σs²`, `Σs·m`, `Σ(m−s)²`), which is all that PCC and normalised
-//! RMSD need.
+//! RMSD need. It runs the shifted-state recurrence of [`Discrete`] (one
+//! input term per state). `Σ(m−s)²` stays a sum of its own: expanding it
+//! from the other three would cancel to rounding noise on good fits (see
+//! `metrics`).
 //!
 //! Hand-written: no crate offers a lane-parallel linear recurrence. Eight
 //! lanes fill one AVX-512 register; AVX-512 and AVX2 builds of the same

@@ -9,8 +9,8 @@
 //! `x[k+1] = Φ x[k] + (Γa − Γb) u[k] + Γb u[k+1]`, with `Φ = e^{AT}`,
 //! `Γa = ∫₀ᵀ e^{As} ds B` and `Γb = (1/T) ∫₀ᵀ e^{A(T−τ)} τ dτ B`, all read off
 //! one matrix exponential of the block matrix `[[AT, BT, 0], [0, 0, 1], [0, 0, 0]]`
-//! (nalgebra's Padé scaling-and-squaring `exp`, accurate to 3e-16 here per
-//! shared/notes/CRATES.md).
+//! (for up to 4 DOF a hand-written balanced Taylor series, [`foh_taylor`];
+//! for larger models nalgebra's Padé scaling-and-squaring `exp`).
 //!
 //! The recurrence runs on the shifted state `w[k] = x[k] − Γb u[k]`:
 //! `w[k+1] = Φ w[k] + h u[k]` with `h = Φ Γb + Γa − Γb`, and
@@ -66,10 +66,12 @@ fn foh_pade(
 
 /// The FOH terms of the small models (up to 4 DOF) on the stack.
 ///
-/// Hand-written: the grid search discretises every point, and nalgebra's
-/// exponential of the `(n+2)²` block matrix (norm estimation, Padé solve,
-/// heap matrices around it) cost 1.3 µs per 2-DOF point, a quarter of the
-/// whole evaluation. Here the block structure is used directly. With
+/// Hand-written: the grid search discretises every point, and with
+/// nalgebra's exponential of the `(n+2)²` block matrix (norm estimation,
+/// Padé solve, heap matrices around it) `Discrete::new` took 1.27 µs per
+/// 2-DOF point, a sixth of the whole evaluation; with this, 0.84 µs
+/// (`cargo bench --bench fit`, `fit/discretise_2dof`). Here the block
+/// structure is used directly. With
 /// `A' = A dt / 2^s`, `B' = B dt / 2^s` and `c = 2^-s`, the exponential of
 /// the scaled block matrix is `[[e^{A'}, φ₁(A') B', c φ₂(A') B'], [0, 1, c],
 /// [0, 0, 1]]` with `φ₁ = Σ A'^k/(k+1)!` and `φ₂ = Σ A'^k/(k+2)!`, summed as
