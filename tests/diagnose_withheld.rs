@@ -1,6 +1,8 @@
 //! `coordinator diagnose` on generated campaigns with a withheld effect:
-//! the diagnosis runs WITHOUT the key, then its verdict is compared with
-//! the key. The quick test covers every catalogue entry once (4 subjects);
+//! the diagnosis never reads the key for its verdict (`--reference-key`
+//! only adds the truth's refit beside it; one case checks that the report
+//! is otherwise the same without the key), then the verdict is compared
+//! with the key. The quick test covers every catalogue entry once (4 subjects);
 //! the ignored one (`cargo test --release --test diagnose_withheld -- --ignored`)
 //! builds the full confusion table (injected × diagnosed) over seeds and
 //! strengths and prints it with the failing cases.
@@ -56,19 +58,7 @@ fn case(dir: &Path, effect: &str, params: &[&str], seed: u64, subjects: usize) -
     let g = cargo_run("datasets", &args);
     assert!(g.status.success(), "{}", String::from_utf8_lossy(&g.stderr));
     let out = dir.join(format!("{tag}.report.json"));
-    let d = cargo_run(
-        "coordinator",
-        &[
-            "diagnose",
-            "--dataset",
-            data.to_str().unwrap(),
-            "--workers",
-            "2",
-            "--out",
-            out.to_str().unwrap(),
-        ],
-    );
-    assert!(d.status.success(), "{}", String::from_utf8_lossy(&d.stderr));
+    diagnose(&data, Some(&key), &out);
     // Only now is the key read.
     let key: Value = serde_json::from_slice(&std::fs::read(&key).unwrap()).unwrap();
     let injected = key["effects"]
@@ -81,45 +71,93 @@ fn case(dir: &Path, effect: &str, params: &[&str], seed: u64, subjects: usize) -
     (injected, report)
 }
 
+/// Runs `coordinator diagnose` on `data` (with the key's truth refitted
+/// beside the verdict when `key` is given), writing the report to `out`.
+fn diagnose(data: &Path, key: Option<&Path>, out: &Path) {
+    let mut args = vec![
+        "diagnose",
+        "--dataset",
+        data.to_str().unwrap(),
+        "--workers",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    if let Some(k) = key {
+        args.extend(["--reference-key", k.to_str().unwrap()]);
+    }
+    let d = cargo_run("coordinator", &args);
+    assert!(d.status.success(), "{}", String::from_utf8_lossy(&d.stderr));
+}
+
+/// What the truth achieves: whether the key's effect, refitted from its
+/// true values (the report's `reference`), closes a significant part of
+/// the gap. `None` for `none`.
+fn detectable(r: &Value) -> Option<bool> {
+    r.get("reference").map(|c| c["significant"] == true)
+}
+
 /// The checks a diagnosis must pass against its key; `Err` says why not.
+///
+/// - `none` injected: the verdict is `none`.
+/// - The truth closes a significant part of the gap: the verdict names the
+///   injected effect, and the shrink reported for it is what the truth's
+///   refit achieves (within 0.2 of the gap: two polishes from different
+///   starts).
+/// - The truth does not (too weak an effect for the trial scatter): no
+///   effect can be named honestly, so the verdict must not name another
+///   one; `none`, `unexplained` or the injected effect pass.
 fn check(injected: &str, r: &Value) -> Result<(), String> {
     let verdict = r["verdict"].as_str().unwrap_or("?");
-    if verdict != injected {
-        return Err(format!(
+    let why = || {
+        format!(
             "diagnosed {verdict}: {}",
             r["verdict_reason"].as_str().unwrap_or("")
-        ));
-    }
+        )
+    };
     if injected == "none" {
-        return Ok(());
+        return if verdict == "none" {
+            Ok(())
+        } else {
+            Err(why())
+        };
     }
-    // The shrink reported for the true effect must be what the true effect
-    // achieves: data = true model + trial scatter, so refitting it closes
-    // the whole above-floor gap. The tolerance (80 %) is the test's, for a
-    // coarse search; the diagnosis has no such threshold.
+    match detectable(r) {
+        Some(true) if verdict != injected => return Err(why()),
+        Some(false) if ![injected, "none", "unexplained"].contains(&verdict) => {
+            return Err(format!("{}; the truth itself is not significant", why()))
+        }
+        None => return Err("the report has no reference".into()),
+        _ => {}
+    }
+    let truth = r["reference"]["gap_closed_fraction"]
+        .as_f64()
+        .unwrap_or(f64::NAN);
     let c = r["candidates"]
         .as_array()
         .and_then(|a| a.iter().find(|c| c["effect"] == injected))
         .ok_or("the injected effect is not among the candidates")?;
     let closed = c["gap_closed_fraction"].as_f64().unwrap_or(f64::NAN);
-    if closed.is_nan() || closed < 0.8 {
-        return Err(format!("{injected} closes only {closed:.2} of the gap"));
+    // NaN on both sides: no gap above the floor to close.
+    if !((closed - truth).abs() <= 0.2 || (closed.is_nan() && truth.is_nan())) {
+        return Err(format!(
+            "{injected} closes {closed:.2} of the gap, the truth's refit {truth:.2}"
+        ));
     }
     Ok(())
 }
 
-/// Muscle-reflex at its default strength is a known failure (largely
-/// absorbed by the base neck spring, docs/DIAGNOSE.md); it stays in the
-/// ignored confusion table. Seat separation needs a preload below the body
-/// weight to lift off at all over this bump.
+/// One case per catalogue entry (seed 1, 4 subjects). Seat separation needs
+/// a preload below the body weight to lift off at all over this bump.
 #[test]
 fn every_withheld_effect_is_named_and_none_is_none() {
     let dir = tempfile::tempdir().unwrap();
     let mut failures = Vec::new();
-    let cases: [(&str, &[&str]); 5] = [
+    let cases: [(&str, &[&str]); 6] = [
         ("none", &[]),
         ("trunk-flexibility", &[]),
         ("seat-nonlinearity", &[]),
+        ("muscle-reflex", &[]),
         ("head-rotation", &[]),
         ("seat-separation", &["seat_preload_n=250"]),
     ];
@@ -129,39 +167,73 @@ fn every_withheld_effect_is_named_and_none_is_none() {
         if let Err(why) = check(&injected, &r) {
             failures.push(format!("{effect}: {why}"));
         }
+        if effect == "head-rotation" {
+            // Without the key: the same report but for the reference (and
+            // the evaluations it cost).
+            let data = dir.path().join("head-rotation-1-");
+            let out = dir.path().join("head-rotation-nokey.json");
+            diagnose(&data, None, &out);
+            let mut blind: Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+            let mut seen = r.clone();
+            for v in [&mut blind, &mut seen] {
+                let o = v.as_object_mut().unwrap();
+                o.remove("reference");
+                o.remove("evaluations");
+            }
+            assert_eq!(blind, seen, "the key changed the diagnosis");
+        }
     }
     assert!(failures.is_empty(), "{failures:#?}");
 }
 
-/// Strength variants: the effect's defaults, and a weaker or stronger one.
-fn variants(effect: &str) -> Vec<Vec<&'static str>> {
-    let other: &[&'static str] = match effect {
-        "trunk-flexibility" => &["k_spine=120000"],
-        "seat-nonlinearity" => &["seat_alpha=0.5"],
-        "muscle-reflex" => &["reflex_gain=2500", "reflex_velocity_gain=75"],
-        "head-rotation" => &["k_pitch=40"],
+/// Strength variants (effect parameters, subjects): the effect's defaults,
+/// and a weaker or stronger one. Muscle reflexes at the default strength
+/// are at the edge of what 4 subjects resolve, so they get a case with 8.
+fn variants(effect: &str) -> Vec<(Vec<&'static str>, usize)> {
+    let mut v = vec![(Vec::new(), 4)];
+    match effect {
+        "trunk-flexibility" => v.push((vec!["k_spine=120000"], 4)),
+        "seat-nonlinearity" => v.push((vec!["seat_alpha=0.5"], 4)),
+        "muscle-reflex" => {
+            v.push((vec!["reflex_gain=2500", "reflex_velocity_gain=75"], 4));
+            v.push((Vec::new(), 8));
+        }
+        "head-rotation" => v.push((vec!["k_pitch=40"], 4)),
         // The default preload (the body weight) barely lifts off at 40 km/h.
-        "seat-separation" => &["seat_preload_n=250"],
-        _ => &[],
-    };
-    let mut v = vec![Vec::new()];
-    if !other.is_empty() {
-        v.push(other.to_vec());
+        "seat-separation" => v.push((vec!["seat_preload_n=250"], 4)),
+        _ => {}
     }
     v
 }
 
+/// The confusion table (injected × diagnosed) over seeds 1–2 and the
+/// strength variants, with each case's shrink against the truth's refit;
+/// `.ci/run` runs it as its own step.
 #[test]
-#[ignore = "the full confusion table: about 15 minutes on 2 cores"]
+#[ignore = "the full confusion table: about 30 minutes on 2 cores"]
 fn confusion_table() {
     let dir = tempfile::tempdir().unwrap();
     let mut table = std::collections::BTreeMap::<(String, String), usize>::new();
     let mut failures = Vec::new();
+    println!("case | verdict | closed | truth closed | truth significant");
     for effect in EFFECTS {
-        for params in variants(effect) {
+        for (params, subjects) in variants(effect) {
             for seed in 1..=2 {
-                let (injected, r) = case(dir.path(), effect, &params, seed, 4);
+                let (injected, r) = case(dir.path(), effect, &params, seed, subjects);
                 let verdict = r["verdict"].as_str().unwrap_or("?").to_string();
+                let closed = r["candidates"]
+                    .as_array()
+                    .and_then(|a| a.iter().find(|c| c["effect"] == injected.as_str()))
+                    .and_then(|c| c["gap_closed_fraction"].as_f64());
+                let reference = &r["reference"];
+                println!(
+                    "{effect} {params:?} seed {seed}, {subjects} subjects | {verdict} | {} | {} | {}",
+                    closed.map_or("-".into(), |v| format!("{v:.2}")),
+                    reference["gap_closed_fraction"]
+                        .as_f64()
+                        .map_or("-".into(), |v| format!("{v:.2}")),
+                    detectable(&r).map_or("-".into(), |b| b.to_string()),
+                );
                 *table.entry((injected.clone(), verdict)).or_default() += 1;
                 if let Err(why) = check(&injected, &r) {
                     failures.push(format!("{effect} {params:?} seed {seed}: {why}"));

@@ -228,6 +228,39 @@ fn nonlinear_integrator_converges_at_fourth_order() {
     }
 }
 
+/// The delayed-feedback recurrence (what `simulate` runs for muscle
+/// reflexes) against RK4 with Hermite history at 64 steps per sample: a
+/// small error that falls at second order with the sample period, whether
+/// or not the delay is a whole number of samples.
+#[test]
+fn delayed_feedback_recurrence_matches_rk4() {
+    let mut m = augment(&bump_2dof_for_mass(80.0), Effect::MuscleReflex).unwrap();
+    for delay in [0.04, 0.0373] {
+        m.set_param("reflex_delay_s", delay).unwrap();
+        let errors: Vec<f64> = [500.0, 1000.0, 2000.0]
+            .iter()
+            .map(|&fs| {
+                let u = pulse(fs, (fs * 1.5) as usize);
+                let fast = simulate(&m, fs, &u).unwrap().accel;
+                let reference = nonlinear::simulate(&m, &m.values(), fs, &u, 64).unwrap();
+                let peak = reference
+                    .iter()
+                    .flatten()
+                    .fold(0.0f64, |a, v| a.max(v.abs()));
+                max_abs_diff(&fast, &reference) / peak
+            })
+            .collect();
+        assert!(
+            errors[1] < 1e-4,
+            "delay {delay}: relative errors {errors:?}"
+        );
+        for w in errors.windows(2) {
+            let ratio = w[0] / w[1];
+            assert!((3.0..6.0).contains(&ratio), "delay {delay}: {errors:?}");
+        }
+    }
+}
+
 #[test]
 fn contact_lifts_off_only_when_the_seat_would_pull() {
     let fs = 1000.0;

@@ -4,12 +4,13 @@
 use crate::fit::{check_out, default_dataset, start_pool, write_out, Progress};
 use anyhow::{bail, Context};
 use biodyn::dataset;
-use biodyn::diagnose::{self, DiagnoseOptions};
+use biodyn::diagnose::{self, DiagnoseOptions, Reference};
 use biodyn::ipc::PoolExecutor;
 use biodyn::model::effects::Effect;
 use biodyn::preprocess::{preprocess, PreprocessOptions};
 use clap::Args;
-use std::path::PathBuf;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// Options of a diagnosis.
@@ -33,6 +34,11 @@ pub struct DiagnoseArgs {
     /// Nelder–Mead iterations of the nonlinear candidates (RK4: the dearest fits).
     #[arg(long, default_value_t = DiagnoseOptions::default().nonlinear_polish_iters)]
     pub nonlinear_polish_iters: u64,
+    /// Validation only: a generated set's answer key (wbv-key/1); its effect
+    /// is refitted from the true values after the diagnosis and reported
+    /// beside the verdict (which never reads it).
+    #[arg(long)]
+    pub reference_key: Option<PathBuf>,
     /// Write the JSON report here.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -73,6 +79,10 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
             })
             .collect::<anyhow::Result<Vec<_>>>()?;
     }
+    opts.reference = match &args.reference_key {
+        Some(p) => read_key(p)?,
+        None => None,
+    };
     let mut design = diagnose::design(&ds, &pre, opts.null_splits)
         .with_context(|| format!("cannot diagnose {}", dir.display()))?;
     let mut pool = start_pool(&design.store, args.workers)?;
@@ -97,4 +107,54 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
         eprintln!("report written to {}", out.display());
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The reference of an answer key: its first effect and every subject's
+/// parameter values; `None` for a key without an effect (`none`).
+fn read_key(path: &Path) -> anyhow::Result<Option<Reference>> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read key {}", path.display()))?;
+    let key: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("key {}: not JSON", path.display()))?;
+    let bad = |what: &str| anyhow::anyhow!("key {}: expected {what}", path.display());
+    if key["format"] != "wbv-key/1" {
+        return Err(bad("\"format\": \"wbv-key/1\""));
+    }
+    let effects = key["effects"]
+        .as_array()
+        .ok_or_else(|| bad("an array \"effects\""))?;
+    let Some(first) = effects.first() else {
+        return Ok(None);
+    };
+    let effect: Effect = first["name"]
+        .as_str()
+        .ok_or_else(|| bad("\"effects\"[0].\"name\""))?
+        .parse()
+        .map_err(|e| anyhow::anyhow!("key {}: {e}", path.display()))?;
+    if effect == Effect::None {
+        return Ok(None);
+    }
+    let mut subjects = BTreeMap::new();
+    for (i, sub) in key["subjects"]
+        .as_array()
+        .ok_or_else(|| bad("an array \"subjects\""))?
+        .iter()
+        .enumerate()
+    {
+        let id = sub["id"]
+            .as_str()
+            .ok_or_else(|| bad(&format!("\"subjects\"[{i}].\"id\"")))?;
+        let params = sub["params"]
+            .as_object()
+            .ok_or_else(|| bad(&format!("\"subjects\"[{i}].\"params\" (an object)")))?
+            .iter()
+            .map(|(n, v)| {
+                v.as_f64()
+                    .map(|v| (n.clone(), v))
+                    .ok_or_else(|| bad(&format!("a number for subject {id}'s `{n}`")))
+            })
+            .collect::<anyhow::Result<BTreeMap<_, _>>>()?;
+        subjects.insert(id.to_string(), params);
+    }
+    Ok(Some(Reference { effect, subjects }))
 }

@@ -70,12 +70,13 @@ pub struct Window {
 pub struct BandCoherence {
     /// Band.
     pub band: String,
-    /// Power-weighted mean magnitude-squared coherence of input and residual.
+    /// Power-weighted mean magnitude-squared coherence of input and
+    /// residual within subjects (bias-corrected).
     pub coherence: f64,
     /// Share of the above-floor residual power that is coherent with the
     /// input: near 1 for unmodelled linear dynamics, lower for nonlinear.
     pub coherent_fraction: f64,
-    /// Coherence significance level for the segments averaged (α = 0.01).
+    /// Coherence significance level for one subject's segments (α = 0.01).
     pub coherence_critical: f64,
 }
 
@@ -317,18 +318,25 @@ pub fn gap(
     })
 }
 
-/// Input–residual coherence per channel and band, pooled over the trials
-/// (`inputs[i]`, `residuals[i][k]` for design channel `scored[k]`); the
-/// per-trial scatter (no model can explain it) is taken from the floor.
+/// Input–residual coherence per channel and band, within each subject
+/// (`inputs[s][i]`, `residuals[s][i][k]`: subject `s`, trial `i`, design
+/// channel `scored[k]`), then pooled as power. Within a subject the
+/// unmodelled dynamics are one system, so a linear gap is coherent; pooling
+/// the cross-spectra of different subjects would cancel their differing
+/// residual responses and read as incoherence. Each subject's coherence is
+/// corrected for the bias of averaging `n` segments (`(nγ² − 1)/(n − 1)`),
+/// and the per-trial scatter (no model can explain it) is taken from the
+/// floor.
 pub fn coherence(
     d: &Design,
     scored: &[usize],
-    inputs: &[&[f64]],
-    residuals: &[Vec<Vec<f64>>],
+    inputs: &[Vec<&[f64]>],
+    residuals: &[Vec<Vec<Vec<f64>>>],
 ) -> Result<BTreeMap<String, Vec<BandCoherence>>, DiagnoseError> {
     let mut w = Welch::new(d.fs_hz, &d.welch)?;
     let nf = w.n_freqs();
     let band_edges = bands(&d.freq_hz);
+    let subjects = inputs.len().max(1) as f64;
     // Scatter of one trial: the test-half floor PSD times its trial count.
     let trial_floor: Vec<Vec<f64>> = (0..scored.len())
         .map(|c| {
@@ -342,45 +350,62 @@ pub fn coherence(
             acc
         })
         .collect();
-    let segments = w.n_segments(d.time_s.len()) * inputs.len();
-    // Coherence exceeded by chance with probability α over `segments` averages.
-    let critical = 1.0 - stats::ALPHA.powf(1.0 / (segments.max(2) - 1) as f64);
+    let per_trial = w.n_segments(d.time_s.len());
+    let fewest = inputs.iter().map(Vec::len).min().unwrap_or(0) * per_trial;
+    // Coherence exceeded by chance with probability α over `fewest` averages.
+    let critical = 1.0 - stats::ALPHA.powf(1.0 / (fewest.max(2) - 1) as f64);
     let mut out = BTreeMap::new();
     for (c, name) in scored.iter().map(|&c| &d.channels[c]).enumerate() {
-        let (mut sxx, mut syy) = (vec![0.0; nf], vec![0.0; nf]);
-        let mut sxy = vec![Complex::new(0.0, 0.0); nf];
+        // Mean residual PSD and coherent power over subjects, per bin.
+        let (mut power, mut coherent) = (vec![0.0; nf], vec![0.0; nf]);
         let (mut pxx, mut pyy) = (vec![0.0; nf], vec![0.0; nf]);
         let mut pxy = vec![Complex::new(0.0, 0.0); nf];
-        for (u, r) in inputs.iter().zip(residuals) {
-            w.cross_into(u, &r[c], &mut pxx, &mut pyy, &mut pxy)?;
+        for (us, rs) in inputs.iter().zip(residuals) {
+            let (mut sxx, mut syy) = (vec![0.0; nf], vec![0.0; nf]);
+            let mut sxy = vec![Complex::new(0.0, 0.0); nf];
+            for (u, r) in us.iter().zip(rs) {
+                w.cross_into(u, &r[c], &mut pxx, &mut pyy, &mut pxy)?;
+                for k in 0..nf {
+                    sxx[k] += pxx[k];
+                    syy[k] += pyy[k];
+                    sxy[k] += pxy[k];
+                }
+            }
+            let trials = us.len().max(1) as f64;
+            let n = trials * per_trial as f64;
             for k in 0..nf {
-                sxx[k] += pxx[k];
-                syy[k] += pyy[k];
-                sxy[k] += pxy[k];
+                if sxx[k] <= 0.0 || syy[k] <= 0.0 {
+                    continue;
+                }
+                let g = sxy[k].norm_sqr() / (sxx[k] * syy[k]);
+                let g = if n > 1.0 {
+                    ((n * g - 1.0) / (n - 1.0)).clamp(0.0, 1.0)
+                } else {
+                    g
+                };
+                let p = syy[k] / trials / subjects;
+                power[k] += p;
+                coherent[k] += g * p;
             }
         }
-        let n = inputs.len().max(1) as f64;
         let bandsc = band_edges
             .iter()
             .map(|&(lo, hi)| {
-                let (mut coh_w, mut wsum, mut coherent, mut above) = (0.0, 0.0, 0.0, 0.0);
+                let (mut coh, mut wsum, mut above) = (0.0, 0.0, 0.0);
                 for k in 0..nf {
                     let f = d.freq_hz[k];
-                    if f < lo || f >= hi || sxx[k] <= 0.0 || syy[k] <= 0.0 {
+                    if f < lo || f >= hi || power[k] <= 0.0 {
                         continue;
                     }
-                    let g = sxy[k].norm_sqr() / (sxx[k] * syy[k]);
-                    let p = syy[k] / n;
-                    coh_w += g * p;
-                    wsum += p;
-                    coherent += g * p;
-                    above += (p - trial_floor[c][k]).max(0.0);
+                    coh += coherent[k];
+                    wsum += power[k];
+                    above += (power[k] - trial_floor[c][k]).max(0.0);
                 }
                 BandCoherence {
                     band: band_name((lo, hi)),
-                    coherence: if wsum > 0.0 { coh_w / wsum } else { f64::NAN },
+                    coherence: if wsum > 0.0 { coh / wsum } else { f64::NAN },
                     coherent_fraction: if above > 0.0 {
-                        (coherent / above).min(1.0)
+                        (coh / above).min(1.0)
                     } else {
                         f64::NAN
                     },

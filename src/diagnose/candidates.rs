@@ -49,11 +49,19 @@ pub fn axes(effect: Effect, model: &Model) -> Vec<Axis> {
             30.0,
             &[0.01, 0.04, 0.15, 0.5, 1.5, 5.0, 15.0],
         )],
-        // Delays of reflexes: a few to a few hundred ms.
+        // Delays of reflexes: a few to a few hundred ms. The fit is
+        // multimodal in the delay (each head period brings the force back
+        // into phase), so its grid is dense: steps of √2, 45° of phase at
+        // 7 Hz for the shortest delays.
         Effect::MuscleReflex => vec![
             axis("reflex_gain", 50.0, 2e5, &[1250.0, 5000.0, 20000.0]),
             axis("reflex_velocity_gain", 2.0, 5000.0, &[40.0, 150.0, 600.0]),
-            axis("reflex_delay_s", 0.005, 0.25, &[0.02, 0.04, 0.08]),
+            axis(
+                "reflex_delay_s",
+                0.005,
+                0.25,
+                &[0.01, 0.014, 0.02, 0.028, 0.04, 0.056, 0.08, 0.113, 0.16],
+            ),
         ],
         // Pitch modes from below 1 Hz to ~10 Hz; levers up to a head's size.
         Effect::HeadRotation => vec![

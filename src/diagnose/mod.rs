@@ -75,17 +75,31 @@ pub struct DiagnoseOptions {
     pub null_splits: usize,
     /// Search of the base model on each fit half.
     pub base_fit: FitOptions,
-    /// Polish iterations of candidates that stay linear.
+    /// Polish iterations of candidates with linear springs (a recurrence).
     pub linear_polish_iters: u64,
-    /// Polish iterations of nonlinear candidates (RK4, ~100× dearer).
+    /// Polish iterations of candidates with nonlinear springs (RK4, ~100× dearer).
     pub nonlinear_polish_iters: u64,
     /// Polish iterations of the per-trial base refits (amplitude drift).
     pub trial_polish_iters: u64,
+    /// Validation only: an effect with each subject's true values (a
+    /// generated set's key), refitted from them by the candidates' polish
+    /// and reported beside the verdict, which it does not enter.
+    pub reference: Option<Reference>,
+}
+
+/// The true effect and per-subject values of a generated dataset.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Reference {
+    /// The injected effect (not `none`).
+    pub effect: Effect,
+    /// Per subject id, every parameter's true value by name.
+    pub subjects: BTreeMap<String, BTreeMap<String, f64>>,
 }
 
 impl Default for DiagnoseOptions {
     /// The bump study's model, all five candidates, 400 re-splits, the
-    /// fit's default search for the base, 400 / 80 / 150 polish iterations.
+    /// fit's default search for the base, 400 / 80 / 150 polish iterations,
+    /// no reference.
     fn default() -> Self {
         DiagnoseOptions {
             model: "bump-2dof".into(),
@@ -95,6 +109,7 @@ impl Default for DiagnoseOptions {
             linear_polish_iters: 400,
             nonlinear_polish_iters: 80,
             trial_polish_iters: 150,
+            reference: None,
         }
     }
 }
@@ -248,10 +263,10 @@ pub fn diagnose(
     // each trial's own input): the noise floor and the coherence.
     let sites: Vec<String> = scored.iter().map(|&c| d.channels[c].clone()).collect();
     let mut inputs = Vec::new();
-    let mut residuals = Vec::new();
     let mut by_subject = Vec::new();
     for (s, opt) in d.subjects.iter().zip(&base_opt) {
         let mut mine = Vec::new();
+        let mut theirs = Vec::new();
         for &t in &s.trials {
             let pred = predict(&view, &spec, t, &free, opt, &sites)?;
             let res = scored
@@ -266,10 +281,10 @@ pub fn diagnose(
                         .collect())
                 })
                 .collect::<Result<Vec<Vec<f64>>, FitError>>()?;
-            inputs.push(view.input(t)?);
-            residuals.push(res.clone());
+            theirs.push(view.input(t)?);
             mine.push(res);
         }
+        inputs.push(theirs);
         by_subject.push(mine);
     }
     d.set_floor(&sites, &by_subject)?;
@@ -320,7 +335,7 @@ pub fn diagnose(
     }
     let peaks: Vec<Vec<f64>> = d.subjects.iter().map(|s| s.peaks.clone()).collect();
     let amplitude = analysis::drift(&free, &peaks, &trial_values);
-    let coherence = analysis::coherence(d, &scored, &inputs, &residuals)?;
+    let coherence = analysis::coherence(d, &scored, &inputs, &by_subject)?;
 
     // 3. Candidates: a grid over the extra parameters from two starts of
     // the base parameters — the base optimum (which may have bent to mimic
@@ -399,7 +414,7 @@ pub fn diagnose(
             hi.extend(axes.iter().map(|a| a.upper));
             let mut names = free.clone();
             names.extend(axes.iter().map(|a| a.name.to_string()));
-            let iters = if cspec.build(&view, s.fit)?.is_linear() {
+            let iters = if cspec.build(&view, s.fit)?.has_linear_links() {
                 opts.linear_polish_iters
             } else {
                 opts.nonlinear_polish_iters
@@ -416,10 +431,68 @@ pub fn diagnose(
             k += 2;
         }
     }
+    // The reference: its effect polished from the true values, bounded
+    // like a candidate (the base a span either side, the extras by their
+    // axes, widened to hold the truth).
+    let reference = match &opts.reference {
+        None => None,
+        Some(r) => {
+            let rspec = ModelSpec {
+                name: opts.model.clone(),
+                effects: vec![r.effect.name().to_string()],
+                set: Vec::new(),
+            };
+            let mut names = free.clone();
+            names.extend(r.effect.param_names().iter().map(|n| n.to_string()));
+            for s in &d.subjects {
+                let missing = |what: &str| {
+                    DiagnoseError::Design(format!(
+                        "the reference has no {what} for subject `{}`",
+                        s.id
+                    ))
+                };
+                let truth = r.subjects.get(&s.id).ok_or_else(|| missing("values"))?;
+                let start = names
+                    .iter()
+                    .map(|n| {
+                        truth
+                            .get(n)
+                            .copied()
+                            .ok_or_else(|| missing(&format!("`{n}`")))
+                    })
+                    .collect::<Result<Vec<f64>, _>>()?;
+                let m = rspec.build(&view, s.fit)?;
+                let (mut lo, mut hi) = bounds(&start[..free.len()]);
+                for (a, v) in candidates::axes(r.effect, &m)
+                    .iter()
+                    .zip(&start[free.len()..])
+                {
+                    lo.push(a.lower.min(*v));
+                    hi.push(a.upper.max(*v));
+                }
+                let iters = if m.has_linear_links() {
+                    opts.linear_polish_iters
+                } else {
+                    opts.nonlinear_polish_iters
+                };
+                jobs.push(polish_job(
+                    rspec.clone(),
+                    s.fit,
+                    names.clone(),
+                    start,
+                    (lo, hi),
+                    iters,
+                    &objective,
+                ));
+            }
+            Some((r.effect, rspec, names))
+        }
+    };
     let mut polished = exec.run(&jobs)?;
     // Nelder–Mead stalls in long valleys (base and extra parameters trade
-    // off); one restart from its own optimum costs little for the linear
-    // candidates and moves them on. Nonlinear ones (RK4) keep one pass.
+    // off); one restart from its own optimum costs little for the
+    // candidates simulated by a recurrence (linear springs, delayed
+    // feedback included) and moves them on. RK4 ones keep one pass.
     let mut again = Vec::new();
     let mut which = Vec::new();
     for (i, (job, res)) in jobs.iter().zip(&polished).enumerate() {
@@ -440,7 +513,7 @@ pub fn diagnose(
             },
         ) = (job, res)
         {
-            if model.build(&view, *target)?.is_linear() {
+            if model.build(&view, *target)?.has_linear_links() {
                 evaluations += n;
                 again.push(polish_job(
                     model.clone(),
@@ -458,44 +531,48 @@ pub fn diagnose(
     for (i, r) in which.into_iter().zip(exec.run(&again)?) {
         polished[i] = r;
     }
-    let mut out = Vec::new();
-    let mut k = 0;
-    for (e, cspec, axes_of) in &cand {
+    let mut results = polished.into_iter();
+    let mut finish = |e: Effect, spec: &ModelSpec, names: &[String]| {
         let mut best = Vec::new();
         for _ in &d.subjects {
-            match &polished[k] {
-                JobResult::Polish {
+            match results.next() {
+                Some(JobResult::Polish {
                     best: b,
                     evaluations: n,
                     ..
-                } => {
+                }) => {
                     evaluations += n;
-                    best.push(b.clone());
+                    best.push(b);
                 }
                 _ => return Err(FitError::Executor("candidate polish: wrong result".into()).into()),
             }
-            k += 1;
         }
-        let axes = &axes_of[0];
-        let mut names = free.clone();
-        names.extend(axes.iter().map(|a| a.name.to_string()));
-        let sc = score(d, &view, &scored, cspec, &names, &best)?;
+        let sc = score(d, &view, &scored, spec, names, &best)?;
         let mut parameters = BTreeMap::new();
         for (i, n) in names.iter().enumerate() {
             let v: Vec<f64> = best.iter().map(|b| b[i]).collect();
             parameters.insert(n.clone(), uncertain(&v));
         }
-        out.push(report::candidate(
-            *e,
-            axes.len(),
+        Ok::<_, DiagnoseError>(report::candidate(
+            e,
+            names.len() - free.len(),
             parameters,
             &base_scored.gap,
             sc.gap,
             d,
             &amplitude,
             &coherence,
-        ));
+        ))
+    };
+    let mut out = Vec::new();
+    for (e, cspec, axes_of) in &cand {
+        let mut names = free.clone();
+        names.extend(axes_of[0].iter().map(|a| a.name.to_string()));
+        out.push(finish(*e, cspec, &names)?);
     }
+    let reference = reference
+        .map(|(e, rspec, names)| finish(e, &rspec, &names))
+        .transpose()?;
     let mut base_parameters = BTreeMap::new();
     for (i, n) in free.iter().enumerate() {
         let v: Vec<f64> = base_opt.iter().map(|b| b[i]).collect();
@@ -509,6 +586,7 @@ pub fn diagnose(
         coherence,
         amplitude,
         out,
+        reference,
         evaluations,
     ))
 }

@@ -144,6 +144,10 @@ pub struct Diagnosis {
     pub amplitude: AmplitudeDrift,
     /// Candidates, best first.
     pub candidates: Vec<Candidate>,
+    /// Validation only (`--reference-key`): the key's effect refitted from
+    /// its true values; not part of the verdict.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference: Option<Candidate>,
     /// Model evaluations spent on fits.
     pub evaluations: u64,
 }
@@ -313,6 +317,7 @@ pub(super) fn assemble(
     coherence: BTreeMap<String, Vec<BandCoherence>>,
     amplitude: AmplitudeDrift,
     mut cands: Vec<Candidate>,
+    reference: Option<Candidate>,
     evaluations: u64,
 ) -> Diagnosis {
     cands.sort_by(|a, b| b.score.total_cmp(&a.score).then(a.effect.cmp(&b.effect)));
@@ -431,6 +436,7 @@ pub(super) fn assemble(
         coherence,
         amplitude,
         candidates: cands,
+        reference,
         evaluations,
     }
 }
@@ -493,7 +499,7 @@ impl Diagnosis {
             "  {:<3} {:<18} {:>2} {:>9} {:>7} {:>7}  per channel RMSD before -> after",
             "#", "effect", "k", "LR", "crit", "closed"
         );
-        for c in &self.candidates {
+        let row = |s: &mut String, rank: &str, c: &Candidate| {
             let ch = c
                 .channels
                 .iter()
@@ -503,7 +509,7 @@ impl Diagnosis {
             let _ = writeln!(
                 s,
                 "  {:<3} {:<18} {:>2} {:>9.1} {:>7.1} {:>6.0}%  {}{}",
-                c.rank,
+                rank,
                 c.effect,
                 c.extra_parameters,
                 c.lr_statistic,
@@ -515,6 +521,16 @@ impl Diagnosis {
             for f in &c.signature_flags {
                 let _ = writeln!(s, "      flag: {f}");
             }
+        };
+        for c in &self.candidates {
+            row(&mut s, &c.rank.to_string(), c);
+        }
+        if let Some(r) = &self.reference {
+            let _ = writeln!(
+                s,
+                "\nReference (the key's effect refitted from its true values; not in the verdict):"
+            );
+            row(&mut s, "ref", r);
         }
         s
     }

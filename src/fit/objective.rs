@@ -7,7 +7,7 @@ use super::{FitError, TargetView};
 use crate::metrics::{MetricsError, Scores, SimSums, TargetSums};
 use crate::model::Model;
 use crate::sim::batch::{score_batch, sums, LANES};
-use crate::sim::{nonlinear, Discrete, DEFAULT_OVERSAMPLE};
+use crate::sim::{simulate_with, Discrete};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -155,7 +155,7 @@ impl<'a> Scorer<'a> {
     }
 
     /// Scores every point; linear models go through the lane kernel in
-    /// blocks of [`LANES`], nonlinear ones through the integrator, both in
+    /// blocks of [`LANES`], the others one by one through [`simulate_with`], both in
     /// parallel. Each score depends only on its point.
     pub fn score_points(&self, points: &[Vec<f64>]) -> Result<Vec<PointScore>, FitError> {
         let blocks: Vec<Result<Vec<PointScore>, FitError>> = points
@@ -197,7 +197,7 @@ impl<'a> Scorer<'a> {
 
     fn score_nonlinear(&self, point: &[f64]) -> Result<PointScore, FitError> {
         let v = self.values_for(point)?;
-        let out = nonlinear::simulate(self.model, &v, self.fs, self.input, DEFAULT_OVERSAMPLE)?;
+        let out = simulate_with(self.model, &v, self.fs, self.input)?.accel;
         let sums: Vec<SimSums> = self
             .rows
             .iter()

@@ -237,7 +237,13 @@ impl Model {
     /// Whether every element is linear (then the model has an exact
     /// state-space discretisation).
     pub fn is_linear(&self) -> bool {
-        self.feedbacks.is_empty() && self.links.iter().all(|l| l.spring == Spring::Linear)
+        self.feedbacks.is_empty() && self.has_linear_links()
+    }
+
+    /// Whether every spring is linear (delayed feedbacks allowed): then the
+    /// model is simulated by a recurrence, not by RK4 (`crate::sim`).
+    pub fn has_linear_links(&self) -> bool {
+        self.links.iter().all(|l| l.spring == Spring::Linear)
     }
 
     /// Checks a full parameter vector: right length, finite, inertias and

@@ -36,6 +36,34 @@ fn exp(m: DMatrix<f64>) -> DMatrix<f64> {
     }
 }
 
+/// First-order-hold discretisation of `ẋ = A x + Σ_i b_i u_i` for period
+/// `dt`: `Φ` and, per input, the vectors `(g0, g1)` applied to `u_i[k]` and
+/// `u_i[k+1]`, from one exponential of the block matrix
+/// `[[A·dt, B·dt, 0], [0, 0, I], [0, 0, 0]]`.
+pub(super) fn foh(
+    a: &DMatrix<f64>,
+    held: &[DVector<f64>],
+    dt: f64,
+) -> (DMatrix<f64>, Vec<(DVector<f64>, DVector<f64>)>) {
+    let (n, m) = (a.nrows(), held.len());
+    let mut big = DMatrix::zeros(n + 2 * m, n + 2 * m);
+    big.view_mut((0, 0), (n, n)).copy_from(&(a * dt));
+    for (i, b) in held.iter().enumerate() {
+        big.view_mut((0, n + i), (n, 1)).copy_from(&(b * dt));
+        big[(n + i, n + m + i)] = 1.0;
+    }
+    let e = exp(big);
+    let phi = e.view((0, 0), (n, n)).into_owned();
+    let g = (0..m)
+        .map(|i| {
+            let ga: DVector<f64> = e.view((0, n + i), (n, 1)).column(0).into_owned();
+            let gb: DVector<f64> = e.view((0, n + m + i), (n, 1)).column(0).into_owned();
+            (&ga - &gb, gb)
+        })
+        .collect();
+    (phi, g)
+}
+
 /// A linear model discretised for one sample period.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Discrete {
@@ -61,19 +89,12 @@ impl Discrete {
 
     /// Discretises a continuous state-space model for period `dt` s.
     pub fn from_state_space(ss: &StateSpace, dt: f64) -> Self {
-        let n = ss.a.nrows();
-        let mut big = DMatrix::zeros(n + 2, n + 2);
-        big.view_mut((0, 0), (n, n)).copy_from(&(&ss.a * dt));
-        big.view_mut((0, n), (n, 1)).copy_from(&(&ss.b * dt));
-        big[(n, n + 1)] = 1.0;
-        let e = exp(big);
-        let phi = e.view((0, 0), (n, n)).into_owned();
-        let ga: DVector<f64> = e.view((0, n), (n, 1)).column(0).into_owned();
-        let gb: DVector<f64> = e.view((0, n + 1), (n, 1)).column(0).into_owned();
+        let (phi, mut g) = foh(&ss.a, std::slice::from_ref(&ss.b), dt);
+        let (g0, g1) = g.remove(0);
         Discrete {
             phi,
-            g0: &ga - &gb,
-            g1: gb,
+            g0,
+            g1,
             cy: ss.cy.clone(),
         }
     }

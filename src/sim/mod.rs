@@ -2,7 +2,9 @@
 //!
 //! - Linear models ([`Model::is_linear`]): exact discretisation of the
 //!   state-space form for the sample rate ([`Discrete`]), then a recurrence.
-//! - Nonlinear models: fixed-step fourth-order Runge–Kutta at an oversampled
+//! - Linear springs with delayed feedback: the same recurrence on sub-steps
+//!   with the delayed force as a second held input (`delayed`).
+//! - Nonlinear springs: fixed-step fourth-order Runge–Kutta at an oversampled
 //!   rate ([`nonlinear`]), on the same piecewise-linear input.
 //!
 //! Both treat the sampled input as piecewise linear between samples
@@ -10,6 +12,7 @@
 //! error.
 
 pub mod batch;
+mod delayed;
 mod discrete;
 pub mod nonlinear;
 pub mod ode;
@@ -86,6 +89,13 @@ pub fn simulate_with(
         let d = Discrete::new(model, values, 1.0 / fs_hz)?;
         let mut out = vec![vec![0.0; seat_accel.len()]; model.sites.len()];
         d.run_into(seat_accel, &mut out);
+        out
+    } else if let Some(out) = model
+        .has_linear_links()
+        .then(|| delayed::simulate(model, values, fs_hz, seat_accel))
+        .transpose()?
+        .flatten()
+    {
         out
     } else {
         nonlinear::simulate(model, values, fs_hz, seat_accel, DEFAULT_OVERSAMPLE)?

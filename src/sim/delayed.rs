@@ -1,0 +1,224 @@
+//! Linear models with delayed feedback (EFFECTS.md `muscle-reflex`) at the
+//! cost of a linear recurrence instead of RK4.
+//!
+//! With linear springs the equations are `ẋ = A x + B u(t) + Σ_f E_f g_f(t)`
+//! with the feedback force `g_f(t) = L_f x(t − τ_f)` (`L_f`: gain and
+//! velocity gain on the relative motion). Each sample period T is cut into
+//! `r` sub-steps of `h = T/r ≤ τ`; over a sub-step the seat acceleration is
+//! linear (exactly: the first-order hold of [`super::Discrete`]) and each
+//! `g_f` is taken linear between its values at the sub-step ends, so one
+//! exact discretisation with `1 + F` held inputs gives the step. `g_f` at a
+//! delayed time is read from the history of `z_f = L_f x` by cubic Hermite
+//! interpolation (`z_f` and `ż_f` are known at every sub-step; O(h⁴)).
+//! The linear hold of `g_f` within a sub-step is the one approximation,
+//! O((ωh)²) in the feedback force: `tests/sim_reference.rs` measures the
+//! whole against RK4 at a fine step.
+//!
+//! Hand-written: no Rust crate integrates delay differential equations, and
+//! the method of steps with an exact propagator is short.
+
+use super::SimError;
+use crate::model::Model;
+use nalgebra::{DMatrix, DVector};
+
+/// Sub-steps per sample at least (halves the hold error of 1 against 4).
+const MIN_SUBSTEPS: usize = 2;
+
+/// Most sub-steps per sample: a delay shorter than T / MAX_SUBSTEPS
+/// (other than zero, which is folded into A exactly) is left to RK4.
+const MAX_SUBSTEPS: usize = 64;
+
+/// A linear model with delayed feedback, discretised for one sample period.
+struct Delayed {
+    /// Sub-steps per sample and their length h, s.
+    sub: usize,
+    step: f64,
+    /// States (2n).
+    dim: usize,
+    /// Continuous A, B (for the derivative of z at the sub-steps).
+    a: DMatrix<f64>,
+    b: DVector<f64>,
+    /// Sub-step propagator and the held-input vectors of u and every g_f.
+    phi: DMatrix<f64>,
+    input: (DVector<f64>, DVector<f64>),
+    feedback: Vec<Feedback>,
+    /// Site accelerations: `cy x + Σ_f d_f g_f`.
+    cy: DMatrix<f64>,
+}
+
+/// One delayed feedback force.
+struct Feedback {
+    /// `g = l · x(t − τ)`.
+    l: DVector<f64>,
+    /// Its effect on ẋ and on the site accelerations.
+    e: DVector<f64>,
+    d: DVector<f64>,
+    /// Held-input vectors of g at the sub-step start and end.
+    g0: DVector<f64>,
+    g1: DVector<f64>,
+    /// τ / h.
+    delay_steps: f64,
+}
+
+/// Simulates `model` (linear springs, delayed feedback) with `values` from
+/// rest on `input` sampled at `fs_hz`; returns `accel[site][sample]`, or
+/// `None` when a delay is too short for the sub-steps (then RK4 is used).
+pub(super) fn simulate(
+    model: &Model,
+    values: &[f64],
+    fs_hz: f64,
+    input: &[f64],
+) -> Result<Option<Vec<Vec<f64>>>, SimError> {
+    Ok(Delayed::new(model, values, 1.0 / fs_hz)?.map(|d| d.run(input)))
+}
+
+impl Delayed {
+    fn new(model: &Model, values: &[f64], period: f64) -> Result<Option<Self>, SimError> {
+        let mats = super::matrices(model, values)?;
+        let ss = mats
+            .state_space()
+            .ok_or_else(|| SimError::SingularMass(model.name.clone()))?;
+        let minv = mats
+            .m
+            .clone()
+            .try_inverse()
+            .ok_or_else(|| SimError::SingularMass(model.name.clone()))?;
+        let n = mats.dofs();
+        let (mut a, mut cy) = (ss.a, ss.cy);
+        let mut delayed = Vec::new();
+        for fb in &model.feedbacks {
+            // Force −g on `on`, +g on `reference` (as in the RK4 path).
+            let mut push = DVector::zeros(n);
+            push[fb.on] -= 1.0;
+            push[fb.reference] += 1.0;
+            let acc = &minv * &push;
+            let mut e = DVector::zeros(2 * n);
+            e.rows_mut(n, n).copy_from(&acc);
+            let d = &mats.w * &acc;
+            let mut l = DVector::zeros(2 * n);
+            let (k, c) = (fb.gain.eval(values), fb.velocity_gain.eval(values));
+            l[fb.on] += k;
+            l[fb.reference] -= k;
+            l[n + fb.on] += c;
+            l[n + fb.reference] -= c;
+            let tau = fb.delay_s.eval(values);
+            if tau == 0.0 {
+                a += &e * l.transpose();
+                cy += &d * l.transpose();
+            } else if tau < period / MAX_SUBSTEPS as f64 {
+                return Ok(None);
+            } else {
+                delayed.push((l, e, d, tau));
+            }
+        }
+        let shortest = delayed.iter().map(|f| f.3).fold(f64::INFINITY, f64::min);
+        let sub = if shortest.is_finite() {
+            MIN_SUBSTEPS.max((period / shortest).ceil() as usize)
+        } else {
+            1
+        };
+        let h = period / sub as f64;
+        let mut held = vec![ss.b.clone()];
+        held.extend(delayed.iter().map(|f| f.1.clone()));
+        let (phi, mut gs) = super::discrete::foh(&a, &held, h);
+        let input = gs.remove(0);
+        let feedback = delayed
+            .into_iter()
+            .zip(gs)
+            .map(|((l, e, d, tau), (g0, g1))| Feedback {
+                l,
+                e,
+                d,
+                g0,
+                g1,
+                delay_steps: tau / h,
+            })
+            .collect();
+        Ok(Some(Delayed {
+            sub,
+            step: h,
+            dim: 2 * n,
+            a,
+            b: ss.b,
+            phi,
+            input,
+            feedback,
+            cy,
+        }))
+    }
+
+    /// `g = z(j·h − τ)` from the history `z`, `zd` (`h·ż`), zero before the
+    /// start. The caller guarantees the history reaches that time.
+    fn delayed(f: &Feedback, j: usize, z: &[f64], zd: &[f64]) -> f64 {
+        let pos = j as f64 - f.delay_steps;
+        if pos <= 0.0 {
+            return 0.0;
+        }
+        let i = pos.floor() as usize;
+        let th = pos - i as f64;
+        if th == 0.0 {
+            return z[i];
+        }
+        let (h00, h10, h01, h11) = (
+            (1.0 + 2.0 * th) * (1.0 - th) * (1.0 - th),
+            th * (1.0 - th) * (1.0 - th),
+            th * th * (3.0 - 2.0 * th),
+            th * th * (th - 1.0),
+        );
+        h00 * z[i] + h10 * zd[i] + h01 * z[i + 1] + h11 * zd[i + 1]
+    }
+
+    fn run(&self, input: &[f64]) -> Vec<Vec<f64>> {
+        let (dim, r, nf) = (self.dim, self.sub, self.feedback.len());
+        let frac = 1.0 / r as f64;
+        let steps = input.len() * r;
+        let mut z: Vec<Vec<f64>> = (0..nf).map(|_| Vec::with_capacity(steps + 1)).collect();
+        let mut zd = z.clone();
+        let mut out = vec![vec![0.0; input.len()]; self.cy.nrows()];
+        let mut x = DVector::zeros(dim);
+        let mut next = DVector::zeros(dim);
+        let mut dx = DVector::zeros(dim);
+        let mut g = vec![0.0; nf];
+        let mut g_next = vec![0.0; nf];
+        for (k, &u0) in input.iter().enumerate() {
+            let u1 = input.get(k + 1).copied().unwrap_or(u0);
+            for s in 0..r {
+                let j = k * r + s;
+                let uj = u0 + (u1 - u0) * (s as f64 * frac);
+                let uj1 = u0 + (u1 - u0) * ((s + 1) as f64 * frac);
+                if s == 0 {
+                    for (site, o) in out.iter_mut().enumerate() {
+                        o[k] = (0..dim).map(|c| self.cy[(site, c)] * x[c]).sum::<f64>()
+                            + self
+                                .feedback
+                                .iter()
+                                .zip(&g)
+                                .map(|(f, gf)| f.d[site] * gf)
+                                .sum::<f64>();
+                    }
+                }
+                // ẋ at this sub-step, for the Hermite history of z.
+                dx.gemv(1.0, &self.a, &x, 0.0);
+                dx.axpy(uj, &self.b, 1.0);
+                for (f, gf) in self.feedback.iter().zip(&g) {
+                    dx.axpy(*gf, &f.e, 1.0);
+                }
+                for (i, f) in self.feedback.iter().enumerate() {
+                    z[i].push(f.l.dot(&x));
+                    zd[i].push(f.l.dot(&dx) * self.step);
+                    g_next[i] = Self::delayed(f, j + 1, &z[i], &zd[i]);
+                }
+                next.gemv(1.0, &self.phi, &x, 0.0);
+                next.axpy(uj, &self.input.0, 1.0);
+                next.axpy(uj1, &self.input.1, 1.0);
+                for ((f, g0), g1) in self.feedback.iter().zip(&g).zip(&g_next) {
+                    next.axpy(*g0, &f.g0, 1.0);
+                    next.axpy(*g1, &f.g1, 1.0);
+                }
+                std::mem::swap(&mut x, &mut next);
+                std::mem::swap(&mut g, &mut g_next);
+            }
+        }
+        out
+    }
+}
