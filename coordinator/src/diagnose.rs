@@ -4,6 +4,7 @@
 use crate::fit::{check_out, default_dataset, start_pool, write_out, Progress};
 use anyhow::{bail, Context};
 use biodyn::dataset;
+use biodyn::diagnose::plots::{self, PlotError};
 use biodyn::diagnose::{self, DiagnoseOptions};
 use biodyn::ipc::PoolExecutor;
 use biodyn::model::effects::Effect;
@@ -36,7 +37,11 @@ pub struct DiagnoseArgs {
     /// Write the JSON report here.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Overwrite `--out` if it exists.
+    /// Write SVG plots of the diagnosis into this directory (created if
+    /// missing): residual_map.svg, spectra.svg, timeseries.svg.
+    #[arg(long)]
+    pub plots: Option<PathBuf>,
+    /// Overwrite `--out` and the plot files if they exist.
     #[arg(long)]
     pub force: bool,
 }
@@ -44,6 +49,9 @@ pub struct DiagnoseArgs {
 /// `coordinator diagnose`.
 pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
     check_out(&args.out, args.force)?;
+    if let Some(dir) = &args.plots {
+        plots::check(dir, args.force).map_err(plot_error)?;
+    }
     let dir = args.dataset.clone().unwrap_or_else(default_dataset);
     let started = std::time::Instant::now();
     let ds =
@@ -96,5 +104,20 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
         write_out(out, &(json + "\n"), args.force)?;
         eprintln!("report written to {}", out.display());
     }
+    if let Some(dir) = &args.plots {
+        for p in plots::write(&report, dir, args.force).map_err(plot_error)? {
+            eprintln!("plot written to {}", p.display());
+        }
+    }
     Ok(ExitCode::SUCCESS)
+}
+
+/// A plot error, with the flag that overrides the no-overwrite rule.
+fn plot_error(e: PlotError) -> anyhow::Error {
+    match e {
+        PlotError::Exists(p) => {
+            anyhow::anyhow!("{} exists; pass --force to overwrite it", p.display())
+        }
+        e => e.into(),
+    }
 }

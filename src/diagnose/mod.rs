@@ -26,6 +26,7 @@
 pub mod analysis;
 pub mod candidates;
 pub mod design;
+pub mod plots;
 mod report;
 pub mod stats;
 
@@ -127,6 +128,8 @@ fn predict(
 /// Held-out predictions of every subject's test half and their gap.
 struct Scored {
     gap: Gap,
+    /// Predictions `[subject][k][sample]` (k: position in `scored`).
+    model: Vec<Vec<Vec<f64>>>,
 }
 
 fn score(
@@ -153,6 +156,7 @@ fn score(
     }
     Ok(Scored {
         gap: analysis::gap(d, scored, &measured, &model, &inputs)?,
+        model,
     })
 }
 
@@ -459,6 +463,7 @@ pub fn diagnose(
         polished[i] = r;
     }
     let mut out = Vec::new();
+    let mut predictions = BTreeMap::new();
     let mut k = 0;
     for (e, cspec, axes_of) in &cand {
         let mut best = Vec::new();
@@ -480,6 +485,7 @@ pub fn diagnose(
         let mut names = free.clone();
         names.extend(axes.iter().map(|a| a.name.to_string()));
         let sc = score(d, &view, &scored, cspec, &names, &best)?;
+        predictions.insert(e.name().to_string(), sc.model);
         let mut parameters = BTreeMap::new();
         for (i, n) in names.iter().enumerate() {
             let v: Vec<f64> = best.iter().map(|b| b[i]).collect();
@@ -501,6 +507,7 @@ pub fn diagnose(
         let v: Vec<f64> = base_opt.iter().map(|b| b[i]).collect();
         base_parameters.insert(n.clone(), uncertain(&v));
     }
+    let plot_data = plots::PlotData::new(d, &view, &scored, base_scored.model, predictions)?;
     Ok(report::assemble(
         d,
         &opts.model,
@@ -510,5 +517,6 @@ pub fn diagnose(
         amplitude,
         out,
         evaluations,
+        plot_data,
     ))
 }

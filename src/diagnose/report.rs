@@ -4,6 +4,7 @@
 use super::analysis::{AmplitudeDrift, BandCoherence, Cell, ChannelGap, Gap};
 use super::candidates;
 use super::design::Design;
+use super::plots::PlotData;
 use super::stats;
 use crate::model::effects::Effect;
 use serde::Serialize;
@@ -146,6 +147,9 @@ pub struct Diagnosis {
     pub candidates: Vec<Candidate>,
     /// Model evaluations spent on fits.
     pub evaluations: u64,
+    /// Held-out series and spectra for [`super::plots`] (not in the JSON).
+    #[serde(skip)]
+    pub plot_data: PlotData,
 }
 
 fn n_eff(d: &Design, channel: &str) -> f64 {
@@ -314,6 +318,7 @@ pub(super) fn assemble(
     amplitude: AmplitudeDrift,
     mut cands: Vec<Candidate>,
     evaluations: u64,
+    plot_data: PlotData,
 ) -> Diagnosis {
     cands.sort_by(|a, b| b.score.total_cmp(&a.score).then(a.effect.cmp(&b.effect)));
     for (i, c) in cands.iter_mut().enumerate() {
@@ -432,6 +437,7 @@ pub(super) fn assemble(
         amplitude,
         candidates: cands,
         evaluations,
+        plot_data,
     }
 }
 
