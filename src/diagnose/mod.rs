@@ -26,6 +26,7 @@
 pub mod analysis;
 pub mod candidates;
 pub mod design;
+pub mod plots;
 mod report;
 pub mod stats;
 
@@ -142,6 +143,8 @@ fn predict(
 /// Held-out predictions of every subject's test half and their gap.
 struct Scored {
     gap: Gap,
+    /// Predictions `[subject][k][sample]` (k: position in `scored`).
+    model: Vec<Vec<Vec<f64>>>,
 }
 
 fn score(
@@ -168,6 +171,7 @@ fn score(
     }
     Ok(Scored {
         gap: analysis::gap(d, scored, &measured, &model, &inputs)?,
+        model,
     })
 }
 
@@ -553,7 +557,7 @@ pub fn diagnose(
             let v: Vec<f64> = best.iter().map(|b| b[i]).collect();
             parameters.insert(n.clone(), uncertain(&v));
         }
-        Ok::<_, DiagnoseError>(report::candidate(
+        let c = report::candidate(
             e,
             names.len() - free.len(),
             parameters,
@@ -562,22 +566,27 @@ pub fn diagnose(
             d,
             &amplitude,
             &coherence,
-        ))
+        );
+        Ok::<_, DiagnoseError>((c, sc.model))
     };
     let mut out = Vec::new();
+    let mut predictions = BTreeMap::new();
     for (e, cspec, axes_of) in &cand {
         let mut names = free.clone();
         names.extend(axes_of[0].iter().map(|a| a.name.to_string()));
-        out.push(finish(*e, cspec, &names)?);
+        let (c, model) = finish(*e, cspec, &names)?;
+        predictions.insert(e.name().to_string(), model);
+        out.push(c);
     }
     let reference = reference
-        .map(|(e, rspec, names)| finish(e, &rspec, &names))
+        .map(|(e, rspec, names)| finish(e, &rspec, &names).map(|r| r.0))
         .transpose()?;
     let mut base_parameters = BTreeMap::new();
     for (i, n) in free.iter().enumerate() {
         let v: Vec<f64> = base_opt.iter().map(|b| b[i]).collect();
         base_parameters.insert(n.clone(), uncertain(&v));
     }
+    let plot_data = plots::PlotData::new(d, &view, &scored, base_scored.model, predictions)?;
     Ok(report::assemble(
         d,
         &opts.model,
@@ -588,5 +597,6 @@ pub fn diagnose(
         out,
         reference,
         evaluations,
+        plot_data,
     ))
 }

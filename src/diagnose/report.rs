@@ -4,6 +4,7 @@
 use super::analysis::{AmplitudeDrift, BandCoherence, Cell, ChannelGap, Gap};
 use super::candidates;
 use super::design::Design;
+use super::plots::PlotData;
 use super::stats;
 use crate::model::effects::Effect;
 use serde::Serialize;
@@ -150,6 +151,9 @@ pub struct Diagnosis {
     pub reference: Option<Candidate>,
     /// Model evaluations spent on fits.
     pub evaluations: u64,
+    /// Held-out series and spectra for [`super::plots`] (not in the JSON).
+    #[serde(skip)]
+    pub plot_data: PlotData,
 }
 
 fn n_eff(d: &Design, channel: &str) -> f64 {
@@ -319,6 +323,7 @@ pub(super) fn assemble(
     mut cands: Vec<Candidate>,
     reference: Option<Candidate>,
     evaluations: u64,
+    plot_data: PlotData,
 ) -> Diagnosis {
     cands.sort_by(|a, b| b.score.total_cmp(&a.score).then(a.effect.cmp(&b.effect)));
     for (i, c) in cands.iter_mut().enumerate() {
@@ -438,6 +443,7 @@ pub(super) fn assemble(
         candidates: cands,
         reference,
         evaluations,
+        plot_data,
     }
 }
 
