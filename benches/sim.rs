@@ -1,10 +1,11 @@
 //! Speed of plain simulation: 4000 samples of the bump study's 2-DOF model
-//! (exact FOH recurrence), of the 11-DOF model, and of a nonlinear
-//! augmentation through RK4.
+//! (exact FOH recurrence), of the 11-DOF model, of a nonlinear
+//! augmentation through RK4, and of the muscle reflex both through the
+//! delayed recurrence (what `simulate` runs) and through RK4.
 
 use biodyn::model::effects::{augment, Effect};
 use biodyn::model::library::{bump_2dof_for_mass, qassem_11dof};
-use biodyn::sim::{simulate, Discrete};
+use biodyn::sim::{nonlinear, simulate, Discrete, DEFAULT_OVERSAMPLE};
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use std::hint::black_box;
 
@@ -36,6 +37,16 @@ fn bench(c: &mut Criterion) {
     let hard = augment(&two, Effect::SeatNonlinearity).unwrap();
     g.bench_function("simulate_2dof_seat_nonlinearity_rk4x8_4000", |b| {
         b.iter(|| simulate(&hard, 1000.0, black_box(&u)).unwrap())
+    });
+    let reflex = augment(&two, Effect::MuscleReflex).unwrap();
+    g.bench_function("simulate_2dof_muscle_reflex_delayed_4000", |b| {
+        b.iter(|| simulate(&reflex, 1000.0, black_box(&u)).unwrap())
+    });
+    g.bench_function("simulate_2dof_muscle_reflex_rk4x8_4000", |b| {
+        let v = reflex.values();
+        b.iter(|| {
+            nonlinear::simulate(&reflex, &v, 1000.0, black_box(&u), DEFAULT_OVERSAMPLE).unwrap()
+        })
     });
     g.finish();
 }

@@ -1,7 +1,8 @@
 //! `coordinator diagnose` on generated campaigns with a withheld effect:
 //! the diagnosis never reads the key for its verdict (`--reference-key`
-//! only adds the truth's refit beside it; one case checks that the report
-//! is otherwise the same without the key), then the verdict is compared
+//! only adds the truth's refit beside it; one case of the confusion table
+//! checks that the report is otherwise the same without the key), then the
+//! verdict is compared
 //! with the key. The quick test covers every catalogue entry once (4 subjects);
 //! the ignored one (`cargo test --release --test diagnose_withheld -- --ignored`)
 //! builds the full confusion table (injected × diagnosed) over seeds and
@@ -90,6 +91,22 @@ fn diagnose(data: &Path, key: Option<&Path>, out: &Path) {
     assert!(d.status.success(), "{}", String::from_utf8_lossy(&d.stderr));
 }
 
+/// Diagnoses the generated set `tag` again without the key and checks the
+/// report is `with_key`'s but for the reference (and the evaluations it
+/// cost): the key never reaches the verdict.
+fn same_without_key(dir: &Path, tag: &str, with_key: &Value) {
+    let out = dir.join(format!("{tag}.nokey.json"));
+    diagnose(&dir.join(tag), None, &out);
+    let mut blind: Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    let mut seen = with_key.clone();
+    for v in [&mut blind, &mut seen] {
+        let o = v.as_object_mut().unwrap();
+        o.remove("reference");
+        o.remove("evaluations");
+    }
+    assert_eq!(blind, seen, "the key changed the diagnosis");
+}
+
 /// What the truth achieves: whether the key's effect, refitted from its
 /// true values (the report's `reference`), closes a significant part of
 /// the gap. `None` for `none`.
@@ -167,21 +184,6 @@ fn every_withheld_effect_is_named_and_none_is_none() {
         if let Err(why) = check(&injected, &r) {
             failures.push(format!("{effect}: {why}"));
         }
-        if effect == "head-rotation" {
-            // Without the key: the same report but for the reference (and
-            // the evaluations it cost).
-            let data = dir.path().join("head-rotation-1-");
-            let out = dir.path().join("head-rotation-nokey.json");
-            diagnose(&data, None, &out);
-            let mut blind: Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
-            let mut seen = r.clone();
-            for v in [&mut blind, &mut seen] {
-                let o = v.as_object_mut().unwrap();
-                o.remove("reference");
-                o.remove("evaluations");
-            }
-            assert_eq!(blind, seen, "the key changed the diagnosis");
-        }
     }
     assert!(failures.is_empty(), "{failures:#?}");
 }
@@ -235,6 +237,9 @@ fn confusion_table() {
                     detectable(&r).map_or("-".into(), |b| b.to_string()),
                 );
                 *table.entry((injected.clone(), verdict)).or_default() += 1;
+                if effect == "head-rotation" && seed == 1 && params.is_empty() {
+                    same_without_key(dir.path(), "head-rotation-1-", &r);
+                }
                 if let Err(why) = check(&injected, &r) {
                     failures.push(format!("{effect} {params:?} seed {seed}: {why}"));
                 }

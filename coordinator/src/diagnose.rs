@@ -123,7 +123,8 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
 }
 
 /// The reference of an answer key: its first effect and every subject's
-/// parameter values; `None` for a key without an effect (`none`).
+/// parameter values (the effect's shared values where a subject has none);
+/// `None` for a key without an effect (`none`).
 fn read_key(path: &Path) -> anyhow::Result<Option<Reference>> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("cannot read key {}", path.display()))?;
@@ -147,6 +148,16 @@ fn read_key(path: &Path) -> anyhow::Result<Option<Reference>> {
     if effect == Effect::None {
         return Ok(None);
     }
+    // Effect parameters the generator held fixed are in the effect's own
+    // `params`, not in every subject's.
+    let shared = first["params"]
+        .as_object()
+        .map(|o| {
+            o.iter()
+                .filter_map(|(n, v)| Some((n.clone(), v.as_f64()?)))
+                .collect::<BTreeMap<_, _>>()
+        })
+        .unwrap_or_default();
     let mut subjects = BTreeMap::new();
     for (i, sub) in key["subjects"]
         .as_array()
@@ -167,6 +178,10 @@ fn read_key(path: &Path) -> anyhow::Result<Option<Reference>> {
                     .ok_or_else(|| bad(&format!("a number for subject {id}'s `{n}`")))
             })
             .collect::<anyhow::Result<BTreeMap<_, _>>>()?;
+        let mut params = params;
+        for (n, v) in &shared {
+            params.entry(n.clone()).or_insert(*v);
+        }
         subjects.insert(id.to_string(), params);
     }
     Ok(Some(Reference { effect, subjects }))

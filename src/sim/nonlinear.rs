@@ -57,6 +57,8 @@ struct Equations {
     hist_x: Vec<f64>,
     hist_dx: Vec<f64>,
     h: f64,
+    /// Scratch for the forces of `rhs` (called four times per step).
+    scratch: std::cell::RefCell<Vec<f64>>,
 }
 
 impl Equations {
@@ -139,7 +141,7 @@ impl OdeSystem for Equations {
 
     fn rhs(&self, t: f64, x: &[f64], dx: &mut [f64]) {
         let n = self.n;
-        let mut f = vec![0.0; n];
+        let mut f = self.scratch.borrow_mut();
         self.forces(t, x, &mut f);
         let u = self.input(t);
         dx[..n].copy_from_slice(&x[n..]);
@@ -224,6 +226,7 @@ pub fn simulate(
         hist_x: Vec::new(),
         hist_dx: Vec::new(),
         h,
+        scratch: std::cell::RefCell::new(vec![0.0; n]),
     };
     let dim = 2 * n;
     let mut x = vec![0.0; dim];
