@@ -4,6 +4,7 @@
 use super::analysis::{AmplitudeDrift, BandCoherence, Cell, ChannelGap, Gap};
 use super::candidates;
 use super::design::Design;
+use super::plots::PlotData;
 use super::stats;
 use crate::model::effects::Effect;
 use serde::Serialize;
@@ -144,8 +145,15 @@ pub struct Diagnosis {
     pub amplitude: AmplitudeDrift,
     /// Candidates, best first.
     pub candidates: Vec<Candidate>,
+    /// Validation only (`--reference-key`): the key's effect refitted from
+    /// its true values; not part of the verdict.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference: Option<Candidate>,
     /// Model evaluations spent on fits.
     pub evaluations: u64,
+    /// Held-out series and spectra for [`super::plots`] (not in the JSON).
+    #[serde(skip)]
+    pub plot_data: PlotData,
 }
 
 fn n_eff(d: &Design, channel: &str) -> f64 {
@@ -313,7 +321,9 @@ pub(super) fn assemble(
     coherence: BTreeMap<String, Vec<BandCoherence>>,
     amplitude: AmplitudeDrift,
     mut cands: Vec<Candidate>,
+    reference: Option<Candidate>,
     evaluations: u64,
+    plot_data: PlotData,
 ) -> Diagnosis {
     cands.sort_by(|a, b| b.score.total_cmp(&a.score).then(a.effect.cmp(&b.effect)));
     for (i, c) in cands.iter_mut().enumerate() {
@@ -431,7 +441,9 @@ pub(super) fn assemble(
         coherence,
         amplitude,
         candidates: cands,
+        reference,
         evaluations,
+        plot_data,
     }
 }
 
@@ -493,7 +505,7 @@ impl Diagnosis {
             "  {:<3} {:<18} {:>2} {:>9} {:>7} {:>7}  per channel RMSD before -> after",
             "#", "effect", "k", "LR", "crit", "closed"
         );
-        for c in &self.candidates {
+        let row = |s: &mut String, rank: &str, c: &Candidate| {
             let ch = c
                 .channels
                 .iter()
@@ -503,7 +515,7 @@ impl Diagnosis {
             let _ = writeln!(
                 s,
                 "  {:<3} {:<18} {:>2} {:>9.1} {:>7.1} {:>6.0}%  {}{}",
-                c.rank,
+                rank,
                 c.effect,
                 c.extra_parameters,
                 c.lr_statistic,
@@ -515,6 +527,16 @@ impl Diagnosis {
             for f in &c.signature_flags {
                 let _ = writeln!(s, "      flag: {f}");
             }
+        };
+        for c in &self.candidates {
+            row(&mut s, &c.rank.to_string(), c);
+        }
+        if let Some(r) = &self.reference {
+            let _ = writeln!(
+                s,
+                "\nReference (the key's effect refitted from its true values; not in the verdict):"
+            );
+            row(&mut s, "ref", r);
         }
         s
     }

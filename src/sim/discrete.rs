@@ -40,28 +40,42 @@ fn foh(a: &DMatrix<f64>, b: &DVector<f64>, dt: f64) -> (DMatrix<f64>, DVector<f6
         4 => fixed!(4),
         6 => fixed!(6),
         8 => fixed!(8),
-        _ => foh_pade(a, b, dt),
+        _ => {
+            let (phi, mut g) = foh_pade(a, std::slice::from_ref(b), dt);
+            let (ga, gb) = g.remove(0);
+            (phi, ga, gb)
+        }
     }
 }
 
 /// The FOH terms read off nalgebra's Padé exponential of the block matrix
-/// (module docs): the general path, and the reference of [`foh_taylor`].
-fn foh_pade(
+/// (module docs), for several held inputs at once: `Φ` and `(Γa, Γb)` per
+/// column of `held`, from the exponential of
+/// `[[A·dt, B·dt, 0], [0, 0, I], [0, 0, 0]]`. The general path, the
+/// reference of [`foh_taylor`], and the discretisation of the delayed
+/// feedback's sub-steps (`super::delayed`).
+pub(super) fn foh_pade(
     a: &DMatrix<f64>,
-    b: &DVector<f64>,
+    held: &[DVector<f64>],
     dt: f64,
-) -> (DMatrix<f64>, DVector<f64>, DVector<f64>) {
-    let n = a.nrows();
-    let mut big = DMatrix::zeros(n + 2, n + 2);
+) -> (DMatrix<f64>, Vec<(DVector<f64>, DVector<f64>)>) {
+    let (n, m) = (a.nrows(), held.len());
+    let mut big = DMatrix::zeros(n + 2 * m, n + 2 * m);
     big.view_mut((0, 0), (n, n)).copy_from(&(a * dt));
-    big.view_mut((0, n), (n, 1)).copy_from(&(b * dt));
-    big[(n, n + 1)] = 1.0;
+    for (i, b) in held.iter().enumerate() {
+        big.view_mut((0, n + i), (n, 1)).copy_from(&(b * dt));
+        big[(n + i, n + m + i)] = 1.0;
+    }
     let e = big.exp();
-    (
-        e.view((0, 0), (n, n)).into_owned(),
-        e.view((0, n), (n, 1)).column(0).into_owned(),
-        e.view((0, n + 1), (n, 1)).column(0).into_owned(),
-    )
+    let g = (0..m)
+        .map(|i| {
+            (
+                e.view((0, n + i), (n, 1)).column(0).into_owned(),
+                e.view((0, n + m + i), (n, 1)).column(0).into_owned(),
+            )
+        })
+        .collect();
+    (e.view((0, 0), (n, n)).into_owned(), g)
 }
 
 /// The FOH terms of the small models (up to 4 DOF) on the stack.
@@ -346,7 +360,8 @@ mod tests {
                         continue;
                     };
                     let (p, ga, gb) = foh(&ss.a, &ss.b, 1.0 / fs);
-                    let (q, qa, qb) = foh_pade(&ss.a, &ss.b, 1.0 / fs);
+                    let (q, mut g) = foh_pade(&ss.a, std::slice::from_ref(&ss.b), 1.0 / fs);
+                    let (qa, qb) = g.remove(0);
                     for (x, y) in [
                         (p.as_slice(), q.as_slice()),
                         (ga.as_slice(), qa.as_slice()),
