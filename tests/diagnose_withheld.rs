@@ -35,7 +35,7 @@ fn cargo_run(package: &str, args: &[&str]) -> std::process::Output {
 /// Generates `bump40` with `effect` (and `params`), diagnoses it without
 /// the key, returns (the key's effect, the report).
 fn case(dir: &Path, effect: &str, params: &[&str], seed: u64, subjects: usize) -> (String, Value) {
-    let tag = format!("{effect}-{seed}-{}", params.join("_"));
+    let tag = format!("{effect}-{seed}-{subjects}-{}", params.join("_"));
     let data = dir.join(&tag);
     let key = dir.join(format!("{tag}.key.json"));
     let (seed, subjects) = (seed.to_string(), subjects.to_string());
@@ -118,9 +118,9 @@ fn detectable(r: &Value) -> Option<bool> {
 ///
 /// - `none` injected: the verdict is `none`.
 /// - The truth closes a significant part of the gap: the verdict names the
-///   injected effect, and the shrink reported for it is what the truth's
-///   refit achieves (within 0.2 of the gap: two polishes from different
-///   starts).
+///   injected effect, its coherence signature is not flagged as missing,
+///   and the shrink reported for it is what the truth's refit achieves
+///   (within 0.2 of the gap: two polishes from different starts).
 /// - The truth does not (too weak an effect for the trial scatter): no
 ///   effect can be named honestly, so the verdict must not name another
 ///   one; `none`, `unexplained` or the injected effect pass.
@@ -154,6 +154,17 @@ fn check(injected: &str, r: &Value) -> Result<(), String> {
         .as_array()
         .and_then(|a| a.iter().find(|c| c["effect"] == injected))
         .ok_or("the injected effect is not among the candidates")?;
+    // The injected effect's own signature must not be flagged as absent
+    // when the truth shows (the coherence of a linear effect's residual).
+    if detectable(r) == Some(true) {
+        let flags = c["signature_flags"].as_array().cloned().unwrap_or_default();
+        if let Some(f) = flags
+            .iter()
+            .find(|f| f.as_str().is_some_and(|f| f.contains("coherent")))
+        {
+            return Err(format!("{injected} flagged: {f}"));
+        }
+    }
     let closed = c["gap_closed_fraction"].as_f64().unwrap_or(f64::NAN);
     // NaN on both sides: no gap above the floor to close.
     if !((closed - truth).abs() <= 0.2 || (closed.is_nan() && truth.is_nan())) {
@@ -238,7 +249,7 @@ fn confusion_table() {
                 );
                 *table.entry((injected.clone(), verdict)).or_default() += 1;
                 if effect == "head-rotation" && seed == 1 && params.is_empty() {
-                    same_without_key(dir.path(), "head-rotation-1-", &r);
+                    same_without_key(dir.path(), "head-rotation-1-4-", &r);
                 }
                 if let Err(why) = check(&injected, &r) {
                     failures.push(format!("{effect} {params:?} seed {seed}: {why}"));

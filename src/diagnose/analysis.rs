@@ -71,12 +71,14 @@ pub struct BandCoherence {
     /// Band.
     pub band: String,
     /// Power-weighted mean magnitude-squared coherence of input and
-    /// residual within subjects (bias-corrected).
+    /// residual over whole records within subjects (bias-corrected).
     pub coherence: f64,
-    /// Share of the above-floor residual power that is coherent with the
-    /// input: near 1 for unmodelled linear dynamics, lower for nonlinear.
+    /// Share of the residual power that repeats from trial to trial (the
+    /// gap without the scatter) that is coherent with the input: near 1
+    /// for unmodelled linear dynamics, lower for nonlinear ones whose
+    /// residual changes with the trial's amplitude.
     pub coherent_fraction: f64,
-    /// Coherence significance level for one subject's segments (α = 0.01).
+    /// Coherence significance level for one subject's trials (α = 0.01).
     pub coherence_critical: f64,
 }
 
@@ -320,49 +322,52 @@ pub fn gap(
 
 /// Input–residual coherence per channel and band, within each subject
 /// (`inputs[s][i]`, `residuals[s][i][k]`: subject `s`, trial `i`, design
-/// channel `scored[k]`), then pooled as power. Within a subject the
-/// unmodelled dynamics are one system, so a linear gap is coherent; pooling
-/// the cross-spectra of different subjects would cancel their differing
-/// residual responses and read as incoherence. Each subject's coherence is
-/// corrected for the bias of averaging `n` segments (`(nγ² − 1)/(n − 1)`),
-/// and the per-trial scatter (no model can explain it) is taken from the
-/// floor.
+/// channel `scored[k]`), then pooled as power.
+///
+/// - One periodogram per trial over the whole record (rectangular
+///   window), the trials of a subject as the averages: the residual of a
+///   transient lives in the free decay long after the input that caused
+///   it, and Welch segments shorter than that memory would pair the decay
+///   with a quiet input and read it as incoherent.
+/// - Within a subject: the unmodelled dynamics are one system; pooling the
+///   cross-spectra of different subjects would cancel their differing
+///   residual responses.
+/// - Each subject's coherence is corrected for the bias of averaging `n`
+///   trials (`(nγ² − 1)/(n − 1)`), and its coherent power `γ²·S` (`S` the
+///   mean trial periodogram) is set against the power that repeats from
+///   trial to trial, `(n·P(r̄) − S)/(n − 1)` (`P(r̄)` the periodogram of the
+///   subject's mean residual): the unbiased `|E R|²`, the gap without the
+///   scatter, on the same grid.
 pub fn coherence(
     d: &Design,
     scored: &[usize],
     inputs: &[Vec<&[f64]>],
     residuals: &[Vec<Vec<Vec<f64>>>],
 ) -> Result<BTreeMap<String, Vec<BandCoherence>>, DiagnoseError> {
-    let mut w = Welch::new(d.fs_hz, &d.welch)?;
+    let len = d.time_s.len();
+    let mut w = Welch::periodogram(d.fs_hz, len)?;
     let nf = w.n_freqs();
+    let freq = w.freqs();
     let band_edges = bands(&d.freq_hz);
-    let subjects = inputs.len().max(1) as f64;
-    // Scatter of one trial: the test-half floor PSD times its trial count.
-    let trial_floor: Vec<Vec<f64>> = (0..scored.len())
-        .map(|c| {
-            let mut acc = vec![0.0; nf];
-            for s in &d.subjects {
-                let n = d.store.index().targets[s.test].trials as f64;
-                acc.iter_mut()
-                    .zip(&s.floor_psd[c])
-                    .for_each(|(a, v)| *a += v * n / d.subjects.len() as f64);
-            }
-            acc
-        })
-        .collect();
-    let per_trial = w.n_segments(d.time_s.len());
-    let fewest = inputs.iter().map(Vec::len).min().unwrap_or(0) * per_trial;
+    let fewest = inputs.iter().map(Vec::len).min().unwrap_or(0);
     // Coherence exceeded by chance with probability α over `fewest` averages.
     let critical = 1.0 - stats::ALPHA.powf(1.0 / (fewest.max(2) - 1) as f64);
     let mut out = BTreeMap::new();
     for (c, name) in scored.iter().map(|&c| &d.channels[c]).enumerate() {
-        // Mean residual PSD and coherent power over subjects, per bin.
-        let (mut power, mut coherent) = (vec![0.0; nf], vec![0.0; nf]);
+        // Per bin, summed over subjects: mean trial power, coherent power,
+        // repeating power.
+        let (mut total, mut coherent, mut repeating) =
+            (vec![0.0; nf], vec![0.0; nf], vec![0.0; nf]);
         let (mut pxx, mut pyy) = (vec![0.0; nf], vec![0.0; nf]);
         let mut pxy = vec![Complex::new(0.0, 0.0); nf];
         for (us, rs) in inputs.iter().zip(residuals) {
+            if us.len() < 2 {
+                continue;
+            }
+            let n = us.len() as f64;
             let (mut sxx, mut syy) = (vec![0.0; nf], vec![0.0; nf]);
             let mut sxy = vec![Complex::new(0.0, 0.0); nf];
+            let mut mean = vec![0.0; len];
             for (u, r) in us.iter().zip(rs) {
                 w.cross_into(u, &r[c], &mut pxx, &mut pyy, &mut pxy)?;
                 for k in 0..nf {
@@ -370,42 +375,33 @@ pub fn coherence(
                     syy[k] += pyy[k];
                     sxy[k] += pxy[k];
                 }
+                mean.iter_mut().zip(&r[c]).for_each(|(m, v)| *m += v / n);
             }
-            let trials = us.len().max(1) as f64;
-            let n = trials * per_trial as f64;
+            w.psd_into(&mean, &mut pyy)?;
             for k in 0..nf {
-                if sxx[k] <= 0.0 || syy[k] <= 0.0 {
-                    continue;
+                let s = syy[k] / n;
+                repeating[k] += ((n * pyy[k] - s) / (n - 1.0)).max(0.0);
+                total[k] += s;
+                if sxx[k] > 0.0 && syy[k] > 0.0 {
+                    let g = sxy[k].norm_sqr() / (sxx[k] * syy[k]);
+                    coherent[k] += ((n * g - 1.0) / (n - 1.0)).clamp(0.0, 1.0) * s;
                 }
-                let g = sxy[k].norm_sqr() / (sxx[k] * syy[k]);
-                let g = if n > 1.0 {
-                    ((n * g - 1.0) / (n - 1.0)).clamp(0.0, 1.0)
-                } else {
-                    g
-                };
-                let p = syy[k] / trials / subjects;
-                power[k] += p;
-                coherent[k] += g * p;
             }
         }
         let bandsc = band_edges
             .iter()
             .map(|&(lo, hi)| {
-                let (mut coh, mut wsum, mut above) = (0.0, 0.0, 0.0);
-                for k in 0..nf {
-                    let f = d.freq_hz[k];
-                    if f < lo || f >= hi || power[k] <= 0.0 {
-                        continue;
-                    }
+                let (mut coh, mut tot, mut rep) = (0.0, 0.0, 0.0);
+                for k in (0..nf).filter(|&k| freq[k] >= lo && freq[k] < hi) {
                     coh += coherent[k];
-                    wsum += power[k];
-                    above += (power[k] - trial_floor[c][k]).max(0.0);
+                    tot += total[k];
+                    rep += repeating[k];
                 }
                 BandCoherence {
                     band: band_name((lo, hi)),
-                    coherence: if wsum > 0.0 { coh / wsum } else { f64::NAN },
-                    coherent_fraction: if above > 0.0 {
-                        (coh / above).min(1.0)
+                    coherence: if tot > 0.0 { coh / tot } else { f64::NAN },
+                    coherent_fraction: if rep > 0.0 {
+                        (coh / rep).min(1.0)
                     } else {
                         f64::NAN
                     },

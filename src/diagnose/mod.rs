@@ -7,7 +7,7 @@
 //! muscles; the multibody study (seed 001) names the seat foam's
 //! nonlinearity. This module turns such suspicions into a test on the data:
 //!
-//! 1. [`design`]: a held-out split of each subject's trials (fit half, test
+//! 1. [`design()`]: a held-out split of each subject's trials (fit half, test
 //!    half), the noise floor (SE of the test-half average, per sample and
 //!    per frequency) and a split-half null distribution of the gap statistic.
 //! 2. The base model is fitted per subject on the fit half

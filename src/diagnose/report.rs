@@ -121,7 +121,7 @@ pub struct Tests {
 /// The whole diagnosis.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Diagnosis {
-    /// [`SCHEMA`].
+    /// Always `biodyn-diagnosis/1`.
     pub schema: &'static str,
     /// Dataset name.
     pub dataset: String,

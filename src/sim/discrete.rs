@@ -48,6 +48,9 @@ fn foh(a: &DMatrix<f64>, b: &DVector<f64>, dt: f64) -> (DMatrix<f64>, DVector<f6
     }
 }
 
+/// `(Γa, Γb)` of one held input.
+pub(super) type Held = (DVector<f64>, DVector<f64>);
+
 /// The FOH terms read off nalgebra's Padé exponential of the block matrix
 /// (module docs), for several held inputs at once: `Φ` and `(Γa, Γb)` per
 /// column of `held`, from the exponential of
@@ -58,7 +61,7 @@ pub(super) fn foh_pade(
     a: &DMatrix<f64>,
     held: &[DVector<f64>],
     dt: f64,
-) -> (DMatrix<f64>, Vec<(DVector<f64>, DVector<f64>)>) {
+) -> (DMatrix<f64>, Vec<Held>) {
     let (n, m) = (a.nrows(), held.len());
     let mut big = DMatrix::zeros(n + 2 * m, n + 2 * m);
     big.view_mut((0, 0), (n, n)).copy_from(&(a * dt));

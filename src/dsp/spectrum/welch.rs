@@ -134,6 +134,22 @@ impl Welch {
         })
     }
 
+    /// The periodogram of whole records of `len` samples: one segment with
+    /// a rectangular window. For transients that start and end near rest,
+    /// where a taper would weight the record's middle over its event.
+    pub fn periodogram(fs_hz: f64, len: usize) -> Result<Self, DspError> {
+        let mut w = Welch::new(
+            fs_hz,
+            &WelchOptions {
+                nperseg: len,
+                noverlap: Some(0),
+            },
+        )?;
+        w.window.iter_mut().for_each(|v| *v = 1.0);
+        w.scale = 1.0 / (fs_hz * len as f64);
+        Ok(w)
+    }
+
     /// Number of one-sided bins, `nperseg / 2 + 1`.
     pub fn n_freqs(&self) -> usize {
         self.nperseg / 2 + 1
@@ -320,6 +336,26 @@ mod tests {
         let df = p.freq_hz[1];
         let power: f64 = p.psd.iter().sum::<f64>() * df;
         assert!((power - 4.5).abs() < 1e-9, "power {power}");
+    }
+
+    #[test]
+    fn periodogram_obeys_parseval() {
+        // Rectangular window over the whole record: Σ P·df is the mean
+        // square of the (mean-removed) record exactly, for any content.
+        let (fs, n) = (1000.0, 3000);
+        let x: Vec<f64> = (0..n)
+            .map(|k| {
+                let t = k as f64 / fs;
+                (-(t - 0.7f64).powi(2) / 0.01).exp() * (40.0 * t).sin() + 0.1 * (3.0 * t).cos()
+            })
+            .collect();
+        let mean = x.iter().sum::<f64>() / n as f64;
+        let ms = x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n as f64;
+        let mut w = Welch::periodogram(fs, n).unwrap();
+        let mut p = vec![0.0; w.n_freqs()];
+        w.psd_into(&x, &mut p).unwrap();
+        let power = p.iter().sum::<f64>() * fs / n as f64;
+        assert!((power / ms - 1.0).abs() < 1e-12, "{power} vs {ms}");
     }
 
     #[test]
