@@ -204,10 +204,18 @@ pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, Generat
             age_years: subject.age_years,
             segments_kg: Some(segments.clone()),
         });
+        // The key holds the truth of every effect parameter, the fixed
+        // ones (a seat preload) as the model was built with them.
+        let mut truth = subject_params;
+        for name in effects.iter().flat_map(|e| e.param_names()) {
+            if let Some(v) = model.param(name) {
+                truth.entry(name.to_string()).or_insert(v);
+            }
+        }
         subject_keys.push(SubjectKey {
             id: subject.id.clone(),
             segments_kg: segments,
-            params: subject_params,
+            params: truth,
         });
     }
     let (exc_kind, exc_fields) = kind.excitation();
