@@ -1,12 +1,10 @@
 //! `coordinator diagnose` on generated campaigns with a withheld effect:
 //! the diagnosis never reads the key for its verdict (`--reference-key`
-//! only adds the truth's refit beside it; one case of the confusion table
-//! checks that the report is otherwise the same without the key), then the
-//! verdict is compared
-//! with the key. The quick test covers every catalogue entry once (4 subjects);
-//! the ignored one (`cargo test --release --test diagnose_withheld -- --ignored`)
-//! builds the full confusion table (injected × diagnosed) over seeds and
-//! strengths and prints it with the failing cases.
+//! only adds the truth's refit beside it; one case checks that the report
+//! is otherwise the same without the key), then the verdict is compared
+//! with the key. The test builds the confusion table (injected ×
+//! diagnosed) over seeds and strengths and prints it with the failing
+//! cases (`cargo test --release --test diagnose_withheld -- --nocapture`).
 
 use serde_json::Value;
 use std::path::Path;
@@ -175,30 +173,6 @@ fn check(injected: &str, r: &Value) -> Result<(), String> {
     Ok(())
 }
 
-/// One case per catalogue entry (seed 1, 4 subjects). Seat separation needs
-/// a preload below the body weight to lift off at all over this bump.
-#[test]
-fn every_withheld_effect_is_named_and_none_is_none() {
-    let dir = tempfile::tempdir().unwrap();
-    let mut failures = Vec::new();
-    let cases: [(&str, &[&str]); 6] = [
-        ("none", &[]),
-        ("trunk-flexibility", &[]),
-        ("seat-nonlinearity", &[]),
-        ("muscle-reflex", &[]),
-        ("head-rotation", &[]),
-        ("seat-separation", &["seat_preload_n=250"]),
-    ];
-    for (effect, params) in cases {
-        let (injected, r) = case(dir.path(), effect, params, 1, 4);
-        assert_eq!(injected, effect, "the key records the injected effect");
-        if let Err(why) = check(&injected, &r) {
-            failures.push(format!("{effect}: {why}"));
-        }
-    }
-    assert!(failures.is_empty(), "{failures:#?}");
-}
-
 /// Strength variants (effect parameters, subjects): the effect's defaults,
 /// and a weaker or stronger one. Muscle reflexes at the default strength
 /// are at the edge of what 4 subjects resolve, so they get a case with 8.
@@ -219,11 +193,9 @@ fn variants(effect: &str) -> Vec<(Vec<&'static str>, usize)> {
     v
 }
 
-/// The confusion table (injected × diagnosed) over seeds 1–2 and the
-/// strength variants, with each case's shrink against the truth's refit;
-/// `.ci/run` runs it as its own step.
+/// The confusion table (injected × diagnosed) over seeds 1–3 and the
+/// strength variants, with each case's shrink against the truth's refit.
 #[test]
-#[ignore = "the full confusion table: about 30 minutes on 2 cores"]
 fn confusion_table() {
     let dir = tempfile::tempdir().unwrap();
     let mut table = std::collections::BTreeMap::<(String, String), usize>::new();
@@ -231,8 +203,9 @@ fn confusion_table() {
     println!("case | verdict | closed | truth closed | truth significant");
     for effect in EFFECTS {
         for (params, subjects) in variants(effect) {
-            for seed in 1..=2 {
+            for seed in 1..=3 {
                 let (injected, r) = case(dir.path(), effect, &params, seed, subjects);
+                assert_eq!(injected, effect, "the key records the injected effect");
                 let verdict = r["verdict"].as_str().unwrap_or("?").to_string();
                 let closed = r["candidates"]
                     .as_array()

@@ -211,6 +211,12 @@ fn polish_job(
     }
 }
 
+/// Polishes per subject of a candidate simulated by a recurrence: from the
+/// best grid points, since the fit is multimodal (the reflex delay, the
+/// spine mode against the base modes) and these polishes are cheap; RK4
+/// candidates polish the best point only.
+const POLISH_STARTS: usize = 8;
+
 /// Runs the diagnosis of design `d` with `opts`, every fit through `exec`.
 pub fn diagnose(
     d: &mut Design,
@@ -383,10 +389,12 @@ pub fn diagnose(
     // …then a polish of base and extra parameters together from the best.
     progress("candidates: polish");
     let mut jobs = Vec::new();
+    // Polishes per group (one candidate's starts for one subject), in order.
+    let mut groups = Vec::new();
     let mut k = 0;
     for (_, cspec, axes_of) in &cand {
         for (s, axes) in d.subjects.iter().zip(axes_of) {
-            let mut best: Option<(f64, Vec<f64>)> = None;
+            let mut ranked: Vec<(f64, Vec<f64>)> = Vec::new();
             for j in [k, k + 1] {
                 let (JobResult::Grid(scores), Job::Grid { points, .. }) = (&grid[j], &grid_jobs[j])
                 else {
@@ -394,17 +402,16 @@ pub fn diagnose(
                 };
                 evaluations += scores.len() as u64;
                 for (sc, p) in scores.iter().zip(points) {
-                    // Ties keep the earlier point: the order is the plan's.
-                    if best.as_ref().is_none_or(|b| sc.objective > b.0) {
-                        let mut start = starts[j].clone();
-                        start.extend(p.iter().copied());
-                        best = Some((sc.objective, start));
-                    }
+                    let mut start = starts[j].clone();
+                    start.extend(p.iter().copied());
+                    ranked.push((sc.objective, start));
                 }
             }
-            let start = best
-                .map(|b| b.1)
-                .ok_or_else(|| FitError::Executor("candidate grid: no point".into()))?;
+            // Best first; the sort is stable, so ties keep the plan's order.
+            ranked.sort_by(|a, b| b.0.total_cmp(&a.0));
+            if ranked.is_empty() {
+                return Err(FitError::Executor("candidate grid: no point".into()).into());
+            }
             let lo_hi = |f: fn(f64, f64) -> f64, scale: f64| -> Vec<f64> {
                 starts[k]
                     .iter()
@@ -418,20 +425,24 @@ pub fn diagnose(
             hi.extend(axes.iter().map(|a| a.upper));
             let mut names = free.clone();
             names.extend(axes.iter().map(|a| a.name.to_string()));
-            let iters = if cspec.build(&view, s.fit)?.has_linear_links() {
-                opts.linear_polish_iters
+            let fast = cspec.build(&view, s.fit)?.has_linear_links();
+            let (iters, n_starts) = if fast {
+                (opts.linear_polish_iters, POLISH_STARTS)
             } else {
-                opts.nonlinear_polish_iters
+                (opts.nonlinear_polish_iters, 1)
             };
-            jobs.push(polish_job(
-                cspec.clone(),
-                s.fit,
-                names,
-                start,
-                (lo, hi),
-                iters,
-                &objective,
-            ));
+            groups.push(n_starts.min(ranked.len()));
+            for (_, start) in ranked.into_iter().take(n_starts) {
+                jobs.push(polish_job(
+                    cspec.clone(),
+                    s.fit,
+                    names.clone(),
+                    start,
+                    (lo.clone(), hi.clone()),
+                    iters,
+                    &objective,
+                ));
+            }
             k += 2;
         }
     }
@@ -479,6 +490,7 @@ pub fn diagnose(
                 } else {
                     opts.nonlinear_polish_iters
                 };
+                groups.push(1);
                 jobs.push(polish_job(
                     rspec.clone(),
                     s.fit,
@@ -492,14 +504,39 @@ pub fn diagnose(
             Some((r.effect, rspec, names))
         }
     };
-    let mut polished = exec.run(&jobs)?;
+    // Per group the best polish by the fit half's objective (ties: the
+    // earlier start) goes on.
+    let mut kept = Vec::new();
+    let mut polished = Vec::new();
+    let results = exec.run(&jobs)?;
+    let mut first = jobs.into_iter().zip(results);
+    for &n in &groups {
+        let mut pick: Option<(f64, Job, JobResult)> = None;
+        for _ in 0..n {
+            let Some((job, res @ JobResult::Polish { .. })) = first.next() else {
+                return Err(FitError::Executor("candidate polish: wrong result".into()).into());
+            };
+            evaluations += res.evaluations();
+            let score = match &res {
+                JobResult::Polish { score, .. } => score.objective,
+                _ => f64::NEG_INFINITY,
+            };
+            if pick.as_ref().is_none_or(|p| score > p.0) {
+                pick = Some((score, job, res));
+            }
+        }
+        let (_, job, res) =
+            pick.ok_or_else(|| FitError::Executor("candidate polish: no start".into()))?;
+        kept.push(job);
+        polished.push(res);
+    }
     // Nelder–Mead stalls in long valleys (base and extra parameters trade
     // off); one restart from its own optimum costs little for the
     // candidates simulated by a recurrence (linear springs, delayed
     // feedback included) and moves them on. RK4 ones keep one pass.
     let mut again = Vec::new();
     let mut which = Vec::new();
-    for (i, (job, res)) in jobs.iter().zip(&polished).enumerate() {
+    for (i, (job, res)) in kept.iter().zip(&polished).enumerate() {
         if let (
             Job::Polish {
                 model,
@@ -510,15 +547,10 @@ pub fn diagnose(
                 max_iters,
                 ..
             },
-            JobResult::Polish {
-                best,
-                evaluations: n,
-                ..
-            },
+            JobResult::Polish { best, .. },
         ) = (job, res)
         {
             if model.build(&view, *target)?.has_linear_links() {
-                evaluations += n;
                 again.push(polish_job(
                     model.clone(),
                     *target,
@@ -533,6 +565,7 @@ pub fn diagnose(
         }
     }
     for (i, r) in which.into_iter().zip(exec.run(&again)?) {
+        evaluations += r.evaluations();
         polished[i] = r;
     }
     let mut results = polished.into_iter();
@@ -540,14 +573,7 @@ pub fn diagnose(
         let mut best = Vec::new();
         for _ in &d.subjects {
             match results.next() {
-                Some(JobResult::Polish {
-                    best: b,
-                    evaluations: n,
-                    ..
-                }) => {
-                    evaluations += n;
-                    best.push(b);
-                }
+                Some(JobResult::Polish { best: b, .. }) => best.push(b),
                 _ => return Err(FitError::Executor("candidate polish: wrong result".into()).into()),
             }
         }
