@@ -173,14 +173,33 @@ impl Delayed {
         let (dim, r, nf) = (self.dim, self.sub, self.feedback.len());
         let frac = 1.0 / r as f64;
         let steps = input.len() * r;
+        // Flat row-major copies for the loop, and ż = l·ẋ folded into
+        // row vectors: ż = (Aᵀl)·x + (l·b) u + Σ (l·e_f') g_f'.
+        let phi: Vec<f64> = (0..dim * dim)
+            .map(|i| self.phi[(i / dim, i % dim)])
+            .collect();
+        let cy: Vec<f64> = (0..self.cy.nrows() * dim)
+            .map(|i| self.cy[(i / dim, i % dim)])
+            .collect();
+        let la: Vec<Vec<f64>> = self
+            .feedback
+            .iter()
+            .map(|f| (self.a.transpose() * &f.l).iter().copied().collect())
+            .collect();
+        let lb: Vec<f64> = self.feedback.iter().map(|f| f.l.dot(&self.b)).collect();
+        let le: Vec<Vec<f64>> = self
+            .feedback
+            .iter()
+            .map(|f| self.feedback.iter().map(|o| f.l.dot(&o.e)).collect())
+            .collect();
         let mut z: Vec<Vec<f64>> = (0..nf).map(|_| Vec::with_capacity(steps + 1)).collect();
         let mut zd = z.clone();
         let mut out = vec![vec![0.0; input.len()]; self.cy.nrows()];
-        let mut x = DVector::zeros(dim);
-        let mut next = DVector::zeros(dim);
-        let mut dx = DVector::zeros(dim);
+        let mut x = vec![0.0; dim];
+        let mut next = vec![0.0; dim];
         let mut g = vec![0.0; nf];
         let mut g_next = vec![0.0; nf];
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| p * q).sum::<f64>();
         for (k, &u0) in input.iter().enumerate() {
             let u1 = input.get(k + 1).copied().unwrap_or(u0);
             for s in 0..r {
@@ -189,7 +208,7 @@ impl Delayed {
                 let uj1 = u0 + (u1 - u0) * ((s + 1) as f64 * frac);
                 if s == 0 {
                     for (site, o) in out.iter_mut().enumerate() {
-                        o[k] = (0..dim).map(|c| self.cy[(site, c)] * x[c]).sum::<f64>()
+                        o[k] = dot(&cy[site * dim..(site + 1) * dim], &x)
                             + self
                                 .feedback
                                 .iter()
@@ -198,23 +217,21 @@ impl Delayed {
                                 .sum::<f64>();
                     }
                 }
-                // ẋ at this sub-step, for the Hermite history of z.
-                dx.gemv(1.0, &self.a, &x, 0.0);
-                dx.axpy(uj, &self.b, 1.0);
-                for (f, gf) in self.feedback.iter().zip(&g) {
-                    dx.axpy(*gf, &f.e, 1.0);
-                }
                 for (i, f) in self.feedback.iter().enumerate() {
-                    z[i].push(f.l.dot(&x));
-                    zd[i].push(f.l.dot(&dx) * self.step);
+                    z[i].push(dot(f.l.as_slice(), &x));
+                    let rate = dot(&la[i], &x) + lb[i] * uj + dot(&le[i], &g);
+                    zd[i].push(rate * self.step);
                     g_next[i] = Self::delayed(f, j + 1, &z[i], &zd[i]);
                 }
-                next.gemv(1.0, &self.phi, &x, 0.0);
-                next.axpy(uj, &self.input.0, 1.0);
-                next.axpy(uj1, &self.input.1, 1.0);
+                for (row, nx) in next.iter_mut().enumerate() {
+                    *nx = dot(&phi[row * dim..(row + 1) * dim], &x)
+                        + self.input.0[row] * uj
+                        + self.input.1[row] * uj1;
+                }
                 for ((f, g0), g1) in self.feedback.iter().zip(&g).zip(&g_next) {
-                    next.axpy(*g0, &f.g0, 1.0);
-                    next.axpy(*g1, &f.g1, 1.0);
+                    for (row, nx) in next.iter_mut().enumerate() {
+                        *nx += f.g0[row] * g0 + f.g1[row] * g1;
+                    }
                 }
                 std::mem::swap(&mut x, &mut next);
                 std::mem::swap(&mut g, &mut g_next);
