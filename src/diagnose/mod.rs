@@ -16,8 +16,9 @@
 //!    channel × band, coherence with the input, parameter drift with
 //!    excitation strength (per-trial refits against peak seat acceleration).
 //! 3. Every candidate effect is fitted the same way (a coarse grid over its
-//!    extra parameters from the base optimum, then a Nelder–Mead polish of
-//!    all parameters, all as worker jobs) and scored on the test halves.
+//!    extra parameters from the base optimum and from the published base
+//!    values, then Nelder–Mead polishes of all parameters from the best
+//!    grid points, all as worker jobs) and scored on the test halves.
 //!    Rank: a held-out likelihood-ratio statistic with a BIC-like penalty.
 //!
 //! Every decision rests on the data's own floor and held-out scores; the
