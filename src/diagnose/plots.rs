@@ -552,7 +552,7 @@ fn spectra(diag: &Diagnosis, shown: Option<&(&str, String)>, root: &Area) -> Dra
                 steps(&|b| per_band[b].coherence),
             ),
             (
-                "coherent share of the above-floor power",
+                "coherent share of the trial-to-trial repeating power",
                 CAND,
                 steps(&|b| per_band[b].coherent_fraction),
             ),

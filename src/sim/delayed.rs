@@ -28,30 +28,32 @@ const MIN_SUBSTEPS: usize = 2;
 /// (other than zero, which is folded into A exactly) is left to RK4.
 const MAX_SUBSTEPS: usize = 64;
 
-/// A linear model with delayed feedback, discretised for one sample period.
+/// A linear model with delayed feedback, discretised for one sample
+/// period; matrices flat and row-major for the loop.
 struct Delayed {
-    /// Sub-steps per sample and their length h, s.
+    /// Sub-steps per sample.
     sub: usize,
-    step: f64,
     /// States (2n).
     dim: usize,
-    /// Continuous A, B (for the derivative of z at the sub-steps).
-    a: DMatrix<f64>,
-    b: DVector<f64>,
     /// Sub-step propagator and the held-input vectors of u and every g_f.
-    phi: DMatrix<f64>,
+    phi: Vec<f64>,
     input: (DVector<f64>, DVector<f64>),
     feedback: Vec<Feedback>,
-    /// Site accelerations: `cy x + Σ_f d_f g_f`.
-    cy: DMatrix<f64>,
+    /// Site accelerations: `cy x + Σ_f d_f g_f` (sites × dim).
+    cy: Vec<f64>,
+    sites: usize,
 }
 
 /// One delayed feedback force.
 struct Feedback {
     /// `g = l · x(t − τ)`.
     l: DVector<f64>,
-    /// Its effect on ẋ and on the site accelerations.
-    e: DVector<f64>,
+    /// `h·ż = rate · x + rate_u · u + Σ_f' rate_g[f'] g_f'` (`ż = l·ẋ`, so
+    /// `rate = h Aᵀl`, `rate_u = h l·b`, `rate_g[f'] = h l·e_f'`).
+    rate: Vec<f64>,
+    rate_u: f64,
+    rate_g: Vec<f64>,
+    /// Its effect on the site accelerations.
     d: DVector<f64>,
     /// Held-input vectors of g at the sub-step start and end.
     g0: DVector<f64>,
@@ -124,27 +126,33 @@ impl Delayed {
         let (ga, gb) = gs.remove(0);
         let input = (&ga - &gb, gb);
         let feedback = delayed
-            .into_iter()
+            .iter()
             .zip(gs)
-            .map(|((l, e, d, tau), (ga, gb))| Feedback {
-                l,
-                e,
-                d,
+            .map(|((l, _, d, tau), (ga, gb))| Feedback {
+                rate: (a.transpose() * l * h).iter().copied().collect(),
+                rate_u: h * l.dot(&ss.b),
+                rate_g: delayed.iter().map(|o| h * l.dot(&o.1)).collect(),
+                l: l.clone(),
+                d: d.clone(),
                 g0: &ga - &gb,
                 g1: gb,
                 delay_steps: tau / h,
             })
             .collect();
+        let dim = 2 * n;
+        let flat = |m: &DMatrix<f64>| {
+            (0..m.nrows() * dim)
+                .map(|i| m[(i / dim, i % dim)])
+                .collect()
+        };
         Ok(Some(Delayed {
             sub,
-            step: h,
-            dim: 2 * n,
-            a,
-            b: ss.b,
-            phi,
+            dim,
+            phi: flat(&phi),
             input,
             feedback,
-            cy,
+            cy: flat(&cy),
+            sites: cy.nrows(),
         }))
     }
 
@@ -173,28 +181,10 @@ impl Delayed {
         let (dim, r, nf) = (self.dim, self.sub, self.feedback.len());
         let frac = 1.0 / r as f64;
         let steps = input.len() * r;
-        // Flat row-major copies for the loop, and ż = l·ẋ folded into
-        // row vectors: ż = (Aᵀl)·x + (l·b) u + Σ (l·e_f') g_f'.
-        let phi: Vec<f64> = (0..dim * dim)
-            .map(|i| self.phi[(i / dim, i % dim)])
-            .collect();
-        let cy: Vec<f64> = (0..self.cy.nrows() * dim)
-            .map(|i| self.cy[(i / dim, i % dim)])
-            .collect();
-        let la: Vec<Vec<f64>> = self
-            .feedback
-            .iter()
-            .map(|f| (self.a.transpose() * &f.l).iter().copied().collect())
-            .collect();
-        let lb: Vec<f64> = self.feedback.iter().map(|f| f.l.dot(&self.b)).collect();
-        let le: Vec<Vec<f64>> = self
-            .feedback
-            .iter()
-            .map(|f| self.feedback.iter().map(|o| f.l.dot(&o.e)).collect())
-            .collect();
         let mut z: Vec<Vec<f64>> = (0..nf).map(|_| Vec::with_capacity(steps + 1)).collect();
         let mut zd = z.clone();
-        let mut out = vec![vec![0.0; input.len()]; self.cy.nrows()];
+        let (phi, cy) = (&self.phi, &self.cy);
+        let mut out = vec![vec![0.0; input.len()]; self.sites];
         let mut x = vec![0.0; dim];
         let mut next = vec![0.0; dim];
         let mut g = vec![0.0; nf];
@@ -219,8 +209,7 @@ impl Delayed {
                 }
                 for (i, f) in self.feedback.iter().enumerate() {
                     z[i].push(dot(f.l.as_slice(), &x));
-                    let rate = dot(&la[i], &x) + lb[i] * uj + dot(&le[i], &g);
-                    zd[i].push(rate * self.step);
+                    zd[i].push(dot(&f.rate, &x) + f.rate_u * uj + dot(&f.rate_g, &g));
                     g_next[i] = Self::delayed(f, j + 1, &z[i], &zd[i]);
                 }
                 for (row, nx) in next.iter_mut().enumerate() {

@@ -102,6 +102,15 @@ pub struct Welch {
 impl Welch {
     /// Plans an estimator for sample rate `fs_hz` and segmenting `opts`.
     pub fn new(fs_hz: f64, opts: &WelchOptions) -> Result<Self, DspError> {
+        Self::with_window(fs_hz, opts, hann_periodic)
+    }
+
+    /// [`Welch::new`] with the segment window made by `window(nperseg)`.
+    fn with_window(
+        fs_hz: f64,
+        opts: &WelchOptions,
+        window: fn(usize) -> Vec<f64>,
+    ) -> Result<Self, DspError> {
         if !(fs_hz.is_finite() && fs_hz > 0.0) {
             return Err(DspError::BadSampleRate(fs_hz));
         }
@@ -117,7 +126,7 @@ impl Welch {
                 "noverlap ({noverlap}) must be < nperseg ({nperseg})"
             )));
         }
-        let window = hann_periodic(nperseg);
+        let window = window(nperseg);
         let scale = 1.0 / (fs_hz * window.iter().map(|w| w * w).sum::<f64>());
         let fft = RealFftPlanner::<f64>::new().plan_fft_forward(nperseg);
         Ok(Welch {
@@ -138,16 +147,14 @@ impl Welch {
     /// a rectangular window. For transients that start and end near rest,
     /// where a taper would weight the record's middle over its event.
     pub fn periodogram(fs_hz: f64, len: usize) -> Result<Self, DspError> {
-        let mut w = Welch::new(
+        Welch::with_window(
             fs_hz,
             &WelchOptions {
                 nperseg: len,
                 noverlap: Some(0),
             },
-        )?;
-        w.window.iter_mut().for_each(|v| *v = 1.0);
-        w.scale = 1.0 / (fs_hz * len as f64);
-        Ok(w)
+            |n| vec![1.0; n],
+        )
     }
 
     /// Number of one-sided bins, `nperseg / 2 + 1`.
