@@ -6,11 +6,11 @@
 mod ipc_support;
 
 use biodyn::fit::{
-    fit_targets, handle, FitOptions, FitPlan, LocalExecutor, ModelSpec, Objective, TargetStore,
+    fit_targets, handle, FitOptions, FitPlan, LocalBackend, ModelSpec, Objective, TargetStore,
     TargetView,
 };
 use biodyn::ipc::ports::{StorePublisher, StoreSubscriber};
-use biodyn::ipc::{Pool, PoolExecutor, RunSpec};
+use biodyn::ipc::{Pool, PoolBackend, RunSpec};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use std::hint::black_box;
 
@@ -105,17 +105,12 @@ fn population_fit(c: &mut Criterion) {
     group.sample_size(10);
     group.bench_function(BenchmarkId::new("in_process", "rayon"), |b| {
         b.iter(|| {
-            fit_targets(
-                &plan,
-                &mut LocalExecutor { view: store.view() },
-                &mut |_| {},
-            )
-            .expect("fit")
+            fit_targets(&plan, &mut LocalBackend { view: store.view() }, &mut |_| {}).expect("fit")
         })
     });
     for workers in [1, 2] {
         let mut pool = Pool::start(ipc_support::options(workers), store.to_parts()).expect("pool");
-        let mut exec = PoolExecutor {
+        let mut exec = PoolBackend {
             pool: &mut pool,
             progress: &|_, _| {},
         };

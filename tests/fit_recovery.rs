@@ -2,7 +2,7 @@
 //! back with the grid + polish search, compare with the truth.
 
 use biodyn::fit::{
-    fit_targets, FitOptions, FitPlan, LocalExecutor, ModelSpec, Objective, TargetKind, TargetMeta,
+    fit_targets, FitOptions, FitPlan, LocalBackend, ModelSpec, Objective, TargetKind, TargetMeta,
     TargetSeries, TargetStore,
 };
 use biodyn::model::anthropometry::winter_segments;
@@ -88,7 +88,7 @@ fn grid_and_polish_recover_known_parameters() {
         objective: Objective::pcc(&["trunk", "head"]),
         options: FitOptions::default(),
     };
-    let mut exec = LocalExecutor { view: store.view() };
+    let mut exec = LocalBackend { view: store.view() };
     let mut stages = Vec::new();
     let fits = fit_targets(&plan, &mut exec, &mut |p| stages.push(p.stage.clone())).unwrap();
     assert_eq!(stages.len(), 4);

@@ -13,8 +13,8 @@ use crate::fit::{check_out, load_targets, start_pool, write_out, Progress};
 use anyhow::{bail, Context};
 use biodyn::armax::search::{common_start, grid, rank, Criterion, Ranked};
 use biodyn::armax::{ArmaxFit, ArmaxOptions, BodeData, BodePeak, Orders, Termination};
-use biodyn::fit::{Executor, Job, JobResult, ModelSpec, TargetKind, TargetStore};
-use biodyn::ipc::PoolExecutor;
+use biodyn::fit::{Backend, Job, JobResult, ModelSpec, TargetKind, TargetStore};
+use biodyn::ipc::PoolBackend;
 use clap::Args;
 use serde::Serialize;
 use std::ops::RangeInclusive;
@@ -617,7 +617,7 @@ pub fn run(args: &ArmaxArgs) -> anyhow::Result<ExitCode> {
 
     let mut pool = start_pool(&store, args.workers)?;
     let progress = Progress::new();
-    let results = PoolExecutor {
+    let results = PoolBackend {
         pool: &mut pool,
         progress: &|done, total| progress.items(done, total),
     }

@@ -6,7 +6,7 @@ use anyhow::{bail, Context};
 use biodyn::dataset;
 use biodyn::diagnose::plots::{self, PlotError};
 use biodyn::diagnose::{self, DiagnoseOptions, Reference};
-use biodyn::ipc::PoolExecutor;
+use biodyn::ipc::PoolBackend;
 use biodyn::model::effects::Effect;
 use biodyn::preprocess::{preprocess, PreprocessOptions};
 use clap::Args;
@@ -96,7 +96,7 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
     let mut pool = start_pool(&design.store, args.workers)?;
     let progress = Progress::new();
     let report = {
-        let mut exec = PoolExecutor {
+        let mut exec = PoolBackend {
             pool: &mut pool,
             progress: &|done, total| progress.items(done, total),
         };

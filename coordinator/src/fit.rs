@@ -7,7 +7,7 @@ use biodyn::fit::report::{self, FitReport};
 use biodyn::fit::{
     fit_targets, Criterion, FitOptions, FitPlan, ModelSpec, Objective, TargetKind, TargetStore,
 };
-use biodyn::ipc::{Pool, PoolExecutor, PoolOptions};
+use biodyn::ipc::{Pool, PoolBackend, PoolOptions};
 use clap::Args;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -268,7 +268,7 @@ pub fn fit_with_pool(
     pool: &mut Pool,
     progress: &Progress,
 ) -> anyhow::Result<FitReport> {
-    let mut exec = PoolExecutor {
+    let mut exec = PoolBackend {
         pool,
         progress: &|done, total| progress.items(done, total),
     };

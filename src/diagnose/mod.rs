@@ -11,7 +11,7 @@
 //!    half), the noise floor (SE of the test-half average, per sample and
 //!    per frequency) and a split-half null distribution of the gap statistic.
 //! 2. The base model is fitted per subject on the fit half
-//!    ([`crate::fit::fit_targets`] through any [`Executor`]); its held-out
+//!    ([`crate::fit::fit_targets`] through any [`Backend`]); its held-out
 //!    residual is located ([`analysis`]): per channel, channel × window,
 //!    channel × band, coherence with the input, parameter drift with
 //!    excitation strength (per-trial refits against peak seat acceleration).
@@ -35,7 +35,7 @@ pub use design::{design, Design, SubjectSplit};
 pub use report::{Candidate, ChannelShrink, Diagnosis, Holdout, Remaining, Tests, Uncertain};
 
 use crate::fit::{
-    fit_targets, Criterion, Executor, FitError, FitOptions, FitPlan, Job, JobResult, ModelSpec,
+    fit_targets, Backend, Criterion, FitError, FitOptions, FitPlan, Job, JobResult, ModelSpec,
     Objective, TargetView,
 };
 use crate::model::effects::Effect;
@@ -221,7 +221,7 @@ const POLISH_STARTS: usize = 8;
 /// Runs the diagnosis of design `d` with `opts`, every fit through `exec`.
 pub fn diagnose(
     d: &mut Design,
-    exec: &mut dyn Executor,
+    exec: &mut dyn Backend,
     opts: &DiagnoseOptions,
     progress: &mut dyn FnMut(&str),
 ) -> Result<Diagnosis, DiagnoseError> {

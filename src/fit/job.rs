@@ -9,7 +9,7 @@
 //! (serde_json with exact float round trip), so a worker needs nothing
 //! but the job and the targets.
 
-use super::objective::{Objective, Scorer};
+use super::objective::{Objective, PointScore, Scorer};
 use super::{FitError, TargetView};
 use crate::armax::{self, ArmaxData, ArmaxError, ArmaxFit, ArmaxOptions, Orders};
 use crate::dataset::Subject;
@@ -116,17 +116,6 @@ pub enum Job {
         /// common first predicted sample, so all candidates share samples.
         options: ArmaxOptions,
     },
-}
-
-/// The scores of one parameter point.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct PointScore {
-    /// The objective (larger is better).
-    pub objective: f64,
-    /// PCC per scored channel.
-    pub pcc: Vec<f64>,
-    /// Normalised RMSD per scored channel.
-    pub rmsd: Vec<f64>,
 }
 
 /// The result of a [`Job`].
@@ -269,7 +258,13 @@ pub fn evaluate(job: &Job, view: &TargetView) -> Result<JobResult, FitError> {
         } => {
             let m = model.build(view, *target)?;
             let scorer = Scorer::new(&m, view, *target, free, objective)?;
-            super::polish::polish(&scorer, start, lower, upper, *max_iters)
+            let p = super::polish::polish(&scorer, start, lower, upper, *max_iters)?;
+            Ok(JobResult::Polish {
+                best: p.best,
+                score: p.score,
+                evaluations: p.evaluations,
+                termination: p.termination,
+            })
         }
         Job::Armax {
             output,

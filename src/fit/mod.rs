@@ -3,22 +3,24 @@
 //! progressively around the best points, then a Nelder–Mead polish, per
 //! subject average and for the population average.
 //!
-//! The science is transport-agnostic: the [`campaign`] driver plans
-//! [`Job`]s and hands them to an [`Executor`] — in-process
-//! ([`LocalExecutor`]) or the worker processes of the service.
+//! The science is transport-agnostic: the [`search`] driver (grid and
+//! polish) plans [`Job`]s and hands them to a batch [`Backend`] — in-process
+//! ([`LocalBackend`]) or the worker processes of the service.
+//!
+//! Files in dependency order (no file imports a later one): `targets` →
+//! `objective` → `polish` → `job` → `search` → `report`.
 
-pub mod campaign;
 mod job;
 pub mod objective;
 mod polish;
 pub mod report;
+pub mod search;
 mod targets;
 
-pub use campaign::{
-    fit_targets, Executor, FitOptions, FitPlan, LocalExecutor, Progress, TargetFit,
-};
-pub use job::{armax_trials, evaluate, handle, Job, JobResult, ModelSpec, PointScore};
-pub use objective::{Criterion, Objective};
+pub use job::{armax_trials, evaluate, handle, Job, JobResult, ModelSpec};
+pub use objective::{Criterion, Objective, PointScore};
+pub use polish::Polished;
+pub use search::{fit_targets, Backend, FitOptions, FitPlan, LocalBackend, Progress, TargetFit};
 pub use targets::{TargetIndex, TargetKind, TargetMeta, TargetSeries, TargetStore, TargetView};
 
 use thiserror::Error;

@@ -2,7 +2,6 @@
 //! measured accelerations (seed 000), weighted over channels, or one minus
 //! the normalised RMSD of seed 002 eq. 1.
 
-use super::job::PointScore;
 use super::{FitError, TargetView};
 use crate::metrics::{MetricsError, Scores, SimSums, TargetSums};
 use crate::model::Model;
@@ -38,6 +37,17 @@ impl Objective {
             weights: channels.iter().map(|c| (c.to_string(), 1.0)).collect(),
         }
     }
+}
+
+/// The scores of one parameter point.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PointScore {
+    /// The objective (larger is better).
+    pub objective: f64,
+    /// PCC per scored channel.
+    pub pcc: Vec<f64>,
+    /// Normalised RMSD per scored channel.
+    pub rmsd: Vec<f64>,
 }
 
 /// Scores parameter points of one model against one target.

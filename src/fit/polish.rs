@@ -2,11 +2,23 @@
 //! log-parameter space (stiffness and damping span decades and must stay
 //! positive), clamped to the search bounds.
 
-use super::job::JobResult;
-use super::objective::Scorer;
+use super::objective::{PointScore, Scorer};
 use super::FitError;
 use argmin::core::{CostFunction, Error, Executor, State};
 use argmin::solver::neldermead::NelderMead;
+
+/// The optimum a polish found.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Polished {
+    /// Best point (values of the free parameters).
+    pub best: Vec<f64>,
+    /// Its scores.
+    pub score: PointScore,
+    /// Objective evaluations spent.
+    pub evaluations: u64,
+    /// Why the optimiser stopped.
+    pub termination: String,
+}
 
 struct Problem<'a> {
     scorer: &'a Scorer<'a>,
@@ -40,7 +52,7 @@ pub fn polish(
     lower: &[f64],
     upper: &[f64],
     max_iters: u64,
-) -> Result<JobResult, FitError> {
+) -> Result<Polished, FitError> {
     let d = scorer.dims();
     if start.len() != d
         || lower.len() != d
@@ -91,7 +103,7 @@ pub fn polish(
         .map(|p| p.point(&best_log))
         .unwrap_or_default();
     let score = scorer.score(&best)?;
-    Ok(JobResult::Polish {
+    Ok(Polished {
         best,
         score,
         evaluations,

@@ -3,7 +3,7 @@
 //! site, head resonance peaks by FFT — as JSON for machines and a table for
 //! people.
 
-use super::campaign::{FitPlan, TargetFit};
+use super::search::{FitPlan, TargetFit};
 use super::{FitError, TargetKind, TargetView};
 use crate::dsp::spectrum::{amplitude_spectrum, AmplitudeOptions, PeakOptions, Window};
 use crate::sim::simulate_with;

@@ -8,7 +8,7 @@
 //! - [`run`]: per-run prefix, `Config`, node creation and dead-node cleanup.
 //! - [`ports`]: the run's services and wrappers around their ports.
 //! - [`pool`]: the coordinator's worker pool ([`Pool`]).
-//! - [`PoolExecutor`]: the fit's job executor on a pool.
+//! - [`PoolBackend`]: the fit's batch backend on a pool.
 //!
 //! Protocol (version [`PROTOCOL_VERSION`] in every header):
 //! 1. The coordinator creates a run prefix and the work services, spawns the
@@ -29,13 +29,13 @@
 //! Built on iceoryx2 0.10 (`shared/notes/ICEORYX2.md` lists the measured
 //! behaviour this design relies on).
 
-mod executor;
+mod backend;
 pub mod pool;
 pub mod ports;
 pub mod protocol;
 pub mod run;
 
-pub use executor::PoolExecutor;
+pub use backend::PoolBackend;
 pub use pool::{Pool, PoolError, PoolOptions, Rejection};
 pub use protocol::{ProtocolError, PROTOCOL_VERSION};
 pub use run::RunSpec;

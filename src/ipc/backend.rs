@@ -1,18 +1,18 @@
-//! The fit's [`Executor`] on a worker [`Pool`]: jobs go out as JSON work
+//! The fit's batch [`Backend`] on a worker [`Pool`]: jobs go out as JSON work
 //! items and come back as JSON results, in job order.
 
 use super::Pool;
-use crate::fit::{Executor, FitError, Job, JobResult};
+use crate::fit::{Backend, FitError, Job, JobResult};
 
 /// Runs [`Job`]s on the workers of a pool.
-pub struct PoolExecutor<'a> {
+pub struct PoolBackend<'a> {
     /// The workers.
     pub pool: &'a mut Pool,
     /// Called with (items done, items total) as results arrive.
     pub progress: &'a dyn Fn(usize, usize),
 }
 
-impl Executor for PoolExecutor<'_> {
+impl Backend for PoolBackend<'_> {
     fn run(&mut self, jobs: &[Job]) -> Result<Vec<JobResult>, FitError> {
         let items = jobs
             .iter()

@@ -1,28 +1,29 @@
 //! The fit driver: progressive grid refinement then polish, for many
-//! targets at once, as batches of jobs for an [`Executor`].
+//! targets at once, as batches of jobs for a [`Backend`].
 //!
 //! Jobs are formed from the plan alone (never from the number of workers)
 //! and results are consumed in job order, so the outcome is bit-identical
 //! however the jobs are spread.
 
-use super::job::{evaluate, Job, JobResult, ModelSpec, PointScore};
-use super::objective::Objective;
+use super::job::{evaluate, Job, JobResult, ModelSpec};
+use super::objective::{Objective, PointScore};
 use super::{FitError, TargetView};
 use rayon::prelude::*;
 
-/// Runs a batch of jobs and returns their results in job order.
-pub trait Executor {
+/// A batch backend: runs a batch of jobs (in this process or on the
+/// worker pool) and returns their results in job order.
+pub trait Backend {
     /// Evaluates `jobs`; `results[i]` answers `jobs[i]`.
     fn run(&mut self, jobs: &[Job]) -> Result<Vec<JobResult>, FitError>;
 }
 
 /// Evaluates jobs in this process, in parallel with rayon.
-pub struct LocalExecutor<'a> {
+pub struct LocalBackend<'a> {
     /// The targets.
     pub view: TargetView<'a>,
 }
 
-impl Executor for LocalExecutor<'_> {
+impl Backend for LocalBackend<'_> {
     fn run(&mut self, jobs: &[Job]) -> Result<Vec<JobResult>, FitError> {
         jobs.par_iter().map(|j| evaluate(j, &self.view)).collect()
     }
@@ -144,7 +145,7 @@ pub struct FitPlan {
 /// every batch of jobs.
 pub fn fit_targets(
     plan: &FitPlan,
-    exec: &mut dyn Executor,
+    exec: &mut dyn Backend,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Vec<TargetFit>, FitError> {
     let FitPlan {
