@@ -4,12 +4,13 @@
 //! alone and the discretisation alone.
 
 use biodyn::fit::{
-    evaluate, Job, ModelSpec, Objective, TargetKind, TargetMeta, TargetSeries, TargetStore,
+    GridJob, ModelSpec, Objective, TargetKind, TargetMeta, TargetSeries, TargetStore,
 };
 use biodyn::model::anthropometry::winter_segments;
 use biodyn::model::library::bump_2dof_for_mass;
 use biodyn::sim::batch::score_batch;
 use biodyn::sim::{simulate, Discrete};
+use biodyn::work::Item;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use std::hint::black_box;
 
@@ -58,8 +59,8 @@ fn points(n: usize) -> Vec<Vec<f64>> {
         .collect()
 }
 
-fn grid_job(n: usize) -> Job {
-    Job::Grid {
+fn grid_job(n: usize) -> GridJob {
+    GridJob {
         model: ModelSpec::named("bump-2dof"),
         target: 0,
         free: ["k1", "c1", "k2", "c2"].map(String::from).to_vec(),
@@ -78,7 +79,7 @@ fn bench(c: &mut Criterion) {
         g.bench_with_input(
             BenchmarkId::new("grid_item_2dof_4000_samples", n),
             &job,
-            |b, job| b.iter(|| evaluate(black_box(job), &view).unwrap()),
+            |b, job| b.iter(|| black_box(job).evaluate(&view).unwrap()),
         );
     }
     // The whole evaluation (discretise + simulate + score) per core.
@@ -89,7 +90,7 @@ fn bench(c: &mut Criterion) {
     let job = grid_job(1024);
     g.throughput(Throughput::Elements((1024 * N) as u64));
     g.bench_function("grid_item_1_thread_1024_sets_4000_samples", |b| {
-        b.iter(|| one.install(|| evaluate(black_box(&job), &view).unwrap()))
+        b.iter(|| one.install(|| black_box(&job).evaluate(&view).unwrap()))
     });
     let m = bump_2dof_for_mass(80.0);
     let systems: Vec<Discrete> = points(1024)

@@ -6,11 +6,12 @@
 mod ipc_support;
 
 use biodyn::fit::{
-    fit_targets, handle, FitOptions, FitPlan, LocalBackend, ModelSpec, Objective, TargetStore,
-    TargetView,
+    fit_targets, FitOptions, FitPlan, ModelSpec, Objective, TargetStore, TargetView,
 };
 use biodyn::ipc::ports::{StorePublisher, StoreSubscriber};
 use biodyn::ipc::{Pool, PoolBackend, RunSpec};
+use biodyn::jobs::handle;
+use biodyn::work::LocalBackend;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use std::hint::black_box;
 

@@ -3,6 +3,7 @@
 //!
 //! The library holds the science, which knows nothing of processes:
 //! - [`dataset`]: the `wbv-dataset/1` on-disk format (read, validate, write).
+//! - [`targets`]: preprocessed recordings in one flat buffer, shareable in place.
 //! - [`preprocess`]: bias removal, zero-phase filtering, alignment, averages.
 //! - [`dsp`]: Butterworth design and `filtfilt`, Welch spectra, FFT peaks.
 //! - [`metrics`]: PCC, normalised RMSD, correlation percent.
@@ -10,6 +11,8 @@
 //! - [`sim`]: exact discretisation of linear models, nonlinear integration.
 //! - [`diagnose`]: the sim-to-real gap diagnosis (which unmodelled effect).
 //! - [`armax`]: ARMAX estimation (prediction-error method), order search, Bode data.
+//! - [`work`]: the work envelope — typed items, batch backends, one typed dispatch.
+//! - [`jobs`]: every kind of work item, for the worker's side of the envelope.
 //! - [`ipc`]: the process transport (shared-memory store, work protocol,
 //!   worker pool); the science above never depends on it.
 
@@ -19,7 +22,10 @@ pub mod diagnose;
 pub mod dsp;
 pub mod fit;
 pub mod ipc;
+pub mod jobs;
 pub mod metrics;
 pub mod model;
 pub mod preprocess;
 pub mod sim;
+pub mod targets;
+pub mod work;

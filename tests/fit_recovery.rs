@@ -2,12 +2,13 @@
 //! back with the grid + polish search, compare with the truth.
 
 use biodyn::fit::{
-    fit_targets, FitOptions, FitPlan, LocalBackend, ModelSpec, Objective, TargetKind, TargetMeta,
-    TargetSeries, TargetStore,
+    fit_targets, FitOptions, FitPlan, ModelSpec, Objective, TargetKind, TargetMeta, TargetSeries,
+    TargetStore,
 };
 use biodyn::model::anthropometry::winter_segments;
 use biodyn::model::library::bump_2dof;
 use biodyn::sim::simulate;
+use biodyn::work::LocalBackend;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::PI;

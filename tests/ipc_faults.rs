@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 
 use biodyn::ipc::ports::{StoreSubscriber, WorkerPorts};
 use biodyn::ipc::protocol::{write_store, CoordinatorKind, WorkerHeader, WorkerKind};
-use biodyn::ipc::{Pool, PoolError, RunSpec, PROTOCOL_VERSION};
+use biodyn::ipc::{ChildCommand, Pool, PoolError, RunSpec, PROTOCOL_VERSION};
 use ipc_support::{build_binaries, expected, job, leftovers, options, signal, store};
 
 fn alive(pid: u32) -> bool {
@@ -22,18 +22,14 @@ fn alive(pid: u32) -> bool {
         .unwrap_or(false)
 }
 
-/// A directory with the real publisher and a `worker` shell script.
-fn fake_bin_dir(name: &str, worker_script: &str) -> PathBuf {
-    let real = build_binaries();
+/// A worker command running a shell script (given the run's arguments).
+fn fake_worker(name: &str, worker_script: &str) -> ChildCommand {
     let dir = std::env::temp_dir().join(format!("biodyn_ipc_{name}_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let publisher = dir.join("publisher");
-    let _ = std::fs::remove_file(&publisher);
-    std::os::unix::fs::symlink(real.join("publisher"), &publisher).unwrap();
     let worker = dir.join("worker");
     std::fs::write(&worker, format!("#!/bin/sh\n{worker_script}\n")).unwrap();
     std::fs::set_permissions(&worker, std::fs::Permissions::from_mode(0o755)).unwrap();
-    dir
+    ChildCommand::program(worker, &[])
 }
 
 #[test]
@@ -81,7 +77,7 @@ fn stopped_worker_is_reported_after_the_item_timeout() {
 #[test]
 fn worker_that_never_comes_up_is_reported_after_the_startup_timeout() {
     let mut opts = options(1);
-    opts.bin_dir = Some(fake_bin_dir("silent", "exec sleep 30"));
+    opts.worker = fake_worker("silent", "exec sleep 30");
     opts.startup_timeout = Duration::from_secs(1);
     let start = Instant::now();
     let err = Pool::start(opts, store(10)).err().expect("start must fail");
@@ -96,9 +92,30 @@ fn worker_that_never_comes_up_is_reported_after_the_startup_timeout() {
 #[test]
 fn worker_that_exits_at_once_is_reported_with_its_status() {
     let mut opts = options(2);
-    opts.bin_dir = Some(fake_bin_dir("exits", "exit 3"));
+    opts.worker = fake_worker("exits", "exit 3");
     let err = Pool::start(opts, store(10)).err().expect("start must fail");
     assert!(err.to_string().contains("exit status: 3"), "{err}");
+}
+
+/// Issue 11: "cannot start …/publisher: No such file or directory (os error
+/// 2): No such file or directory (os error 2)" — the cause twice.
+#[test]
+fn a_child_that_cannot_start_is_named_with_its_cause_once() {
+    let mut opts = options(1);
+    opts.publisher = ChildCommand::program("/nonexistent/biodyn-publisher", &[]);
+    let err = Pool::start(opts, store(10)).err().expect("start must fail");
+    assert!(matches!(err, PoolError::Spawn { .. }), "{err}");
+    let mut text = err.to_string();
+    let mut source = std::error::Error::source(&err);
+    while let Some(s) = source {
+        text = format!("{text}: {s}");
+        source = s.source();
+    }
+    assert!(
+        text.starts_with("cannot start /nonexistent/biodyn-publisher"),
+        "{text}"
+    );
+    assert_eq!(text.matches("os error 2").count(), 1, "{text}");
 }
 
 #[test]
@@ -111,7 +128,7 @@ fn worker_of_another_protocol_version_is_refused_naming_both_versions() {
         log.display()
     );
     let mut opts = options(1);
-    opts.bin_dir = Some(fake_bin_dir("version", &script));
+    opts.worker = fake_worker("version", &script);
     let err = Pool::start(opts, store(10)).err().expect("start must fail");
     let text = err.to_string();
     assert!(matches!(err, PoolError::WorkerRefused { .. }), "{text}");

@@ -1,16 +1,16 @@
 //! `coordinator diagnose`: the sim-to-real gap diagnosis of a dataset
 //! (`biodyn::diagnose`), every fit on the worker processes.
 
-use crate::fit::{check_out, default_dataset, start_pool, write_out, Progress};
+use crate::shared::{check_out, default_dataset, start_pool, write_out, Progress};
 use anyhow::{bail, Context};
 use biodyn::dataset;
+use biodyn::dataset::key::Key;
 use biodyn::diagnose::plots::{self, PlotError};
 use biodyn::diagnose::{self, DiagnoseOptions, Reference};
 use biodyn::ipc::PoolBackend;
 use biodyn::model::effects::Effect;
 use biodyn::preprocess::{preprocess, PreprocessOptions};
 use clap::Args;
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -122,69 +122,15 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The reference of an answer key: its first effect and every subject's
-/// parameter values (the effect's shared values where a subject has none);
-/// `None` for a key without an effect (`none`).
+/// The reference of an answer key (`wbv-key/1`): its first effect and every
+/// subject's true values; `None` for a key without an effect (`none`).
 fn read_key(path: &Path) -> anyhow::Result<Option<Reference>> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("cannot read key {}", path.display()))?;
-    let key: serde_json::Value =
-        serde_json::from_str(&text).with_context(|| format!("key {}: not JSON", path.display()))?;
-    let bad = |what: &str| anyhow::anyhow!("key {}: expected {what}", path.display());
-    if key["format"] != "wbv-key/1" {
-        return Err(bad("\"format\": \"wbv-key/1\""));
-    }
-    let effects = key["effects"]
-        .as_array()
-        .ok_or_else(|| bad("an array \"effects\""))?;
-    let Some(first) = effects.first() else {
-        return Ok(None);
-    };
-    let effect: Effect = first["name"]
-        .as_str()
-        .ok_or_else(|| bad("\"effects\"[0].\"name\""))?
-        .parse()
-        .map_err(|e| anyhow::anyhow!("key {}: {e}", path.display()))?;
-    if effect == Effect::None {
-        return Ok(None);
-    }
-    // Effect parameters the generator held fixed are in the effect's own
-    // `params`, not in every subject's.
-    let shared = first["params"]
-        .as_object()
-        .map(|o| {
-            o.iter()
-                .filter_map(|(n, v)| Some((n.clone(), v.as_f64()?)))
-                .collect::<BTreeMap<_, _>>()
-        })
-        .unwrap_or_default();
-    let mut subjects = BTreeMap::new();
-    for (i, sub) in key["subjects"]
-        .as_array()
-        .ok_or_else(|| bad("an array \"subjects\""))?
-        .iter()
-        .enumerate()
-    {
-        let id = sub["id"]
-            .as_str()
-            .ok_or_else(|| bad(&format!("\"subjects\"[{i}].\"id\"")))?;
-        let params = sub["params"]
-            .as_object()
-            .ok_or_else(|| bad(&format!("\"subjects\"[{i}].\"params\" (an object)")))?
-            .iter()
-            .map(|(n, v)| {
-                v.as_f64()
-                    .map(|v| (n.clone(), v))
-                    .ok_or_else(|| bad(&format!("a number for subject {id}'s `{n}`")))
-            })
-            .collect::<anyhow::Result<BTreeMap<_, _>>>()?;
-        let mut params = params;
-        for (n, v) in &shared {
-            params.entry(n.clone()).or_insert(*v);
-        }
-        subjects.insert(id.to_string(), params);
-    }
-    Ok(Some(Reference { effect, subjects }))
+    let key = Key::from_json(&text).with_context(|| format!("key {}", path.display()))?;
+    Ok(key
+        .truth()
+        .map(|(effect, subjects)| Reference { effect, subjects }))
 }
 
 /// A plot error, with the flag that overrides the no-overwrite rule.

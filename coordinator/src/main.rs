@@ -1,9 +1,15 @@
 //! `coordinator`: the command-line front of `biodyn`.
+//!
+//! Exit codes: 0 success, 1 failure (the error chain is printed), 2 usage
+//! error (clap's and our own checks of the command line), 3 a worker role
+//! refused by its pool.
 
 mod armax;
 mod diagnose;
 mod fit;
 mod inspect;
+mod roles;
+mod shared;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -29,6 +35,12 @@ enum Command {
     Inspect(inspect::InspectArgs),
     /// Estimate seat-to-head ARMAX models (seed 003) and search their orders with the workers.
     Armax(armax::ArmaxArgs),
+    /// The publisher role of this coordinator's own worker pool.
+    #[command(hide = true, name = roles::PUBLISHER)]
+    Publisher(roles::RoleArgs),
+    /// The worker role of this coordinator's own worker pool.
+    #[command(hide = true, name = roles::WORKER)]
+    Worker(roles::RoleArgs),
 }
 
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
@@ -38,6 +50,8 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Inspect(args)) => inspect::run(&args),
         Some(Command::Diagnose(args)) => diagnose::run(&args),
         Some(Command::Armax(args)) => armax::run(&args),
+        Some(Command::Publisher(args)) => roles::publisher(&args),
+        Some(Command::Worker(args)) => roles::worker(&args),
     }
 }
 
@@ -49,6 +63,27 @@ fn main() -> ExitCode {
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::FAILURE
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The pool starts `coordinator publisher|worker --prefix P --capacity N`:
+    /// those command lines must parse as the hidden roles.
+    #[test]
+    fn the_pools_child_command_lines_parse_as_the_hidden_roles() {
+        let spec = biodyn::ipc::RunSpec::unique(2);
+        for role in [roles::PUBLISHER, roles::WORKER] {
+            let line = ["coordinator", role].into_iter().map(String::from);
+            let cli = Cli::try_parse_from(line.chain(spec.args())).unwrap();
+            assert!(matches!(
+                (role, cli.command),
+                (roles::PUBLISHER, Some(Command::Publisher(_)))
+                    | (roles::WORKER, Some(Command::Worker(_)))
+            ));
         }
     }
 }

@@ -11,16 +11,13 @@ use crate::campaign::{clamped_normal, CampaignKind, TrialDrive};
 use crate::occupant::{self, OccupantError};
 use crate::sensor::Sensor;
 use crate::vehicle::{Drive, HalfCar};
+use biodyn::dataset::key::{EffectKey, SubjectKey, TrialKey, KEY_FORMAT};
 use biodyn::dataset::{Dataset, Excitation, Manifest, Subject, Trial, TrialEntry, FORMAT};
 use biodyn::model::effects::Effect;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use serde::Serialize;
 use serde_json::{Map, Value};
 use std::collections::BTreeMap;
-
-/// Format string of key files.
-pub const KEY_FORMAT: &str = "wbv-key/1";
 
 /// What to generate.
 #[derive(Clone, Debug, PartialEq)]
@@ -45,69 +42,9 @@ pub enum GenerateError {
     Occupant(#[from] OccupantError),
 }
 
-/// The truth behind a generated dataset.
-#[derive(Clone, Debug, Serialize)]
-pub struct Key {
-    /// Always [`KEY_FORMAT`].
-    pub format: String,
-    /// The dataset's name.
-    pub dataset: String,
-    /// Generator crate and version.
-    pub generator: String,
-    /// Master seed.
-    pub seed: u64,
-    /// Effects switched on, with their population-mean parameters.
-    pub effects: Vec<EffectKey>,
-    /// Whether noise, bias and quantisation were off.
-    pub noise_free: bool,
-    /// The vehicle.
-    pub vehicle: HalfCar,
-    /// The sensor chain.
-    pub sensor: Sensor,
-    /// Simulation rate, Hz.
-    pub simulation_rate_hz: f64,
-    /// Each subject's true occupant parameters.
-    pub subjects: Vec<SubjectKey>,
-    /// Each trial's true parameters and excitation.
-    pub trials: Vec<TrialKey>,
-}
-
-/// An effect in the key.
-#[derive(Clone, Debug, Serialize)]
-pub struct EffectKey {
-    /// Canonical name.
-    pub name: String,
-    /// Its parameters' population means.
-    pub params: BTreeMap<String, f64>,
-}
-
-/// A subject in the key.
-#[derive(Clone, Debug, Serialize)]
-pub struct SubjectKey {
-    /// Subject id.
-    pub id: String,
-    /// Segment masses used, kg.
-    pub segments_kg: BTreeMap<String, f64>,
-    /// The subject's parameter values (before trial scatter).
-    pub params: BTreeMap<String, f64>,
-}
-
-/// A trial in the key.
-#[derive(Clone, Debug, Serialize)]
-pub struct TrialKey {
-    /// Subject id.
-    pub subject: String,
-    /// Trial number.
-    pub trial: u32,
-    /// File in the dataset.
-    pub file: String,
-    /// The parameter values this trial was simulated with.
-    pub params: BTreeMap<String, f64>,
-    /// The constant bias added per channel, m/s².
-    pub bias_m_s2: BTreeMap<String, f64>,
-    /// Speed, trigger and road of this trial.
-    pub excitation: Value,
-}
+/// The truth behind a generated dataset (`wbv-key/1`, typed in
+/// [`biodyn::dataset::key`]), with this generator's vehicle and sensor.
+pub type Key = biodyn::dataset::key::Key<HalfCar, Sensor>;
 
 /// A generated dataset and its key.
 #[derive(Clone, Debug)]
@@ -243,7 +180,7 @@ pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, Generat
     let effect_keys = effects
         .iter()
         .map(|e| EffectKey {
-            name: e.name().into(),
+            name: *e,
             params: population
                 .iter()
                 .filter(|s| s.effect.as_deref() == Some(e.name()))

@@ -178,7 +178,7 @@ fn seat_separation_shows_only_after_the_impact() {
 #[test]
 fn several_effects_at_once_are_all_in_the_key() {
     let g = run(&["trunk-flexibility", "muscle-reflex"]);
-    let names: Vec<&str> = g.key.effects.iter().map(|e| e.name.as_str()).collect();
+    let names: Vec<&str> = g.key.effects.iter().map(|e| e.name.name()).collect();
     assert_eq!(names, ["trunk-flexibility", "muscle-reflex"]);
     assert!(g.key.effects[0].params.contains_key("k_spine"));
     assert!(g.key.effects[1].params.contains_key("reflex_delay_s"));

@@ -16,8 +16,8 @@ use std::time::Duration;
 
 use anyhow::Context;
 use biodyn::fit::TargetStore;
-use biodyn::ipc::ports::StorePublisher;
 use biodyn::ipc::protocol::read_store;
+use biodyn::ipc::roles::publish;
 use biodyn::ipc::run::stdin_closed;
 use biodyn::ipc::RunSpec;
 use clap::Parser;
@@ -45,7 +45,7 @@ struct Args {
 
 fn main() -> ExitCode {
     match run() {
-        Ok(code) => code,
+        Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("publisher: error: {e:#}");
             ExitCode::from(1)
@@ -53,49 +53,37 @@ fn main() -> ExitCode {
     }
 }
 
-fn run() -> anyhow::Result<ExitCode> {
+fn run() -> anyhow::Result<()> {
     let args = Args::parse();
     let spec = RunSpec {
         prefix: args.prefix,
         capacity: args.capacity,
     };
-    let ((index, data), stop) = match &args.dataset {
-        Some(dir) => {
-            let (store, warnings) = TargetStore::load(dir, args.trials)
-                .with_context(|| format!("cannot use dataset {}", dir.display()))?;
-            for w in warnings {
-                eprintln!("publisher: warning: {w}");
-            }
-            let stop = Arc::new(AtomicBool::new(false));
-            let flag = stop.clone();
-            ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
-                .context("cannot install the Ctrl-C handler")?;
-            eprintln!(
-                "publisher: serving {} for run prefix {}; Ctrl-C stops",
-                dir.display(),
-                spec.prefix
-            );
-            (store.to_parts(), stop)
-        }
-        None => (
-            read_store(std::io::stdin().lock()).context("reading the target store from stdin")?,
-            stdin_closed(),
-        ),
-    };
-    let node = spec.node()?;
-    let publisher = StorePublisher::create(&node, &spec, index.len(), data.len())?;
-    publisher.publish(&index, &data)?;
-    drop((index, data));
     let poll = Duration::from_millis(args.poll_ms);
-    while !stop.load(Ordering::Relaxed) {
-        publisher.update_connections()?;
-        std::thread::sleep(poll);
+    let Some(dir) = &args.dataset else {
+        let (index, data) =
+            read_store(std::io::stdin().lock()).context("reading the target store from stdin")?;
+        return Ok(publish(&spec, &index, &data, &stdin_closed(), poll)?);
+    };
+    let (store, warnings) = TargetStore::load(dir, args.trials)
+        .with_context(|| format!("cannot use dataset {}", dir.display()))?;
+    for w in warnings {
+        eprintln!("publisher: warning: {w}");
     }
-    if args.dataset.is_some() {
-        // Stand-alone, this process owns the run: remove what iceoryx2
-        // leaves of it (the coordinator does this for the runs it starts).
-        drop((publisher, node));
-        spec.remove_leftovers()?;
-    }
-    Ok(ExitCode::SUCCESS)
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
+        .context("cannot install the Ctrl-C handler")?;
+    eprintln!(
+        "publisher: serving {} for run prefix {}; Ctrl-C stops",
+        dir.display(),
+        spec.prefix
+    );
+    let (index, data) = store.to_parts();
+    drop(store);
+    publish(&spec, &index, &data, &stop, poll)?;
+    // Stand-alone, this process owns the run: remove what iceoryx2 leaves
+    // of it (the coordinator does this for the runs it starts).
+    spec.remove_leftovers()?;
+    Ok(())
 }

@@ -5,6 +5,9 @@
 //!
 //! - [`fit`]: one candidate `(data, orders, options) -> ArmaxFit`, a pure function for workers.
 //! - [`search`]: ranking of candidate fits by AIC, BIC or held-out loss.
+//! - [`ArmaxJob`]: one candidate as a work item for the workers ([`crate::work`]).
+//! - [`study`]: candidate orders, the held-out split and the data checks of an order search.
+//! - [`report`]: the order search's report (JSON and table).
 //! - [`bode`]: [`BodeData`], the frequency-response type shared with the physical models.
 //!
 //! Conventions (MATLAB's): `A = 1 + a1 q^-1 + …`, `B = b1 + b2 q^-1 + …` acting on `u(t − nk)`,
@@ -29,14 +32,18 @@ pub mod bode;
 mod data;
 mod error;
 mod estimate;
+mod job;
 mod model;
+pub mod report;
 mod resid;
 pub mod search;
+pub mod study;
 
 pub use bode::{BodeData, BodePeak};
 pub use data::ArmaxData;
 pub use error::ArmaxError;
 pub use estimate::fit;
+pub use job::{armax_trials, ArmaxJob, ArmaxJobError};
 pub use model::{ArmaxModel, Orders};
 pub use resid::{ResidualAnalysis, RESID_MAX_LAG};
 
@@ -138,7 +145,9 @@ pub struct ArmaxFit {
     /// One-step-ahead prediction fit per trial, percent (MATLAB `compare(…, 1)`), on `t >= start`.
     pub fit_percent_prediction: Vec<f64>,
     /// Simulation fit per trial, percent (MATLAB `compare`), `B/A u` from zero initial state,
-    /// scored on `t >= start`.
+    /// scored on `t >= start`. A fit that is not finite (the simulation of an unstable `B/A`
+    /// diverged) is a legitimate answer: it is written as `null` and read back as NaN.
+    #[serde(with = "nan_as_null")]
     pub fit_percent_simulation: Vec<f64>,
     /// Akaike information criterion (module docs).
     pub aic: f64,
@@ -184,5 +193,23 @@ impl ArmaxFit {
         }
         self.held_out_loss = Some(sse / n as f64);
         Ok(self)
+    }
+}
+
+/// JSON has no infinities or NaN (serde_json writes `null` and cannot read
+/// it back into an `f64`): non-finite values travel as `null`, arrive as NaN.
+mod nan_as_null {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &[f64], s: S) -> Result<S::Ok, S::Error> {
+        v.iter()
+            .map(|x| x.is_finite().then_some(*x))
+            .collect::<Vec<Option<f64>>>()
+            .serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+        let v: Vec<Option<f64>> = Deserialize::deserialize(d)?;
+        Ok(v.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect())
     }
 }

@@ -4,8 +4,10 @@
 //! [`read`] accepts exactly that format and reports anything else as a
 //! [`DatasetError`] naming the file, the line and what was expected; [`write()`]
 //! produces it byte-deterministically; [`summary`] describes a loaded dataset.
+//! [`key`] is the `wbv-key/1` answer key of a generated dataset.
 
 mod error;
+pub mod key;
 mod manifest;
 mod read;
 mod summary;

@@ -35,20 +35,24 @@ pub use design::{design, Design, SubjectSplit};
 pub use report::{Candidate, ChannelShrink, Diagnosis, Holdout, Remaining, Tests, Uncertain};
 
 use crate::fit::{
-    fit_targets, Backend, Criterion, FitError, FitOptions, FitPlan, Job, JobResult, ModelSpec,
-    Objective, TargetView,
+    fit_targets, Criterion, FitError, FitOptions, FitPlan, GridJob, ModelSpec, Objective,
+    PolishJob, Polished, TargetView,
 };
 use crate::model::effects::Effect;
+use crate::work::{self, Backend};
 use analysis::Gap;
 use std::collections::BTreeMap;
 use thiserror::Error;
 
 /// Errors of the diagnosis.
-#[derive(Debug, Error, Clone, PartialEq)]
+#[derive(Debug, Error)]
 pub enum DiagnoseError {
     /// A fit, a model or a job failed.
     #[error(transparent)]
     Fit(#[from] FitError),
+    /// A target is missing or inconsistent.
+    #[error(transparent)]
+    Targets(#[from] crate::targets::TargetError),
     /// A model could not be built.
     #[error(transparent)]
     Model(#[from] crate::model::ModelError),
@@ -193,14 +197,14 @@ fn polish_job(
     (lower, upper): (Vec<f64>, Vec<f64>),
     max_iters: u64,
     objective: &Objective,
-) -> Job {
+) -> PolishJob {
     // Start strictly inside the bounds (the polish works in log space).
     let start = start
         .iter()
         .zip(lower.iter().zip(&upper))
         .map(|(s, (l, u))| s.clamp(*l, *u))
         .collect();
-    Job::Polish {
+    PolishJob {
         model: spec,
         target,
         free,
@@ -326,24 +330,14 @@ pub fn diagnose(
             ));
         }
     }
-    let results = exec.run(&jobs)?;
-    let mut it = results.into_iter();
-    let mut trial_values = Vec::new();
-    for s in &d.subjects {
-        let mut v = Vec::new();
-        for _ in &s.trials {
-            match it.next() {
-                Some(r @ JobResult::Polish { .. }) => {
-                    evaluations += r.evaluations();
-                    if let JobResult::Polish { best, .. } = r {
-                        v.push(best);
-                    }
-                }
-                _ => return Err(FitError::Executor("per-trial refit: wrong result".into()).into()),
-            }
-        }
-        trial_values.push(v);
-    }
+    let results = work::run(exec, &jobs)?;
+    evaluations += results.iter().map(|p| p.evaluations).sum::<u64>();
+    let mut it = results.into_iter().map(|p| p.best);
+    let trial_values: Vec<Vec<Vec<f64>>> = d
+        .subjects
+        .iter()
+        .map(|s| it.by_ref().take(s.trials.len()).collect())
+        .collect();
     let peaks: Vec<Vec<f64>> = d.subjects.iter().map(|s| s.peaks.clone()).collect();
     let amplitude = analysis::drift(&free, &peaks, &trial_values);
     let coherence = analysis::coherence(d, &scored, &inputs, &by_subject)?;
@@ -358,7 +352,7 @@ pub fn diagnose(
     for &e in &opts.candidates {
         let cspec = ModelSpec {
             name: opts.model.clone(),
-            effects: vec![e.name().to_string()],
+            effects: vec![e],
             set: Vec::new(),
         };
         let mut axes_of = Vec::new();
@@ -370,7 +364,7 @@ pub fn diagnose(
                 .map(|n| Ok(m.params[m.param_index(n)?].value))
                 .collect::<Result<Vec<f64>, crate::model::ModelError>>()?;
             for start in [opt.clone(), published] {
-                grid_jobs.push(Job::Grid {
+                grid_jobs.push(GridJob {
                     model: ModelSpec {
                         set: free.iter().cloned().zip(start.iter().copied()).collect(),
                         ..cspec.clone()
@@ -386,7 +380,7 @@ pub fn diagnose(
         }
         cand.push((e, cspec, axes_of));
     }
-    let grid = exec.run(&grid_jobs)?;
+    let grid = work::run(exec, &grid_jobs)?;
     // …then a polish of base and extra parameters together from the best.
     progress("candidates: polish");
     let mut jobs = Vec::new();
@@ -397,10 +391,7 @@ pub fn diagnose(
         for (s, axes) in d.subjects.iter().zip(axes_of) {
             let mut ranked: Vec<(f64, Vec<f64>)> = Vec::new();
             for j in [k, k + 1] {
-                let (JobResult::Grid(scores), Job::Grid { points, .. }) = (&grid[j], &grid_jobs[j])
-                else {
-                    return Err(FitError::Executor("candidate grid: wrong result".into()).into());
-                };
+                let (scores, points) = (&grid[j], &grid_jobs[j].points);
                 evaluations += scores.len() as u64;
                 for (sc, p) in scores.iter().zip(points) {
                     let mut start = starts[j].clone();
@@ -411,7 +402,7 @@ pub fn diagnose(
             // Best first; the sort is stable, so ties keep the plan's order.
             ranked.sort_by(|a, b| b.0.total_cmp(&a.0));
             if ranked.is_empty() {
-                return Err(FitError::Executor("candidate grid: no point".into()).into());
+                return Err(DiagnoseError::Design("candidate grid: no point".into()));
             }
             let lo_hi = |f: fn(f64, f64) -> f64, scale: f64| -> Vec<f64> {
                 starts[k]
@@ -455,7 +446,7 @@ pub fn diagnose(
         Some(r) => {
             let rspec = ModelSpec {
                 name: opts.model.clone(),
-                effects: vec![r.effect.name().to_string()],
+                effects: vec![r.effect],
                 set: Vec::new(),
             };
             let mut names = free.clone();
@@ -509,25 +500,19 @@ pub fn diagnose(
     // earlier start) goes on.
     let mut kept = Vec::new();
     let mut polished = Vec::new();
-    let results = exec.run(&jobs)?;
+    let results = work::run(exec, &jobs)?;
     let mut first = jobs.into_iter().zip(results);
     for &n in &groups {
-        let mut pick: Option<(f64, Job, JobResult)> = None;
-        for _ in 0..n {
-            let Some((job, res @ JobResult::Polish { .. })) = first.next() else {
-                return Err(FitError::Executor("candidate polish: wrong result".into()).into());
-            };
-            evaluations += res.evaluations();
-            let score = match &res {
-                JobResult::Polish { score, .. } => score.objective,
-                _ => f64::NEG_INFINITY,
-            };
+        let mut pick: Option<(f64, PolishJob, Polished)> = None;
+        for (job, res) in first.by_ref().take(n) {
+            evaluations += res.evaluations;
+            let score = res.score.objective;
             if pick.as_ref().is_none_or(|p| score > p.0) {
                 pick = Some((score, job, res));
             }
         }
         let (_, job, res) =
-            pick.ok_or_else(|| FitError::Executor("candidate polish: no start".into()))?;
+            pick.ok_or_else(|| DiagnoseError::Design("candidate polish: no start".into()))?;
         kept.push(job);
         polished.push(res);
     }
@@ -538,35 +523,21 @@ pub fn diagnose(
     let mut again = Vec::new();
     let mut which = Vec::new();
     for (i, (job, res)) in kept.iter().zip(&polished).enumerate() {
-        if let (
-            Job::Polish {
-                model,
-                target,
-                free,
-                lower,
-                upper,
-                max_iters,
-                ..
-            },
-            JobResult::Polish { best, .. },
-        ) = (job, res)
-        {
-            if model.build(&view, *target)?.has_linear_links() {
-                again.push(polish_job(
-                    model.clone(),
-                    *target,
-                    free.clone(),
-                    best.clone(),
-                    (lower.clone(), upper.clone()),
-                    *max_iters,
-                    &objective,
-                ));
-                which.push(i);
-            }
+        if job.model.build(&view, job.target)?.has_linear_links() {
+            again.push(polish_job(
+                job.model.clone(),
+                job.target,
+                job.free.clone(),
+                res.best.clone(),
+                (job.lower.clone(), job.upper.clone()),
+                job.max_iters,
+                &objective,
+            ));
+            which.push(i);
         }
     }
-    for (i, r) in which.into_iter().zip(exec.run(&again)?) {
-        evaluations += r.evaluations();
+    for (i, r) in which.into_iter().zip(work::run(exec, &again)?) {
+        evaluations += r.evaluations;
         polished[i] = r;
     }
     let mut results = polished.into_iter();
@@ -574,8 +545,12 @@ pub fn diagnose(
         let mut best = Vec::new();
         for _ in &d.subjects {
             match results.next() {
-                Some(JobResult::Polish { best: b, .. }) => best.push(b),
-                _ => return Err(FitError::Executor("candidate polish: wrong result".into()).into()),
+                Some(p) => best.push(p.best),
+                None => {
+                    return Err(DiagnoseError::Design(
+                        "candidate polish: missing result".into(),
+                    ))
+                }
             }
         }
         let sc = score(d, &view, &scored, spec, names, &best)?;

@@ -4,29 +4,33 @@
 //! subject average and for the population average.
 //!
 //! The science is transport-agnostic: the [`search`] driver (grid and
-//! polish) plans [`Job`]s and hands them to a batch [`Backend`] — in-process
-//! ([`LocalBackend`]) or the worker processes of the service.
+//! polish) plans work items ([`GridJob`], [`PolishJob`]) and runs them with
+//! [`crate::work::run`] on any batch backend — in-process
+//! ([`crate::work::LocalBackend`]) or the worker processes of the service.
 //!
-//! Files in dependency order (no file imports a later one): `targets` →
-//! `objective` → `polish` → `job` → `search` → `report`.
+//! Files in dependency order (no file imports a later one): `objective` →
+//! `polish` → `job` → `search` → `report`, over [`crate::targets`].
 
 mod job;
 pub mod objective;
 mod polish;
 pub mod report;
 pub mod search;
-mod targets;
 
-pub use job::{armax_trials, evaluate, handle, Job, JobResult, ModelSpec};
+pub use job::{GridJob, ModelSpec, PolishJob};
 pub use objective::{Criterion, Objective, PointScore};
-pub use polish::Polished;
-pub use search::{fit_targets, Backend, FitOptions, FitPlan, LocalBackend, Progress, TargetFit};
-pub use targets::{TargetIndex, TargetKind, TargetMeta, TargetSeries, TargetStore, TargetView};
+pub use polish::{Polished, Termination};
+pub use search::{fit_targets, FitOptions, FitPlan, Progress, TargetFit};
+// The targets live in their own module (ARMAX uses them too); re-exported
+// here, where every fit caller already looks for them.
+pub use crate::targets::{
+    TargetError, TargetIndex, TargetKind, TargetMeta, TargetSeries, TargetStore, TargetView,
+};
 
 use thiserror::Error;
 
 /// Errors of the fitting layer.
-#[derive(Debug, Error, Clone, PartialEq)]
+#[derive(Debug, Error)]
 pub enum FitError {
     /// A model could not be built or changed.
     #[error(transparent)]
@@ -34,13 +38,26 @@ pub enum FitError {
     /// A simulation failed.
     #[error(transparent)]
     Sim(#[from] crate::sim::SimError),
-    /// The targets are inconsistent.
-    #[error("targets: {0}")]
-    Targets(String),
-    /// A job or its result is malformed.
-    #[error("job: {0}")]
-    Job(String),
-    /// The executor failed (a worker, the transport).
-    #[error("executor: {0}")]
-    Executor(String),
+    /// A target is missing or inconsistent.
+    #[error(transparent)]
+    Targets(#[from] crate::targets::TargetError),
+    /// A score could not be computed.
+    #[error(transparent)]
+    Metrics(#[from] crate::metrics::MetricsError),
+    /// A spectrum of the report could not be computed.
+    #[error(transparent)]
+    Dsp(#[from] crate::dsp::DspError),
+    /// A plan, its options or a work item is inconsistent (what is wrong).
+    #[error("{0}")]
+    Plan(String),
+    /// The optimiser of a polish failed (argmin's message).
+    #[error("polish: {0}")]
+    Polish(String),
+    /// No population target was fitted (the report needs one).
+    #[error("no population target was fitted")]
+    NoPopulation,
+    /// The batch backend failed (a worker, the transport, a cancellation)
+    /// or answered wrongly.
+    #[error(transparent)]
+    Work(#[from] crate::work::WorkError),
 }

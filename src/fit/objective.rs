@@ -2,11 +2,12 @@
 //! measured accelerations (seed 000), weighted over channels, or one minus
 //! the normalised RMSD of seed 002 eq. 1.
 
-use super::{FitError, TargetView};
+use super::FitError;
 use crate::metrics::{MetricsError, Scores, SimSums, TargetSums};
 use crate::model::Model;
 use crate::sim::batch::{score_batch, sums, LANES};
 use crate::sim::{simulate_with, Discrete};
+use crate::targets::TargetView;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -83,15 +84,13 @@ impl<'a> Scorer<'a> {
         let mut targets = Vec::new();
         let mut weights = Vec::new();
         for (ch, w) in &objective.weights {
-            let c = view
-                .channel(ch)
-                .ok_or_else(|| FitError::Job(format!("the targets have no channel `{ch}`")))?;
+            let c = view.require_channel(ch)?;
             rows.push(model.site_index(ch)?);
             targets.push(view.output(target, c)?);
             weights.push(*w);
         }
         if rows.is_empty() || weights.iter().sum::<f64>() <= 0.0 {
-            return Err(FitError::Job("the objective scores no channel".into()));
+            return Err(FitError::Plan("the objective scores no channel".into()));
         }
         let target_sums = targets.iter().map(|m| TargetSums::of(m)).collect();
         Ok(Scorer {
@@ -111,7 +110,7 @@ impl<'a> Scorer<'a> {
     /// The full parameter vector for a point of the free parameters.
     pub fn values_for(&self, point: &[f64]) -> Result<Vec<f64>, FitError> {
         if point.len() != self.free.len() {
-            return Err(FitError::Job(format!(
+            return Err(FitError::Plan(format!(
                 "a point has {} values for {} free parameters",
                 point.len(),
                 self.free.len()
@@ -134,10 +133,9 @@ impl<'a> Scorer<'a> {
             let sc = match Scores::from_sums(t, s) {
                 Err(MetricsError::ZeroVariance("simulated")) => Scores {
                     pcc: 0.0,
-                    rmsd: crate::metrics::rmsd_from_sums(t, s)
-                        .map_err(|e| FitError::Targets(e.to_string()))?,
+                    rmsd: crate::metrics::rmsd_from_sums(t, s)?,
                 },
-                other => other.map_err(|e| FitError::Targets(e.to_string()))?,
+                other => other?,
             };
             pcc.push(sc.pcc);
             rmsd.push(sc.rmsd);

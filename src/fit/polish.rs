@@ -4,11 +4,35 @@
 
 use super::objective::{PointScore, Scorer};
 use super::FitError;
-use argmin::core::{CostFunction, Error, Executor, State};
+use argmin::core::{CostFunction, Error, Executor, State, TerminationReason};
 use argmin::solver::neldermead::NelderMead;
+use serde::{Deserialize, Serialize};
+
+/// Why a polish stopped.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Termination {
+    /// The simplex's spread fell below the tolerance.
+    Converged,
+    /// The iteration limit was reached.
+    MaxIterations,
+    /// Another reason of the optimiser (argmin's text).
+    Other(String),
+}
+
+impl From<Option<&TerminationReason>> for Termination {
+    fn from(r: Option<&TerminationReason>) -> Self {
+        match r {
+            Some(TerminationReason::SolverConverged) => Termination::Converged,
+            Some(TerminationReason::MaxItersReached) => Termination::MaxIterations,
+            Some(other) => Termination::Other(other.text().to_string()),
+            None => Termination::Other("not terminated".into()),
+        }
+    }
+}
 
 /// The optimum a polish found.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Polished {
     /// Best point (values of the free parameters).
     pub best: Vec<f64>,
@@ -17,7 +41,7 @@ pub struct Polished {
     /// Objective evaluations spent.
     pub evaluations: u64,
     /// Why the optimiser stopped.
-    pub termination: String,
+    pub termination: Termination,
 }
 
 struct Problem<'a> {
@@ -59,7 +83,7 @@ pub fn polish(
         || upper.len() != d
         || lower.iter().any(|v| v.is_nan() || *v <= 0.0)
     {
-        return Err(FitError::Job(
+        return Err(FitError::Plan(
             "polish: start and bounds must match the free parameters and be > 0".into(),
         ));
     }
@@ -78,19 +102,17 @@ pub fn polish(
     };
     let solver = NelderMead::new(simplex)
         .with_sd_tolerance(1e-10)
-        .map_err(|e| FitError::Job(e.to_string()))?;
+        .map_err(|e| FitError::Polish(e.to_string()))?;
     let res = Executor::new(problem, solver)
         .configure(|s| s.max_iters(max_iters).counting(true))
         .run()
-        .map_err(|e| FitError::Job(format!("polish failed: {e}")))?;
+        .map_err(|e| FitError::Polish(e.to_string()))?;
     let state = res.state();
     let best_log = state
         .get_best_param()
         .cloned()
-        .ok_or_else(|| FitError::Job("polish found no point".into()))?;
-    let termination = state
-        .get_termination_reason()
-        .map_or("unknown".to_string(), |r| r.to_string());
+        .ok_or_else(|| FitError::Polish("no point found".into()))?;
+    let termination = Termination::from(state.get_termination_reason());
     let evaluations = state
         .get_func_counts()
         .get("cost_count")

@@ -4,9 +4,10 @@
 //! people.
 
 use super::search::{FitPlan, TargetFit};
-use super::{FitError, TargetKind, TargetView};
+use super::FitError;
 use crate::dsp::spectrum::{amplitude_spectrum, AmplitudeOptions, PeakOptions, Window};
 use crate::sim::simulate_with;
+use crate::targets::{TargetKind, TargetView};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -89,7 +90,7 @@ pub struct FitReport {
     /// Where the model comes from.
     pub citation: String,
     /// Effects added to the model.
-    pub effects: Vec<String>,
+    pub effects: Vec<crate::model::effects::Effect>,
     /// Dataset name.
     pub dataset: String,
     /// The objective's criterion and channel weights.
@@ -150,8 +151,7 @@ pub fn head_peaks(
             window: Window::Hann,
             nfft: Some(nfft),
         },
-    )
-    .map_err(|e| FitError::Targets(e.to_string()))?;
+    )?;
     let mut peaks = spec.peaks(&PeakOptions {
         min_freq_hz: 0.5,
         max_freq_hz: 20.0,
@@ -214,8 +214,7 @@ pub fn build(plan: &FitPlan, view: &TargetView, fits: &[TargetFit]) -> Result<Fi
             }
         }
     }
-    let population =
-        population.ok_or_else(|| FitError::Targets("no population target was fitted".into()))?;
+    let population = population.ok_or(FitError::NoPopulation)?;
     let subj: Vec<&TargetReport> = subjects.values().collect();
     let model = plan.model.build(view, fits[0].target)?;
     let mut parameters = BTreeMap::new();

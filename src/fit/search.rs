@@ -1,33 +1,14 @@
 //! The fit driver: progressive grid refinement then polish, for many
-//! targets at once, as batches of jobs for a [`Backend`].
+//! targets at once, as batches of work items for a [`Backend`].
 //!
 //! Jobs are formed from the plan alone (never from the number of workers)
 //! and results are consumed in job order, so the outcome is bit-identical
 //! however the jobs are spread.
 
-use super::job::{evaluate, Job, JobResult, ModelSpec};
+use super::job::{GridJob, ModelSpec, PolishJob};
 use super::objective::{Objective, PointScore};
-use super::{FitError, TargetView};
-use rayon::prelude::*;
-
-/// A batch backend: runs a batch of jobs (in this process or on the
-/// worker pool) and returns their results in job order.
-pub trait Backend {
-    /// Evaluates `jobs`; `results[i]` answers `jobs[i]`.
-    fn run(&mut self, jobs: &[Job]) -> Result<Vec<JobResult>, FitError>;
-}
-
-/// Evaluates jobs in this process, in parallel with rayon.
-pub struct LocalBackend<'a> {
-    /// The targets.
-    pub view: TargetView<'a>,
-}
-
-impl Backend for LocalBackend<'_> {
-    fn run(&mut self, jobs: &[Job]) -> Result<Vec<JobResult>, FitError> {
-        jobs.par_iter().map(|j| evaluate(j, &self.view)).collect()
-    }
-}
+use super::FitError;
+use crate::work::{self, Backend};
 
 /// Search settings (defaults: 3 levels of 7 points per axis, 3 survivors,
 /// bounds a factor 4 either side of the model's defaults, blocks of 1024
@@ -157,7 +138,7 @@ pub fn fit_targets(
         options: opts,
     } = plan;
     if free.is_empty() || free.len() != defaults.len() {
-        return Err(FitError::Job(
+        return Err(FitError::Plan(
             "a fit needs at least one free parameter with a default".into(),
         ));
     }
@@ -167,13 +148,13 @@ pub fn fit_targets(
         || opts.survivors == 0
         || opts.span <= 1.0
     {
-        return Err(FitError::Job(
+        return Err(FitError::Plan(
             "grid options: points per axis odd and >= 3, levels and survivors >= 1, span > 1"
                 .into(),
         ));
     }
     if let Some(i) = defaults.iter().position(|v| v.is_nan() || *v <= 0.0) {
-        return Err(FitError::Job(format!(
+        return Err(FitError::Plan(format!(
             "parameter `{}` has default {} (log-spaced bounds need > 0)",
             free[i], defaults[i]
         )));
@@ -224,7 +205,7 @@ pub fn fit_targets(
                 pts
             };
             for block in points.chunks(opts.block.max(1)) {
-                jobs.push(Job::Grid {
+                jobs.push(GridJob {
                     model: model.clone(),
                     target: t,
                     free: free.to_vec(),
@@ -235,20 +216,17 @@ pub fn fit_targets(
                 points_of.push(block.to_vec());
             }
         }
-        let results = exec.run(&jobs)?;
-        check_answers(&jobs, &results)?;
+        let results = work::run(exec, &jobs)?;
         let mut ranked: Vec<Ranked> = vec![Vec::new(); targets.len()];
-        for ((res, &ti), pts) in results.iter().zip(&owner).zip(&points_of) {
-            if let JobResult::Grid(scores) = res {
-                evaluations[ti] += scores.len() as u64;
-                total += scores.len() as u64;
-                ranked[ti].extend(
-                    scores
-                        .iter()
-                        .zip(pts)
-                        .map(|(s, q)| (s.objective, q.clone())),
-                );
-            }
+        for ((scores, &ti), pts) in results.iter().zip(&owner).zip(&points_of) {
+            evaluations[ti] += scores.len() as u64;
+            total += scores.len() as u64;
+            ranked[ti].extend(
+                scores
+                    .iter()
+                    .zip(pts)
+                    .map(|(s, q)| (s.objective, q.clone())),
+            );
         }
         // Survivors are re-ranked together with the new level's points.
         for (ti, mut r) in ranked.into_iter().enumerate() {
@@ -264,52 +242,47 @@ pub fn fit_targets(
         step.iter_mut().for_each(|s| *s *= 2.0 / (p - 1) as f64);
     }
     let starts: Vec<Vec<f64>> = survivors.iter().map(|s| s[0].1.clone()).collect();
-    let jobs: Vec<Job> = targets
-        .iter()
-        .zip(&starts)
-        .map(|(&t, start)| {
-            if opts.polish_iters > 0 {
-                Job::Polish {
-                    model: model.clone(),
-                    target: t,
-                    free: free.to_vec(),
-                    start: start.clone(),
-                    lower: lower.clone(),
-                    upper: upper.clone(),
-                    max_iters: opts.polish_iters,
-                    objective: objective.clone(),
-                }
-            } else {
-                Job::Grid {
-                    model: model.clone(),
-                    target: t,
-                    free: free.to_vec(),
-                    points: vec![start.clone()],
-                    objective: objective.clone(),
-                }
-            }
-        })
-        .collect();
-    let results = exec.run(&jobs)?;
-    check_answers(&jobs, &results)?;
+    // (best, score, evaluations) per target.
+    let finals: Vec<(Vec<f64>, PointScore, u64)> = if opts.polish_iters > 0 {
+        let jobs: Vec<PolishJob> = targets
+            .iter()
+            .zip(&starts)
+            .map(|(&t, start)| PolishJob {
+                model: model.clone(),
+                target: t,
+                free: free.to_vec(),
+                start: start.clone(),
+                lower: lower.clone(),
+                upper: upper.clone(),
+                max_iters: opts.polish_iters,
+                objective: objective.clone(),
+            })
+            .collect();
+        work::run(exec, &jobs)?
+            .into_iter()
+            .map(|p| (p.best, p.score, p.evaluations))
+            .collect()
+    } else {
+        let jobs: Vec<GridJob> = targets
+            .iter()
+            .zip(&starts)
+            .map(|(&t, start)| GridJob {
+                model: model.clone(),
+                target: t,
+                free: free.to_vec(),
+                points: vec![start.clone()],
+                objective: objective.clone(),
+            })
+            .collect();
+        work::run(exec, &jobs)?
+            .into_iter()
+            .zip(&starts)
+            .map(|(mut s, start)| (start.clone(), s.remove(0), 1))
+            .collect()
+    };
     let mut fits = Vec::new();
-    for (i, res) in results.into_iter().enumerate() {
-        total += res.evaluations();
-        let (best, score, n) = match res {
-            JobResult::Polish {
-                best,
-                score,
-                evaluations,
-                ..
-            } => (best, score, evaluations),
-            JobResult::Grid(mut s) => (starts[i].clone(), s.remove(0), 1),
-            // check_answers already refused a result of another kind.
-            JobResult::Armax(_) => {
-                return Err(FitError::Job(
-                    "an ARMAX result answered a polish job".into(),
-                ))
-            }
-        };
+    for (i, (best, score, n)) in finals.into_iter().enumerate() {
+        total += n;
         fits.push(TargetFit {
             target: targets[i],
             best,
@@ -323,23 +296,8 @@ pub fn fit_targets(
         } else {
             "final".into()
         },
-        jobs: jobs.len(),
+        jobs: targets.len(),
         evaluations: total,
     });
     Ok(fits)
-}
-
-fn check_answers(jobs: &[Job], results: &[JobResult]) -> Result<(), FitError> {
-    if jobs.len() != results.len() {
-        return Err(FitError::Executor(format!(
-            "{} results for {} jobs",
-            results.len(),
-            jobs.len()
-        )));
-    }
-    for (i, (j, r)) in jobs.iter().zip(results).enumerate() {
-        r.validate(j)
-            .map_err(|e| FitError::Executor(format!("job {i}: {e}")))?;
-    }
-    Ok(())
 }

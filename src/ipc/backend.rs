@@ -1,10 +1,12 @@
-//! The fit's batch [`Backend`] on a worker [`Pool`]: jobs go out as JSON work
-//! items and come back as JSON results, in job order.
+//! The batch [`Backend`] on a worker [`Pool`]: items go out as JSON work
+//! items in the envelope of [`crate::work`] and come back as JSON results,
+//! in item order.
 
 use super::Pool;
-use crate::fit::{Backend, FitError, Job, JobResult};
+use crate::work::{Backend, Batch, WorkError};
+use std::any::Any;
 
-/// Runs [`Job`]s on the workers of a pool.
+/// Runs batches of items on the workers of a pool.
 pub struct PoolBackend<'a> {
     /// The workers.
     pub pool: &'a mut Pool,
@@ -13,21 +15,17 @@ pub struct PoolBackend<'a> {
 }
 
 impl Backend for PoolBackend<'_> {
-    fn run(&mut self, jobs: &[Job]) -> Result<Vec<JobResult>, FitError> {
-        let items = jobs
-            .iter()
-            .map(|j| serde_json::to_vec(j).map_err(|e| FitError::Job(e.to_string())))
+    fn run(&mut self, batch: &dyn Batch) -> Result<Vec<Box<dyn Any + Send>>, WorkError> {
+        let items = (0..batch.len())
+            .map(|i| batch.encode(i))
             .collect::<Result<Vec<_>, _>>()?;
         let out = self
             .pool
             .run(items, self.progress)
-            .map_err(|e| FitError::Executor(format!("{e:#}")))?;
+            .map_err(|e| WorkError::Backend(Box::new(e)))?;
         out.iter()
             .enumerate()
-            .map(|(i, b)| {
-                serde_json::from_slice(b)
-                    .map_err(|e| FitError::Executor(format!("result {i} is not a job result: {e}")))
-            })
+            .map(|(i, b)| batch.decode(i, b))
             .collect()
     }
 }

@@ -7,14 +7,16 @@
 //! - [`protocol`]: message headers, [`PROTOCOL_VERSION`], validation.
 //! - [`run`]: per-run prefix, `Config`, node creation and dead-node cleanup.
 //! - [`ports`]: the run's services and wrappers around their ports.
-//! - [`pool`]: the coordinator's worker pool ([`Pool`]).
+//! - [`pool`]: the coordinator's worker pool ([`Pool`]), starting the
+//!   children with the commands its caller gives.
+//! - [`roles`]: the publisher and worker roles, for whichever binary runs them.
 //! - [`PoolBackend`]: the fit's batch backend on a pool.
 //!
 //! Protocol (version [`PROTOCOL_VERSION`] in every header):
 //! 1. The coordinator creates a run prefix and the work services, spawns the
-//!    publisher (store written to its stdin) and N workers (`--prefix P
-//!    --capacity N`), each in its own process group with a stdin pipe whose
-//!    closing tells it to stop.
+//!    publisher (store written to its stdin) and N workers (with the
+//!    commands it is given, usually `… --prefix P --capacity N`), each in its
+//!    own process group with a stdin pipe whose closing tells it to stop.
 //! 2. The publisher sends the store once (history 1) and keeps updating
 //!    connections so late workers get it; a worker reads it zero-copy.
 //! 3. A worker sends `Hello`; afterwards each request carries the previous
@@ -33,10 +35,11 @@ mod backend;
 pub mod pool;
 pub mod ports;
 pub mod protocol;
+pub mod roles;
 pub mod run;
 
 pub use backend::PoolBackend;
-pub use pool::{Pool, PoolError, PoolOptions, Rejection};
+pub use pool::{ChildCommand, EventSink, Pool, PoolError, PoolEvent, PoolOptions, Rejection};
 pub use protocol::{ProtocolError, PROTOCOL_VERSION};
 pub use run::RunSpec;
 

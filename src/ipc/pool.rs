@@ -1,6 +1,8 @@
 //! The coordinator's worker pool: spawns the publisher and the workers as
-//! child processes, hands out work items to whichever worker asks, collects
-//! the results in item order and survives the loss of workers.
+//! child processes (with the commands its caller gives), hands out work
+//! items to whichever worker asks, collects the results in item order and
+//! survives the loss of workers. What it notices on the way (a rejected
+//! message, a lost worker) goes to its caller's event callback.
 //!
 //! Workers pull: each request carries the previous result and asks for the
 //! next item, and the coordinator holds ("parks") the request until it has
@@ -8,9 +10,10 @@
 //! depend on the number of workers or on who computed what.
 
 use std::collections::VecDeque;
+use std::fmt;
 use std::io;
 use std::os::unix::process::CommandExt;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Child, ChildStdin, Command, ExitStatus, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -27,14 +30,115 @@ use super::{IpcError, RunSpec};
 /// bounds the delay in noticing a dead child, a timeout or a cancellation.
 const TICK: Duration = Duration::from_millis(20);
 
+/// How to start one child of a run, given the run's identity: the caller
+/// chooses the program and how the spec reaches it (usually
+/// [`RunSpec::args`]). The pool adds the stdin pipe and the process group.
+#[derive(Clone)]
+pub struct ChildCommand(Arc<dyn Fn(&RunSpec) -> Command + Send + Sync>);
+
+impl ChildCommand {
+    /// A command built by `f` for each run.
+    pub fn new(f: impl Fn(&RunSpec) -> Command + Send + Sync + 'static) -> Self {
+        Self(Arc::new(f))
+    }
+
+    /// `program args… --prefix P --capacity N`.
+    pub fn program(program: impl Into<PathBuf>, args: &[&str]) -> Self {
+        let program = program.into();
+        let args: Vec<String> = args.iter().map(|a| a.to_string()).collect();
+        Self::new(move |spec| {
+            let mut c = Command::new(&program);
+            c.args(&args).args(spec.args());
+            c
+        })
+    }
+
+    fn command(&self, spec: &RunSpec) -> Command {
+        (self.0)(spec)
+    }
+}
+
+impl fmt::Debug for ChildCommand {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("ChildCommand(..)")
+    }
+}
+
+/// Something the pool noticed and handled; for the caller's log.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum PoolEvent {
+    /// A message was refused and its sender dropped.
+    Rejected(Rejection),
+    /// A worker exited while the pool ran; its work goes to the others.
+    WorkerExited {
+        /// Worker pid.
+        pid: u32,
+        /// Its exit status, as text.
+        status: String,
+    },
+    /// An item could not be sent to a worker that had asked for it.
+    SendFailed {
+        /// Item index within the run.
+        item: usize,
+        /// Worker pid.
+        pid: u32,
+        /// The transport's error.
+        error: String,
+    },
+    /// Nodes of the run were still alive at the end: its shared memory stays.
+    LeftoversKept {
+        /// Run prefix.
+        prefix: String,
+    },
+    /// Cleaning up the run's shared memory failed.
+    CleanupFailed {
+        /// Run prefix.
+        prefix: String,
+        /// Why.
+        error: String,
+    },
+}
+
+impl fmt::Display for PoolEvent {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            PoolEvent::Rejected(r) => write!(
+                f,
+                "rejected a message from worker pid {}: {}",
+                r.pid, r.reason
+            ),
+            PoolEvent::WorkerExited { pid, status } => write!(
+                f,
+                "worker pid {pid} exited ({status}); its work goes to the others"
+            ),
+            PoolEvent::SendFailed { item, pid, error } => {
+                write!(f, "cannot send item {item} to worker pid {pid}: {error}")
+            }
+            PoolEvent::LeftoversKept { prefix } => write!(
+                f,
+                "nodes of run {prefix} are still alive; its shared memory stays"
+            ),
+            PoolEvent::CleanupFailed { prefix, error } => {
+                write!(f, "cleaning up run {prefix}: {error}")
+            }
+        }
+    }
+}
+
+/// Receives the pool's [`PoolEvent`]s.
+pub type EventSink = Arc<dyn Fn(&PoolEvent) + Send + Sync>;
+
 /// Settings of a [`Pool`].
-#[derive(Debug, Clone)]
+#[derive(Clone)]
 pub struct PoolOptions {
     /// Number of worker processes (at least 1).
     pub workers: usize,
-    /// Directory holding the `publisher` and `worker` binaries; `None`: the
-    /// directory of the running executable.
-    pub bin_dir: Option<PathBuf>,
+    /// Starts the publisher (it reads the store from stdin).
+    pub publisher: ChildCommand,
+    /// Starts one worker.
+    pub worker: ChildCommand,
+    /// Receives what the pool noticed; `None`: nobody is told.
+    pub events: Option<EventSink>,
     /// iceoryx2 prefix of the run; `None`: unique to this process and moment.
     pub prefix: Option<String>,
     /// How long every worker may take to say hello.
@@ -47,11 +151,28 @@ pub struct PoolOptions {
     pub cancel: Option<Arc<AtomicBool>>,
 }
 
-impl Default for PoolOptions {
-    fn default() -> Self {
+impl fmt::Debug for PoolOptions {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("PoolOptions")
+            .field("workers", &self.workers)
+            .field("prefix", &self.prefix)
+            .field("startup_timeout", &self.startup_timeout)
+            .field("item_timeout", &self.item_timeout)
+            .field("shutdown_timeout", &self.shutdown_timeout)
+            .finish_non_exhaustive()
+    }
+}
+
+impl PoolOptions {
+    /// Options for children started by `publisher` and `worker`: one worker
+    /// per core, a unique prefix, 30 s to start, 600 s per item, 2 s to
+    /// stop, no events, no cancellation.
+    pub fn new(publisher: ChildCommand, worker: ChildCommand) -> Self {
         Self {
             workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
-            bin_dir: None,
+            publisher,
+            worker,
+            events: None,
             prefix: None,
             startup_timeout: Duration::from_secs(30),
             item_timeout: Duration::from_secs(600),
@@ -70,19 +191,16 @@ pub enum PoolError {
     /// `workers` was zero.
     #[error("a pool needs at least one worker")]
     NoWorkers,
-    /// The binaries' directory could not be determined.
-    #[error("cannot locate the directory of the running executable: {0}")]
-    BinDir(#[source] io::Error),
     /// A child process could not be started.
-    #[error("cannot start {}: {source}", binary.display())]
+    #[error("cannot start {}", program.display())]
     Spawn {
-        /// Path of the binary.
-        binary: PathBuf,
+        /// The program.
+        program: PathBuf,
         /// The OS error.
         source: io::Error,
     },
     /// The store could not be written to the publisher.
-    #[error("cannot hand the target store to the publisher (pid {pid}): {source}")]
+    #[error("cannot hand the target store to the publisher (pid {pid})")]
     SendStore {
         /// Publisher pid.
         pid: u32,
@@ -232,49 +350,44 @@ pub struct Pool {
     _leftovers: Leftovers,
 }
 
+/// Tells the events callback, if any.
+fn emit(events: &Option<EventSink>, event: PoolEvent) {
+    if let Some(sink) = events {
+        sink(&event);
+    }
+}
+
 /// Removes the run's remaining shared memory once every port and node of
 /// the pool has been dropped.
-struct Leftovers(RunSpec);
+struct Leftovers(RunSpec, Option<EventSink>);
 
 impl Drop for Leftovers {
     fn drop(&mut self) {
+        let prefix = self.0.prefix.clone();
         match self.0.remove_leftovers() {
             Ok(true) => {}
-            Ok(false) => eprintln!(
-                "coordinator: nodes of run {} are still alive; its shared memory stays",
-                self.0.prefix
+            Ok(false) => emit(&self.1, PoolEvent::LeftoversKept { prefix }),
+            Err(e) => emit(
+                &self.1,
+                PoolEvent::CleanupFailed {
+                    prefix,
+                    error: e.to_string(),
+                },
             ),
-            Err(e) => eprintln!("coordinator: cleaning up run {}: {e}", self.0.prefix),
         }
     }
 }
 
-fn bin_dir(options: &PoolOptions) -> Result<PathBuf, PoolError> {
-    if let Some(dir) = &options.bin_dir {
-        return Ok(dir.clone());
-    }
-    let exe = std::env::current_exe().map_err(PoolError::BinDir)?;
-    exe.parent().map(Path::to_path_buf).ok_or_else(|| {
-        PoolError::BinDir(io::Error::new(
-            io::ErrorKind::NotFound,
-            format!("{} has no parent directory", exe.display()),
-        ))
-    })
-}
-
-fn spawn(binary: PathBuf, spec: &RunSpec) -> Result<Proc, PoolError> {
-    let mut child = Command::new(&binary)
-        .arg("--prefix")
-        .arg(&spec.prefix)
-        .arg("--capacity")
-        .arg(spec.capacity.to_string())
+fn spawn(command: &ChildCommand, spec: &RunSpec) -> Result<Proc, PoolError> {
+    let mut command = command.command(spec);
+    let mut child = command
         .stdin(Stdio::piped())
         // Own process group: a terminal's Ctrl-C reaches only the
         // coordinator, which then stops the children in order.
         .process_group(0)
         .spawn()
         .map_err(|source| PoolError::Spawn {
-            binary: binary.clone(),
+            program: PathBuf::from(command.get_program()),
             source,
         })?;
     let stdin = child.stdin.take();
@@ -299,18 +412,17 @@ impl Pool {
             },
             None => RunSpec::unique(options.workers),
         };
-        let dir = bin_dir(&options)?;
         for stale in RunSpec::stale_runs() {
             // Best effort: a run that cannot be removed now is tried next time.
             let _ = stale.remove_leftovers();
         }
         // Declared before the node, so dropped after it on an early error.
-        let leftovers = Leftovers(spec.clone());
+        let leftovers = Leftovers(spec.clone(), options.events.clone());
         let node = spec.node()?;
         // A crashed earlier run with this very prefix may have left nodes behind.
         spec.cleanup_dead_nodes()?;
         let ports = CoordinatorPorts::create(&node, &spec)?;
-        let mut publisher = spawn(dir.join("publisher"), &spec)?;
+        let mut publisher = spawn(&options.publisher, &spec)?;
         let mut pool = Self {
             peers: Vec::new(),
             ports,
@@ -337,7 +449,7 @@ impl Pool {
         }
         drop(store);
         for _ in 0..pool.options.workers {
-            let worker = spawn(dir.join("worker"), &pool.spec)?;
+            let worker = spawn(&pool.options.worker, &pool.spec)?;
             pool.workers.push(worker);
         }
         pool.await_hellos()?;
@@ -359,7 +471,7 @@ impl Pool {
         self.publisher.pid()
     }
 
-    /// Messages rejected so far (also logged to stderr).
+    /// Messages rejected so far (also sent to the events callback).
     pub fn rejections(&self) -> &[Rejection] {
         &self.rejections
     }
@@ -537,12 +649,13 @@ impl Pool {
         item_id: u64,
         reason: &str,
     ) -> Result<(), PoolError> {
-        eprintln!("coordinator: rejected a message from worker pid {pid}: {reason}");
-        self.rejections.push(Rejection {
+        let rejection = Rejection {
             pid,
             item_id,
             reason: reason.to_string(),
-        });
+        };
+        emit(&self.options.events, PoolEvent::Rejected(rejection.clone()));
+        self.rejections.push(rejection);
         let header = CoordinatorHeader::new(CoordinatorKind::Refused, 0, reason.len());
         respond(request, header, reason.as_bytes())?;
         self.ports.wake_workers()?;
@@ -586,9 +699,13 @@ impl Pool {
                 }
                 Err(e) => {
                     // The worker went away between asking and our answer.
-                    eprintln!(
-                        "coordinator: cannot send item {index} to worker pid {}: {e}",
-                        peer.pid
+                    emit(
+                        &self.options.events,
+                        PoolEvent::SendFailed {
+                            item: index,
+                            pid: peer.pid,
+                            error: e.to_string(),
+                        },
                     );
                     round.queue.push_front(index);
                     peer.refused = true;
@@ -616,9 +733,10 @@ impl Pool {
                 for peer in self.peers.iter_mut().filter(|p| p.pid == pid) {
                     // A refused peer's process exiting is expected.
                     if !peer.refused {
-                        eprintln!(
-                            "coordinator: worker pid {pid} exited ({}); its work goes to the others",
-                            worker.exited.map_or(String::new(), |s| s.to_string())
+                        let status = worker.exited.map_or(String::new(), |s| s.to_string());
+                        emit(
+                            &self.options.events,
+                            PoolEvent::WorkerExited { pid, status },
                         );
                     }
                     peer.refused = true;
@@ -687,7 +805,13 @@ impl Pool {
         }
         if killed {
             if let Err(e) = self.spec.cleanup_dead_nodes() {
-                eprintln!("coordinator: cleaning up killed children: {e}");
+                emit(
+                    &self.options.events,
+                    PoolEvent::CleanupFailed {
+                        prefix: self.spec.prefix.clone(),
+                        error: format!("killed children: {e}"),
+                    },
+                );
             }
         }
     }

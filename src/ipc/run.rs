@@ -63,6 +63,17 @@ impl RunSpec {
         Ok(config)
     }
 
+    /// The spec on a child's command line: `--prefix P --capacity N` (what
+    /// the publisher and worker roles parse).
+    pub fn args(&self) -> [String; 4] {
+        [
+            "--prefix".into(),
+            self.prefix.clone(),
+            "--capacity".into(),
+            self.capacity.to_string(),
+        ]
+    }
+
     /// Number of ports of one kind a service must admit.
     pub fn ports(&self) -> usize {
         self.capacity + SPARE_PORTS

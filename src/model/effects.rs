@@ -18,7 +18,10 @@ pub const G: f64 = 9.80665;
 pub const SEAT_D_REF_M: f64 = 0.010;
 
 /// An effect of the catalogue, by canonical name.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
 pub enum Effect {
     /// Nothing missing.
     None,
@@ -280,6 +283,11 @@ mod tests {
     fn names_round_trip() {
         for e in std::iter::once(Effect::None).chain(Effect::CANDIDATES) {
             assert_eq!(e.name().parse::<Effect>().unwrap(), e);
+            // serde (the work items' `effects`) uses the canonical name too.
+            assert_eq!(
+                serde_json::to_string(&e).unwrap(),
+                format!("\"{}\"", e.name())
+            );
         }
         assert!("trunk".parse::<Effect>().is_err());
     }

@@ -9,10 +9,10 @@ use std::sync::Once;
 use std::time::{Duration, Instant};
 
 use biodyn::fit::{
-    handle, Job, ModelSpec, Objective, TargetKind, TargetMeta, TargetSeries, TargetStore,
-    TargetView,
+    GridJob, ModelSpec, Objective, TargetKind, TargetMeta, TargetSeries, TargetStore, TargetView,
 };
-use biodyn::ipc::PoolOptions;
+use biodyn::ipc::{ChildCommand, PoolOptions};
+use biodyn::jobs::{handle, Job};
 use biodyn::model::anthropometry::winter_segments;
 
 /// `target/release` (or whichever profile dir holds this test executable).
@@ -53,14 +53,17 @@ pub fn build_binaries() -> PathBuf {
     dir
 }
 
-/// Pool options for tests: built binaries, short timeouts.
+/// Pool options for tests: the built stand-alone binaries, short timeouts.
 pub fn options(workers: usize) -> PoolOptions {
+    let bin = build_binaries();
     PoolOptions {
         workers,
-        bin_dir: Some(build_binaries()),
         startup_timeout: Duration::from_secs(20),
         item_timeout: Duration::from_secs(60),
-        ..PoolOptions::default()
+        ..PoolOptions::new(
+            ChildCommand::program(bin.join("publisher"), &[]),
+            ChildCommand::program(bin.join("worker"), &[]),
+        )
     }
 }
 
@@ -116,13 +119,13 @@ pub fn job(k: u64, points: usize) -> Vec<u8> {
             vec![48_000.0 * s, 1482.0 / s, 23_000.0 * s, 238.0 * s]
         })
         .collect();
-    let job = Job::Grid {
+    let job = Job::Grid(GridJob {
         model: ModelSpec::named("bump-2dof"),
         target: 0,
         free: ["k1", "c1", "k2", "c2"].map(String::from).to_vec(),
         points,
         objective: Objective::pcc(&["trunk", "head"]),
-    };
+    });
     serde_json::to_vec(&job).expect("jobs serialise")
 }
 

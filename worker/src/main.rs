@@ -1,24 +1,21 @@
-//! `worker`: computes work items for the coordinator.
+//! `worker`: computes work items for the coordinator
+//! ([`biodyn::ipc::roles::work`]).
 //!
 //! Reads the run's target store zero-copy from shared memory, then pulls
 //! items: "hello" first, then "result of item i" until the coordinator
 //! answers "done" or "refused", or closes the worker's stdin.
-//! Exit codes: 0 done, 1 error, 2 refused by the coordinator.
+//! Exit codes: 0 done, 1 error, 2 usage error, 3 refused by the coordinator.
 
 use std::process::ExitCode;
-use std::sync::atomic::Ordering;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use anyhow::{bail, Context};
-use biodyn::fit::{handle, TargetView};
-use biodyn::ipc::ports::{StoreSubscriber, WorkerPorts};
-use biodyn::ipc::protocol::{CoordinatorKind, WorkerHeader, WorkerKind};
+use biodyn::ipc::roles::{work, WorkerEnd, WorkerOptions};
 use biodyn::ipc::run::stdin_closed;
 use biodyn::ipc::{RunSpec, PROTOCOL_VERSION};
 use clap::Parser;
 
-/// How often a waiting worker checks whether it should stop.
-const TICK: Duration = Duration::from_millis(100);
+/// Exit code of a worker the coordinator refused.
+const REFUSED: u8 = 3;
 
 /// Works on items of one run.
 #[derive(Parser)]
@@ -39,84 +36,24 @@ struct Args {
 }
 
 fn main() -> ExitCode {
-    match run() {
-        Ok(code) => code,
-        Err(e) => {
-            eprintln!("worker: error: {e:#}");
-            ExitCode::from(1)
-        }
-    }
-}
-
-fn run() -> anyhow::Result<ExitCode> {
     let args = Args::parse();
     let spec = RunSpec {
         prefix: args.prefix,
         capacity: args.capacity,
     };
-    let stop = stdin_closed();
-    let keep_waiting = || !stop.load(Ordering::Relaxed);
-    let node = spec.node()?;
-    let subscriber = StoreSubscriber::create(&node, &spec)?;
-    let ports = WorkerPorts::create(&node, &spec)?;
-    let timeout = Duration::from_secs(args.store_timeout_s);
-    let start = Instant::now();
-    let store = loop {
-        if let Some(store) = subscriber.try_receive()? {
-            break store;
-        }
-        if !keep_waiting() {
-            return Ok(ExitCode::SUCCESS);
-        }
-        if start.elapsed() > timeout {
-            bail!(
-                "no target store arrived within {timeout:?} (run prefix {})",
-                spec.prefix
-            );
-        }
-        std::thread::sleep(Duration::from_millis(1));
+    let options = WorkerOptions {
+        store_timeout: Duration::from_secs(args.store_timeout_s),
+        protocol_version: args.protocol_version,
     };
-    // Borrows the shared-memory sample for the worker's whole life: no copy.
-    let view = TargetView::from_parts(store.index(), store.data())
-        .context("the published target store does not match its index")?;
-    let pid = std::process::id();
-    let mut header = WorkerHeader::new(WorkerKind::Hello, pid, 0, 0);
-    header.version = args.protocol_version;
-    let mut payload = Vec::new();
-    loop {
-        let Some(reply) = ports.call(header, &payload, TICK, &keep_waiting)? else {
-            return Ok(ExitCode::SUCCESS);
-        };
-        let kind = reply
-            .header
-            .decode(&reply.payload)
-            .context("malformed message from the coordinator")?;
-        match kind {
-            CoordinatorKind::Done => return Ok(ExitCode::SUCCESS),
-            CoordinatorKind::Refused => {
-                eprintln!(
-                    "worker: error: refused by the coordinator: {}",
-                    String::from_utf8_lossy(&reply.payload)
-                );
-                return Ok(ExitCode::from(2));
-            }
-            CoordinatorKind::Item => {
-                let id = reply.header.item_id;
-                (header, payload) = match handle(&reply.payload, &view) {
-                    Ok(result) => (
-                        WorkerHeader::new(WorkerKind::Result, pid, id, result.len()),
-                        result,
-                    ),
-                    Err(e) => {
-                        let message = e.to_string().into_bytes();
-                        (
-                            WorkerHeader::new(WorkerKind::Failed, pid, id, message.len()),
-                            message,
-                        )
-                    }
-                };
-                header.version = args.protocol_version;
-            }
+    match work(&spec, &options, &stdin_closed()) {
+        Ok(WorkerEnd::Done | WorkerEnd::Stopped) => ExitCode::SUCCESS,
+        Ok(WorkerEnd::Refused(reason)) => {
+            eprintln!("worker: error: refused by the coordinator: {reason}");
+            ExitCode::from(REFUSED)
+        }
+        Err(e) => {
+            eprintln!("worker: error: {:#}", anyhow::Error::from(e));
+            ExitCode::from(1)
         }
     }
 }

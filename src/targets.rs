@@ -1,16 +1,69 @@
-//! The fit targets: the averaged (or single-trial) recordings that the fits
-//! aim at, laid out as one flat `f64` buffer plus a JSON index so that the
-//! publisher can put them into shared memory once and workers can read them
-//! in place ([`TargetView`]).
+//! The targets: the averaged (or single-trial) recordings that the fits
+//! and the ARMAX estimation aim at, laid out as one flat `f64` buffer plus a
+//! JSON index so that the publisher can put them into shared memory once
+//! and workers can read them in place ([`TargetView`]).
 
-use super::FitError;
+use crate::dataset::DatasetError;
 use crate::dataset::{Dataset, Subject};
 use crate::model::anthropometry::segments_for;
 use crate::preprocess::average::Average;
 use crate::preprocess::clip::{count_clipped, ClipOptions, ClipWarning};
+use crate::preprocess::PreprocessError;
 use crate::preprocess::{AlignedTrial, Preprocessed};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+/// Errors of the targets.
+#[derive(Debug, thiserror::Error)]
+pub enum TargetError {
+    /// A series of the wrong shape.
+    #[error("target `{id}`: expected {channels} outputs and standard errors of {len} samples")]
+    Shape {
+        /// Target id.
+        id: String,
+        /// Output channels of the store.
+        channels: usize,
+        /// Samples of its input.
+        len: usize,
+    },
+    /// A published index that is not JSON of the expected layout.
+    #[error("bad target index")]
+    Index(#[source] serde_json::Error),
+    /// An index that points past the end of the buffer.
+    #[error("target `{id}` needs {need} values, the buffer has {have}")]
+    Buffer {
+        /// Target id.
+        id: String,
+        /// Values it needs.
+        need: usize,
+        /// Values the buffer has.
+        have: usize,
+    },
+    /// A target index beyond the store.
+    #[error("no target {0}")]
+    Missing(usize),
+    /// An output channel the targets do not have.
+    #[error("no output channel `{name}` (the targets have {channels:?})")]
+    Channel {
+        /// The channel asked for.
+        name: String,
+        /// The targets' channels.
+        channels: Vec<String>,
+    },
+    /// The dataset could not be read.
+    #[error(transparent)]
+    Dataset(#[from] DatasetError),
+    /// The dataset could not be preprocessed.
+    #[error("cannot preprocess {}", dir.display())]
+    Preprocess {
+        /// The dataset directory.
+        dir: PathBuf,
+        /// Why.
+        #[source]
+        source: PreprocessError,
+    },
+}
 
 /// What a target averages.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -122,17 +175,18 @@ impl TargetStore {
 
     /// Appends a target; every series must have the input's length and one
     /// output and one standard error per channel.
-    pub fn push(&mut self, mut t: TargetSeries) -> Result<(), FitError> {
+    pub fn push(&mut self, mut t: TargetSeries) -> Result<(), TargetError> {
         let len = t.input.len();
         let nc = self.index.channels.len();
         if t.outputs.len() != nc
             || t.se.len() != nc
             || t.outputs.iter().chain(&t.se).any(|s| s.len() != len)
         {
-            return Err(FitError::Targets(format!(
-                "target `{}`: expected {nc} outputs and standard errors of {len} samples",
-                t.meta.id
-            )));
+            return Err(TargetError::Shape {
+                id: t.meta.id,
+                channels: nc,
+                len,
+            });
         }
         t.meta.len = len;
         t.meta.offset = self.data.len();
@@ -174,59 +228,67 @@ pub struct TargetView<'a> {
 
 impl<'a> TargetView<'a> {
     /// Reads the JSON index and checks it against the buffer.
-    pub fn from_parts(index: &[u8], data: &'a [f64]) -> Result<Self, FitError> {
-        let index: TargetIndex = serde_json::from_slice(index)
-            .map_err(|e| FitError::Targets(format!("bad target index: {e}")))?;
+    pub fn from_parts(index: &[u8], data: &'a [f64]) -> Result<Self, TargetError> {
+        let index: TargetIndex = serde_json::from_slice(index).map_err(TargetError::Index)?;
         let nc = index.channels.len();
         for t in &index.targets {
             let need = t.offset + t.len * (1 + 2 * nc);
             if need > data.len() {
-                return Err(FitError::Targets(format!(
-                    "target `{}` needs {need} values, the buffer has {}",
-                    t.id,
-                    data.len()
-                )));
+                return Err(TargetError::Buffer {
+                    id: t.id.clone(),
+                    need,
+                    have: data.len(),
+                });
             }
         }
         Ok(TargetView { index, data })
     }
 
-    fn series(&self, target: usize, k: usize) -> Result<&'a [f64], FitError> {
+    fn series(&self, target: usize, k: usize) -> Result<&'a [f64], TargetError> {
         let t = self
             .index
             .targets
             .get(target)
-            .ok_or_else(|| FitError::Targets(format!("no target {target}")))?;
+            .ok_or(TargetError::Missing(target))?;
         let start = t.offset + k * t.len;
         Ok(&self.data[start..start + t.len])
     }
 
     /// The metadata of target `target`.
-    pub fn meta(&self, target: usize) -> Result<&TargetMeta, FitError> {
+    pub fn meta(&self, target: usize) -> Result<&TargetMeta, TargetError> {
         self.index
             .targets
             .get(target)
-            .ok_or_else(|| FitError::Targets(format!("no target {target}")))
+            .ok_or(TargetError::Missing(target))
     }
 
     /// Seat acceleration of target `target`.
-    pub fn input(&self, target: usize) -> Result<&'a [f64], FitError> {
+    pub fn input(&self, target: usize) -> Result<&'a [f64], TargetError> {
         self.series(target, 0)
     }
 
     /// Mean output of channel `c`.
-    pub fn output(&self, target: usize, c: usize) -> Result<&'a [f64], FitError> {
+    pub fn output(&self, target: usize, c: usize) -> Result<&'a [f64], TargetError> {
         self.series(target, 1 + c)
     }
 
     /// Standard error of channel `c`.
-    pub fn se(&self, target: usize, c: usize) -> Result<&'a [f64], FitError> {
+    pub fn se(&self, target: usize, c: usize) -> Result<&'a [f64], TargetError> {
         self.series(target, 1 + self.index.channels.len() + c)
     }
 
     /// Index of the output channel called `name`.
     pub fn channel(&self, name: &str) -> Option<usize> {
         self.index.channels.iter().position(|c| c == name)
+    }
+
+    /// Index of the output channel called `name`, or an error naming the
+    /// channels there are.
+    pub fn require_channel(&self, name: &str) -> Result<usize, TargetError> {
+        self.channel(name).ok_or_else(|| TargetError::Channel {
+            name: name.to_string(),
+            channels: self.index.channels.clone(),
+        })
     }
 }
 
@@ -241,7 +303,7 @@ impl TargetStore {
         ds: &Dataset,
         pre: &Preprocessed,
         trials: bool,
-    ) -> Result<Self, FitError> {
+    ) -> Result<Self, TargetError> {
         let outputs: Vec<usize> = (0..pre.channels.len())
             .filter(|&c| c != pre.input)
             .collect();
@@ -347,15 +409,21 @@ impl TargetStore {
     /// [`PreprocessOptions`](crate::preprocess::PreprocessOptions) and
     /// builds its targets (see [`TargetStore::from_preprocessed`]); also
     /// returns a warning for every trial and channel with clipped samples.
-    pub fn load(dir: &std::path::Path, trials: bool) -> Result<(Self, Vec<ClipWarning>), FitError> {
-        let ds = crate::dataset::read(dir).map_err(|e| FitError::Targets(e.to_string()))?;
+    pub fn load(
+        dir: &std::path::Path,
+        trials: bool,
+    ) -> Result<(Self, Vec<ClipWarning>), TargetError> {
+        let ds = crate::dataset::read(dir)?;
         let warnings = count_clipped(&ds, &ClipOptions::default())
             .iter()
             .filter_map(|c| c.warning())
             .collect();
         let pre =
             crate::preprocess::preprocess(&ds, &crate::preprocess::PreprocessOptions::default())
-                .map_err(|e| FitError::Targets(format!("{}: {e}", dir.display())))?;
+                .map_err(|source| TargetError::Preprocess {
+                    dir: dir.to_path_buf(),
+                    source,
+                })?;
         Ok((Self::from_preprocessed(&ds, &pre, trials)?, warnings))
     }
 }
