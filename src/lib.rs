@@ -13,14 +13,16 @@
 //! - [`armax`]: ARMAX estimation (prediction-error method), order search, Bode data.
 //! - [`work`]: the work envelope — typed items, batch backends, one typed dispatch.
 //! - [`jobs`]: every kind of work item, for the worker's side of the envelope.
-//! - [`ipc`]: the process transport (shared-memory store, work protocol,
-//!   worker pool); the science above never depends on it.
+//! - `ipc` (cargo feature `ipc`, on by default): the process transport
+//!   (shared-memory store, work protocol, worker pool, the child roles);
+//!   the science above never depends on it.
 
 pub mod armax;
 pub mod dataset;
 pub mod diagnose;
 pub mod dsp;
 pub mod fit;
+#[cfg(feature = "ipc")]
 pub mod ipc;
 pub mod jobs;
 pub mod metrics;
