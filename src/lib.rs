@@ -3,6 +3,8 @@
 //!
 //! The library holds the science, which knows nothing of processes:
 //! - [`dataset`]: the `wbv-dataset/1` on-disk format (read, validate, write).
+//! - [`summary`]: what `coordinator inspect` says of a loaded dataset.
+//! - [`key`]: the `wbv-key/1` answer key of a generated dataset (the truth, typed).
 //! - [`targets`]: preprocessed recordings in one flat buffer, shareable in place.
 //! - [`preprocess`]: bias removal, zero-phase filtering, alignment, averages.
 //! - [`dsp`]: Butterworth design and `filtfilt`, Welch spectra, FFT peaks.
@@ -25,9 +27,11 @@ pub mod fit;
 #[cfg(feature = "ipc")]
 pub mod ipc;
 pub mod jobs;
+pub mod key;
 pub mod metrics;
 pub mod model;
 pub mod preprocess;
 pub mod sim;
+pub mod summary;
 pub mod targets;
 pub mod work;

@@ -4,10 +4,10 @@
 use crate::shared::{check_out, default_dataset, start_pool, write_out, Progress};
 use anyhow::{bail, Context};
 use biodyn::dataset;
-use biodyn::dataset::key::Key;
 use biodyn::diagnose::plots::{self, PlotError};
 use biodyn::diagnose::{self, DiagnoseOptions, Reference};
 use biodyn::ipc::PoolBackend;
+use biodyn::key::Key;
 use biodyn::model::effects::Effect;
 use biodyn::preprocess::{preprocess, PreprocessOptions};
 use clap::Args;

@@ -3,7 +3,8 @@
 //! as a table or JSON.
 
 use anyhow::Context;
-use biodyn::dataset::{self, Summary};
+use biodyn::dataset;
+use biodyn::summary::{summary, Summary};
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -29,7 +30,7 @@ pub fn run(args: &InspectArgs) -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::FAILURE);
         }
     };
-    let summary = dataset::summary(&ds);
+    let summary = summary(&ds);
     let text = if args.json {
         serde_json::to_string_pretty(&summary).context("serialising the summary")? + "\n"
     } else {

@@ -11,8 +11,8 @@ use crate::campaign::{clamped_normal, CampaignKind, TrialDrive};
 use crate::occupant::{self, OccupantError};
 use crate::sensor::Sensor;
 use crate::vehicle::{Drive, HalfCar};
-use biodyn::dataset::key::{EffectKey, SubjectKey, TrialKey, KEY_FORMAT};
 use biodyn::dataset::{Dataset, Excitation, Manifest, Subject, Trial, TrialEntry, FORMAT};
+use biodyn::key::{EffectKey, SubjectKey, TrialKey, KEY_FORMAT};
 use biodyn::model::effects::Effect;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -43,8 +43,8 @@ pub enum GenerateError {
 }
 
 /// The truth behind a generated dataset (`wbv-key/1`, typed in
-/// [`biodyn::dataset::key`]), with this generator's vehicle and sensor.
-pub type Key = biodyn::dataset::key::Key<HalfCar, Sensor>;
+/// [`biodyn::key`]), with this generator's vehicle and sensor.
+pub type Key = biodyn::key::Key<HalfCar, Sensor>;
 
 /// A generated dataset and its key.
 #[derive(Clone, Debug)]

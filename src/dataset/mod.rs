@@ -3,14 +3,13 @@
 //!
 //! [`read`] accepts exactly that format and reports anything else as a
 //! [`DatasetError`] naming the file, the line and what was expected; [`write()`]
-//! produces it byte-deterministically; [`summary`] describes a loaded dataset.
-//! [`key`] is the `wbv-key/1` answer key of a generated dataset.
+//! produces it byte-deterministically (a loaded dataset's description is
+//! [`crate::summary`], which uses the preprocessing's onset and clipping
+//! detection).
 
 mod error;
-pub mod key;
 mod manifest;
 mod read;
-mod summary;
 mod write;
 
 pub use error::DatasetError;
@@ -18,7 +17,6 @@ pub use manifest::{
     Excitation, Manifest, Subject, TrialEntry, EXCITATION_KINDS, FORMAT, TIME_COLUMN, UNITS,
 };
 pub use read::{read, read_manifest};
-pub use summary::{summary, ChannelSummary, Span, SubjectSummary, Summary, TrialSummary};
 pub use write::{write, WriteOptions};
 
 /// The manifest's file name inside a dataset directory.

@@ -1,7 +1,7 @@
 //! A description of a loaded dataset for people (`coordinator inspect`):
 //! who and what was measured, how long, how strong, and what is clipped.
 
-use super::{Dataset, Excitation};
+use crate::dataset::{Dataset, Excitation};
 use crate::preprocess::align::detect_onset;
 use crate::preprocess::clip::{count_clipped, ClipOptions, ClipWarning};
 use serde::Serialize;
