@@ -256,37 +256,57 @@ fn held_out_names_the_trial_it_scores_on() {
     assert_eq!(c[0]["score"], c[0]["held_out_loss"]);
 }
 
+/// A wrong command line exits 2 (usage error), a request the data cannot
+/// carry exits 1; both say what is wrong.
 #[test]
 fn bad_requests_are_clear_errors() {
     let dir = tempfile::tempdir().unwrap();
     write_dataset(dir.path(), &["seat", "head"], 3, 200);
     let d = dir.path().to_str().unwrap();
-    for (args, expected) in [
+    const USAGE: i32 = 2;
+    const DATA: i32 = 1;
+    for (args, expected, code) in [
         (
             vec!["--orders", "na=1..3,nb=1"],
             "nc, nk missing; expected all of na, nb, nc, nk",
+            USAGE,
         ),
         (
             vec!["--orders", "na=3..1,nb=1,nc=0,nk=0"],
             "is an empty range",
+            USAGE,
         ),
         (
             vec!["--na", "250"],
             "samples but orders [250 8 3 2] need at least 251",
+            DATA,
         ),
         (
             vec!["--orders", "na=0,nb=0,nc=0,nk=0..1"],
             "orders [0 0 0 0] have no parameters",
+            USAGE,
         ),
-        (vec!["--criterion", "mdl"], "expected aic, bic or held-out"),
+        (
+            vec!["--criterion", "mdl"],
+            "expected aic, bic or held-out",
+            USAGE,
+        ),
         (
             vec!["--criterion", "held-out", "--held-out", "S09/1"],
             "--held-out S09/1: no such trial",
+            DATA,
         ),
     ] {
         let mut all = vec!["--dataset", d, "--workers", "1"];
         all.extend(args);
-        let e = failure(&armax(&all));
+        let out = armax(&all);
+        assert_eq!(
+            out.status.code(),
+            Some(code),
+            "{all:?}: {}",
+            text(&out.stderr)
+        );
+        let e = text(&out.stderr);
         assert!(e.contains(expected), "{all:?}: {e}");
     }
     let nohead = tempfile::tempdir().unwrap();

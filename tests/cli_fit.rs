@@ -5,7 +5,7 @@
 
 mod ipc_support;
 
-use ipc_support::{build_binaries, children_of, signal, wait_with_timeout};
+use ipc_support::{build_binaries, children_of, is_worker, signal, wait_with_timeout};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -110,13 +110,7 @@ fn a_worker_killed_mid_run_changes_nothing_in_the_report() {
     for _ in 0..500 {
         std::thread::sleep(Duration::from_millis(20));
         let kids = children_of(child.id());
-        let workers: Vec<u32> = kids
-            .into_iter()
-            .filter(|p| {
-                std::fs::read_to_string(format!("/proc/{p}/comm"))
-                    .is_ok_and(|c| c.trim() == "worker")
-            })
-            .collect();
+        let workers: Vec<u32> = kids.into_iter().filter(|&p| is_worker(p)).collect();
         if workers.len() == 2 {
             std::thread::sleep(Duration::from_millis(300));
             victim = Some(workers[0]);
@@ -150,4 +144,38 @@ fn an_existing_report_is_not_overwritten_without_force() {
         .unwrap();
     assert_eq!(status.code(), Some(1));
     assert_eq!(std::fs::read_to_string(&out).unwrap(), "precious");
+}
+
+/// Issue 11: `cargo run -p coordinator` builds no `publisher`/`worker`, and
+/// the pool looked for them beside the coordinator ("cannot start
+/// …/publisher"). A coordinator copied alone into an empty directory runs
+/// its own workers, with the same report as in its build directory.
+#[test]
+fn the_coordinator_alone_runs_its_own_workers() {
+    let tmp = tempfile::tempdir().unwrap();
+    let alone = tmp.path().join("bin");
+    std::fs::create_dir(&alone).unwrap();
+    let exe = alone.join("coordinator");
+    std::fs::copy(build_binaries().join("coordinator"), &exe).unwrap();
+    let mut reports = Vec::new();
+    for (name, program) in [
+        ("alone", exe),
+        ("built", build_binaries().join("coordinator")),
+    ] {
+        let out = tmp.path().join(format!("{name}.json"));
+        let run = Command::new(&program)
+            .args(["--workers", "2", "--out"])
+            .arg(&out)
+            .stdout(Stdio::null())
+            .output()
+            .unwrap();
+        assert!(
+            run.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        reports.push(std::fs::read(&out).unwrap());
+    }
+    assert_eq!(std::fs::read_dir(&alone).unwrap().count(), 1);
+    assert!(reports[0] == reports[1], "the reports differ");
 }

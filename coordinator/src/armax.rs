@@ -9,8 +9,8 @@
 //! with the same zero-phase filter leaves `B/A` unbiased, so the low-pass only limits where the
 //! identified curve is supported by data (below ~15 Hz).
 
-use crate::shared::{check_out, load_targets, start_pool, write_out, Progress};
-use anyhow::{bail, Context};
+use crate::shared::{check_out, load_targets, start_pool, usage, write_out, Progress};
+use anyhow::bail;
 use biodyn::armax::report::{Report, ReportSettings};
 use biodyn::armax::search::{common_start, grid, rank, Criterion};
 use biodyn::armax::study::{self, OrderRanges, StudyError, SEED_ORDERS};
@@ -34,7 +34,7 @@ pub struct ArmaxArgs {
     pub dataset: Option<PathBuf>,
     /// Order search ranges, e.g. `na=1..10,nb=1..10,nc=0..4,nk=0..3` (inclusive; `nk=2` for one value).
     #[arg(long, conflicts_with_all = ["na", "nb", "nc", "nk"])]
-    pub orders: Option<String>,
+    pub orders: Option<OrderRanges>,
     /// Poles (one configuration; default 8 as seed 003).
     #[arg(long)]
     pub na: Option<usize>,
@@ -49,7 +49,7 @@ pub struct ArmaxArgs {
     pub nk: Option<usize>,
     /// Ranking: `aic`, `bic` or `held-out` (fit on all trials but one, score on that one).
     #[arg(long, default_value = "aic")]
-    pub criterion: String,
+    pub criterion: Criterion,
     /// With `--criterion held-out`: the trial held out, as `subject/trial`; default the last one.
     #[arg(long)]
     pub held_out: Option<String>,
@@ -88,11 +88,7 @@ pub struct ArmaxArgs {
 /// The candidates, in `na, nb, nc, nk` lexicographic order (independent of the workers).
 fn candidates(args: &ArmaxArgs) -> anyhow::Result<Vec<Orders>> {
     let grid = match &args.orders {
-        Some(text) => {
-            let OrderRanges([a, b, c, k]) =
-                text.parse().with_context(|| format!("--orders {text}"))?;
-            grid(a, b, c, k)
-        }
+        Some(OrderRanges([a, b, c, k])) => grid(a.clone(), b.clone(), c.clone(), k.clone()),
         None => vec![Orders {
             na: args.na.unwrap_or(SEED_ORDERS.na),
             nb: args.nb.unwrap_or(SEED_ORDERS.nb),
@@ -100,23 +96,22 @@ fn candidates(args: &ArmaxArgs) -> anyhow::Result<Vec<Orders>> {
             nk: args.nk.unwrap_or(SEED_ORDERS.nk),
         }],
     };
-    study::check_candidates(&grid)?;
+    if let Err(e) = study::check_candidates(&grid) {
+        usage!("{e}");
+    }
     Ok(grid)
 }
 
 /// `coordinator armax`.
 pub fn run(args: &ArmaxArgs) -> anyhow::Result<ExitCode> {
     check_out(&args.out, args.force)?;
-    let criterion: Criterion = args
-        .criterion
-        .parse()
-        .with_context(|| format!("--criterion {}", args.criterion))?;
+    let criterion = args.criterion;
     let grid = candidates(args)?;
     if args.bode_points < 2 {
-        bail!("--bode-points {}: expected at least 2", args.bode_points);
+        usage!("--bode-points {}: expected at least 2", args.bode_points);
     }
     if criterion != Criterion::HeldOut && args.held_out.is_some() {
-        bail!("--held-out needs --criterion held-out");
+        usage!("--held-out needs --criterion held-out");
     }
     let dir = args.dataset.clone().unwrap_or_else(default_dataset);
     let started = std::time::Instant::now();

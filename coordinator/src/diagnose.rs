@@ -1,8 +1,8 @@
 //! `coordinator diagnose`: the sim-to-real gap diagnosis of a dataset
 //! (`biodyn::diagnose`), every fit on the worker processes.
 
-use crate::shared::{check_out, default_dataset, start_pool, write_out, Progress};
-use anyhow::{bail, Context};
+use crate::shared::{check_out, default_dataset, start_pool, usage, write_out, Progress};
+use anyhow::Context;
 use biodyn::dataset;
 use biodyn::diagnose::plots::{self, PlotError};
 use biodyn::diagnose::{self, DiagnoseOptions, Reference};
@@ -25,7 +25,7 @@ pub struct DiagnoseArgs {
     pub model: String,
     /// Candidate effects, comma-separated; default: the whole catalogue.
     #[arg(long, value_delimiter = ',')]
-    pub candidates: Vec<String>,
+    pub candidates: Vec<Effect>,
     /// Worker processes; default: the number of cores.
     #[arg(long)]
     pub workers: Option<usize>,
@@ -71,21 +71,13 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
         ..DiagnoseOptions::default()
     };
     if args.null_splits < 100 {
-        bail!("--null-splits must be at least 100 (the critical value is a tail quantile)");
+        usage!("--null-splits must be at least 100 (the critical value is a tail quantile)");
+    }
+    if args.candidates.contains(&Effect::None) {
+        usage!("--candidates: `none` is not a candidate");
     }
     if !args.candidates.is_empty() {
-        opts.candidates = args
-            .candidates
-            .iter()
-            .map(|c| {
-                c.parse::<Effect>()
-                    .map_err(anyhow::Error::from)
-                    .and_then(|e| match e {
-                        Effect::None => bail!("--candidates: `none` is not a candidate"),
-                        e => Ok(e),
-                    })
-            })
-            .collect::<anyhow::Result<Vec<_>>>()?;
+        opts.candidates = args.candidates.clone();
     }
     opts.reference = match &args.reference_key {
         Some(p) => read_key(p)?,

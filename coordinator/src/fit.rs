@@ -2,7 +2,9 @@
 //! worker processes and prints the report (the bump study's 2-DOF model on
 //! the bundled speed-bump campaign by default).
 
-use crate::shared::{check_out, default_dataset, load_targets, start_pool, write_out, Progress};
+use crate::shared::{
+    check_out, default_dataset, load_targets, start_pool, usage, write_out, Progress,
+};
 use anyhow::{bail, Context};
 use biodyn::fit::report::{self, FitReport};
 use biodyn::fit::{
@@ -32,7 +34,7 @@ pub struct FitArgs {
     #[arg(long, value_delimiter = ',')]
     pub weights: Vec<String>,
     /// Criterion maximised: `pcc` (the bump study's) or `rmsd`.
-    #[arg(long, default_value = "pcc")]
+    #[arg(long, default_value = "pcc", value_parser = ["pcc", "rmsd"])]
     pub criterion: String,
     /// Worker processes; default: the number of cores.
     #[arg(long)]
@@ -94,7 +96,7 @@ pub fn plan(args: &FitArgs, store: &TargetStore) -> anyhow::Result<FitPlan> {
     let criterion = match args.criterion.as_str() {
         "pcc" => Criterion::Pcc,
         "rmsd" => Criterion::Rmsd,
-        other => bail!("--criterion {other}: expected pcc or rmsd"),
+        other => usage!("--criterion {other}: expected pcc or rmsd"),
     };
     let weights = if args.weights.is_empty() {
         view.index
@@ -107,12 +109,12 @@ pub fn plan(args: &FitArgs, store: &TargetStore) -> anyhow::Result<FitPlan> {
         args.weights
             .iter()
             .map(|w| {
-                let (c, v) = w
-                    .split_once('=')
-                    .with_context(|| format!("--weights {w}: expected channel=weight"))?;
-                let v: f64 = v
-                    .parse()
-                    .with_context(|| format!("--weights {w}: the weight is not a number"))?;
+                let Some((c, v)) = w.split_once('=') else {
+                    usage!("--weights {w}: expected channel=weight");
+                };
+                let Ok(v) = v.parse::<f64>() else {
+                    usage!("--weights {w}: the weight is not a number");
+                };
                 Ok((c.to_string(), v))
             })
             .collect::<anyhow::Result<Vec<_>>>()?

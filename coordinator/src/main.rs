@@ -14,6 +14,9 @@ mod shared;
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+/// Exit code of a usage error (clap's own and [`shared::Usage`]).
+const USAGE: u8 = 2;
+
 /// Identify seated-human biodynamic models from vibration measurements.
 #[derive(Parser)]
 #[command(version, args_conflicts_with_subcommands = true)]
@@ -62,7 +65,11 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e:#}");
-            ExitCode::FAILURE
+            if e.downcast_ref::<shared::Usage>().is_some() {
+                ExitCode::from(USAGE)
+            } else {
+                ExitCode::FAILURE
+            }
         }
     }
 }

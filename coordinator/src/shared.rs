@@ -3,13 +3,34 @@
 //! its Ctrl-C handling.
 
 use crate::roles;
-use anyhow::{bail, Context};
+use anyhow::Context;
 use biodyn::fit::TargetStore;
 use biodyn::ipc::{ChildCommand, Pool, PoolEvent, PoolOptions};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
+
+/// A command line that asks for something impossible (found after clap
+/// parsed it): exits 2, like clap's own usage errors.
+#[derive(Debug)]
+pub struct Usage(pub String);
+
+impl std::fmt::Display for Usage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for Usage {}
+
+/// Returns early with a [`Usage`] error: `usage!("--x {}: expected …", v)`.
+macro_rules! usage {
+    ($($arg:tt)*) => {
+        return Err($crate::shared::Usage(format!($($arg)*)).into())
+    };
+}
+pub(crate) use usage;
 
 /// The bundled default campaign (the bump study's).
 pub fn default_dataset() -> PathBuf {
@@ -75,7 +96,7 @@ impl Progress {
 pub fn check_out(out: &Option<PathBuf>, force: bool) -> anyhow::Result<()> {
     if let Some(p) = out {
         if p.exists() && !force {
-            bail!("{} exists; pass --force to overwrite it", p.display());
+            anyhow::bail!("{} exists; pass --force to overwrite it", p.display());
         }
     }
     Ok(())
@@ -130,7 +151,7 @@ pub fn start_pool(store: &TargetStore, workers: Option<usize>) -> anyhow::Result
     };
     if let Some(n) = workers {
         if n == 0 {
-            bail!("--workers must be at least 1");
+            usage!("--workers must be at least 1");
         }
         opts.workers = n;
     }

@@ -174,6 +174,21 @@ pub fn signal(pid: u32, signal: &str) {
     assert!(status.success(), "kill -{signal} {pid} failed");
 }
 
+/// Whether `pid` runs a worker: the `worker` binary, or the coordinator in
+/// its `worker` role (`coordinator worker --prefix …`).
+pub fn is_worker(pid: u32) -> bool {
+    std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|line| {
+        let args: Vec<&[u8]> = line.split(|&b| b == 0).collect();
+        let program = args
+            .first()
+            .map(|a| Path::new(std::str::from_utf8(a).unwrap_or("")));
+        program
+            .and_then(Path::file_name)
+            .is_some_and(|n| n == "worker")
+            || args.get(1) == Some(&&b"worker"[..])
+    })
+}
+
 /// Pids whose parent is `parent` (from `/proc/<pid>/stat`).
 pub fn children_of(parent: u32) -> Vec<u32> {
     let Ok(entries) = std::fs::read_dir("/proc") else {
