@@ -90,9 +90,9 @@ pub enum WorkError {
         #[source]
         source: serde_json::Error,
     },
-    /// The backend failed (a worker, the transport); cancellation is
-    /// recognisable through [`WorkError::source`] downcasts.
-    #[error("backend")]
+    /// The backend failed (a worker, the transport, a cancellation: its
+    /// own error is the source).
+    #[error("the batch backend failed")]
     Backend(#[source] BoxError),
     /// An item failed while the backend evaluated it; the typed dispatch
     /// hands its own error back unchanged.
