@@ -271,7 +271,7 @@ pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, Generat
 }
 
 /// The random stream of (subject, trial); trial 0 is the subject's own.
-fn stream(seed: u64, subject: u64, trial: u64) -> ChaCha8Rng {
+pub(crate) fn stream(seed: u64, subject: u64, trial: u64) -> ChaCha8Rng {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream((subject << 16) | trial);
     rng

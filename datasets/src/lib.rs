@@ -7,12 +7,15 @@
 //! [`sensor`] (ADXL325-class accelerometer and a 16-bit DAQ). [`campaign`]
 //! holds the three campaigns of the source studies (seeds 000, 002, 003),
 //! [`generate`] runs one and collects its truth in a key; [`output`] writes
-//! both. Every value and its source: `datasets/README.md`.
+//! both. [`physics`] is a second generator whose occupant physics is its own
+//! (not the library's models), to check the diagnosis against. Every value
+//! and its source: `datasets/README.md`.
 
 pub mod campaign;
 pub mod generate;
 pub mod occupant;
 pub mod output;
+pub mod physics;
 pub mod profile;
 pub mod sensor;
 pub mod vehicle;

@@ -1,7 +1,8 @@
 //! `datasets`: the measurement generator's command line.
 //!
 //! `datasets generate CAMPAIGN --out DIR --key FILE [--seed N] [--effect NAME]...
-//! [--effect-param NAME=VALUE]... [--noise-free] [--subjects N] [--force]`; `datasets list`;
+//! [--effect-param NAME=VALUE]... [--noise-free] [--subjects N] [--physics model|independent]
+//! [--force]`; `datasets list`;
 //! `datasets bundled DIR [--force]` (regenerates `datasets/bump40`, `datasets/sth62`).
 
 use anyhow::{bail, Context};
@@ -46,6 +47,11 @@ enum Command {
         /// Only the first N subjects (a quick look).
         #[arg(long)]
         subjects: Option<usize>,
+        /// Occupant physics: `model` (the library's models, default) or
+        /// `independent` (the generator's own, `datasets::physics`; bump40
+        /// and road30 with seed 000's panel, channels seat, trunk, head).
+        #[arg(long, value_enum, default_value_t = Physics::Model)]
+        physics: Physics,
         /// Overwrite existing output.
         #[arg(long)]
         force: bool,
@@ -61,6 +67,15 @@ enum Command {
         #[arg(long)]
         force: bool,
     },
+}
+
+/// Which occupant physics generates the data.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum Physics {
+    /// The library's occupant models (`datasets::occupant`).
+    Model,
+    /// The generator's own physics (`datasets::physics`).
+    Independent,
 }
 
 fn run() -> anyhow::Result<ExitCode> {
@@ -89,6 +104,7 @@ fn run() -> anyhow::Result<ExitCode> {
             params,
             noise_free,
             subjects,
+            physics,
             force,
         } => {
             let Some(kind) = CampaignKind::from_name(&campaign) else {
@@ -106,16 +122,19 @@ fn run() -> anyhow::Result<ExitCode> {
                     Ok((name.to_string(), value))
                 })
                 .collect::<anyhow::Result<Vec<_>>>()?;
-            let gen = generate(
-                kind,
-                &Options {
-                    seed,
-                    effects,
-                    params,
-                    noise_free,
-                    subjects,
-                },
-            )
+            let opts = Options {
+                seed,
+                effects,
+                params,
+                noise_free,
+                subjects,
+            };
+            let gen = match physics {
+                Physics::Model => generate(kind, &opts).map_err(anyhow::Error::from),
+                Physics::Independent => {
+                    datasets::physics::generate::generate(kind, &opts).map_err(anyhow::Error::from)
+                }
+            }
             .with_context(|| format!("generating {campaign}"))?;
             datasets::output::write(&gen, &out, &key, force)?;
             println!(

@@ -166,13 +166,11 @@ impl<'a> Drive<'a> {
     }
 }
 
-impl OdeSystem for Drive<'_> {
-    fn dim(&self) -> usize {
-        STATES
-    }
-
-    /// The equations of motion.
-    fn rhs(&self, t_s: f64, x: &[f64], dx: &mut [f64]) {
+impl Drive<'_> {
+    /// The equations of motion: the time derivative `dx` of the state `x`
+    /// (layout of [`STATES`]) at `t_s`. Public so that another integrator
+    /// (the independent occupant physics) can carry the vehicle along.
+    pub fn derivative(&self, t_s: f64, x: &[f64], dx: &mut [f64]) {
         let c = self.car;
         let &[z, zd, th, thd, zf, zfd, zr, zrd, zs, zsd] = x else {
             unreachable!("the integrator passes states of dim() = {STATES}")
@@ -206,5 +204,15 @@ impl OdeSystem for Drive<'_> {
             zsd,
             zsdd,
         ]);
+    }
+}
+
+impl OdeSystem for Drive<'_> {
+    fn dim(&self) -> usize {
+        STATES
+    }
+
+    fn rhs(&self, t_s: f64, x: &[f64], dx: &mut [f64]) {
+        self.derivative(t_s, x, dx);
     }
 }

@@ -1,0 +1,323 @@
+//! One campaign under the independent physics, end to end, into the same
+//! [`Generated`] (dataset and `wbv-key/1` key) as the model-based generator.
+//!
+//! The excitation is the campaign's (`bump40`: the speed bump; `road30`: the
+//! ISO 8608 road rides), drawn from the same random streams as the
+//! model-based generator, so the same seed drives the same roads. The
+//! occupant panel is always seed 000's (its Table 1, channels seat, trunk,
+//! head): the body physics here is the bump study's chain and its effects.
+//!
+//! Per subject stream, after nothing else: segment masses, parameters,
+//! mountings. Per trial stream, after the campaign's drive: the bump's
+//! height scale, the trial's parameters, then the noise of each sensor.
+
+use super::body::Occupant;
+use super::effects::{self, Effect, UnknownEffect};
+use super::integrate::{self, IntegrateError};
+use super::mount::Mount;
+use super::population::{self, ParamSpec, UnknownParam};
+use super::seat::D_REF_M;
+use super::systems::{Coupled, SENSORS};
+use crate::campaign::{clamped_normal, CampaignKind};
+use crate::generate::{
+    stream, EffectKey, Generated, Key, Options, SubjectKey, TrialKey, KEY_FORMAT,
+};
+use crate::sensor::Sensor;
+use crate::vehicle::{Drive, HalfCar};
+use biodyn::dataset::{Dataset, Excitation, Manifest, Subject, Trial, TrialEntry, FORMAT};
+use serde_json::{json, Map, Value};
+use std::collections::BTreeMap;
+
+/// Integration substeps per simulated sample (about 8 kHz for both
+/// campaigns): see `datasets/README.md` for the accuracy measured.
+pub const SUBSTEPS: usize = 2;
+
+/// Trial-to-trial scatter of the bump's effective height (the wheels meet
+/// it a little off the last line each time), relative SD.
+pub const BUMP_HEIGHT_REL_SD: f64 = 0.02;
+
+/// The channels written.
+pub const CHANNELS: [&str; 3] = ["seat", "trunk", "head"];
+
+/// A generation error under the independent physics.
+#[derive(Debug, thiserror::Error)]
+pub enum PhysicsError {
+    /// An effect outside the catalogue.
+    #[error(transparent)]
+    UnknownEffect(#[from] UnknownEffect),
+    /// A parameter outside the population.
+    #[error(transparent)]
+    UnknownParam(#[from] UnknownParam),
+    /// A campaign whose excitation this physics does not drive.
+    #[error("campaign `{0}` has no independent physics (available: bump40, road30)")]
+    Campaign(&'static str),
+    /// A trial's integration failed.
+    #[error("subject {subject}, trial {trial}: {source}")]
+    Integrate {
+        /// Subject id.
+        subject: String,
+        /// Trial number.
+        trial: u32,
+        /// The cause.
+        source: IntegrateError,
+    },
+}
+
+/// The zeroed readings of the four sensors ([`SENSORS`]) at every sample of
+/// `1 / fs_hz`, `n` samples from rest, integrated at `substeps` per sample.
+pub fn simulate(
+    occupant: &Occupant,
+    mounts: [Mount; 4],
+    drive: &Drive,
+    fs_hz: f64,
+    n: usize,
+    substeps: usize,
+) -> Result<[Vec<f64>; 4], IntegrateError> {
+    let sys = Coupled {
+        drive,
+        occupant,
+        mounts,
+    };
+    let mut out: [Vec<f64>; 4] = std::array::from_fn(|_| Vec::with_capacity(n));
+    let h = 1.0 / (fs_hz * substeps as f64);
+    integrate::run(
+        &sys,
+        &sys.equilibrium(),
+        0.0,
+        h,
+        substeps,
+        n,
+        |_, _, x, dx| {
+            for (o, r) in out.iter_mut().zip(sys.readings(x, dx)) {
+                o.push(r);
+            }
+        },
+    )?;
+    Ok(out)
+}
+
+/// Generates campaign `kind` with `opts` under the independent physics.
+pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, PhysicsError> {
+    if !matches!(kind, CampaignKind::Bump40 | CampaignKind::Road30) {
+        return Err(PhysicsError::Campaign(kind.name()));
+    }
+    let effects = effects::parse(&opts.effects)?;
+    let mut specs = population::specs(&effects);
+    population::set_means(&mut specs, &opts.params)?;
+    let car = HalfCar::compact_car();
+    let sensor = Sensor::adxl325();
+    let factor = kind.factor();
+    let fs_sim = kind.fs_hz() * factor as f64;
+    let mut panel = CampaignKind::Bump40.subjects();
+    panel.truncate(opts.subjects.unwrap_or(usize::MAX).max(1));
+    let name = format!("{}-independent", kind.name());
+    let (mut subjects, mut entries, mut trials) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut subject_keys, mut trial_keys) = (Vec::new(), Vec::new());
+    for (si, spec) in panel.iter().enumerate() {
+        let mut srng = stream(opts.seed, si as u64, 0);
+        let (m_head, m_trunk) = population::draw_segments(spec.mass_kg, &mut srng);
+        let subject_values = population::draw_subject(&specs, &mut srng);
+        let mounts = population::draw_mounts(&mut srng);
+        for trial in 1..=kind.trials_per_subject() {
+            let mut rng = stream(opts.seed, si as u64, u64::from(trial));
+            let mut drive = kind.trial_drive(trial, &mut rng);
+            let mut excitation = drive.key.clone();
+            if kind == CampaignKind::Bump40 {
+                let scale = 1.0 + BUMP_HEIGHT_REL_SD * clamped_normal(&mut rng);
+                drive.profile.h_m.iter_mut().for_each(|h| *h *= scale);
+                excitation["bump_height_scale"] = json!(scale);
+            }
+            let values = population::draw_trial(&specs, &subject_values, &mut rng);
+            let occupant = Occupant::new(population::build(m_trunk, m_head, &effects, &values));
+            let ride = Drive::new(&car, &drive.profile, drive.speed_m_s, drive.front_start_m);
+            let n_sim = drive.preroll + drive.samples * factor;
+            let readings =
+                simulate(&occupant, mounts, &ride, fs_sim, n_sim, SUBSTEPS).map_err(|source| {
+                    PhysicsError::Integrate {
+                        subject: spec.id.clone(),
+                        trial,
+                        source,
+                    }
+                })?;
+            let mut recorded = Vec::new();
+            let mut biases = Vec::new();
+            for r in &readings {
+                let rng = (!opts.noise_free).then_some(&mut rng);
+                let (mut rec, b) = sensor.record(&r[drive.preroll..], fs_sim, factor, rng);
+                rec.truncate(drive.samples);
+                recorded.push(rec);
+                biases.push(b);
+            }
+            // The head channel is the mean of the two head sensors.
+            let head: Vec<f64> = recorded[2]
+                .iter()
+                .zip(&recorded[3])
+                .map(|(l, r)| 0.5 * (l + r))
+                .collect();
+            let file = format!("{}_T{:02}.csv", spec.id, trial);
+            entries.push(TrialEntry {
+                subject: spec.id.clone(),
+                trial,
+                file: file.clone(),
+            });
+            trials.push(Trial {
+                subject: spec.id.clone(),
+                trial,
+                t0_s: 0.0,
+                channels: vec![recorded[0].clone(), recorded[1].clone(), head],
+            });
+            let mut bias = BTreeMap::new();
+            for (s, b) in SENSORS.iter().zip(&biases) {
+                bias.insert(s.to_string(), *b);
+            }
+            bias.insert("head".into(), 0.5 * (biases[2] + biases[3]));
+            trial_keys.push(TrialKey {
+                subject: spec.id.clone(),
+                trial,
+                file,
+                params: truth(&values, &occupant, &effects),
+                bias_m_s2: bias,
+                excitation,
+            });
+        }
+        let segments =
+            BTreeMap::from([("head".to_string(), m_head), ("trunk".to_string(), m_trunk)]);
+        subjects.push(Subject {
+            id: spec.id.clone(),
+            mass_kg: spec.mass_kg,
+            height_cm: spec.height_cm,
+            age_years: spec.age_years,
+            segments_kg: Some(segments.clone()),
+        });
+        let occupant = Occupant::new(population::build(
+            m_trunk,
+            m_head,
+            &effects,
+            &subject_values,
+        ));
+        let mut params = truth(&subject_values, &occupant, &effects);
+        for (s, m) in SENSORS.iter().zip(&mounts) {
+            params.insert(format!("mount_{s}_hz"), m.freq_hz);
+            params.insert(format!("mount_{s}_zeta"), m.zeta);
+            params.insert(format!("gain_{s}"), m.gain);
+            params.insert(format!("tilt_{s}_rad"), m.tilt_rad);
+        }
+        subject_keys.push(SubjectKey {
+            id: spec.id.clone(),
+            segments_kg: segments,
+            params,
+        });
+    }
+    let (exc_kind, exc_fields) = kind.excitation();
+    let manifest = Manifest {
+        format: FORMAT.into(),
+        name: name.clone(),
+        description: Some(description(kind)),
+        sample_rate_hz: kind.fs_hz(),
+        units: "m/s^2".into(),
+        input: "seat".into(),
+        channels: CHANNELS.iter().map(|c| c.to_string()).collect(),
+        excitation: Excitation {
+            kind: exc_kind,
+            fields: match exc_fields {
+                Value::Object(m) => m,
+                _ => Map::new(),
+            },
+        },
+        filtered: None,
+        subjects,
+        trials: entries,
+        extra: Map::new(),
+    };
+    let key = Key {
+        format: KEY_FORMAT.into(),
+        dataset: name,
+        generator: format!(
+            "datasets {} (independent physics, datasets::physics; RK4 at {} Hz)",
+            env!("CARGO_PKG_VERSION"),
+            fs_sim * SUBSTEPS as f64
+        ),
+        seed: opts.seed,
+        effects: effects.iter().map(|&e| effect_key(e, &specs)).collect(),
+        noise_free: opts.noise_free,
+        vehicle: car,
+        sensor,
+        simulation_rate_hz: fs_sim,
+        subjects: subject_keys,
+        trials: trial_keys,
+    };
+    Ok(Generated {
+        dataset: Dataset { manifest, trials },
+        key,
+    })
+}
+
+/// An effect's population means with its fixed constants.
+fn effect_key(e: Effect, specs: &[ParamSpec]) -> EffectKey {
+    let mut params: BTreeMap<String, f64> = specs
+        .iter()
+        .filter(|s| s.effect == Some(e))
+        .map(|s| (s.name.to_string(), s.mean))
+        .collect();
+    match e {
+        Effect::SeatNonlinearity => {
+            params.insert("seat_d_ref_m".into(), D_REF_M);
+        }
+        Effect::HeadRotation => {
+            params.insert("head_com_forward_m".into(), population::HEAD_COM_FORWARD_M);
+            params.insert("head_com_up_m".into(), population::HEAD_COM_UP_M);
+            params.insert("head_gyration_m".into(), population::HEAD_GYRATION_M);
+            params.insert("head_sensor_up_m".into(), population::HEAD_SENSOR_UP_M);
+        }
+        _ => {}
+    }
+    EffectKey {
+        name: e.name().into(),
+        params,
+    }
+}
+
+/// The truth of one set of drawn values: the values, and what they imply
+/// for the foam law, the static state and the linearised pitch.
+///
+/// `k1` in the key is the foam law's coefficient `k` of
+/// `F = k·d·(1 + α·(d/d_ref)²)` (the drawn tangent is `k1_tangent`; they
+/// are equal without `seat-nonlinearity`); `seat_preload_n` is the weight
+/// the seat carries; `k_pitch` the pitch stiffness linearised about rest
+/// (the spring less gravity's moment), the value a model without gravity needs.
+fn truth(
+    values: &BTreeMap<String, f64>,
+    occupant: &Occupant,
+    effects: &[Effect],
+) -> BTreeMap<String, f64> {
+    let mut t = values.clone();
+    t.insert("k1_tangent".into(), values["k1"]);
+    t.insert("k1".into(), occupant.build.seat.foam.k);
+    t.insert("seat_preload_n".into(), occupant.seat_load_n());
+    t.insert(
+        "seat_static_compression_m".into(),
+        occupant.seat_static_compression_m(),
+    );
+    if effects.contains(&Effect::SeatNonlinearity) {
+        t.insert("seat_d_ref_m".into(), D_REF_M);
+    }
+    if let Some(k) = occupant.pitch_stiffness_linear() {
+        t.insert("k_pitch".into(), k);
+    }
+    t
+}
+
+fn description(kind: CampaignKind) -> String {
+    let drive = match kind {
+        CampaignKind::Road30 => {
+            "ISO 8608 road rides at 30 km/h, 64 s (trials 1-3 class C, 4-6 B, 7-9 A), 512 Hz"
+        }
+        _ => "a 70 mm x 0.6 m speed bump at 40 km/h, 8 trials each, 1 kHz",
+    };
+    format!(
+        "Simulated campaign, independent occupant physics (datasets::physics): the 15 subjects of \
+         seed 000 Table 1 in a compact car, {drive}; absolute coordinates with gravity, foam \
+         preloaded by the weight it carries, trial-to-trial scatter, strapped ADXL325 sensors \
+         (+-5 g, 16 bit), head = mean of two sensors, gravity removed."
+    )
+}
