@@ -2,11 +2,47 @@
 //! log-parameter space (stiffness and damping span decades and must stay
 //! positive), clamped to the search bounds.
 
-use super::job::JobResult;
-use super::objective::Scorer;
+use super::objective::{PointScore, Scorer};
 use super::FitError;
-use argmin::core::{CostFunction, Error, Executor, State};
+use argmin::core::{CostFunction, Error, Executor, State, TerminationReason};
 use argmin::solver::neldermead::NelderMead;
+use serde::{Deserialize, Serialize};
+
+/// Why a polish stopped.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Termination {
+    /// The simplex's spread fell below the tolerance.
+    Converged,
+    /// The iteration limit was reached.
+    MaxIterations,
+    /// Another reason of the optimiser (argmin's text).
+    Other(String),
+}
+
+impl From<Option<&TerminationReason>> for Termination {
+    fn from(r: Option<&TerminationReason>) -> Self {
+        match r {
+            Some(TerminationReason::SolverConverged) => Termination::Converged,
+            Some(TerminationReason::MaxItersReached) => Termination::MaxIterations,
+            Some(other) => Termination::Other(other.text().to_string()),
+            None => Termination::Other("not terminated".into()),
+        }
+    }
+}
+
+/// The optimum a polish found.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Polished {
+    /// Best point (values of the free parameters).
+    pub best: Vec<f64>,
+    /// Its scores.
+    pub score: PointScore,
+    /// Objective evaluations spent.
+    pub evaluations: u64,
+    /// Why the optimiser stopped.
+    pub termination: Termination,
+}
 
 struct Problem<'a> {
     scorer: &'a Scorer<'a>,
@@ -40,14 +76,14 @@ pub fn polish(
     lower: &[f64],
     upper: &[f64],
     max_iters: u64,
-) -> Result<JobResult, FitError> {
+) -> Result<Polished, FitError> {
     let d = scorer.dims();
     if start.len() != d
         || lower.len() != d
         || upper.len() != d
         || lower.iter().any(|v| v.is_nan() || *v <= 0.0)
     {
-        return Err(FitError::Job(
+        return Err(FitError::Plan(
             "polish: start and bounds must match the free parameters and be > 0".into(),
         ));
     }
@@ -66,19 +102,17 @@ pub fn polish(
     };
     let solver = NelderMead::new(simplex)
         .with_sd_tolerance(1e-10)
-        .map_err(|e| FitError::Job(e.to_string()))?;
+        .map_err(|e| FitError::Polish(e.to_string()))?;
     let res = Executor::new(problem, solver)
         .configure(|s| s.max_iters(max_iters).counting(true))
         .run()
-        .map_err(|e| FitError::Job(format!("polish failed: {e}")))?;
+        .map_err(|e| FitError::Polish(e.to_string()))?;
     let state = res.state();
     let best_log = state
         .get_best_param()
         .cloned()
-        .ok_or_else(|| FitError::Job("polish found no point".into()))?;
-    let termination = state
-        .get_termination_reason()
-        .map_or("unknown".to_string(), |r| r.to_string());
+        .ok_or_else(|| FitError::Polish("no point found".into()))?;
+    let termination = Termination::from(state.get_termination_reason());
     let evaluations = state
         .get_func_counts()
         .get("cost_count")
@@ -91,7 +125,7 @@ pub fn polish(
         .map(|p| p.point(&best_log))
         .unwrap_or_default();
     let score = scorer.score(&best)?;
-    Ok(JobResult::Polish {
+    Ok(Polished {
         best,
         score,
         evaluations,
