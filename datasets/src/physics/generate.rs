@@ -19,11 +19,10 @@ use super::population::{self, ParamSpec, UnknownParam};
 use super::seat::D_REF_M;
 use super::systems::{Coupled, SENSORS};
 use crate::campaign::{clamped_normal, CampaignKind};
-use crate::generate::{
-    stream, EffectKey, Generated, Key, Options, SubjectKey, TrialKey, KEY_FORMAT,
-};
+use crate::generate::{stream, Generated, Key, Options};
 use crate::sensor::Sensor;
 use crate::vehicle::{Drive, HalfCar};
+use biodyn::dataset::key::{EffectKey, SubjectKey, TrialKey, KEY_FORMAT};
 use biodyn::dataset::{Dataset, Excitation, Manifest, Subject, Trial, TrialEntry, FORMAT};
 use serde_json::{json, Map, Value};
 use std::collections::BTreeMap;
@@ -272,7 +271,12 @@ fn effect_key(e: Effect, specs: &[ParamSpec]) -> EffectKey {
         _ => {}
     }
     EffectKey {
-        name: e.name().into(),
+        // The key's type names effects by the shared catalogue; only the
+        // name crosses over, none of the library's physics.
+        name: e
+            .name()
+            .parse()
+            .expect("the independent catalogue uses the canonical names"),
         params,
     }
 }
