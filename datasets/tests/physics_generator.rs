@@ -391,9 +391,24 @@ fn output_passes_the_contract_checker() {
     let tmp = tempfile::tempdir().unwrap();
     let (out, key) = (tmp.path().join("set"), tmp.path().join("set.key.json"));
     datasets::output::write(&gen, &out, &key, false).unwrap();
-    // The library reads it back.
+    // The library reads it back, and the key as `wbv-key/1` with the truth
+    // of the foam law for every subject.
     let ds = biodyn::dataset::read(&out).unwrap();
     assert_eq!(ds.trials.len(), 16);
+    let k = biodyn::dataset::key::Key::from_json(&std::fs::read_to_string(&key).unwrap()).unwrap();
+    let (effect, truth) = k.truth().unwrap();
+    assert_eq!(effect, LibEffect::SeatNonlinearity);
+    for s in ["S01", "S02"] {
+        for p in [
+            "k1",
+            "k1_tangent",
+            "seat_alpha",
+            "seat_d_ref_m",
+            "seat_preload_n",
+        ] {
+            assert!(truth[s][p].is_finite(), "{s} {p}");
+        }
+    }
     // A verbatim copy of shared/tools/check_dataset.py (the contract's
     // independent checker), so CI runs it too.
     let checker =

@@ -87,8 +87,8 @@ impl System for Coupled<'_> {
             lagged,
             &mut dx[STATES..STATES + n],
         );
-        // The sites need positions and velocities only (dx's mount part is
-        // not read), so they can be taken from the partly filled dx.
+        // The sites read the occupant's part of dx (filled above), never
+        // the mounts' part being filled here.
         let sites = self.sites(x, dx);
         for (i, s) in sites.iter().enumerate() {
             let m = self.mount_index(i);
