@@ -395,7 +395,7 @@ fn output_passes_the_contract_checker() {
     // of the foam law for every subject.
     let ds = biodyn::dataset::read(&out).unwrap();
     assert_eq!(ds.trials.len(), 16);
-    let k = biodyn::dataset::key::Key::from_json(&std::fs::read_to_string(&key).unwrap()).unwrap();
+    let k = biodyn::key::Key::from_json(&std::fs::read_to_string(&key).unwrap()).unwrap();
     let (effect, truth) = k.truth().unwrap();
     assert_eq!(effect, LibEffect::SeatNonlinearity);
     for s in ["S01", "S02"] {

@@ -22,8 +22,8 @@ use crate::campaign::{clamped_normal, CampaignKind};
 use crate::generate::{stream, Generated, Key, Options};
 use crate::sensor::Sensor;
 use crate::vehicle::{Drive, HalfCar};
-use biodyn::dataset::key::{EffectKey, SubjectKey, TrialKey, KEY_FORMAT};
 use biodyn::dataset::{Dataset, Excitation, Manifest, Subject, Trial, TrialEntry, FORMAT};
+use biodyn::key::{EffectKey, SubjectKey, TrialKey, KEY_FORMAT};
 use serde_json::{json, Map, Value};
 use std::collections::BTreeMap;
 
