@@ -9,6 +9,7 @@
 //! - [`model`]: lumped occupant models and the published model library.
 //! - [`sim`]: exact discretisation of linear models, nonlinear integration.
 //! - [`diagnose`]: the sim-to-real gap diagnosis (which unmodelled effect).
+//! - [`plots`]: SVG plots of the diagnosis and of the fit.
 //! - [`armax`]: ARMAX estimation (prediction-error method), order search, Bode data.
 //! - [`ipc`]: the process transport (shared-memory store, work protocol,
 //!   worker pool); the science above never depends on it.
@@ -21,5 +22,6 @@ pub mod fit;
 pub mod ipc;
 pub mod metrics;
 pub mod model;
+pub mod plots;
 pub mod preprocess;
 pub mod sim;

@@ -1,4 +1,4 @@
-//! `biodyn::diagnose::plots` on a hand-built diagnosis (no fits): the
+//! `biodyn::plots::diagnosis` on a hand-built diagnosis (no fits): the
 //! three SVGs are written, are well-formed, carry their titles, legends
 //! and cell values; existing files are never touched without `force`;
 //! and `coordinator diagnose --plots` refuses before any work.
@@ -6,9 +6,11 @@
 mod ipc_support;
 
 use biodyn::diagnose::analysis::{AmplitudeDrift, BandCoherence, Cell, ChannelGap, Gap, Window};
-use biodyn::diagnose::plots::{self, PlotData, PlotError, FILES};
+use biodyn::diagnose::PlotData;
 use biodyn::diagnose::{Candidate, Diagnosis, Holdout, Remaining, Tests};
 use biodyn::dsp::spectrum::WelchOptions;
+use biodyn::plots::diagnosis::{self as plots, FILES};
+use biodyn::plots::PlotError;
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Command;
@@ -148,7 +150,7 @@ fn diagnosis() -> Diagnosis {
         schema: "biodyn-diagnosis/1",
         dataset: "synthetic".into(),
         model: "bump-2dof".into(),
-        verdict: "trunk-flexibility".into(),
+        verdict: "trunk-flexibility".parse().unwrap(),
         verdict_reason: String::new(),
         holdout: Holdout {
             scheme: String::new(),

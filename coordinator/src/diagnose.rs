@@ -4,10 +4,10 @@
 use crate::fit::{check_out, default_dataset, start_pool, write_out, Progress};
 use anyhow::{bail, Context};
 use biodyn::dataset;
-use biodyn::diagnose::plots::{self, PlotError};
 use biodyn::diagnose::{self, DiagnoseOptions, Reference};
 use biodyn::ipc::PoolExecutor;
 use biodyn::model::effects::Effect;
+use biodyn::plots::{diagnosis as plots, PlotError};
 use biodyn::preprocess::{preprocess, PreprocessOptions};
 use clap::Args;
 use std::collections::BTreeMap;

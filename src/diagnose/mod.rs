@@ -27,12 +27,17 @@
 pub mod analysis;
 pub mod candidates;
 pub mod design;
-pub mod plots;
+mod plot_data;
 mod report;
 pub mod stats;
+mod verdict;
 
 pub use design::{design, Design, SubjectSplit};
-pub use report::{Candidate, ChannelShrink, Diagnosis, Holdout, Remaining, Tests, Uncertain};
+pub use plot_data::PlotData;
+pub use report::{
+    Candidate, ChannelShrink, Diagnosis, Holdout, Remaining, Tests, Uncertain, UnknownVerdict,
+    Verdict,
+};
 
 use crate::fit::{
     fit_targets, Criterion, Executor, FitError, FitOptions, FitPlan, Job, JobResult, ModelSpec,
@@ -148,30 +153,30 @@ struct Scored {
     model: Vec<Vec<Vec<f64>>>,
 }
 
+/// Held-out predictions and gap of `spec` with `free` set to `values[subject]`.
 fn score(
     d: &Design,
-    view: &TargetView,
-    scored: &[usize],
+    s: &Setup,
     spec: &ModelSpec,
     free: &[String],
     values: &[Vec<f64>],
 ) -> Result<Scored, DiagnoseError> {
-    let sites: Vec<String> = scored.iter().map(|&c| d.channels[c].clone()).collect();
+    let view = &s.view;
     let mut measured = Vec::new();
     let mut model = Vec::new();
     let mut inputs = Vec::new();
-    for (s, v) in d.subjects.iter().zip(values) {
-        model.push(predict(view, spec, s.test, free, v, &sites)?);
+    for (sub, v) in d.subjects.iter().zip(values) {
+        model.push(predict(view, spec, sub.test, free, v, &s.sites)?);
         measured.push(
-            scored
+            s.scored
                 .iter()
-                .map(|&c| view.output(s.test, c))
+                .map(|&c| view.output(sub.test, c))
                 .collect::<Result<Vec<_>, _>>()?,
         );
-        inputs.push(view.input(s.test)?);
+        inputs.push(view.input(sub.test)?);
     }
     Ok(Scored {
-        gap: analysis::gap(d, scored, &measured, &model, &inputs)?,
+        gap: analysis::gap(d, &s.scored, &measured, &model, &inputs)?,
         model,
     })
 }
@@ -218,7 +223,37 @@ fn polish_job(
 /// candidates polish the best point only.
 const POLISH_STARTS: usize = 8;
 
-/// Runs the diagnosis of design `d` with `opts`, every fit through `exec`.
+/// What every stage shares: the data, the base model, the scored channels
+/// and the fits' objective.
+struct Setup<'a> {
+    view: TargetView<'a>,
+    opts: &'a DiagnoseOptions,
+    spec: ModelSpec,
+    /// Design channel indices the model has a site for.
+    scored: Vec<usize>,
+    /// Their names.
+    sites: Vec<String>,
+    objective: Objective,
+    /// The base model's free parameters.
+    free: Vec<String>,
+    /// Their published values.
+    defaults: Vec<f64>,
+}
+
+/// A candidate effect, its model and its grid axes per subject.
+struct Planned {
+    effect: Effect,
+    spec: ModelSpec,
+    axes: Vec<Vec<candidates::Axis>>,
+}
+
+/// Runs the diagnosis of design `d` with `opts`, every fit through `exec`:
+/// the base model on the fit halves ([`fit_base`]), the noise floor from its
+/// per-trial residuals ([`trial_residuals`]), the drift of per-trial refits
+/// ([`trial_refits`]), the candidates' grids ([`candidate_grids`]) and
+/// polishes ([`candidate_polishes`], [`reference_polishes`],
+/// [`best_polishes`], [`restart_polishes`]), each scored on the test halves
+/// ([`score_fitted`]) and judged ([`verdict::judge`]).
 pub fn diagnose(
     d: &mut Design,
     exec: &mut dyn Executor,
@@ -226,10 +261,107 @@ pub fn diagnose(
     progress: &mut dyn FnMut(&str),
 ) -> Result<Diagnosis, DiagnoseError> {
     let store = d.store.clone();
-    let view = store.view();
+    let setup = setup(d, store.view(), opts)?;
+    let mut evaluations = 0u64;
+
+    // 1. The base model on every fit half; its per-trial residuals give the
+    // noise floor and the coherence.
+    let base_opt = fit_base(&setup, d, exec, &mut evaluations, progress)?;
+    let (inputs, residuals) = trial_residuals(&setup, d, &base_opt)?;
+    d.set_floor(&setup.sites, &residuals)?;
+    let d: &Design = d;
+    let base_scored = score(d, &setup, &setup.spec, &setup.free, &base_opt)?;
+
+    // 2. Per-trial refits of the base model: drift with excitation strength.
+    progress("base model: per-trial refits");
+    let trial_values = trial_refits(&setup, d, &base_opt, exec, &mut evaluations)?;
+    let peaks: Vec<Vec<f64>> = d.subjects.iter().map(|s| s.peaks.clone()).collect();
+    let amplitude = analysis::drift(&setup.free, &peaks, &trial_values);
+    let coherence = analysis::coherence(d, &setup.scored, &inputs, &residuals)?;
+
+    // 3. Candidates: grids, then polishes from the best grid points, the
+    // best polish per subject restarted once.
+    progress("candidates: grids");
+    let (planned, grids) = candidate_grids(&setup, d, &base_opt, exec)?;
+    progress("candidates: polish");
+    let (mut jobs, mut groups) = candidate_polishes(&setup, d, &planned, grids, &mut evaluations)?;
+    let reference = match &opts.reference {
+        None => None,
+        Some(r) => Some(reference_polishes(&setup, d, r, &mut jobs, &mut groups)?),
+    };
+    let (kept, mut polished) = best_polishes(exec, jobs, &groups, &mut evaluations)?;
+    restart_polishes(&setup, exec, &kept, &mut polished, &mut evaluations)?;
+
+    // 4. Every candidate scored on the test halves, then judged.
+    let mut polished = polished.into_iter();
+    let mut scored = Vec::new();
+    let mut predictions = BTreeMap::new();
+    for p in &planned {
+        let mut names = setup.free.clone();
+        names.extend(p.axes[0].iter().map(|a| a.name.to_string()));
+        let (c, model) = score_fitted(
+            &setup,
+            d,
+            &base_scored.gap,
+            &amplitude,
+            &coherence,
+            (p.effect, &p.spec, &names),
+            &mut polished,
+        )?;
+        predictions.insert(p.effect.name().to_string(), model);
+        scored.push((p.effect, c));
+    }
+    let reference = reference
+        .map(|(e, rspec, names)| {
+            score_fitted(
+                &setup,
+                d,
+                &base_scored.gap,
+                &amplitude,
+                &coherence,
+                (e, &rspec, &names),
+                &mut polished,
+            )
+            .map(|r| r.0)
+        })
+        .transpose()?;
+    let mut base_parameters = BTreeMap::new();
+    for (i, n) in setup.free.iter().enumerate() {
+        let v: Vec<f64> = base_opt.iter().map(|b| b[i]).collect();
+        base_parameters.insert(n.clone(), uncertain(&v));
+    }
+    let plot_data = PlotData::new(
+        d,
+        &setup.view,
+        &setup.scored,
+        base_scored.model,
+        predictions,
+    )?;
+    let (candidates, verdict) = verdict::judge(&base_scored.gap, scored);
+    Ok(report::assemble(
+        d,
+        &opts.model,
+        base_scored.gap,
+        base_parameters,
+        coherence,
+        amplitude,
+        candidates,
+        verdict,
+        reference,
+        evaluations,
+        plot_data,
+    ))
+}
+
+/// The scored channels (those the base model has a site for), the RMSD
+/// objective over them and the base model's free parameters.
+fn setup<'a>(
+    d: &Design,
+    view: TargetView<'a>,
+    opts: &'a DiagnoseOptions,
+) -> Result<Setup<'a>, DiagnoseError> {
     let spec = ModelSpec::named(&opts.model);
-    let first = d.subjects[0].fit;
-    let base = spec.build(&view, first)?;
+    let base = spec.build(&view, d.subjects[0].fit)?;
     let scored: Vec<usize> = (0..d.channels.len())
         .filter(|&c| base.site_index(&d.channels[c]).is_ok())
         .collect();
@@ -239,48 +371,84 @@ pub fn diagnose(
             opts.model, d.channels
         )));
     }
+    let sites: Vec<String> = scored.iter().map(|&c| d.channels[c].clone()).collect();
     let objective = Objective {
         criterion: Criterion::Rmsd,
-        weights: scored
-            .iter()
-            .map(|&c| (d.channels[c].clone(), 1.0))
-            .collect(),
+        weights: sites.iter().map(|c| (c.clone(), 1.0)).collect(),
     };
-    let free: Vec<String> = base
+    let free = base
         .free_indices()
         .iter()
         .map(|&i| base.params[i].name.clone())
         .collect();
-    let mut evaluations = 0u64;
+    let defaults = base
+        .free_indices()
+        .iter()
+        .map(|&i| base.params[i].value)
+        .collect();
+    Ok(Setup {
+        view,
+        opts,
+        spec,
+        scored,
+        sites,
+        objective,
+        free,
+        defaults,
+    })
+}
 
-    // 1. The base model on every fit half.
+/// Bounds a span either side of `v`.
+fn span_bounds(s: &Setup, v: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let span = s.opts.base_fit.span;
+    (
+        v.iter().map(|x| x / span).collect(),
+        v.iter().map(|x| x * span).collect(),
+    )
+}
+
+/// Stage 1: the base model fitted on every subject's fit half (the fit's
+/// grid search and polish); the optimum per subject.
+fn fit_base(
+    s: &Setup,
+    d: &Design,
+    exec: &mut dyn Executor,
+    evaluations: &mut u64,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Vec<Vec<f64>>, DiagnoseError> {
     let plan = FitPlan {
-        model: spec.clone(),
-        free: free.clone(),
-        defaults: base
-            .free_indices()
-            .iter()
-            .map(|&i| base.params[i].value)
-            .collect(),
+        model: s.spec.clone(),
+        free: s.free.clone(),
+        defaults: s.defaults.clone(),
         targets: d.subjects.iter().map(|s| s.fit).collect(),
-        objective: objective.clone(),
-        options: opts.base_fit.clone(),
+        objective: s.objective.clone(),
+        options: s.opts.base_fit.clone(),
     };
     progress("base model: fit halves");
     let fits = fit_targets(&plan, exec, &mut |p| progress(&format!("base {}", p.stage)))?;
-    evaluations += fits.iter().map(|f| f.evaluations).sum::<u64>();
-    let base_opt: Vec<Vec<f64>> = fits.iter().map(|f| f.best.clone()).collect();
-    // Per-trial residuals of the base model (subject's fit-half optimum,
-    // each trial's own input): the noise floor and the coherence.
-    let sites: Vec<String> = scored.iter().map(|&c| d.channels[c].clone()).collect();
+    *evaluations += fits.iter().map(|f| f.evaluations).sum::<u64>();
+    Ok(fits.into_iter().map(|f| f.best).collect())
+}
+
+/// Per-trial residuals `[subject][trial][channel][sample]` of the base
+/// model (the subject's fit-half optimum, each trial's own input), with
+/// the inputs `[subject][trial]`.
+#[allow(clippy::type_complexity)]
+fn trial_residuals<'v>(
+    s: &Setup<'v>,
+    d: &Design,
+    base_opt: &[Vec<f64>],
+) -> Result<(Vec<Vec<&'v [f64]>>, Vec<Vec<Vec<Vec<f64>>>>), DiagnoseError> {
+    let view = &s.view;
     let mut inputs = Vec::new();
     let mut by_subject = Vec::new();
-    for (s, opt) in d.subjects.iter().zip(&base_opt) {
+    for (sub, opt) in d.subjects.iter().zip(base_opt) {
         let mut mine = Vec::new();
         let mut theirs = Vec::new();
-        for &t in &s.trials {
-            let pred = predict(&view, &spec, t, &free, opt, &sites)?;
-            let res = scored
+        for &t in &sub.trials {
+            let pred = predict(view, &s.spec, t, &s.free, opt, &s.sites)?;
+            let res = s
+                .scored
                 .iter()
                 .zip(pred)
                 .map(|(&c, p)| {
@@ -298,43 +466,42 @@ pub fn diagnose(
         inputs.push(theirs);
         by_subject.push(mine);
     }
-    d.set_floor(&sites, &by_subject)?;
-    let d: &Design = d;
-    let base_scored = score(d, &view, &scored, &spec, &free, &base_opt)?;
-    let span = opts.base_fit.span;
-    let bounds = |v: &[f64]| -> (Vec<f64>, Vec<f64>) {
-        (
-            v.iter().map(|x| x / span).collect(),
-            v.iter().map(|x| x * span).collect(),
-        )
-    };
+    Ok((inputs, by_subject))
+}
 
-    // 2. Per-trial refits of the base model: drift with excitation strength.
-    progress("base model: per-trial refits");
+/// Stage 2: the base model refitted on every trial from its subject's
+/// optimum; the values `[subject][trial][parameter]`.
+fn trial_refits(
+    s: &Setup,
+    d: &Design,
+    base_opt: &[Vec<f64>],
+    exec: &mut dyn Executor,
+    evaluations: &mut u64,
+) -> Result<Vec<Vec<Vec<f64>>>, DiagnoseError> {
     let mut jobs = Vec::new();
-    for (s, opt) in d.subjects.iter().zip(&base_opt) {
-        let (lo, hi) = bounds(opt);
-        for &t in &s.trials {
+    for (sub, opt) in d.subjects.iter().zip(base_opt) {
+        let (lo, hi) = span_bounds(s, opt);
+        for &t in &sub.trials {
             jobs.push(polish_job(
-                spec.clone(),
+                s.spec.clone(),
                 t,
-                free.clone(),
+                s.free.clone(),
                 opt.clone(),
                 (lo.clone(), hi.clone()),
-                opts.trial_polish_iters,
-                &objective,
+                s.opts.trial_polish_iters,
+                &s.objective,
             ));
         }
     }
     let results = exec.run(&jobs)?;
     let mut it = results.into_iter();
     let mut trial_values = Vec::new();
-    for s in &d.subjects {
+    for sub in &d.subjects {
         let mut v = Vec::new();
-        for _ in &s.trials {
+        for _ in &sub.trials {
             match it.next() {
                 Some(r @ JobResult::Polish { .. }) => {
-                    evaluations += r.evaluations();
+                    *evaluations += r.evaluations();
                     if let JobResult::Polish { best, .. } = r {
                         v.push(best);
                     }
@@ -344,67 +511,108 @@ pub fn diagnose(
         }
         trial_values.push(v);
     }
-    let peaks: Vec<Vec<f64>> = d.subjects.iter().map(|s| s.peaks.clone()).collect();
-    let amplitude = analysis::drift(&free, &peaks, &trial_values);
-    let coherence = analysis::coherence(d, &scored, &inputs, &by_subject)?;
+    Ok(trial_values)
+}
 
-    // 3. Candidates: a grid over the extra parameters from two starts of
-    // the base parameters — the base optimum (which may have bent to mimic
-    // the missing effect) and the library's published values — …
-    progress("candidates: grids");
-    let mut cand = Vec::new();
-    let mut grid_jobs = Vec::new();
+/// The grid jobs of stage 3 with their answers and the base start of each.
+struct Grids {
+    jobs: Vec<Job>,
+    results: Vec<JobResult>,
+    starts: Vec<Vec<f64>>,
+}
+
+/// Stage 3a: per candidate and subject, a grid over the extra parameters
+/// from two starts of the base parameters — the base optimum (which may
+/// have bent to mimic the missing effect) and the library's published
+/// values.
+fn candidate_grids(
+    s: &Setup,
+    d: &Design,
+    base_opt: &[Vec<f64>],
+    exec: &mut dyn Executor,
+) -> Result<(Vec<Planned>, Grids), DiagnoseError> {
+    let mut planned = Vec::new();
+    let mut jobs = Vec::new();
     let mut starts = Vec::new();
-    for &e in &opts.candidates {
+    for &e in &s.opts.candidates {
         let cspec = ModelSpec {
-            name: opts.model.clone(),
+            name: s.opts.model.clone(),
             effects: vec![e.name().to_string()],
             set: Vec::new(),
         };
         let mut axes_of = Vec::new();
-        for (s, opt) in d.subjects.iter().zip(&base_opt) {
-            let m = cspec.build(&view, s.fit)?;
+        for (sub, opt) in d.subjects.iter().zip(base_opt) {
+            let m = cspec.build(&s.view, sub.fit)?;
             let axes = candidates::axes(e, &m);
-            let published = free
+            let published = s
+                .free
                 .iter()
                 .map(|n| Ok(m.params[m.param_index(n)?].value))
                 .collect::<Result<Vec<f64>, crate::model::ModelError>>()?;
             for start in [opt.clone(), published] {
-                grid_jobs.push(Job::Grid {
+                jobs.push(Job::Grid {
                     model: ModelSpec {
-                        set: free.iter().cloned().zip(start.iter().copied()).collect(),
+                        set: s.free.iter().cloned().zip(start.iter().copied()).collect(),
                         ..cspec.clone()
                     },
-                    target: s.fit,
+                    target: sub.fit,
                     free: axes.iter().map(|a| a.name.to_string()).collect(),
                     points: candidates::grid_points(&axes),
-                    objective: objective.clone(),
+                    objective: s.objective.clone(),
                 });
                 starts.push(start);
             }
             axes_of.push(axes);
         }
-        cand.push((e, cspec, axes_of));
+        planned.push(Planned {
+            effect: e,
+            spec: cspec,
+            axes: axes_of,
+        });
     }
-    let grid = exec.run(&grid_jobs)?;
-    // …then a polish of base and extra parameters together from the best.
-    progress("candidates: polish");
+    let results = exec.run(&jobs)?;
+    Ok((
+        planned,
+        Grids {
+            jobs,
+            results,
+            starts,
+        },
+    ))
+}
+
+/// Stage 3b: per candidate and subject, polishes of base and extra
+/// parameters together from the best grid points of both starts; returns
+/// the jobs and the number of polishes of each group (one candidate, one
+/// subject), in order.
+fn candidate_polishes(
+    s: &Setup,
+    d: &Design,
+    planned: &[Planned],
+    grids: Grids,
+    evaluations: &mut u64,
+) -> Result<(Vec<Job>, Vec<usize>), DiagnoseError> {
+    let span = s.opts.base_fit.span;
+    let Grids {
+        jobs: grid_jobs,
+        results: grid,
+        starts,
+    } = grids;
     let mut jobs = Vec::new();
-    // Polishes per group (one candidate's starts for one subject), in order.
     let mut groups = Vec::new();
     let mut k = 0;
-    for (_, cspec, axes_of) in &cand {
-        for (s, axes) in d.subjects.iter().zip(axes_of) {
+    for p in planned {
+        for (sub, axes) in d.subjects.iter().zip(&p.axes) {
             let mut ranked: Vec<(f64, Vec<f64>)> = Vec::new();
             for j in [k, k + 1] {
                 let (JobResult::Grid(scores), Job::Grid { points, .. }) = (&grid[j], &grid_jobs[j])
                 else {
                     return Err(FitError::Executor("candidate grid: wrong result".into()).into());
                 };
-                evaluations += scores.len() as u64;
-                for (sc, p) in scores.iter().zip(points) {
+                *evaluations += scores.len() as u64;
+                for (sc, pt) in scores.iter().zip(points) {
                     let mut start = starts[j].clone();
-                    start.extend(p.iter().copied());
+                    start.extend(pt.iter().copied());
                     ranked.push((sc.objective, start));
                 }
             }
@@ -424,100 +632,116 @@ pub fn diagnose(
             let mut hi = lo_hi(f64::max, span);
             lo.extend(axes.iter().map(|a| a.lower));
             hi.extend(axes.iter().map(|a| a.upper));
-            let mut names = free.clone();
+            let mut names = s.free.clone();
             names.extend(axes.iter().map(|a| a.name.to_string()));
-            let fast = cspec.build(&view, s.fit)?.has_linear_links();
+            let fast = p.spec.build(&s.view, sub.fit)?.has_linear_links();
             let (iters, n_starts) = if fast {
-                (opts.linear_polish_iters, POLISH_STARTS)
+                (s.opts.linear_polish_iters, POLISH_STARTS)
             } else {
-                (opts.nonlinear_polish_iters, 1)
+                (s.opts.nonlinear_polish_iters, 1)
             };
             groups.push(n_starts.min(ranked.len()));
             for (_, start) in ranked.into_iter().take(n_starts) {
                 jobs.push(polish_job(
-                    cspec.clone(),
-                    s.fit,
+                    p.spec.clone(),
+                    sub.fit,
                     names.clone(),
                     start,
                     (lo.clone(), hi.clone()),
                     iters,
-                    &objective,
+                    &s.objective,
                 ));
             }
             k += 2;
         }
     }
-    // The reference: its effect polished from the true values, bounded
-    // like a candidate (the base a span either side, the extras by their
-    // axes, widened to hold the truth).
-    let reference = match &opts.reference {
-        None => None,
-        Some(r) => {
-            let rspec = ModelSpec {
-                name: opts.model.clone(),
-                effects: vec![r.effect.name().to_string()],
-                set: Vec::new(),
-            };
-            let mut names = free.clone();
-            names.extend(r.effect.param_names().iter().map(|n| n.to_string()));
-            for s in &d.subjects {
-                let missing = |what: &str| {
-                    DiagnoseError::Design(format!(
-                        "the reference has no {what} for subject `{}`",
-                        s.id
-                    ))
-                };
-                let truth = r.subjects.get(&s.id).ok_or_else(|| missing("values"))?;
-                let start = names
-                    .iter()
-                    .map(|n| {
-                        truth
-                            .get(n)
-                            .copied()
-                            .ok_or_else(|| missing(&format!("`{n}`")))
-                    })
-                    .collect::<Result<Vec<f64>, _>>()?;
-                let m = rspec.build(&view, s.fit)?;
-                let (mut lo, mut hi) = bounds(&start[..free.len()]);
-                for (a, v) in candidates::axes(r.effect, &m)
-                    .iter()
-                    .zip(&start[free.len()..])
-                {
-                    lo.push(a.lower.min(*v));
-                    hi.push(a.upper.max(*v));
-                }
-                let iters = if m.has_linear_links() {
-                    opts.linear_polish_iters
-                } else {
-                    opts.nonlinear_polish_iters
-                };
-                groups.push(1);
-                jobs.push(polish_job(
-                    rspec.clone(),
-                    s.fit,
-                    names.clone(),
-                    start,
-                    (lo, hi),
-                    iters,
-                    &objective,
-                ));
-            }
-            Some((r.effect, rspec, names))
-        }
+    Ok((jobs, groups))
+}
+
+/// Stage 3c (validation only): the reference's effect polished from the
+/// true values, bounded like a candidate (the base a span either side, the
+/// extras by their axes, widened to hold the truth); appends one group of
+/// one polish per subject. Returns the effect, its model and its
+/// parameter names.
+fn reference_polishes(
+    s: &Setup,
+    d: &Design,
+    r: &Reference,
+    jobs: &mut Vec<Job>,
+    groups: &mut Vec<usize>,
+) -> Result<(Effect, ModelSpec, Vec<String>), DiagnoseError> {
+    let free = &s.free;
+    let rspec = ModelSpec {
+        name: s.opts.model.clone(),
+        effects: vec![r.effect.name().to_string()],
+        set: Vec::new(),
     };
-    // Per group the best polish by the fit half's objective (ties: the
-    // earlier start) goes on.
+    let mut names = free.clone();
+    names.extend(r.effect.param_names().iter().map(|n| n.to_string()));
+    for sub in &d.subjects {
+        let missing = |what: &str| {
+            DiagnoseError::Design(format!(
+                "the reference has no {what} for subject `{}`",
+                sub.id
+            ))
+        };
+        let truth = r.subjects.get(&sub.id).ok_or_else(|| missing("values"))?;
+        let start = names
+            .iter()
+            .map(|n| {
+                truth
+                    .get(n)
+                    .copied()
+                    .ok_or_else(|| missing(&format!("`{n}`")))
+            })
+            .collect::<Result<Vec<f64>, _>>()?;
+        let m = rspec.build(&s.view, sub.fit)?;
+        let (mut lo, mut hi) = span_bounds(s, &start[..free.len()]);
+        for (a, v) in candidates::axes(r.effect, &m)
+            .iter()
+            .zip(&start[free.len()..])
+        {
+            lo.push(a.lower.min(*v));
+            hi.push(a.upper.max(*v));
+        }
+        let iters = if m.has_linear_links() {
+            s.opts.linear_polish_iters
+        } else {
+            s.opts.nonlinear_polish_iters
+        };
+        groups.push(1);
+        jobs.push(polish_job(
+            rspec.clone(),
+            sub.fit,
+            names.clone(),
+            start,
+            (lo, hi),
+            iters,
+            &s.objective,
+        ));
+    }
+    Ok((r.effect, rspec, names))
+}
+
+/// Stage 3d: runs the polishes; per group the best by the fit half's
+/// objective (ties: the earlier start) goes on, with its job.
+fn best_polishes(
+    exec: &mut dyn Executor,
+    jobs: Vec<Job>,
+    groups: &[usize],
+    evaluations: &mut u64,
+) -> Result<(Vec<Job>, Vec<JobResult>), DiagnoseError> {
     let mut kept = Vec::new();
     let mut polished = Vec::new();
     let results = exec.run(&jobs)?;
     let mut first = jobs.into_iter().zip(results);
-    for &n in &groups {
+    for &n in groups {
         let mut pick: Option<(f64, Job, JobResult)> = None;
         for _ in 0..n {
             let Some((job, res @ JobResult::Polish { .. })) = first.next() else {
                 return Err(FitError::Executor("candidate polish: wrong result".into()).into());
             };
-            evaluations += res.evaluations();
+            *evaluations += res.evaluations();
             let score = match &res {
                 JobResult::Polish { score, .. } => score.objective,
                 _ => f64::NEG_INFINITY,
@@ -531,13 +755,23 @@ pub fn diagnose(
         kept.push(job);
         polished.push(res);
     }
-    // Nelder–Mead stalls in long valleys (base and extra parameters trade
-    // off); one restart from its own optimum costs little for the
-    // candidates simulated by a recurrence (linear springs, delayed
-    // feedback included) and moves them on. RK4 ones keep one pass.
+    Ok((kept, polished))
+}
+
+/// Stage 3e: Nelder–Mead stalls in long valleys (base and extra parameters
+/// trade off); one restart from its own optimum costs little for the
+/// candidates simulated by a recurrence (linear springs, delayed feedback
+/// included) and moves them on. RK4 ones keep one pass.
+fn restart_polishes(
+    s: &Setup,
+    exec: &mut dyn Executor,
+    kept: &[Job],
+    polished: &mut [JobResult],
+    evaluations: &mut u64,
+) -> Result<(), DiagnoseError> {
     let mut again = Vec::new();
     let mut which = Vec::new();
-    for (i, (job, res)) in kept.iter().zip(&polished).enumerate() {
+    for (i, (job, res)) in kept.iter().zip(polished.iter()).enumerate() {
         if let (
             Job::Polish {
                 model,
@@ -551,7 +785,7 @@ pub fn diagnose(
             JobResult::Polish { best, .. },
         ) = (job, res)
         {
-            if model.build(&view, *target)?.has_linear_links() {
+            if model.build(&s.view, *target)?.has_linear_links() {
                 again.push(polish_job(
                     model.clone(),
                     *target,
@@ -559,71 +793,54 @@ pub fn diagnose(
                     best.clone(),
                     (lower.clone(), upper.clone()),
                     *max_iters,
-                    &objective,
+                    &s.objective,
                 ));
                 which.push(i);
             }
         }
     }
     for (i, r) in which.into_iter().zip(exec.run(&again)?) {
-        evaluations += r.evaluations();
+        *evaluations += r.evaluations();
         polished[i] = r;
     }
-    let mut results = polished.into_iter();
-    let mut finish = |e: Effect, spec: &ModelSpec, names: &[String]| {
-        let mut best = Vec::new();
-        for _ in &d.subjects {
-            match results.next() {
-                Some(JobResult::Polish { best: b, .. }) => best.push(b),
-                _ => return Err(FitError::Executor("candidate polish: wrong result".into()).into()),
-            }
+    Ok(())
+}
+
+/// Stage 4: one fitted effect (its polishes, one per subject, taken from
+/// `results`) scored on the test halves against the base gap; with its
+/// held-out predictions.
+#[allow(clippy::type_complexity)]
+fn score_fitted(
+    s: &Setup,
+    d: &Design,
+    base_gap: &Gap,
+    amplitude: &analysis::AmplitudeDrift,
+    coherence: &BTreeMap<String, Vec<analysis::BandCoherence>>,
+    (e, spec, names): (Effect, &ModelSpec, &[String]),
+    results: &mut impl Iterator<Item = JobResult>,
+) -> Result<(Candidate, Vec<Vec<Vec<f64>>>), DiagnoseError> {
+    let mut best = Vec::new();
+    for _ in &d.subjects {
+        match results.next() {
+            Some(JobResult::Polish { best: b, .. }) => best.push(b),
+            _ => return Err(FitError::Executor("candidate polish: wrong result".into()).into()),
         }
-        let sc = score(d, &view, &scored, spec, names, &best)?;
-        let mut parameters = BTreeMap::new();
-        for (i, n) in names.iter().enumerate() {
-            let v: Vec<f64> = best.iter().map(|b| b[i]).collect();
-            parameters.insert(n.clone(), uncertain(&v));
-        }
-        let c = report::candidate(
-            e,
-            names.len() - free.len(),
-            parameters,
-            &base_scored.gap,
-            sc.gap,
-            d,
-            &amplitude,
-            &coherence,
-        );
-        Ok::<_, DiagnoseError>((c, sc.model))
-    };
-    let mut out = Vec::new();
-    let mut predictions = BTreeMap::new();
-    for (e, cspec, axes_of) in &cand {
-        let mut names = free.clone();
-        names.extend(axes_of[0].iter().map(|a| a.name.to_string()));
-        let (c, model) = finish(*e, cspec, &names)?;
-        predictions.insert(e.name().to_string(), model);
-        out.push(c);
     }
-    let reference = reference
-        .map(|(e, rspec, names)| finish(e, &rspec, &names).map(|r| r.0))
-        .transpose()?;
-    let mut base_parameters = BTreeMap::new();
-    for (i, n) in free.iter().enumerate() {
-        let v: Vec<f64> = base_opt.iter().map(|b| b[i]).collect();
-        base_parameters.insert(n.clone(), uncertain(&v));
+    let sc = score(d, s, spec, names, &best)?;
+    let mut parameters = BTreeMap::new();
+    for (i, n) in names.iter().enumerate() {
+        let v: Vec<f64> = best.iter().map(|b| b[i]).collect();
+        parameters.insert(n.clone(), uncertain(&v));
     }
-    let plot_data = plots::PlotData::new(d, &view, &scored, base_scored.model, predictions)?;
-    Ok(report::assemble(
+    let c = verdict::candidate(
+        e,
+        names.len() - s.free.len(),
+        parameters,
+        base_gap,
+        sc.gap,
         d,
-        &opts.model,
-        base_scored.gap,
-        base_parameters,
-        coherence,
         amplitude,
-        out,
-        reference,
-        evaluations,
-        plot_data,
-    ))
+        coherence,
+    );
+    Ok((c, sc.model))
 }

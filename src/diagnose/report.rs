@@ -2,14 +2,14 @@
 //! table for people.
 
 use super::analysis::{AmplitudeDrift, BandCoherence, Cell, ChannelGap, Gap};
-use super::candidates;
 use super::design::Design;
-use super::plots::PlotData;
+use super::plot_data::PlotData;
 use super::stats;
 use crate::model::effects::Effect;
-use serde::Serialize;
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::collections::BTreeMap;
-use std::fmt::Write as _;
+use std::fmt::{self, Write as _};
+use std::str::FromStr;
 
 /// Identifies the JSON layout.
 pub const SCHEMA: &str = "biodyn-diagnosis/1";
@@ -84,6 +84,71 @@ pub struct Candidate {
     pub remaining: Remaining,
 }
 
+/// What the diagnosis concludes; in the JSON its name: `none`,
+/// `unexplained` or the effect's canonical name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Verdict {
+    /// No channel's held-out residual exceeds its noise floor.
+    None,
+    /// A gap above the floor that no candidate explains.
+    Unexplained,
+    /// The candidate effect that explains the gap (never [`Effect::None`]).
+    Effect(Effect),
+}
+
+impl Verdict {
+    /// The named effect, if any.
+    pub fn effect(self) -> Option<Effect> {
+        match self {
+            Verdict::Effect(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
+impl fmt::Display for Verdict {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Verdict::None => "none",
+            Verdict::Unexplained => "unexplained",
+            Verdict::Effect(e) => e.name(),
+        })
+    }
+}
+
+/// A verdict name that is neither `none`, `unexplained` nor a candidate.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("unknown verdict `{0}` (known: none, unexplained, trunk-flexibility, seat-nonlinearity, muscle-reflex, head-rotation, seat-separation)")]
+pub struct UnknownVerdict(pub String);
+
+impl FromStr for Verdict {
+    type Err = UnknownVerdict;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "none" => Ok(Verdict::None),
+            "unexplained" => Ok(Verdict::Unexplained),
+            _ => s
+                .parse()
+                .map(Verdict::Effect)
+                .map_err(|_| UnknownVerdict(s.to_string())),
+        }
+    }
+}
+
+impl Serialize for Verdict {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
+impl<'de> Deserialize<'de> for Verdict {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        String::deserialize(d)?
+            .parse()
+            .map_err(serde::de::Error::custom)
+    }
+}
+
 /// The held-out design.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Holdout {
@@ -128,7 +193,7 @@ pub struct Diagnosis {
     /// Base model.
     pub model: String,
     /// A catalogue name, `none` or `unexplained`.
-    pub verdict: String,
+    pub verdict: Verdict,
     /// Why, in one sentence with the numbers.
     pub verdict_reason: String,
     /// The held-out design.
@@ -151,149 +216,13 @@ pub struct Diagnosis {
     pub reference: Option<Candidate>,
     /// Model evaluations spent on fits.
     pub evaluations: u64,
-    /// Held-out series and spectra for [`super::plots`] (not in the JSON).
+    /// Held-out series and spectra for [`crate::plots::diagnosis`] (not in the JSON).
     #[serde(skip)]
     pub plot_data: PlotData,
 }
 
-fn n_eff(d: &Design, channel: &str) -> f64 {
-    d.scored
-        .iter()
-        .position(|c| c == channel)
-        .map_or(f64::NAN, |c| d.null[c].n_eff)
-}
-
-/// Scores a candidate against the base gap (rank is set by [`assemble`]).
-#[allow(clippy::too_many_arguments)]
-pub(super) fn candidate(
-    effect: Effect,
-    k: usize,
-    parameters: BTreeMap<String, Uncertain>,
-    before: &Gap,
-    after: Gap,
-    d: &Design,
-    amplitude: &AmplitudeDrift,
-    coherence: &BTreeMap<String, Vec<BandCoherence>>,
-) -> Candidate {
-    let mut channels = BTreeMap::new();
-    let (mut lr, mut closed, mut above, mut total_n) = (0.0, 0.0, 0.0, 0.0);
-    for (name, b) in &before.channels {
-        let a = &after.channels[name];
-        let ne = n_eff(d, name);
-        lr += ne * (b.energy / a.energy).ln();
-        total_n += ne;
-        let gap_b = b.energy - b.floor_energy;
-        closed += if gap_b > 0.0 {
-            b.energy - a.energy
-        } else {
-            0.0
-        };
-        above += gap_b.max(0.0);
-        channels.insert(
-            name.clone(),
-            ChannelShrink {
-                pcc_before: b.pcc,
-                pcc_after: a.pcc,
-                rmsd_before: b.rmsd,
-                rmsd_after: a.rmsd,
-                noise_floor_rmsd: b.noise_floor_rmsd,
-                gap_closed_fraction: if gap_b > 0.0 {
-                    (b.energy - a.energy) / gap_b
-                } else {
-                    f64::NAN
-                },
-            },
-        );
-    }
-    let lr_critical = stats::lr_critical(k);
-    let mut flags = Vec::new();
-    if let Some(expected) = candidates::expected_channels(effect) {
-        let shows = expected
-            .iter()
-            .any(|c| before.channels.get(*c).is_some_and(|g| g.significant));
-        if !shows {
-            flags.push(format!(
-                "EFFECTS.md expects it on {} but that channel has no gap above the floor",
-                expected.join(", ")
-            ));
-        }
-        let most = channels
-            .iter()
-            .max_by(|a, b| {
-                let ea = before.channels[a.0].energy - after.channels[a.0].energy;
-                let eb = before.channels[b.0].energy - after.channels[b.0].energy;
-                ea.total_cmp(&eb)
-            })
-            .map(|(n, _)| n.clone());
-        if let Some(m) = most {
-            if !expected.contains(&m.as_str()) {
-                flags.push(format!(
-                    "closes most on {m}, EFFECTS.md expects {}",
-                    expected.join(", ")
-                ));
-            }
-        }
-    }
-    // Coherent share of the above-floor residual in the bands holding the gap.
-    let top_coherent: Vec<f64> = before
-        .top_bands
-        .iter()
-        .filter_map(|cell| {
-            coherence
-                .get(&cell.channel)?
-                .iter()
-                .find(|b| b.band == cell.place)
-                .map(|b| b.coherent_fraction)
-        })
-        .filter(|v| v.is_finite())
-        .collect();
-    if !top_coherent.is_empty() {
-        let mean = top_coherent.iter().sum::<f64>() / top_coherent.len() as f64;
-        if candidates::is_linear(effect) && mean < 0.5 {
-            flags.push(format!(
-                "linear effect, but only {:.0} % of the above-floor residual in the gap's bands is coherent with the input",
-                100.0 * mean
-            ));
-        }
-    }
-    if !candidates::is_linear(effect) && !amplitude.significant {
-        flags
-            .push("nonlinear effect, but no base parameter drifts with excitation strength".into());
-    }
-    if matches!(effect, Effect::SeatNonlinearity | Effect::SeatSeparation)
-        && !before.top_windows.is_empty()
-        && !before
-            .top_windows
-            .iter()
-            .any(|c| c.place == "impact" || c.place == "first-rebound")
-    {
-        flags.push("the gap is not in the impact or first-rebound windows".into());
-    }
-    Candidate {
-        rank: 0,
-        effect: effect.name().to_string(),
-        extra_parameters: k,
-        parameters,
-        channels,
-        gap_closed_fraction: if above > 0.0 {
-            closed / above
-        } else {
-            f64::NAN
-        },
-        lr_statistic: lr,
-        lr_critical,
-        significant: lr > lr_critical,
-        score: lr - k as f64 * total_n.ln(),
-        signature_flags: flags,
-        remaining: Remaining {
-            top_windows: after.top_windows,
-            top_bands: after.top_bands,
-            channels: after.channels,
-        },
-    }
-}
-
-fn place(cells: &[Cell]) -> String {
+/// Where the cells lie, with their above-floor shares, in words.
+pub(super) fn place(cells: &[Cell]) -> String {
     if cells.is_empty() {
         return "nowhere above the floor".into();
     }
@@ -311,7 +240,7 @@ fn place(cells: &[Cell]) -> String {
         .join(", ")
 }
 
-/// Ranks the candidates, decides the verdict and assembles the report.
+/// Assembles the report from the judged candidates.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn assemble(
     d: &Design,
@@ -320,76 +249,12 @@ pub(super) fn assemble(
     base_parameters: BTreeMap<String, Uncertain>,
     coherence: BTreeMap<String, Vec<BandCoherence>>,
     amplitude: AmplitudeDrift,
-    mut cands: Vec<Candidate>,
+    candidates: Vec<Candidate>,
+    (verdict, verdict_reason): (Verdict, String),
     reference: Option<Candidate>,
     evaluations: u64,
     plot_data: PlotData,
 ) -> Diagnosis {
-    cands.sort_by(|a, b| b.score.total_cmp(&a.score).then(a.effect.cmp(&b.effect)));
-    for (i, c) in cands.iter_mut().enumerate() {
-        c.rank = i + 1;
-    }
-    let gap_channels: Vec<&String> = gap
-        .channels
-        .iter()
-        .filter(|(_, g)| g.significant)
-        .map(|(n, _)| n)
-        .collect();
-    let best = cands.iter().find(|c| c.significant);
-    let (verdict, reason) = if gap_channels.is_empty() {
-        (
-            "none".to_string(),
-            format!(
-                "no channel's held-out residual exceeds its noise floor ({})",
-                gap.channels
-                    .iter()
-                    .map(|(n, g)| format!("{n}: Q = {:.2} <= {:.2}", g.q, g.q_critical))
-                    .collect::<Vec<_>>()
-                    .join("; ")
-            ),
-        )
-    } else if let Some(c) = best {
-        let left: Vec<&String> = c
-            .remaining
-            .channels
-            .iter()
-            .filter(|(_, g)| g.significant)
-            .map(|(n, _)| n)
-            .collect();
-        let tail = if left.is_empty() {
-            "; what remains is at the noise floor".to_string()
-        } else {
-            format!(
-                "; a gap above the floor remains on {} at {}",
-                left.iter()
-                    .map(|s| s.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", "),
-                place(&c.remaining.top_windows)
-            )
-        };
-        (
-            c.effect.clone(),
-            format!(
-                "gap above the floor on {}; {} closes {:.0} % of it on held-out data (LR = {:.1} > {:.1}){tail}",
-                gap_channels.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", "),
-                c.effect,
-                100.0 * c.gap_closed_fraction,
-                c.lr_statistic,
-                c.lr_critical
-            ),
-        )
-    } else {
-        (
-            "unexplained".to_string(),
-            format!(
-                "gap above the floor on {} at {} / {}, and no candidate reduces the held-out residual significantly",
-                gap_channels.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", "),
-                place(&gap.top_windows),
-                place(&gap.top_bands)
-            ),
-        )
-    };
     let fit_trials = d
         .subjects
         .iter()
@@ -427,7 +292,7 @@ pub(super) fn assemble(
         dataset: d.store.index().dataset.clone(),
         model: model.to_string(),
         verdict,
-        verdict_reason: reason,
+        verdict_reason,
         holdout: Holdout {
             scheme: "held-out trials: per subject, the 1st, 3rd, 5th... trials (manifest order) are fitted, the 2nd, 4th... scored".into(),
             subjects: d.subjects.len(),
@@ -440,7 +305,7 @@ pub(super) fn assemble(
         base_parameters,
         coherence,
         amplitude,
-        candidates: cands,
+        candidates,
         reference,
         evaluations,
         plot_data,
@@ -539,5 +404,36 @@ impl Diagnosis {
             row(&mut s, "ref", r);
         }
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Verdict;
+    use crate::model::effects::Effect;
+
+    #[test]
+    fn verdict_names_are_the_json_strings_of_the_string_field() {
+        for (v, name) in [
+            (Verdict::None, "none"),
+            (Verdict::Unexplained, "unexplained"),
+            (
+                Verdict::Effect(Effect::SeatNonlinearity),
+                "seat-nonlinearity",
+            ),
+            (
+                Verdict::Effect(Effect::TrunkFlexibility),
+                "trunk-flexibility",
+            ),
+        ] {
+            assert_eq!(serde_json::to_string(&v).unwrap(), format!("\"{name}\""));
+            assert_eq!(name.parse::<Verdict>().unwrap(), v);
+            assert_eq!(
+                serde_json::from_str::<Verdict>(&format!("\"{name}\"")).unwrap(),
+                v
+            );
+        }
+        let err = "seat".parse::<Verdict>().unwrap_err();
+        assert!(err.to_string().contains("unknown verdict `seat`"), "{err}");
     }
 }

@@ -1,0 +1,112 @@
+//! SVG plots of a diagnosis (`coordinator diagnose --plots DIR`): the
+//! residual map ([`residual_map`]), the residual spectra with the
+//! input–residual coherence ([`spectra`]), and the held-out time series
+//! ([`timeseries`]).
+
+mod residual_map;
+mod spectra;
+mod timeseries;
+
+use super::{svg, PlotError};
+use crate::diagnose::{Candidate, Diagnosis, PlotData};
+use crate::dsp::spectrum::Welch;
+use std::path::{Path, PathBuf};
+
+/// The files written, in order: residual map, spectra, time series.
+pub const FILES: [&str; 3] = ["residual_map.svg", "spectra.svg", "timeseries.svg"];
+
+/// Checks that every series of `data` has the subjects, channels and
+/// lengths of the axes.
+fn check_data(data: &PlotData) -> Result<(), PlotError> {
+    let (ns, nc, nt, nf) = (
+        data.subjects.len(),
+        data.channels.len(),
+        data.time_s.len(),
+        data.freq_hz.len(),
+    );
+    if ns == 0 || nc == 0 || nt < 2 || nf < 2 {
+        return Err(PlotError::Data("no subjects, channels or samples".into()));
+    }
+    let bins = Welch::new(data.fs_hz, &data.welch)
+        .map_err(|e| PlotError::Data(e.to_string()))?
+        .n_freqs();
+    if bins != nf {
+        return Err(PlotError::Data(format!(
+            "{nf} frequencies, but the Welch segmenting gives {bins}"
+        )));
+    }
+    let mut series = vec![
+        ("measured", &data.measured, nt),
+        ("floor se²", &data.floor_se2, nt),
+        ("floor PSD", &data.floor_psd, nf),
+        ("base", &data.base, nt),
+    ];
+    series.extend(data.candidates.iter().map(|(n, v)| (n.as_str(), v, nt)));
+    for (name, v, len) in series {
+        let ok = v.len() == ns
+            && v.iter()
+                .all(|s| s.len() == nc && s.iter().all(|c| c.len() == len));
+        if !ok {
+            return Err(PlotError::Data(format!(
+                "`{name}` is not {ns} subjects × {nc} channels × {len}"
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Fails with [`PlotError::Exists`] if one of [`FILES`] exists in `dir`
+/// and `force` is not set.
+pub fn check(dir: &Path, force: bool) -> Result<(), PlotError> {
+    super::check(dir, &FILES, force)
+}
+
+/// Renders the plots of `diag` and writes them as [`FILES`] into `dir`
+/// (created if missing); without `force` no existing file is touched.
+/// Returns the paths written.
+pub fn write(diag: &Diagnosis, dir: &Path, force: bool) -> Result<Vec<PathBuf>, PlotError> {
+    check(dir, force)?;
+    let svgs = render(diag)?;
+    let named: Vec<(&str, String)> = FILES.into_iter().zip(svgs).collect();
+    super::write(dir, &named, force)
+}
+
+/// The SVG texts of [`FILES`], in order.
+pub fn render(diag: &Diagnosis) -> Result<[String; 3], PlotError> {
+    let data = &diag.plot_data;
+    check_data(data)?;
+    let shown = shown_candidate(diag);
+    let nc = data.channels.len() as u32;
+    let ns = data.subjects.len() as u32;
+    Ok([
+        svg::render(FILES[0], (1000, 180 + 110 * nc), |a| {
+            residual_map::draw(diag, a)
+        })?,
+        svg::render(FILES[1], (560 * nc, 720), |a| {
+            spectra::draw(diag, shown.as_ref(), a)
+        })?,
+        svg::render(FILES[2], (560 * nc, 90 + 230 * ns), |a| {
+            timeseries::draw(diag, shown.as_ref(), a)
+        })?,
+    ])
+}
+
+/// The candidate shown next to the base model: the verdict's, else the
+/// best-ranked; with its legend label.
+fn shown_candidate(diag: &Diagnosis) -> Option<(&str, String)> {
+    let named = |c: &&Candidate| diag.verdict.effect().is_some_and(|e| e.name() == c.effect);
+    let c = diag
+        .candidates
+        .iter()
+        .find(named)
+        .or_else(|| diag.candidates.first())?;
+    diag.plot_data.candidates.get(&c.effect)?;
+    let why = if named(&c) {
+        "verdict"
+    } else if c.significant {
+        "best ranked"
+    } else {
+        "best ranked, n.s."
+    };
+    Some((c.effect.as_str(), format!("base + {} ({why})", c.effect)))
+}
