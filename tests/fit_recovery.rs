@@ -2,12 +2,13 @@
 //! back with the grid + polish search, compare with the truth.
 
 use biodyn::fit::{
-    fit_targets, FitOptions, FitPlan, LocalExecutor, ModelSpec, Objective, TargetKind, TargetMeta,
-    TargetSeries, TargetStore,
+    fit_targets, FitOptions, FitPlan, ModelSpec, Objective, TargetKind, TargetMeta, TargetSeries,
+    TargetStore,
 };
 use biodyn::model::anthropometry::winter_segments;
 use biodyn::model::library::bump_2dof;
 use biodyn::sim::simulate;
+use biodyn::work::LocalBackend;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::PI;
@@ -88,7 +89,7 @@ fn grid_and_polish_recover_known_parameters() {
         objective: Objective::pcc(&["trunk", "head"]),
         options: FitOptions::default(),
     };
-    let mut exec = LocalExecutor { view: store.view() };
+    let mut exec = LocalBackend { view: store.view() };
     let mut stages = Vec::new();
     let fits = fit_targets(&plan, &mut exec, &mut |p| stages.push(p.stage.clone())).unwrap();
     assert_eq!(stages.len(), 4);

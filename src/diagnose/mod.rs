@@ -11,7 +11,7 @@
 //!    half), the noise floor (SE of the test-half average, per sample and
 //!    per frequency) and a split-half null distribution of the gap statistic.
 //! 2. The base model is fitted per subject on the fit half
-//!    ([`crate::fit::fit_targets`] through any [`Executor`]); its held-out
+//!    ([`crate::fit::fit_targets`] through any [`Backend`]); its held-out
 //!    residual is located ([`analysis`]): per channel, channel × window,
 //!    channel × band, coherence with the input, parameter drift with
 //!    excitation strength (per-trial refits against peak seat acceleration).
@@ -40,20 +40,24 @@ pub use report::{
 };
 
 use crate::fit::{
-    fit_targets, Criterion, Executor, FitError, FitOptions, FitPlan, Job, JobResult, ModelSpec,
-    Objective, TargetView,
+    fit_targets, Criterion, FitError, FitOptions, FitPlan, GridJob, ModelSpec, Objective,
+    PolishJob, Polished, TargetView,
 };
 use crate::model::effects::Effect;
+use crate::work::{self, Backend};
 use analysis::Gap;
 use std::collections::BTreeMap;
 use thiserror::Error;
 
 /// Errors of the diagnosis.
-#[derive(Debug, Error, Clone, PartialEq)]
+#[derive(Debug, Error)]
 pub enum DiagnoseError {
     /// A fit, a model or a job failed.
     #[error(transparent)]
     Fit(#[from] FitError),
+    /// A target is missing or inconsistent.
+    #[error(transparent)]
+    Targets(#[from] crate::targets::TargetError),
     /// A model could not be built.
     #[error(transparent)]
     Model(#[from] crate::model::ModelError),
@@ -198,14 +202,14 @@ fn polish_job(
     (lower, upper): (Vec<f64>, Vec<f64>),
     max_iters: u64,
     objective: &Objective,
-) -> Job {
+) -> PolishJob {
     // Start strictly inside the bounds (the polish works in log space).
     let start = start
         .iter()
         .zip(lower.iter().zip(&upper))
         .map(|(s, (l, u))| s.clamp(*l, *u))
         .collect();
-    Job::Polish {
+    PolishJob {
         model: spec,
         target,
         free,
@@ -256,7 +260,7 @@ struct Planned {
 /// ([`score_fitted`]) and judged ([`verdict::judge`]).
 pub fn diagnose(
     d: &mut Design,
-    exec: &mut dyn Executor,
+    exec: &mut dyn Backend,
     opts: &DiagnoseOptions,
     progress: &mut dyn FnMut(&str),
 ) -> Result<Diagnosis, DiagnoseError> {
@@ -412,7 +416,7 @@ fn span_bounds(s: &Setup, v: &[f64]) -> (Vec<f64>, Vec<f64>) {
 fn fit_base(
     s: &Setup,
     d: &Design,
-    exec: &mut dyn Executor,
+    exec: &mut dyn Backend,
     evaluations: &mut u64,
     progress: &mut dyn FnMut(&str),
 ) -> Result<Vec<Vec<f64>>, DiagnoseError> {
@@ -475,7 +479,7 @@ fn trial_refits(
     s: &Setup,
     d: &Design,
     base_opt: &[Vec<f64>],
-    exec: &mut dyn Executor,
+    exec: &mut dyn Backend,
     evaluations: &mut u64,
 ) -> Result<Vec<Vec<Vec<f64>>>, DiagnoseError> {
     let mut jobs = Vec::new();
@@ -493,31 +497,19 @@ fn trial_refits(
             ));
         }
     }
-    let results = exec.run(&jobs)?;
-    let mut it = results.into_iter();
-    let mut trial_values = Vec::new();
-    for sub in &d.subjects {
-        let mut v = Vec::new();
-        for _ in &sub.trials {
-            match it.next() {
-                Some(r @ JobResult::Polish { .. }) => {
-                    *evaluations += r.evaluations();
-                    if let JobResult::Polish { best, .. } = r {
-                        v.push(best);
-                    }
-                }
-                _ => return Err(FitError::Executor("per-trial refit: wrong result".into()).into()),
-            }
-        }
-        trial_values.push(v);
-    }
-    Ok(trial_values)
+    let results = work::run(exec, &jobs)?;
+    *evaluations += results.iter().map(|p| p.evaluations).sum::<u64>();
+    let mut it = results.into_iter().map(|p| p.best);
+    Ok(d.subjects
+        .iter()
+        .map(|s| it.by_ref().take(s.trials.len()).collect())
+        .collect())
 }
 
 /// The grid jobs of stage 3 with their answers and the base start of each.
 struct Grids {
-    jobs: Vec<Job>,
-    results: Vec<JobResult>,
+    jobs: Vec<GridJob>,
+    results: Vec<Vec<crate::fit::PointScore>>,
     starts: Vec<Vec<f64>>,
 }
 
@@ -529,7 +521,7 @@ fn candidate_grids(
     s: &Setup,
     d: &Design,
     base_opt: &[Vec<f64>],
-    exec: &mut dyn Executor,
+    exec: &mut dyn Backend,
 ) -> Result<(Vec<Planned>, Grids), DiagnoseError> {
     let mut planned = Vec::new();
     let mut jobs = Vec::new();
@@ -537,7 +529,7 @@ fn candidate_grids(
     for &e in &s.opts.candidates {
         let cspec = ModelSpec {
             name: s.opts.model.clone(),
-            effects: vec![e.name().to_string()],
+            effects: vec![e],
             set: Vec::new(),
         };
         let mut axes_of = Vec::new();
@@ -550,7 +542,7 @@ fn candidate_grids(
                 .map(|n| Ok(m.params[m.param_index(n)?].value))
                 .collect::<Result<Vec<f64>, crate::model::ModelError>>()?;
             for start in [opt.clone(), published] {
-                jobs.push(Job::Grid {
+                jobs.push(GridJob {
                     model: ModelSpec {
                         set: s.free.iter().cloned().zip(start.iter().copied()).collect(),
                         ..cspec.clone()
@@ -570,7 +562,7 @@ fn candidate_grids(
             axes: axes_of,
         });
     }
-    let results = exec.run(&jobs)?;
+    let results = work::run(exec, &jobs)?;
     Ok((
         planned,
         Grids {
@@ -591,7 +583,7 @@ fn candidate_polishes(
     planned: &[Planned],
     grids: Grids,
     evaluations: &mut u64,
-) -> Result<(Vec<Job>, Vec<usize>), DiagnoseError> {
+) -> Result<(Vec<PolishJob>, Vec<usize>), DiagnoseError> {
     let span = s.opts.base_fit.span;
     let Grids {
         jobs: grid_jobs,
@@ -605,10 +597,7 @@ fn candidate_polishes(
         for (sub, axes) in d.subjects.iter().zip(&p.axes) {
             let mut ranked: Vec<(f64, Vec<f64>)> = Vec::new();
             for j in [k, k + 1] {
-                let (JobResult::Grid(scores), Job::Grid { points, .. }) = (&grid[j], &grid_jobs[j])
-                else {
-                    return Err(FitError::Executor("candidate grid: wrong result".into()).into());
-                };
+                let (scores, points) = (&grid[j], &grid_jobs[j].points);
                 *evaluations += scores.len() as u64;
                 for (sc, pt) in scores.iter().zip(points) {
                     let mut start = starts[j].clone();
@@ -619,7 +608,7 @@ fn candidate_polishes(
             // Best first; the sort is stable, so ties keep the plan's order.
             ranked.sort_by(|a, b| b.0.total_cmp(&a.0));
             if ranked.is_empty() {
-                return Err(FitError::Executor("candidate grid: no point".into()).into());
+                return Err(DiagnoseError::Design("candidate grid: no point".into()));
             }
             let lo_hi = |f: fn(f64, f64) -> f64, scale: f64| -> Vec<f64> {
                 starts[k]
@@ -667,13 +656,13 @@ fn reference_polishes(
     s: &Setup,
     d: &Design,
     r: &Reference,
-    jobs: &mut Vec<Job>,
+    jobs: &mut Vec<PolishJob>,
     groups: &mut Vec<usize>,
 ) -> Result<(Effect, ModelSpec, Vec<String>), DiagnoseError> {
     let free = &s.free;
     let rspec = ModelSpec {
         name: s.opts.model.clone(),
-        effects: vec![r.effect.name().to_string()],
+        effects: vec![r.effect],
         set: Vec::new(),
     };
     let mut names = free.clone();
@@ -726,32 +715,26 @@ fn reference_polishes(
 /// Stage 3d: runs the polishes; per group the best by the fit half's
 /// objective (ties: the earlier start) goes on, with its job.
 fn best_polishes(
-    exec: &mut dyn Executor,
-    jobs: Vec<Job>,
+    exec: &mut dyn Backend,
+    jobs: Vec<PolishJob>,
     groups: &[usize],
     evaluations: &mut u64,
-) -> Result<(Vec<Job>, Vec<JobResult>), DiagnoseError> {
+) -> Result<(Vec<PolishJob>, Vec<Polished>), DiagnoseError> {
     let mut kept = Vec::new();
     let mut polished = Vec::new();
-    let results = exec.run(&jobs)?;
+    let results = work::run(exec, &jobs)?;
     let mut first = jobs.into_iter().zip(results);
     for &n in groups {
-        let mut pick: Option<(f64, Job, JobResult)> = None;
-        for _ in 0..n {
-            let Some((job, res @ JobResult::Polish { .. })) = first.next() else {
-                return Err(FitError::Executor("candidate polish: wrong result".into()).into());
-            };
-            *evaluations += res.evaluations();
-            let score = match &res {
-                JobResult::Polish { score, .. } => score.objective,
-                _ => f64::NEG_INFINITY,
-            };
+        let mut pick: Option<(f64, PolishJob, Polished)> = None;
+        for (job, res) in first.by_ref().take(n) {
+            *evaluations += res.evaluations;
+            let score = res.score.objective;
             if pick.as_ref().is_none_or(|p| score > p.0) {
                 pick = Some((score, job, res));
             }
         }
         let (_, job, res) =
-            pick.ok_or_else(|| FitError::Executor("candidate polish: no start".into()))?;
+            pick.ok_or_else(|| DiagnoseError::Design("candidate polish: no start".into()))?;
         kept.push(job);
         polished.push(res);
     }
@@ -764,43 +747,29 @@ fn best_polishes(
 /// included) and moves them on. RK4 ones keep one pass.
 fn restart_polishes(
     s: &Setup,
-    exec: &mut dyn Executor,
-    kept: &[Job],
-    polished: &mut [JobResult],
+    exec: &mut dyn Backend,
+    kept: &[PolishJob],
+    polished: &mut [Polished],
     evaluations: &mut u64,
 ) -> Result<(), DiagnoseError> {
     let mut again = Vec::new();
     let mut which = Vec::new();
     for (i, (job, res)) in kept.iter().zip(polished.iter()).enumerate() {
-        if let (
-            Job::Polish {
-                model,
-                target,
-                free,
-                lower,
-                upper,
-                max_iters,
-                ..
-            },
-            JobResult::Polish { best, .. },
-        ) = (job, res)
-        {
-            if model.build(&s.view, *target)?.has_linear_links() {
-                again.push(polish_job(
-                    model.clone(),
-                    *target,
-                    free.clone(),
-                    best.clone(),
-                    (lower.clone(), upper.clone()),
-                    *max_iters,
-                    &s.objective,
-                ));
-                which.push(i);
-            }
+        if job.model.build(&s.view, job.target)?.has_linear_links() {
+            again.push(polish_job(
+                job.model.clone(),
+                job.target,
+                job.free.clone(),
+                res.best.clone(),
+                (job.lower.clone(), job.upper.clone()),
+                job.max_iters,
+                &s.objective,
+            ));
+            which.push(i);
         }
     }
-    for (i, r) in which.into_iter().zip(exec.run(&again)?) {
-        *evaluations += r.evaluations();
+    for (i, r) in which.into_iter().zip(work::run(exec, &again)?) {
+        *evaluations += r.evaluations;
         polished[i] = r;
     }
     Ok(())
@@ -817,13 +786,17 @@ fn score_fitted(
     amplitude: &analysis::AmplitudeDrift,
     coherence: &BTreeMap<String, Vec<analysis::BandCoherence>>,
     (e, spec, names): (Effect, &ModelSpec, &[String]),
-    results: &mut impl Iterator<Item = JobResult>,
+    results: &mut impl Iterator<Item = Polished>,
 ) -> Result<(Candidate, Vec<Vec<Vec<f64>>>), DiagnoseError> {
     let mut best = Vec::new();
     for _ in &d.subjects {
         match results.next() {
-            Some(JobResult::Polish { best: b, .. }) => best.push(b),
-            _ => return Err(FitError::Executor("candidate polish: wrong result".into()).into()),
+            Some(p) => best.push(p.best),
+            None => {
+                return Err(DiagnoseError::Design(
+                    "candidate polish: missing result".into(),
+                ))
+            }
         }
     }
     let sc = score(d, s, spec, names, &best)?;
