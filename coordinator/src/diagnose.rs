@@ -1,14 +1,14 @@
 //! `coordinator diagnose`: the sim-to-real gap diagnosis of a dataset
 //! (`biodyn::diagnose`), every fit on the worker processes.
 
-use crate::shared::{check_out, default_dataset, start_pool, write_out, Progress};
+use crate::shared::{check_out, default_dataset, plot_error, start_pool, write_out, Progress};
 use anyhow::{bail, Context};
 use biodyn::dataset;
 use biodyn::dataset::key::Key;
 use biodyn::diagnose::{self, DiagnoseOptions, Reference};
 use biodyn::ipc::PoolBackend;
 use biodyn::model::effects::Effect;
-use biodyn::plots::{diagnosis as plots, PlotError};
+use biodyn::plots::diagnosis as plots;
 use biodyn::preprocess::{preprocess, PreprocessOptions};
 use clap::Args;
 use std::path::{Path, PathBuf};
@@ -131,14 +131,4 @@ fn read_key(path: &Path) -> anyhow::Result<Option<Reference>> {
     Ok(key
         .truth()
         .map(|(effect, subjects)| Reference { effect, subjects }))
-}
-
-/// A plot error, with the flag that overrides the no-overwrite rule.
-fn plot_error(e: PlotError) -> anyhow::Error {
-    match e {
-        PlotError::Exists(p) => {
-            anyhow::anyhow!("{} exists; pass --force to overwrite it", p.display())
-        }
-        e => e.into(),
-    }
 }

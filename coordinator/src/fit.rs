@@ -2,13 +2,16 @@
 //! worker processes and prints the report (the bump study's 2-DOF model on
 //! the bundled speed-bump campaign by default).
 
-use crate::shared::{check_out, default_dataset, load_targets, start_pool, write_out, Progress};
+use crate::shared::{
+    check_out, default_dataset, load_targets, plot_error, start_pool, write_out, Progress,
+};
 use anyhow::{bail, Context};
 use biodyn::fit::report::{self, FitReport};
 use biodyn::fit::{
     fit_targets, Criterion, FitOptions, FitPlan, ModelSpec, Objective, TargetKind, TargetStore,
 };
 use biodyn::ipc::{Pool, PoolBackend};
+use biodyn::plots::fit::{self as plots, FitPlotData};
 use clap::Args;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -55,7 +58,12 @@ pub struct FitArgs {
     /// Write the JSON report here.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Overwrite `--out` if it exists.
+    /// Write SVG plots of the fit into this directory (created if missing):
+    /// fit_timeseries.svg (measured ± 2 SE vs fitted, residual beneath) and
+    /// fit_transmissibility.svg (model and data H1).
+    #[arg(long)]
+    pub plots: Option<PathBuf>,
+    /// Overwrite `--out` and the plot files if they exist.
     #[arg(long)]
     pub force: bool,
 }
@@ -159,6 +167,9 @@ pub fn fit_with_pool(
 /// `coordinator [fit]`.
 pub fn run(args: &FitArgs) -> anyhow::Result<ExitCode> {
     check_out(&args.out, args.force)?;
+    if let Some(dir) = &args.plots {
+        plots::check(dir, args.force).map_err(plot_error)?;
+    }
     let dir = args.dataset.clone().unwrap_or_else(default_dataset);
     let started = std::time::Instant::now();
     let store = load_targets(&dir, false)?;
@@ -184,6 +195,12 @@ pub fn run(args: &FitArgs) -> anyhow::Result<ExitCode> {
         let json = serde_json::to_string_pretty(&report)?;
         write_out(out, &(json + "\n"), args.force)?;
         eprintln!("report written to {}", out.display());
+    }
+    if let Some(dir) = &args.plots {
+        let data = FitPlotData::new(&plan, &store.view(), &report).map_err(plot_error)?;
+        for p in plots::write(&data, dir, args.force).map_err(plot_error)? {
+            eprintln!("plot written to {}", p.display());
+        }
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -136,3 +136,13 @@ pub fn start_pool(store: &TargetStore, workers: Option<usize>) -> anyhow::Result
     }
     Ok(Pool::start(opts, store.to_parts())?)
 }
+
+/// A plot error, with the flag that overrides the no-overwrite rule.
+pub fn plot_error(e: biodyn::plots::PlotError) -> anyhow::Error {
+    match e {
+        biodyn::plots::PlotError::Exists(p) => {
+            anyhow::anyhow!("{} exists; pass --force to overwrite it", p.display())
+        }
+        e => e.into(),
+    }
+}

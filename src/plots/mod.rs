@@ -1,11 +1,13 @@
 //! SVG plots of the reports: the diagnosis's ([`diagnosis`],
-//! `coordinator diagnose --plots DIR`).
+//! `coordinator diagnose --plots DIR`) and the fit's ([`fit`],
+//! `coordinator --plots DIR`).
 //!
 //! The SVGs carry their text as `<text>` elements (no font backend is
 //! linked, so nothing needs fontconfig); label widths are estimated. The
 //! drawing helpers every plot shares are in [`svg`]; one file per plot.
 
 pub mod diagnosis;
+pub mod fit;
 pub mod svg;
 
 use std::io::Write as _;
@@ -37,6 +39,14 @@ pub enum PlotError {
     /// The plot data are inconsistent.
     #[error("plot data: {0}")]
     Data(String),
+    /// The fitted model of a target could not be simulated or evaluated.
+    #[error("plot of target `{target}`: {source}")]
+    Fit {
+        /// The target id.
+        target: String,
+        /// Why.
+        source: crate::fit::FitError,
+    },
 }
 
 /// Fails with [`PlotError::Exists`] if one of `files` exists in `dir` and

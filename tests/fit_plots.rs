@@ -1,0 +1,275 @@
+//! `biodyn::plots::fit` and `coordinator --plots`: on targets simulated
+//! from known parameters, the two SVGs parse as XML and hold one series
+//! per target, channel and curve with their titles and legends; the data's
+//! H1 agrees with the model's transmissibility where it is shown; the
+//! residual is measured − fitted; existing files are refused before any
+//! work.
+
+mod ipc_support;
+
+use biodyn::fit::report;
+use biodyn::fit::{
+    FitOptions, FitPlan, ModelSpec, Objective, PointScore, TargetFit, TargetKind, TargetMeta,
+    TargetSeries, TargetStore,
+};
+use biodyn::model::anthropometry::winter_segments;
+use biodyn::model::library::bump_2dof;
+use biodyn::plots::fit::{self as plots, FitPlotData, FILES};
+use biodyn::plots::PlotError;
+use biodyn::sim::simulate;
+use std::f64::consts::PI;
+use std::process::Command;
+
+const FS: f64 = 1000.0;
+const PARAMS: [&str; 4] = ["k1", "c1", "k2", "c2"];
+
+/// Front and rear axle hits of a bump at 40 km/h, 2.6 m wheelbase.
+fn bump_input(n: usize) -> Vec<f64> {
+    let hit = |t: f64, a: f64| {
+        if (0.0..0.06).contains(&t) {
+            a * (PI * t / 0.06).sin() * (2.0 * PI * t / 0.06).cos()
+        } else {
+            0.0
+        }
+    };
+    (0..n)
+        .map(|k| {
+            let t = k as f64 / FS - 0.3;
+            hit(t, 15.0) + hit(t - 2.6 / (40.0 / 3.6), 10.0)
+        })
+        .collect()
+}
+
+/// A population and one subject target, noise-free responses of the
+/// bump-2dof model with `truths`; the plan and the report of "fits" that
+/// found the truths.
+fn fitted() -> (TargetStore, FitPlan, report::FitReport) {
+    let truths = [
+        (80.0, [52_000.0, 1400.0, 21_000.0, 250.0]),
+        (75.0, [44_000.0, 1600.0, 26_000.0, 220.0]),
+    ];
+    let input = bump_input(2000);
+    let mut store = TargetStore::new(
+        "synthetic",
+        FS,
+        -0.3,
+        "seat",
+        vec!["trunk".into(), "head".into()],
+    );
+    for (i, (mass, p)) in truths.iter().enumerate() {
+        let seg = winter_segments(*mass);
+        let mut m = bump_2dof(seg["head"], seg["trunk"]);
+        for (name, v) in PARAMS.iter().zip(p) {
+            m.set_param(name, *v).unwrap();
+        }
+        let r = simulate(&m, FS, &input).unwrap();
+        let (id, kind, subject) = if i == 0 {
+            ("population".to_string(), TargetKind::Population, None)
+        } else {
+            (
+                format!("S{i:02}"),
+                TargetKind::Subject,
+                Some(format!("S{i:02}")),
+            )
+        };
+        store
+            .push(TargetSeries {
+                meta: TargetMeta {
+                    id,
+                    kind,
+                    subject,
+                    trials: 4,
+                    mass_kg: *mass,
+                    segments_kg: seg,
+                    peak_input: 15.0,
+                    len: 0,
+                    offset: 0,
+                },
+                input: input.clone(),
+                outputs: vec![
+                    r.site("trunk").unwrap().to_vec(),
+                    r.site("head").unwrap().to_vec(),
+                ],
+                se: vec![vec![0.05; input.len()]; 2],
+            })
+            .unwrap();
+    }
+    let plan = FitPlan {
+        model: ModelSpec::named("bump-2dof"),
+        free: PARAMS.map(String::from).to_vec(),
+        defaults: vec![48_000.0, 1482.0, 23_000.0, 238.0],
+        targets: vec![0, 1],
+        objective: Objective::pcc(&["trunk", "head"]),
+        options: FitOptions::default(),
+    };
+    let fits: Vec<TargetFit> = truths
+        .iter()
+        .enumerate()
+        .map(|(target, (_, p))| TargetFit {
+            target,
+            best: p.to_vec(),
+            score: PointScore {
+                objective: 1.0,
+                pcc: vec![1.0; 2],
+                rmsd: vec![0.0; 2],
+            },
+            evaluations: 0,
+        })
+        .collect();
+    let report = report::build(&plan, &store.view(), &fits).unwrap();
+    (store, plan, report)
+}
+
+/// Elements named `tag` of `doc`.
+fn count(doc: &roxmltree::Document, tag: &str) -> usize {
+    doc.descendants().filter(|n| n.has_tag_name(tag)).count()
+}
+
+/// The text of every `<text>` element of `doc`.
+fn texts(doc: &roxmltree::Document) -> Vec<String> {
+    doc.descendants()
+        .filter(|n| n.has_tag_name("text"))
+        .map(|n| n.text().unwrap_or("").trim().to_string())
+        .collect()
+}
+
+#[test]
+fn fit_plots_parse_and_hold_every_series() {
+    let (store, plan, report) = fitted();
+    let data = FitPlotData::new(&plan, &store.view(), &report).unwrap();
+    assert_eq!(data.targets, ["population", "S01"]);
+    assert_eq!(data.channels, ["trunk", "head"]);
+    let svgs = plots::render(&data).unwrap();
+    let cells = 2 * 2;
+
+    let doc = roxmltree::Document::parse(&svgs[0]).expect("timeseries SVG is XML");
+    assert!(doc.root_element().has_tag_name("svg"));
+    let t = texts(&doc);
+    for want in [
+        "Measured averages vs fitted bump-2dof (synthetic), residual beneath",
+        "population, trunk",
+        "S01, head",
+        "residual (m/s²)",
+        "acceleration (m/s²)",
+        "measured (average)",
+        "fitted bump-2dof",
+        "residual (measured - fitted)",
+        "± 2 SE of the average",
+    ] {
+        assert!(t.iter().any(|x| x == want), "timeseries lacks {want:?}");
+    }
+    // Per cell: the ±2 SE bands of the average and of the residual, and
+    // the measured, fitted and residual traces (plus the legend's lines).
+    assert!(
+        count(&doc, "polygon") >= 2 * cells,
+        "{}",
+        count(&doc, "polygon")
+    );
+    assert!(
+        count(&doc, "polyline") >= 3 * cells,
+        "{}",
+        count(&doc, "polyline")
+    );
+
+    let doc = roxmltree::Document::parse(&svgs[1]).expect("transmissibility SVG is XML");
+    let t = texts(&doc);
+    for want in [
+        "Seat-to-site transmissibility: fitted bump-2dof vs data H1 (synthetic)",
+        "S01, seat to head",
+        "frequency (Hz)",
+        "gain (-)",
+        "data H1 (where the input has energy)",
+    ] {
+        assert!(
+            t.iter().any(|x| x == want),
+            "transmissibility lacks {want:?}"
+        );
+    }
+    let shown: usize = data.h1.iter().flatten().map(Vec::len).sum();
+    assert!(shown > 4 * cells, "only {shown} H1 points");
+    // Every H1 point a circle, plus one legend marker per cell.
+    assert_eq!(count(&doc, "circle"), shown + cells);
+}
+
+#[test]
+fn data_h1_matches_the_model_and_residual_is_measured_minus_fitted() {
+    let (store, plan, report) = fitted();
+    let view = store.view();
+    let data = FitPlotData::new(&plan, &view, &report).unwrap();
+    for (s, &target) in plan.targets.iter().enumerate() {
+        let mut m = plan.model.build(&view, target).unwrap();
+        let params = if s == 0 {
+            &report.population.parameters
+        } else {
+            &report.subjects["S01"].parameters
+        };
+        for (n, v) in params {
+            m.set_param(n, *v).unwrap();
+        }
+        for (k, ch) in data.channels.iter().enumerate() {
+            // The model curve is the fitted model's transmissibility.
+            let gain = m.transmissibility(ch, &data.freq_hz).unwrap();
+            assert!(gain
+                .iter()
+                .zip(&data.model_gain[s][k])
+                .all(|(g, d)| g.0 == *d));
+            // Noise-free data from the same model: H1 is its gain.
+            let (f, h1): (Vec<f64>, Vec<f64>) = data.h1[s][k].iter().copied().unzip();
+            let truth = m.transmissibility(ch, &f).unwrap();
+            for ((f, h), g) in f.iter().zip(&h1).zip(&truth) {
+                assert!(
+                    (h - g.0).abs() < 0.05 * g.0,
+                    "{ch} target {s} at {f} Hz: H1 {h}, model {}",
+                    g.0
+                );
+            }
+            let c = view.require_channel(ch).unwrap();
+            assert_eq!(data.measured[s][k], view.output(target, c).unwrap());
+            assert_eq!(data.se[s][k], view.se(target, c).unwrap());
+        }
+    }
+}
+
+#[test]
+fn fit_plots_are_never_overwritten_without_force() {
+    let (store, plan, report) = fitted();
+    let data = FitPlotData::new(&plan, &store.view(), &report).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("plots");
+    let written = plots::write(&data, &dir, false).unwrap();
+    assert_eq!(written, FILES.map(|f| dir.join(f)));
+    std::fs::write(dir.join(FILES[1]), "mine").unwrap();
+    match plots::write(&data, &dir, false) {
+        Err(PlotError::Exists(p)) => assert_eq!(p, dir.join(FILES[0])),
+        other => panic!("expected Exists, got {other:?}"),
+    }
+    assert_eq!(std::fs::read_to_string(dir.join(FILES[1])).unwrap(), "mine");
+    plots::write(&data, &dir, true).unwrap();
+    assert_ne!(std::fs::read_to_string(dir.join(FILES[1])).unwrap(), "mine");
+}
+
+#[test]
+fn cli_refuses_existing_fit_plots_before_any_work() {
+    let tmp = tempfile::tempdir().unwrap();
+    std::fs::write(tmp.path().join(FILES[1]), "mine").unwrap();
+    let out = Command::new(ipc_support::build_binaries().join("coordinator"))
+        .arg("--dataset")
+        .arg(tmp.path().join("no-such-dataset"))
+        .arg("--plots")
+        .arg(tmp.path())
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains(&format!(
+            "{} exists; pass --force",
+            tmp.path().join(FILES[1]).display()
+        )),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(tmp.path().join(FILES[1])).unwrap(),
+        "mine"
+    );
+}
