@@ -5,6 +5,7 @@
 //! residual is measured − fitted; existing files are refused before any
 //! work.
 
+mod fit_support;
 mod ipc_support;
 
 use biodyn::fit::report;
@@ -17,28 +18,10 @@ use biodyn::model::library::bump_2dof;
 use biodyn::plots::fit::{self as plots, FitPlotData, FILES};
 use biodyn::plots::PlotError;
 use biodyn::sim::simulate;
-use std::f64::consts::PI;
+use fit_support::{bump_input, FS};
 use std::process::Command;
 
-const FS: f64 = 1000.0;
 const PARAMS: [&str; 4] = ["k1", "c1", "k2", "c2"];
-
-/// Front and rear axle hits of a bump at 40 km/h, 2.6 m wheelbase.
-fn bump_input(n: usize) -> Vec<f64> {
-    let hit = |t: f64, a: f64| {
-        if (0.0..0.06).contains(&t) {
-            a * (PI * t / 0.06).sin() * (2.0 * PI * t / 0.06).cos()
-        } else {
-            0.0
-        }
-    };
-    (0..n)
-        .map(|k| {
-            let t = k as f64 / FS - 0.3;
-            hit(t, 15.0) + hit(t - 2.6 / (40.0 / 3.6), 10.0)
-        })
-        .collect()
-}
 
 /// A population and one subject target, noise-free responses of the
 /// bump-2dof model with `truths`; the plan and the report of "fits" that

@@ -1,6 +1,8 @@
 //! Recovery: simulate the bump study's model from known parameters, fit it
 //! back with the grid + polish search, compare with the truth.
 
+mod fit_support;
+
 use biodyn::fit::{
     fit_targets, FitOptions, FitPlan, ModelSpec, Objective, TargetKind, TargetMeta, TargetSeries,
     TargetStore,
@@ -9,28 +11,9 @@ use biodyn::model::anthropometry::winter_segments;
 use biodyn::model::library::bump_2dof;
 use biodyn::sim::simulate;
 use biodyn::work::LocalBackend;
+use fit_support::{bump_input, FS};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use std::f64::consts::PI;
-
-const FS: f64 = 1000.0;
-
-/// Front and rear axle hits of a bump at 40 km/h, 2.6 m wheelbase.
-fn bump_input(n: usize) -> Vec<f64> {
-    let hit = |t: f64, a: f64| {
-        if (0.0..0.06).contains(&t) {
-            a * (PI * t / 0.06).sin() * (2.0 * PI * t / 0.06).cos()
-        } else {
-            0.0
-        }
-    };
-    (0..n)
-        .map(|k| {
-            let t = k as f64 / FS - 0.3;
-            hit(t, 15.0) + hit(t - 2.6 / (40.0 / 3.6), 10.0)
-        })
-        .collect()
-}
 
 #[test]
 fn grid_and_polish_recover_known_parameters() {

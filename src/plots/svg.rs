@@ -109,6 +109,14 @@ pub fn thin(x: &[f64], y: &[f64], buckets: usize) -> Vec<(f64, f64)> {
     out
 }
 
+/// The outline of the band between `upper` and `lower` over `x`, each
+/// [`thin`]ned to `buckets`: a polygon's points.
+pub fn band(x: &[f64], upper: &[f64], lower: &[f64], buckets: usize) -> Vec<(f64, f64)> {
+    let mut outline = thin(x, upper, buckets);
+    outline.extend(thin(x, lower, buckets).into_iter().rev());
+    outline
+}
+
 /// The extremes of the finite values of `ys` as a drawable range: padded
 /// by 5 % either side, ±1 about a constant, (−1, 1) for none.
 pub fn padded_range<'a>(ys: impl Iterator<Item = &'a f64>) -> (f64, f64) {

@@ -4,7 +4,7 @@
 
 use crate::diagnose::Diagnosis;
 use crate::plots::svg::{
-    font, legend_strip, padded_range, thin, Area, Drawn, Key, FAINT, FLOOR, MODEL, SECOND,
+    band, font, legend_strip, padded_range, thin, Area, Drawn, Key, FAINT, FLOOR, MODEL, SECOND,
 };
 use plotters::prelude::*;
 
@@ -77,9 +77,7 @@ pub(super) fn draw(diag: &Diagnosis, shown: Option<&(&str, String)>, root: &Area
                 .label_style(font(11))
                 .axis_desc_style(font(12))
                 .draw()?;
-            let mut band = thin(t, &upper, px);
-            band.extend(thin(t, &lower, px).into_iter().rev());
-            c.draw_series([Polygon::new(band, band_style)])?;
+            c.draw_series([Polygon::new(band(t, &upper, &lower, px), band_style)])?;
             for (colour, y) in lines {
                 c.draw_series(LineSeries::new(thin(t, y, px), colour.stroke_width(1)))?;
             }

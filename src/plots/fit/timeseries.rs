@@ -5,7 +5,7 @@
 
 use super::FitPlotData;
 use crate::plots::svg::{
-    font, legend_strip, padded_range, thin, Area, Drawn, Key, FAINT, FLOOR, MODEL, SECOND,
+    band, font, legend_strip, padded_range, thin, Area, Drawn, Key, FAINT, FLOOR, MODEL, SECOND,
 };
 use plotters::prelude::*;
 
@@ -62,9 +62,7 @@ pub(super) fn draw(data: &FitPlotData, root: &Area) -> Drawn {
                 .label_style(font(11))
                 .axis_desc_style(font(12))
                 .draw()?;
-            let mut band = thin(t, &upper, px);
-            band.extend(thin(t, &lower, px).into_iter().rev());
-            c.draw_series([Polygon::new(band, band_style)])?;
+            c.draw_series([Polygon::new(band(t, &upper, &lower, px), band_style)])?;
             for (colour, y) in [(BLACK, meas), (MODEL, fit)] {
                 c.draw_series(LineSeries::new(thin(t, y, px), colour.stroke_width(1)))?;
             }
@@ -85,9 +83,7 @@ pub(super) fn draw(data: &FitPlotData, root: &Area) -> Drawn {
                 .label_style(font(11))
                 .axis_desc_style(font(12))
                 .draw()?;
-            let mut band = thin(t, &r_up, px);
-            band.extend(thin(t, &r_lo, px).into_iter().rev());
-            c.draw_series([Polygon::new(band, band_style)])?;
+            c.draw_series([Polygon::new(band(t, &r_up, &r_lo, px), band_style)])?;
             c.draw_series(LineSeries::new(
                 thin(t, &residual, px),
                 SECOND.stroke_width(1),
