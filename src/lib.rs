@@ -12,6 +12,7 @@
 //! - [`model`]: lumped occupant models and the published model library.
 //! - [`sim`]: exact discretisation of linear models, nonlinear integration.
 //! - [`diagnose`]: the sim-to-real gap diagnosis (which unmodelled effect).
+//! - [`plots`]: SVG plots of the diagnosis and of the fit.
 //! - [`armax`]: ARMAX estimation (prediction-error method), order search, Bode data.
 //! - [`work`]: the work envelope — typed items, batch backends, one typed dispatch.
 //! - [`jobs`]: every kind of work item, for the worker's side of the envelope.
@@ -30,6 +31,7 @@ pub mod jobs;
 pub mod key;
 pub mod metrics;
 pub mod model;
+pub mod plots;
 pub mod preprocess;
 pub mod sim;
 pub mod summary;

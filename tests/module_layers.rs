@@ -292,11 +292,9 @@ fn cycle<N: Ord + Clone>(nodes: &BTreeSet<N>, edges: &BTreeSet<(N, N)>) -> Optio
     None
 }
 
-/// Circles known when this test was written and being removed elsewhere:
-/// `diagnose/plots.rs` ↔ `diagnose/report.rs` (the report carries the plot
-/// data, the plots read the report); issue 10 item 5 splits both. Delete
-/// the entry when that lands.
-const KNOWN: &[(&str, &str)] = &[("diagnose::plots", "diagnose::report")];
+/// Circles known and being removed elsewhere (none left: issue 10 item 5
+/// split `diagnose/plots.rs` ↔ `diagnose/report.rs`).
+const KNOWN: &[(&str, &str)] = &[];
 
 #[test]
 fn no_import_circle_between_files() {
