@@ -6,6 +6,8 @@
 //! - [`preprocess`]: bias removal, zero-phase filtering, alignment, averages.
 //! - [`dsp`]: Butterworth design and `filtfilt`, Welch spectra, FFT peaks.
 //! - [`metrics`]: PCC, normalised RMSD, correlation percent.
+//! - [`comfort`]: ISO 2631-1 / BS 6841 frequency weightings, a_w, MTVV, VDV,
+//!   crest factor and the Annex C comfort bands.
 //! - [`model`]: lumped occupant models and the published model library.
 //! - [`sim`]: exact discretisation of linear models, nonlinear integration.
 //! - [`diagnose`]: the sim-to-real gap diagnosis (which unmodelled effect).
@@ -14,6 +16,7 @@
 //!   worker pool); the science above never depends on it.
 
 pub mod armax;
+pub mod comfort;
 pub mod dataset;
 pub mod diagnose;
 pub mod dsp;

@@ -14,6 +14,7 @@
 //! see tests/fixtures/make_butterworth.py).
 
 use super::DspError;
+use realfft::num_complex::Complex;
 
 /// What to design: order and cut-off, independent of the sample rate.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -52,6 +53,15 @@ pub struct Biquad {
 }
 
 impl Biquad {
+    /// Complex frequency response `H(e^{j 2 pi f / fs})` at `freq_hz`.
+    pub fn response(&self, freq_hz: f64, fs_hz: f64) -> Complex<f64> {
+        let z1 = Complex::from_polar(1.0, -2.0 * std::f64::consts::PI * freq_hz / fs_hz);
+        let z2 = z1 * z1;
+        let num = self.b[0] + z1 * self.b[1] + z2 * self.b[2];
+        let den = 1.0 + z1 * self.a[0] + z2 * self.a[1];
+        num / den
+    }
+
     /// Transposed-direct-form-II state that makes the output constant for a
     /// constant input of 1 (scipy's `lfilter_zi`).
     fn steady_state(&self) -> [f64; 2] {
@@ -218,18 +228,7 @@ impl Butterworth {
         work.extend(x[n - 1 - pad..n - 1].iter().rev().map(|&v| 2.0 * last - v));
 
         for backward in [false, true] {
-            // scipy's `sosfilt_zi`: each section starts in the steady state of
-            // the DC level reaching it through the earlier sections.
-            let mut level = if backward {
-                work[work.len() - 1]
-            } else {
-                work[0]
-            };
-            for s in &self.sections {
-                let zi = s.steady_state();
-                s.run(work, [zi[0] * level, zi[1] * level], backward);
-                level *= s.dc_gain();
-            }
+            run_sections(&self.sections, work, backward);
         }
         x.copy_from_slice(&work[pad..pad + n]);
         Ok(())
@@ -260,6 +259,29 @@ impl Butterworth {
         self.filtfilt_inplace(&mut out, &mut Vec::new())?;
         Ok(out)
     }
+}
+
+/// Runs `sections` over `x` in place in one direction, each section starting
+/// in the steady state of the DC level reaching it through the earlier ones
+/// (scipy's `sosfilt_zi` scaled by the first sample in that direction).
+fn run_sections(sections: &[Biquad], x: &mut [f64], backward: bool) {
+    let Some(&first) = (if backward { x.last() } else { x.first() }) else {
+        return;
+    };
+    let mut level = first;
+    for s in sections {
+        let zi = s.steady_state();
+        s.run(x, [zi[0] * level, zi[1] * level], backward);
+        level *= s.dc_gain();
+    }
+}
+
+/// Causal filtering in place through `sections` in order (scipy
+/// `sosfilt(sos, x, zi=sosfilt_zi(sos) * x[0])`): the filter starts as if the
+/// signal had held its first value for ever, so a constant offset gives no
+/// start-up transient.
+pub fn sosfilt_steady(sections: &[Biquad], x: &mut [f64]) {
+    run_sections(sections, x, false);
 }
 
 /// Product of two polynomials in `z^-1`.

@@ -3,16 +3,19 @@
 //! low pass Butterworth filter with a cutoff frequency of 15Hz", MATLAB
 //! `butter` + `filtfilt`), Welch spectra, transmissibility and coherence, and
 //! FFT amplitude spectra with resonance picking (seed 000 finds the head
-//! resonances "from the FFT of the signals").
+//! resonances "from the FFT of the signals"), and analog second-order
+//! sections discretised by the bilinear transform (the comfort weightings).
 //!
 //! Conventions follow `scipy.signal` (`butter`, `filtfilt`/`sosfiltfilt`,
 //! `welch`, `csd`, `coherence`, `find_peaks`); the integration tests compare
 //! against values scipy computed (`tests/fixtures/make_*.py`).
 
+pub mod bilinear;
 pub mod butterworth;
 pub mod spectrum;
 
-pub use butterworth::{Biquad, Butterworth, ButterworthSpec};
+pub use bilinear::AnalogBiquad;
+pub use butterworth::{sosfilt_steady, Biquad, Butterworth, ButterworthSpec};
 
 use thiserror::Error;
 
