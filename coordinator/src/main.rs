@@ -1,6 +1,7 @@
 //! `coordinator`: the command-line front of `biodyn`.
 
 mod armax;
+mod comfort;
 mod diagnose;
 mod fit;
 mod inspect;
@@ -29,6 +30,8 @@ enum Command {
     Inspect(inspect::InspectArgs),
     /// Estimate seat-to-head ARMAX models (seed 003) and search their orders with the workers.
     Armax(armax::ArmaxArgs),
+    /// ISO 2631-1 / BS 6841 comfort: weighted r.m.s., VDV, MTVV, crest factor per channel.
+    Comfort(comfort::ComfortArgs),
 }
 
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
@@ -38,6 +41,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Inspect(args)) => inspect::run(&args),
         Some(Command::Diagnose(args)) => diagnose::run(&args),
         Some(Command::Armax(args)) => armax::run(&args),
+        Some(Command::Comfort(args)) => comfort::run(&args),
     }
 }
 

@@ -42,7 +42,7 @@ pub enum ComfortError {
         available: String,
     },
     /// The sample rate cannot represent the weighting's band.
-    #[error("sample rate {fs_hz} Hz is too low for weighting {weighting}: its band-limiting low-pass at {f2_hz} Hz needs at least {min_hz} Hz (4 x f2)")]
+    #[error("sample rate {fs_hz} Hz is too low for weighting {weighting}: its band-limiting low-pass at {f2_hz} Hz needs at least {min_hz} Hz (4 x f2, to stay within ISO 8041-1 tolerances up to the top of its range)")]
     RateTooLow {
         /// The weighting.
         weighting: Weighting,

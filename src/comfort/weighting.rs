@@ -19,12 +19,16 @@
 //! band-limiting low-pass; the matched z-transform misplaces the gain of the
 //! sections with more poles than zeros). Its price is frequency compression
 //! near Nyquist: section responses at f are the analog ones at
-//! `f0 tan(pi f/fs) / tan(pi f0/fs)`. The resulting error of the whole
-//! weighting at the top of its range (80 Hz; tests/fixtures/
-//! make_comfort_reference.py prints it) is -0.51 dB for Wk at 500 Hz,
-//! -0.12 dB at 1 kHz and -0.82 dB at 400 Hz, and grows fast below that, so a
-//! sample rate below 4 f2 (400 Hz for f2 = 100 Hz) is refused. Below 16 Hz the
-//! error is under 0.01 dB at 500 Hz.
+//! `f0 tan(pi f/fs) / tan(pi f0/fs)`. The error of the whole weighting at
+//! 80 Hz (tests/fixtures/make_comfort_reference.py prints it) is −0.51 dB
+//! for Wk at 500 Hz, −0.12 dB at 1 kHz and −0.82 dB at 400 Hz; up to 16 Hz it
+//! is under 0.03 dB at 500 Hz. A rate below 4 f2 (400 Hz for the 100 Hz band
+//! limit, 2.52 Hz for Wf) is refused: at 4 f2 every weighting stays inside
+//! ISO 8041-1:2017 Table 5's tolerances at every one-third-octave band up to
+//! the top of its range (79.4 Hz; 0.5 Hz for Wf), using at most 78 % of the
+//! tolerance (Wf at 0.5 Hz), while at 3 f2 Wf leaves it. Above 80 Hz the
+//! bilinear weighting falls below the analog one faster (−13 % at 100 Hz,
+//! −33 % at 126 Hz for Wk at 500 Hz), outside the range ISO 2631-1 uses.
 
 use super::ComfortError;
 use crate::dsp::{sosfilt_steady, AnalogBiquad, Biquad};
@@ -137,7 +141,7 @@ impl Weighting {
         }
     }
 
-    /// The lowest sample rate accepted: 4 f2 (see the module doc), Hz.
+    /// The lowest sample rate accepted, 4 f2 (see the module doc), Hz.
     pub fn min_sample_rate_hz(self) -> f64 {
         4.0 * self.parameters().f2_hz
     }

@@ -1,0 +1,180 @@
+//! The comfort assessment on real recordings: `../shared/real/` (relative to
+//! the repository root; `BIODYN_SHARED` overrides the shared directory),
+//! floor accelerations of a tram ride and of a bus standing still with its
+//! engine running (500 Hz, space-separated `x y z`, m/s², gravity included,
+//! no time column; see shared/real/README.md). Skipped, saying so, when the
+//! directory is absent.
+
+use biodyn::comfort::{
+    assess, assess_dataset, channel_weightings, ComfortBand, Weighting, WeightingChoice,
+};
+use biodyn::dataset::{Dataset, Manifest, Trial};
+use serde_json::{json, Value};
+use std::path::PathBuf;
+
+const FS: f64 = 500.0;
+
+fn shared_real() -> Option<PathBuf> {
+    let shared = std::env::var_os("BIODYN_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared"));
+    let real = shared.join("real");
+    if real.is_dir() {
+        Some(real)
+    } else {
+        eprintln!(
+            "SKIPPED: {} not found (the real recordings live in shared/real next to the repository; set BIODYN_SHARED to point elsewhere)",
+            real.display()
+        );
+        None
+    }
+}
+
+/// Reads one recording's columns x, y, z; any malformed line is a panic
+/// naming file and line (test helper).
+fn read_xyz(name: &str, real: &std::path::Path) -> [Vec<f64>; 3] {
+    let path = real.join(name);
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next().map(str::trim),
+        Some("x y z"),
+        "{}: header",
+        path.display()
+    );
+    let mut cols = [Vec::new(), Vec::new(), Vec::new()];
+    for (i, line) in lines.enumerate() {
+        let v: Vec<f64> = line
+            .split_whitespace()
+            .map(|s| {
+                s.parse().unwrap_or_else(|_| {
+                    panic!("{}:{}: `{s}` is not a number", path.display(), i + 2)
+                })
+            })
+            .collect();
+        assert_eq!(
+            v.len(),
+            3,
+            "{}:{}: expected 3 columns",
+            path.display(),
+            i + 2
+        );
+        for (c, x) in cols.iter_mut().zip(v) {
+            c.push(x);
+        }
+    }
+    cols
+}
+
+#[test]
+fn tram_and_bus_floor_vibration_is_assessed_and_ranked() {
+    let Some(real) = shared_real() else { return };
+    let [_, _, tram_z] = read_xyz("L9_Lanfranconi_Riviera.csv", &real);
+    let [_, _, bus_z] = read_xyz("L35_1915_Most_Kutiky_neutral.csv", &real);
+    assert_eq!(tram_z.len(), 79_010);
+    assert_eq!(bus_z.len(), 8_315);
+
+    let tram = assess(&tram_z, FS, Weighting::Wk).unwrap();
+    let bus = assess(&bus_z, FS, Weighting::Wk).unwrap();
+    eprintln!("tram ride, floor z, Wk: {tram:?}");
+    eprintln!("bus at rest, floor z, Wk: {bus:?}");
+    // A moving tram shakes its floor more than an idling bus.
+    assert!(tram.metrics.a_w > 2.0 * bus.metrics.a_w);
+    // The running r.m.s. peaks above the average, the VDV of a 158 s ride
+    // exceeds a_w T^(1/4) only when the motion is intermittent (crest
+    // factor well above that of Gaussian noise's ~3-4 over long records).
+    assert!(tram.metrics.mtvv > tram.metrics.a_w);
+    let t = tram_z.len() as f64 / FS;
+    assert!(tram.metrics.vdv >= tram.metrics.a_w * t.powf(0.25));
+    // Bands are those Annex C assigns to a_w.
+    for a in [&tram, &bus] {
+        assert!(!a.comfort.is_empty());
+        assert!(a.comfort.iter().all(|b| b.contains(a.metrics.a_w)));
+    }
+    assert_eq!(bus.comfort, [ComfortBand::NotUncomfortable]);
+}
+
+#[test]
+fn gravity_in_the_recording_does_not_change_the_metrics() {
+    let Some(real) = shared_real() else { return };
+    let [_, _, z] = read_xyz("L9_Lanfranconi_Riviera.csv", &real);
+    let mean = z.iter().sum::<f64>() / z.len() as f64;
+    assert!(
+        (mean - 10.16).abs() < 0.01,
+        "README: mean z 10.16, got {mean}"
+    );
+    let without: Vec<f64> = z.iter().map(|v| v - mean).collect();
+    let (a, b) = (
+        assess(&z, FS, Weighting::Wk).unwrap().metrics,
+        assess(&without, FS, Weighting::Wk).unwrap().metrics,
+    );
+    for (x, y) in [(a.a_w, b.a_w), (a.vdv, b.vdv), (a.mtvv, b.mtvv)] {
+        assert!((x - y).abs() < 1e-9 * y, "{x} vs {y}");
+    }
+}
+
+#[test]
+fn the_fixture_tram_segment_is_the_recording() {
+    // Ties tests/fixtures/comfort_reference.json's stored segment (and so
+    // its scipy metrics) to the file it claims to come from.
+    let Some(real) = shared_real() else { return };
+    let [_, _, z] = read_xyz("L9_Lanfranconi_Riviera.csv", &real);
+    let path = format!(
+        "{}/tests/fixtures/comfort_reference.json",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let fx: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let seg: Vec<f64> = fx["signals"]["tram"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert_eq!(seg, z[20_000..25_000]);
+}
+
+#[test]
+fn dataset_assessment_of_the_recordings_as_floor_channels() {
+    // What `coordinator comfort` runs, on the two recordings as one dataset
+    // with channels floor (z, Wk) and lateral (y, Wd).
+    let Some(real) = shared_real() else { return };
+    let [_, tram_y, tram_z] = read_xyz("L9_Lanfranconi_Riviera.csv", &real);
+    let [_, bus_y, bus_z] = read_xyz("L35_1915_Most_Kutiky_neutral.csv", &real);
+    let manifest: Manifest = serde_json::from_value(json!({
+        "format": "wbv-dataset/1", "name": "real", "sample_rate_hz": FS, "units": "m/s^2",
+        "input": "floor", "channels": ["floor", "lateral"], "excitation": {"kind": "road"},
+        "filtered": null, "subjects": [{"id": "tram", "mass_kg": 75.0}, {"id": "bus", "mass_kg": 75.0}],
+        "trials": [{"subject": "tram", "trial": 1, "file": "a.csv"},
+                   {"subject": "bus", "trial": 1, "file": "b.csv"}],
+    }))
+    .unwrap();
+    let ds = Dataset {
+        trials: vec![
+            Trial {
+                subject: "tram".into(),
+                trial: 1,
+                t0_s: 0.0,
+                channels: vec![tram_z.clone(), tram_y],
+            },
+            Trial {
+                subject: "bus".into(),
+                trial: 1,
+                t0_s: 0.0,
+                channels: vec![bus_z, bus_y],
+            },
+        ],
+        manifest,
+    };
+    let choice: WeightingChoice = "lateral=Wd".parse().unwrap();
+    let w = channel_weightings(&ds.manifest, &[choice]).unwrap();
+    assert_eq!(w["floor"], Weighting::Wk);
+    assert_eq!(w["lateral"], Weighting::Wd);
+    let report = assess_dataset(&ds, &w).unwrap();
+    eprint!("{}", report.to_table());
+    let floor = &report.trials[0].channels["floor"];
+    assert_eq!(floor, &assess(&tram_z, FS, Weighting::Wk).unwrap());
+    assert_eq!(
+        report.trials[1].channels["lateral"].weighting,
+        Weighting::Wd
+    );
+}
