@@ -5,9 +5,7 @@
 //! no time column; see shared/real/README.md). Skipped, saying so, when the
 //! directory is absent.
 
-use biodyn::comfort::{
-    assess, assess_dataset, channel_weightings, ComfortBand, Weighting, WeightingChoice,
-};
+use biodyn::comfort::{assess, assess_dataset, channel_weightings, Weighting, WeightingChoice};
 use biodyn::dataset::{Dataset, Manifest, Trial};
 use serde_json::{json, Value};
 use std::path::PathBuf;
@@ -66,32 +64,50 @@ fn read_xyz(name: &str, real: &std::path::Path) -> [Vec<f64>; 3] {
     cols
 }
 
-#[test]
-fn tram_and_bus_floor_vibration_is_assessed_and_ranked() {
-    let Some(real) = shared_real() else { return };
-    let [_, _, tram_z] = read_xyz("L9_Lanfranconi_Riviera.csv", &real);
-    let [_, _, bus_z] = read_xyz("L35_1915_Most_Kutiky_neutral.csv", &real);
-    assert_eq!(tram_z.len(), 79_010);
-    assert_eq!(bus_z.len(), 8_315);
+fn fixture() -> Value {
+    let path = format!(
+        "{}/tests/fixtures/comfort_reference.json",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
 
-    let tram = assess(&tram_z, FS, Weighting::Wk).unwrap();
-    let bus = assess(&bus_z, FS, Weighting::Wk).unwrap();
-    eprintln!("tram ride, floor z, Wk: {tram:?}");
-    eprintln!("bus at rest, floor z, Wk: {bus:?}");
-    // A moving tram shakes its floor more than an idling bus.
-    assert!(tram.metrics.a_w > 2.0 * bus.metrics.a_w);
-    // The running r.m.s. peaks above the average, the VDV of a 158 s ride
-    // exceeds a_w T^(1/4) only when the motion is intermittent (crest
-    // factor well above that of Gaussian noise's ~3-4 over long records).
-    assert!(tram.metrics.mtvv > tram.metrics.a_w);
-    let t = tram_z.len() as f64 / FS;
-    assert!(tram.metrics.vdv >= tram.metrics.a_w * t.powf(0.25));
-    // Bands are those Annex C assigns to a_w.
-    for a in [&tram, &bus] {
+#[test]
+fn whole_recordings_match_the_scipy_reference() {
+    // tests/fixtures/make_comfort_reference.py computed these metrics of the
+    // same files with scipy; here the files are read afresh.
+    let Some(real) = shared_real() else { return };
+    let fx = fixture();
+    let recs = fx["recordings"].as_array().unwrap();
+    assert_eq!(recs.len(), 4);
+    for r in recs {
+        let file = r["file"].as_str().unwrap();
+        let axis = match r["axis"].as_str().unwrap() {
+            "x" => 0,
+            "y" => 1,
+            _ => 2,
+        };
+        let w: Weighting = r["weighting"].as_str().unwrap().parse().unwrap();
+        let x = &read_xyz(file, &real)[axis];
+        let a = assess(x, FS, w).unwrap();
+        eprintln!("{file} {} {w}: {:?} {:?}", r["axis"], a.metrics, a.comfort);
+        let m = a.metrics;
+        for (what, got) in [
+            ("a_w", m.a_w),
+            ("vdv", m.vdv),
+            ("mtvv", m.mtvv),
+            ("crest_factor", m.crest_factor.unwrap()),
+        ] {
+            let want = r[what].as_f64().unwrap();
+            assert!(
+                (got - want).abs() < 1e-8 * want,
+                "{file} {w} {what}: {got} vs scipy {want}"
+            );
+        }
+        // Bands are those Annex C assigns to a_w.
         assert!(!a.comfort.is_empty());
-        assert!(a.comfort.iter().all(|b| b.contains(a.metrics.a_w)));
+        assert!(a.comfort.iter().all(|b| b.contains(m.a_w)));
     }
-    assert_eq!(bus.comfort, [ComfortBand::NotUncomfortable]);
 }
 
 #[test]

@@ -40,7 +40,7 @@ pub fn run(args: &ComfortArgs) -> anyhow::Result<ExitCode> {
     let manifest = dataset::read_manifest(dir)
         .with_context(|| format!("cannot load dataset {}", dir.display()))?;
     let weightings = comfort::channel_weightings(&manifest, &choices)
-        .with_context(|| format!("--weighting for dataset {}", dir.display()))?;
+        .with_context(|| format!("cannot assess dataset {}", dir.display()))?;
     let ds =
         dataset::read(dir).with_context(|| format!("cannot load dataset {}", dir.display()))?;
     let report = comfort::assess_dataset(&ds, &weightings)

@@ -53,6 +53,14 @@ pub enum ComfortError {
         /// The lowest rate accepted, Hz.
         min_hz: f64,
     },
+    /// A channel's weighting cannot be used (the cause inside).
+    #[error("channel `{channel}`: {source}")]
+    Channel {
+        /// The channel name.
+        channel: String,
+        /// Why.
+        source: Box<ComfortError>,
+    },
     /// The sample rate is not a finite positive number.
     #[error("sample rate must be finite and > 0 Hz, got {0}")]
     BadSampleRate(f64),

@@ -50,7 +50,7 @@ pub fn default_weighting(channel: &str) -> Weighting {
 
 /// The weighting of every manifest channel: the default, replaced by the
 /// choices given. A choice naming a channel the manifest lacks, or a rate too
-/// low for a chosen weighting, is an error.
+/// low for a channel's weighting (checked in manifest order), is an error.
 pub fn channel_weightings(
     manifest: &Manifest,
     choices: &[WeightingChoice],
@@ -71,8 +71,13 @@ pub fn channel_weightings(
             }
         }
     }
-    for w in out.values() {
-        w.design(manifest.sample_rate_hz)?;
+    for channel in &manifest.channels {
+        out[channel]
+            .design(manifest.sample_rate_hz)
+            .map_err(|e| ComfortError::Channel {
+                channel: channel.clone(),
+                source: Box::new(e),
+            })?;
     }
     Ok(out)
 }
