@@ -1,7 +1,7 @@
 //! `coordinator comfort`: ISO 2631-1 / BS 6841 comfort metrics of every
 //! channel of a dataset (`biodyn::comfort`), as a table and JSON.
 
-use crate::fit::{check_out, write_out};
+use crate::shared::{check_out, write_out};
 use anyhow::Context;
 use biodyn::comfort::{self, WeightingChoice};
 use biodyn::dataset;
