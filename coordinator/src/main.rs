@@ -5,6 +5,7 @@
 //! refused by its pool.
 
 mod armax;
+mod comfort;
 mod diagnose;
 mod fit;
 mod inspect;
@@ -38,6 +39,8 @@ enum Command {
     Inspect(inspect::InspectArgs),
     /// Estimate seat-to-head ARMAX models (seed 003) and search their orders with the workers.
     Armax(armax::ArmaxArgs),
+    /// ISO 2631-1 / BS 6841 comfort: weighted r.m.s., VDV, MTVV, crest factor per channel.
+    Comfort(comfort::ComfortArgs),
     /// The publisher role of this coordinator's own worker pool.
     #[command(hide = true, name = roles::PUBLISHER)]
     Publisher(roles::RoleArgs),
@@ -53,6 +56,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Inspect(args)) => inspect::run(&args),
         Some(Command::Diagnose(args)) => diagnose::run(&args),
         Some(Command::Armax(args)) => armax::run(&args),
+        Some(Command::Comfort(args)) => comfort::run(&args),
         Some(Command::Publisher(args)) => roles::publisher(&args),
         Some(Command::Worker(args)) => roles::worker(&args),
     }
