@@ -59,6 +59,12 @@ pub struct FitArgs {
     /// Nelder–Mead iterations after the grid (0: none).
     #[arg(long, default_value_t = FitOptions::default().polish_iters)]
     pub polish_iters: u64,
+    /// Re-centred, widened searches when an optimum ends at a bound (0: none).
+    #[arg(long, default_value_t = FitOptions::default().widen_rounds)]
+    pub widen_rounds: usize,
+    /// Widened bounds never leave default ÷ limit to default × limit.
+    #[arg(long, default_value_t = FitOptions::default().limit)]
+    pub limit: f64,
     /// Write the JSON report here.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -257,6 +263,8 @@ pub fn plan(args: &FitArgs, store: &TargetStore) -> anyhow::Result<FitPlan> {
             span: args.span,
             block: FitOptions::default().block,
             polish_iters: args.polish_iters,
+            widen_rounds: args.widen_rounds,
+            limit: args.limit,
         },
     })
 }

@@ -107,7 +107,13 @@ impl Default for DiagnoseOptions {
             model: "bump-2dof".into(),
             candidates: Effect::CANDIDATES.to_vec(),
             null_splits: 400,
-            base_fit: FitOptions::default(),
+            // The diagnosis keeps the fixed bounds its confusion table was
+            // measured with: its candidates are bounded around the base
+            // optimum, not around the defaults.
+            base_fit: FitOptions {
+                widen_rounds: 0,
+                ..FitOptions::default()
+            },
             linear_polish_iters: 400,
             nonlinear_polish_iters: 80,
             trial_polish_iters: 150,

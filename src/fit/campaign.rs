@@ -5,6 +5,7 @@
 //! and results are consumed in job order, so the outcome is bit-identical
 //! however the jobs are spread.
 
+use super::bounds::{at_bounds, widen, Bound};
 use super::job::{evaluate, Job, JobResult, ModelSpec, PointScore};
 use super::objective::Objective;
 use super::{FitError, TargetView};
@@ -30,7 +31,9 @@ impl Executor for LocalExecutor<'_> {
 
 /// Search settings (defaults: 3 levels of 7 points per axis, 3 survivors,
 /// bounds a factor 4 either side of the model's defaults, blocks of 1024
-/// points, polish of at most 300 iterations).
+/// points, polish of at most 300 iterations, up to 4 widenings of a bound
+/// an optimum sits at, never beyond a factor 100 either side of the
+/// defaults).
 #[derive(Clone, Debug, PartialEq)]
 pub struct FitOptions {
     /// Grid levels (the first covers the bounds, each next one refines).
@@ -45,6 +48,12 @@ pub struct FitOptions {
     pub block: usize,
     /// Nelder–Mead iterations after the grid (0: no polish).
     pub polish_iters: u64,
+    /// Searches re-run with re-centred, widened bounds when an optimum
+    /// ends at a bound (0: never), see [`super::bounds`].
+    pub widen_rounds: usize,
+    /// The physical limit of widening: bounds never leave
+    /// [default / limit, default · limit] (≥ span).
+    pub limit: f64,
 }
 
 impl Default for FitOptions {
@@ -56,6 +65,8 @@ impl Default for FitOptions {
             span: 4.0,
             block: 1024,
             polish_iters: 300,
+            widen_rounds: 4,
+            limit: 100.0,
         }
     }
 }
@@ -82,6 +93,12 @@ pub struct TargetFit {
     pub score: PointScore,
     /// Model evaluations spent on this target.
     pub evaluations: u64,
+    /// The search bounds of the final search, per free parameter.
+    pub bounds: Vec<[f64; 2]>,
+    /// Which bound each parameter ended at (within a grid step).
+    pub at_bound: Vec<Option<Bound>>,
+    /// Times the bounds were re-centred and widened for this target.
+    pub widenings: usize,
 }
 
 /// Candidates of one target during the grid: (objective, point).
@@ -141,19 +158,19 @@ pub struct FitPlan {
 }
 
 /// Fits the plan's model to each of its targets, reporting progress after
-/// every batch of jobs.
+/// every batch of jobs. A target whose optimum ends at a bound is searched
+/// again with re-centred, widened bounds ([`super::bounds`]), up to
+/// `widen_rounds` times; the better of the two optima is kept.
 pub fn fit_targets(
     plan: &FitPlan,
     exec: &mut dyn Executor,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Vec<TargetFit>, FitError> {
     let FitPlan {
-        model,
         free,
         defaults,
-        targets,
-        objective,
         options: opts,
+        ..
     } = plan;
     if free.is_empty() || free.len() != defaults.len() {
         return Err(FitError::Job(
@@ -165,9 +182,11 @@ pub fn fit_targets(
         || opts.levels == 0
         || opts.survivors == 0
         || opts.span <= 1.0
+        || opts.limit.is_nan()
+        || opts.limit < opts.span
     {
         return Err(FitError::Job(
-            "grid options: points per axis odd and >= 3, levels and survivors >= 1, span > 1"
+            "grid options: points per axis odd and >= 3, levels and survivors >= 1, span > 1, limit >= span"
                 .into(),
         ));
     }
@@ -177,14 +196,87 @@ pub fn fit_targets(
             free[i], defaults[i]
         )));
     }
-    let lower: Vec<f64> = defaults.iter().map(|d| d / opts.span).collect();
-    let upper: Vec<f64> = defaults.iter().map(|d| d * opts.span).collect();
+    let first: Vec<[f64; 2]> = defaults
+        .iter()
+        .map(|d| [d / opts.span, d * opts.span])
+        .collect();
+    let mut fits = search(
+        plan,
+        &plan.targets,
+        &vec![first; plan.targets.len()],
+        "",
+        progress,
+        exec,
+    )?;
+    for round in 1..=opts.widen_rounds {
+        // Targets with a parameter at a bound that can still move.
+        let mut todo = Vec::new();
+        let mut bounds = Vec::new();
+        for (i, f) in fits.iter().enumerate() {
+            if let Some(b) = widen(plan, f) {
+                todo.push(i);
+                bounds.push(b);
+            }
+        }
+        if todo.is_empty() {
+            break;
+        }
+        let targets: Vec<usize> = todo.iter().map(|&i| fits[i].target).collect();
+        let label = format!("widened bounds {round}: ");
+        let refits = search(plan, &targets, &bounds, &label, progress, exec)?;
+        for (&i, mut r) in todo.iter().zip(refits) {
+            let old = &fits[i];
+            r.evaluations += old.evaluations;
+            r.widenings = old.widenings + 1;
+            // The old optimum lies inside the new bounds: keep the better
+            // point (ties to the old), with the new bounds.
+            if old.score.objective >= r.score.objective {
+                r.best = old.best.clone();
+                r.score = old.score.clone();
+                r.at_bound = at_bounds(plan, &r.best, &r.bounds);
+            }
+            fits[i] = r;
+        }
+    }
+    Ok(fits)
+}
+
+/// One grid-and-polish search of `targets`, `bounds[i]` the bounds of
+/// `targets[i]`; progress stages are prefixed with `label`.
+fn search(
+    plan: &FitPlan,
+    targets: &[usize],
+    bounds: &[Vec<[f64; 2]>],
+    label: &str,
+    progress: &mut dyn FnMut(&Progress),
+    exec: &mut dyn Executor,
+) -> Result<Vec<TargetFit>, FitError> {
+    let FitPlan {
+        model,
+        free,
+        objective,
+        options: opts,
+        ..
+    } = plan;
+    let lower: Vec<Vec<f64>> = bounds
+        .iter()
+        .map(|b| b.iter().map(|x| x[0]).collect())
+        .collect();
+    let upper: Vec<Vec<f64>> = bounds
+        .iter()
+        .map(|b| b.iter().map(|x| x[1]).collect())
+        .collect();
     let p = opts.points_per_axis;
-    // Log step of the current level, per axis.
-    let mut step: Vec<f64> = lower
+    // Log step of the current level, per target and axis.
+    let mut step: Vec<Vec<f64>> = lower
         .iter()
         .zip(&upper)
-        .map(|(l, u)| (u / l).ln() / (p - 1) as f64)
+        .map(|(lo, up)| {
+            lo.iter()
+                .zip(up)
+                .map(|(l, u)| (u / l).ln() / (p - 1) as f64)
+                .collect()
+        })
         .collect();
     let mut evaluations = vec![0u64; targets.len()];
     let mut survivors: Vec<Ranked> = vec![Vec::new(); targets.len()];
@@ -196,7 +288,7 @@ pub fn fit_targets(
         for (ti, &t) in targets.iter().enumerate() {
             let points = if level == 0 {
                 let axes: Vec<Vec<f64>> = (0..free.len())
-                    .map(|i| axis(lower[i], upper[i], p))
+                    .map(|i| axis(lower[ti][i], upper[ti][i], p))
                     .collect();
                 product(&axes)
             } else {
@@ -207,9 +299,9 @@ pub fn fit_targets(
                             let half = (p / 2) as f64;
                             let mut a: Vec<f64> = (0..p)
                                 .map(|k| {
-                                    (centre[i].ln() + (k as f64 - half) * step[i])
+                                    (centre[i].ln() + (k as f64 - half) * step[ti][i])
                                         .exp()
-                                        .clamp(lower[i], upper[i])
+                                        .clamp(lower[ti][i], upper[ti][i])
                                 })
                                 .collect();
                             a.dedup();
@@ -255,26 +347,29 @@ pub fn fit_targets(
             survivors[ti] = best_n(r, opts.survivors);
         }
         progress(&Progress {
-            stage: format!("grid level {}/{}", level + 1, opts.levels),
+            stage: format!("{label}grid level {}/{}", level + 1, opts.levels),
             jobs: jobs.len(),
             evaluations: total,
         });
         // The next level spans one step either side of each survivor.
-        step.iter_mut().for_each(|s| *s *= 2.0 / (p - 1) as f64);
+        step.iter_mut()
+            .flatten()
+            .for_each(|s| *s *= 2.0 / (p - 1) as f64);
     }
     let starts: Vec<Vec<f64>> = survivors.iter().map(|s| s[0].1.clone()).collect();
     let jobs: Vec<Job> = targets
         .iter()
         .zip(&starts)
-        .map(|(&t, start)| {
+        .enumerate()
+        .map(|(ti, (&t, start))| {
             if opts.polish_iters > 0 {
                 Job::Polish {
                     model: model.clone(),
                     target: t,
                     free: free.to_vec(),
                     start: start.clone(),
-                    lower: lower.clone(),
-                    upper: upper.clone(),
+                    lower: lower[ti].clone(),
+                    upper: upper[ti].clone(),
                     max_iters: opts.polish_iters,
                     objective: objective.clone(),
                 }
@@ -311,16 +406,19 @@ pub fn fit_targets(
         };
         fits.push(TargetFit {
             target: targets[i],
+            at_bound: at_bounds(plan, &best, &bounds[i]),
             best,
             score,
             evaluations: evaluations[i] + n,
+            bounds: bounds[i].clone(),
+            widenings: 0,
         });
     }
     progress(&Progress {
         stage: if opts.polish_iters > 0 {
-            "polish".into()
+            format!("{label}polish")
         } else {
-            "final".into()
+            format!("{label}final")
         },
         jobs: jobs.len(),
         evaluations: total,

@@ -7,13 +7,16 @@
 //! [`Job`]s and hands them to an [`Executor`] — in-process
 //! ([`LocalExecutor`]) or the worker processes of the service.
 
+pub mod bounds;
 pub mod campaign;
+pub mod identifiability;
 mod job;
 pub mod objective;
 mod polish;
 pub mod report;
 mod targets;
 
+pub use bounds::Bound;
 pub use campaign::{
     fit_targets, Executor, FitOptions, FitPlan, LocalExecutor, Progress, TargetFit,
 };

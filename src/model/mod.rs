@@ -18,11 +18,13 @@ pub mod effects;
 mod element;
 pub mod library;
 mod matrices;
+pub mod modes;
 
 pub use element::{
     Coef, DelayedFeedback, Dof, DofKind, Link, MassCoupling, Node, Param, Site, Spring,
 };
 pub use matrices::{Matrices, StateSpace};
+pub use modes::{Mode, Modes, TransmissibilityPeak};
 
 use thiserror::Error;
 
@@ -332,17 +334,11 @@ impl Model {
         let best = (0..grid.len())
             .max_by(|&a, &b| gain(grid[a]).total_cmp(&gain(grid[b])))
             .unwrap_or(0);
-        let (mut a, mut b) = (grid[best.saturating_sub(1)], grid[(best + 1).min(steps)]);
-        let r = (5f64.sqrt() - 1.0) / 2.0;
-        while b - a > 1e-9 {
-            let (c, d) = (b - r * (b - a), a + r * (b - a));
-            if gain(c) > gain(d) {
-                b = d;
-            } else {
-                a = c;
-            }
-        }
-        let f = 0.5 * (a + b);
+        let f = modes::golden_max(
+            gain,
+            grid[best.saturating_sub(1)],
+            grid[(best + 1).min(steps)],
+        );
         Ok((f, gain(f)))
     }
 
