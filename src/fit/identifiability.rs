@@ -28,7 +28,7 @@
 //! `Cov_ij / √(Cov_ii Cov_jj)`. A singular `A` (a parameter that does not
 //! change the residual) gives no standard errors.
 
-use super::campaign::FitPlan;
+use super::search::FitPlan;
 use super::{Criterion, FitError, TargetView};
 use crate::sim::simulate_with;
 use nalgebra::DMatrix;

@@ -233,7 +233,7 @@ mod tests {
     fn one_dof_transmissibility_peak_matches_the_analytic_peak() {
         // |T|² = (1 + (2ζr)²) / ((1 − r²)² + (2ζr)²) peaks at
         // r² = (√(1 + 8ζ²) − 1) / (4ζ²).
-        let (m, k, c) = (56.8, 56_100.0, 1500.0);
+        let (m, k, c): (f64, f64, f64) = (56.8, 56_100.0, 1500.0);
         let wn = (k / m).sqrt();
         let zeta = c / (2.0 * (k * m).sqrt());
         let r = (((1.0 + 8.0 * zeta * zeta).sqrt() - 1.0) / (4.0 * zeta * zeta)).sqrt();

@@ -1,29 +1,30 @@
 //! The fit driver: progressive grid refinement then polish, for many
-//! targets at once, as batches of jobs for an [`Executor`].
+//! targets at once, as batches of jobs for a [`Backend`].
 //!
 //! Jobs are formed from the plan alone (never from the number of workers)
 //! and results are consumed in job order, so the outcome is bit-identical
 //! however the jobs are spread.
 
 use super::bounds::{at_bounds, widen, Bound};
-use super::job::{evaluate, Job, JobResult, ModelSpec, PointScore};
-use super::objective::Objective;
+use super::job::{evaluate, Job, JobResult, ModelSpec};
+use super::objective::{Objective, PointScore};
 use super::{FitError, TargetView};
 use rayon::prelude::*;
 
-/// Runs a batch of jobs and returns their results in job order.
-pub trait Executor {
+/// A batch backend: runs a batch of jobs (in this process or on the
+/// worker pool) and returns their results in job order.
+pub trait Backend {
     /// Evaluates `jobs`; `results[i]` answers `jobs[i]`.
     fn run(&mut self, jobs: &[Job]) -> Result<Vec<JobResult>, FitError>;
 }
 
 /// Evaluates jobs in this process, in parallel with rayon.
-pub struct LocalExecutor<'a> {
+pub struct LocalBackend<'a> {
     /// The targets.
     pub view: TargetView<'a>,
 }
 
-impl Executor for LocalExecutor<'_> {
+impl Backend for LocalBackend<'_> {
     fn run(&mut self, jobs: &[Job]) -> Result<Vec<JobResult>, FitError> {
         jobs.par_iter().map(|j| evaluate(j, &self.view)).collect()
     }
@@ -163,7 +164,7 @@ pub struct FitPlan {
 /// `widen_rounds` times; the better of the two optima is kept.
 pub fn fit_targets(
     plan: &FitPlan,
-    exec: &mut dyn Executor,
+    exec: &mut dyn Backend,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Vec<TargetFit>, FitError> {
     let FitPlan {
@@ -213,7 +214,7 @@ pub fn fit_targets(
         let mut todo = Vec::new();
         let mut bounds = Vec::new();
         for (i, f) in fits.iter().enumerate() {
-            if let Some(b) = widen(plan, f) {
+            if let Some(b) = widen(opts, defaults, &f.best, &f.bounds, &f.at_bound) {
                 todo.push(i);
                 bounds.push(b);
             }
@@ -233,7 +234,7 @@ pub fn fit_targets(
             if old.score.objective >= r.score.objective {
                 r.best = old.best.clone();
                 r.score = old.score.clone();
-                r.at_bound = at_bounds(plan, &r.best, &r.bounds);
+                r.at_bound = at_bounds(opts, &r.best, &r.bounds);
             }
             fits[i] = r;
         }
@@ -249,7 +250,7 @@ fn search(
     bounds: &[Vec<[f64; 2]>],
     label: &str,
     progress: &mut dyn FnMut(&Progress),
-    exec: &mut dyn Executor,
+    exec: &mut dyn Backend,
 ) -> Result<Vec<TargetFit>, FitError> {
     let FitPlan {
         model,
@@ -406,7 +407,7 @@ fn search(
         };
         fits.push(TargetFit {
             target: targets[i],
-            at_bound: at_bounds(plan, &best, &bounds[i]),
+            at_bound: at_bounds(opts, &best, &bounds[i]),
             best,
             score,
             evaluations: evaluations[i] + n,
