@@ -9,8 +9,9 @@
 //!
 //! Files in dependency order (no file imports a later one): `targets` →
 //! `objective` → `polish` → `job` → `bounds` → `search` →
-//! `identifiability` → `report`.
+//! `identifiability` → `assessment` → `report`.
 
+pub mod assessment;
 pub mod bounds;
 pub mod identifiability;
 mod job;

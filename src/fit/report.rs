@@ -1,8 +1,16 @@
 //! The fit report: what the bump study (seed 000) reported — parameters as
 //! population value and mean ± SD across subjects, correlation per body
-//! site, head resonance peaks by FFT — as JSON for machines and a table for
-//! people.
+//! site, peaks of the FFT of the head response — and what it takes to trust
+//! it ([`super::assessment`]: bounds, standard errors and correlations, the
+//! fitted model's modes and transmissibility peaks), as JSON for machines
+//! and a table for people.
 
+use super::assessment::{
+    self, mean_sd, nearest, FitAssessment, ModeSummary, PairSummary, ParameterAssessment,
+    PeakSummary, SeedPeak,
+};
+use super::bounds::Bound;
+use super::identifiability::STRONG_CORRELATION;
 use super::search::{FitPlan, TargetFit};
 use super::{FitError, TargetKind, TargetView};
 use crate::dsp::spectrum::{amplitude_spectrum, AmplitudeOptions, PeakOptions, Window};
@@ -25,8 +33,11 @@ pub struct ParamSummary {
     pub sd: f64,
     /// Unit.
     pub unit: String,
-    /// Search bounds (log-spaced grid).
+    /// Search bounds of the first search (log-spaced grid).
     pub bounds: [f64; 2],
+    /// Bounds flags, standard errors, correlations.
+    #[serde(flatten)]
+    pub assessment: ParameterAssessment,
 }
 
 /// Agreement on one channel.
@@ -51,10 +62,14 @@ pub struct TargetReport {
     pub channels: BTreeMap<String, ChannelFit>,
     /// The objective at the optimum.
     pub objective: f64,
-    /// Head resonance peaks of the fitted model's response, Hz.
+    /// Peaks of the FFT of the fitted model's head response to the measured
+    /// seat input, Hz (they contain the input's spectrum).
     pub head_peaks_hz: Vec<f64>,
     /// Model evaluations spent.
     pub evaluations: u64,
+    /// Bounds, standard errors, correlations, modes, transmissibility peaks.
+    #[serde(flatten)]
+    pub assessment: FitAssessment,
 }
 
 /// A channel across subjects.
@@ -68,7 +83,7 @@ pub struct ChannelSummary {
     pub rmsd_mean: f64,
 }
 
-/// A head resonance across subjects.
+/// A peak of the FFT of the head response across subjects.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Resonance {
     /// Peak of the population fit, Hz.
@@ -102,24 +117,23 @@ pub struct FitReport {
     pub population: TargetReport,
     /// Per subject.
     pub subjects: BTreeMap<String, TargetReport>,
-    /// Head resonances, ascending.
+    /// Peaks of the FFT of the fitted model's head response to the measured
+    /// seat input, ascending: they contain the input's own spectrum and are
+    /// not resonances of the occupant (see `occupant_modes`).
     pub head_resonances_hz: Vec<Resonance>,
     /// Model evaluations over the whole fit.
     pub evaluations: u64,
+    /// Modes of the fitted model (eigenvalues of its state matrix).
+    pub occupant_modes: Vec<ModeSummary>,
+    /// Seat-to-head transmissibility peaks of the fitted model.
+    pub head_transmissibility_peaks: Vec<PeakSummary>,
+    /// Seed 000's FFT head peaks beside this report's.
+    pub fft_head_peaks_vs_seed_000: Vec<SeedPeak>,
+    /// Parameter pairs with |ρ| > 0.95 in the population or a subject fit.
+    pub strongly_correlated: Vec<PairSummary>,
 }
 
-fn mean_sd(v: &[f64]) -> (f64, f64) {
-    let n = v.len() as f64;
-    let mean = v.iter().sum::<f64>() / n;
-    let sd = if v.len() > 1 {
-        (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
-    } else {
-        0.0
-    };
-    (mean, sd)
-}
-
-/// Number of head resonances reported (the bump study reports three).
+/// Number of FFT head peaks reported (the bump study reports three).
 pub const HEAD_PEAKS: usize = 3;
 
 /// Resonance peaks (Hz, ascending) of the head response of the fitted
@@ -196,6 +210,7 @@ fn target_report(
         objective: fit.score.objective,
         head_peaks_hz: head_peaks(plan, view, fit)?,
         evaluations: fit.evaluations,
+        assessment: assessment::assess(plan, view, fit)?,
     })
 }
 
@@ -218,14 +233,11 @@ pub fn build(plan: &FitPlan, view: &TargetView, fits: &[TargetFit]) -> Result<Fi
         population.ok_or_else(|| FitError::Targets("no population target was fitted".into()))?;
     let subj: Vec<&TargetReport> = subjects.values().collect();
     let model = plan.model.build(view, fits[0].target)?;
+    let sa: Vec<&FitAssessment> = subj.iter().map(|s| &s.assessment).collect();
     let mut parameters = BTreeMap::new();
     for (i, name) in plan.free.iter().enumerate() {
         let vals: Vec<f64> = subj.iter().map(|s| s.parameters[name]).collect();
-        let (mean, sd) = if vals.is_empty() {
-            (f64::NAN, f64::NAN)
-        } else {
-            mean_sd(&vals)
-        };
+        let (mean, sd) = mean_sd(&vals);
         let unit = model.params[model.param_index(name)?].unit.clone();
         let d = plan.defaults[i];
         parameters.insert(
@@ -236,6 +248,7 @@ pub fn build(plan: &FitPlan, view: &TargetView, fits: &[TargetFit]) -> Result<Fi
                 sd,
                 unit,
                 bounds: [d / plan.options.span, d * plan.options.span],
+                assessment: assessment::summarise_parameter(plan, i, &population.assessment, &sa),
             },
         );
     }
@@ -254,11 +267,7 @@ pub fn build(plan: &FitPlan, view: &TargetView, fits: &[TargetFit]) -> Result<Fi
                     cp.iter().cloned().fold(f64::INFINITY, f64::min),
                     cp.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
                 ],
-                rmsd_mean: if rm.is_empty() {
-                    f64::NAN
-                } else {
-                    mean_sd(&rm).0
-                },
+                rmsd_mean: mean_sd(&rm).0,
             },
         );
     }
@@ -268,18 +277,9 @@ pub fn build(plan: &FitPlan, view: &TargetView, fits: &[TargetFit]) -> Result<Fi
         .map(|&p| {
             let near: Vec<f64> = subj
                 .iter()
-                .filter_map(|s| {
-                    s.head_peaks_hz
-                        .iter()
-                        .copied()
-                        .min_by(|a, b| (a - p).abs().total_cmp(&(b - p).abs()))
-                })
+                .filter_map(|s| nearest(&s.head_peaks_hz, p).map(|i| s.head_peaks_hz[i]))
                 .collect();
-            let (mean, sd) = if near.is_empty() {
-                (f64::NAN, f64::NAN)
-            } else {
-                mean_sd(&near)
-            };
+            let (mean, sd) = mean_sd(&near);
             Resonance {
                 population: p,
                 mean,
@@ -288,7 +288,15 @@ pub fn build(plan: &FitPlan, view: &TargetView, fits: &[TargetFit]) -> Result<Fi
         })
         .collect();
     let evaluations = fits.iter().map(|f| f.evaluations).sum();
+    let subject_peaks: Vec<&[f64]> = subj.iter().map(|s| s.head_peaks_hz.as_slice()).collect();
     Ok(FitReport {
+        occupant_modes: assessment::summarise_modes(&population.assessment, &sa),
+        head_transmissibility_peaks: assessment::summarise_peaks(&population.assessment, &sa),
+        fft_head_peaks_vs_seed_000: assessment::versus_seed_000(
+            &population.head_peaks_hz,
+            &subject_peaks,
+        ),
+        strongly_correlated: assessment::summarise_pairs(&population.assessment, &sa),
         schema: SCHEMA,
         model: plan.model.name.clone(),
         citation: model.citation.clone(),
@@ -318,16 +326,27 @@ impl FitReport {
         let _ = writeln!(s, "  {}", self.citation);
         let _ = writeln!(
             s,
-            "\n{:<14} {:>12} {:>12} {:>10}  unit",
-            "parameter", "population", "mean", "sd"
+            "\n{:<14} {:>12} {:>11} {:>12} {:>10}  {:<6} at bound (population; subjects lower/upper)",
+            "parameter", "population", "± SE", "mean", "sd", "unit"
         );
         for (name, p) in &self.parameters {
+            let a = &p.assessment;
             let _ = writeln!(
                 s,
-                "{:<14} {:>12.4} {:>12.4} {:>10.4}  {}",
-                name, p.population, p.mean, p.sd, p.unit
+                "{:<14} {:>12.4} {:>11} {:>12.4} {:>10.4}  {:<6} {}; {} / {}",
+                name,
+                p.population,
+                se_text(a.se, 4),
+                p.mean,
+                p.sd,
+                p.unit,
+                a.at_bound.map_or("-", Bound::name),
+                a.subjects_at_lower,
+                a.subjects_at_upper
             );
         }
+        self.write_bounds(&mut s);
+        self.write_identifiability(&mut s);
         let _ = writeln!(
             s,
             "\n{:<14} {:>12} {:>24} {:>10}",
@@ -344,32 +363,29 @@ impl FitReport {
                 c.rmsd_mean
             );
         }
+        self.write_resonances(&mut s);
         let _ = writeln!(
             s,
-            "\nhead resonances (FFT of the fitted model's head response)"
-        );
-        for r in &self.head_resonances_hz {
-            let _ = writeln!(
-                s,
-                "  {:>6.2} Hz population, {:.2} ± {:.2} Hz across subjects",
-                r.population, r.mean, r.sd
-            );
-        }
-        let _ = writeln!(
-            s,
-            "\n{:<8} {}",
+            "\n{:<8} {}  correlation %   (< / >: at the lower / upper bound)",
             "subject",
             self.parameters
                 .keys()
-                .map(|k| format!("{k:>11}"))
+                .map(|k| format!("{:>20}", format!("{k} ± SE ")))
                 .collect::<String>()
-                + "  correlation %"
         );
         for (id, t) in &self.subjects {
             let params: String = t
-                .parameters
+                .assessment
+                .parameter_details
                 .values()
-                .map(|v| format!("{v:>11.1}"))
+                .map(|p| {
+                    let flag = match p.at_bound {
+                        Some(Bound::Lower) => "<",
+                        Some(Bound::Upper) => ">",
+                        None => " ",
+                    };
+                    format!("{:>10.1} {:<8}{flag}", p.value, se_text(p.se, 1))
+                })
                 .collect();
             let corr: Vec<String> = t
                 .channels
@@ -380,5 +396,168 @@ impl FitReport {
         }
         let _ = writeln!(s, "\nmodel evaluations: {}", self.evaluations);
         s
+    }
+}
+
+/// `± value` with `digits` decimals, or `± n/a` when not identifiable.
+fn se_text(se: Option<f64>, digits: usize) -> String {
+    se.map_or("± n/a".into(), |v| format!("± {v:.digits$}"))
+}
+
+impl FitReport {
+    fn write_bounds(&self, s: &mut String) {
+        let Some(p) = self.parameters.values().next() else {
+            return;
+        };
+        let a = &p.assessment;
+        let span = (p.bounds[1] / p.bounds[0]).sqrt();
+        let limit = (a.limits[1] / a.limits[0]).sqrt();
+        let _ = writeln!(
+            s,
+            "\nbounds: first search default ÷ {span:.3} to default × {span:.3}; an optimum within a finest\n  \
+             grid step of a bound (×{:.3} in the first search) is searched again with bounds re-centred on\n  \
+             it and twice as wide (log), never beyond the physical limit default ÷ {limit:.0} to default × {limit:.0}",
+            a.at_bound_factor
+        );
+        for (name, p) in &self.parameters {
+            let a = &p.assessment;
+            let fits = self.subjects.len() + 1;
+            let at_limit = |side: Option<Bound>| match side {
+                Some(Bound::Lower) => a.final_bounds[0] <= a.limits[0] * (1.0 + 1e-12),
+                Some(Bound::Upper) => a.final_bounds[1] >= a.limits[1] * (1.0 - 1e-12),
+                None => false,
+            };
+            let _ = writeln!(
+                s,
+                "  {name}: bounds widened in {} of {fits} fits; population fit searched {:.4} – {:.4} {}{}",
+                a.widened_fits,
+                a.final_bounds[0],
+                a.final_bounds[1],
+                p.unit,
+                match a.at_bound {
+                    Some(b) if at_limit(Some(b)) =>
+                        format!(", ends at its {} bound = the physical limit", b.name()),
+                    Some(b) => format!(", ends at its {} bound", b.name()),
+                    None => String::new(),
+                }
+            );
+        }
+    }
+
+    fn write_identifiability(&self, s: &mut String) {
+        let pop = &self.population.assessment;
+        let _ = writeln!(
+            s,
+            "\nSE: Gauss–Newton covariance at each optimum (finite-difference Jacobian of the residuals),\n  \
+             scaled by the residual variance and n / n_eff, n_eff = n / (1 + 2 Σ ρ_k) from the residuals'\n  \
+             autocorrelation; population fit: n = {}, n_eff = {:.1}",
+            pop.residual_samples, pop.effective_samples
+        );
+        let names: Vec<&String> = self.parameters.keys().collect();
+        let _ = writeln!(
+            s,
+            "correlation of the estimates (population fit)\n{:<10}{}",
+            "",
+            names.iter().map(|n| format!("{n:>8}")).collect::<String>()
+        );
+        for a in &names {
+            let row: String = names
+                .iter()
+                .map(|b| {
+                    if a == b {
+                        format!("{:>8}", "1")
+                    } else {
+                        pop.parameter_details[*a].correlation[*b]
+                            .map_or(format!("{:>8}", "n/a"), |r| format!("{r:>8.3}"))
+                    }
+                })
+                .collect();
+            let _ = writeln!(s, "  {a:<8}{row}");
+        }
+        if self.strongly_correlated.is_empty() {
+            let _ = writeln!(s, "no pair with |ρ| > {STRONG_CORRELATION} in any fit");
+        }
+        for p in &self.strongly_correlated {
+            let _ = writeln!(
+                s,
+                "|ρ| > {STRONG_CORRELATION}: {}–{} (population ρ = {}; {} of {} subject fits): not separately identifiable",
+                p.a,
+                p.b,
+                p.population_rho.map_or("n/a".into(), |r| format!("{r:.3}")),
+                p.subjects_flagged,
+                self.subjects.len()
+            );
+        }
+    }
+
+    fn write_resonances(&self, s: &mut String) {
+        let _ = writeln!(
+            s,
+            "\noccupant modes (eigenvalues of the fitted model's state matrix): population; mean ± SD across subjects"
+        );
+        for (k, m) in self.occupant_modes.iter().enumerate() {
+            let (f, z) = (&m.frequency_hz, &m.damping_ratio);
+            let _ = writeln!(
+                s,
+                "  mode {}: f_n {:>6.3} Hz; {:.3} ± {:.3} Hz   damping ratio {:.3}; {:.3} ± {:.3}",
+                k + 1,
+                f.population,
+                f.mean,
+                f.sd,
+                z.population,
+                z.mean,
+                z.sd
+            );
+        }
+        let overdamped = &self.population.assessment.overdamped_decay_rates;
+        if !overdamped.is_empty() {
+            let _ = writeln!(
+                s,
+                "  overdamped (population fit): decay rates {overdamped:.3?} 1/s"
+            );
+        }
+        let _ = writeln!(
+            s,
+            "seat-to-head transmissibility peaks (fitted model's frequency response, {}–{} Hz)",
+            assessment::PEAK_BAND_HZ[0],
+            assessment::PEAK_BAND_HZ[1]
+        );
+        for p in &self.head_transmissibility_peaks {
+            let (f, g) = (&p.frequency_hz, &p.gain);
+            let _ = writeln!(
+                s,
+                "  {:>6.3} Hz, gain {:.3}; {:.3} ± {:.3} Hz, gain {:.3} ± {:.3} across subjects",
+                f.population, g.population, f.mean, f.sd, g.mean, g.sd
+            );
+        }
+        let _ = writeln!(
+            s,
+            "peaks of the FFT of the fitted model's head response to the measured seat input\n  \
+             (they contain the input's own spectrum: not resonances of the occupant)"
+        );
+        for r in &self.head_resonances_hz {
+            let _ = writeln!(
+                s,
+                "  {:>6.2} Hz population, {:.2} ± {:.2} Hz across subjects",
+                r.population, r.mean, r.sd
+            );
+        }
+        let _ = writeln!(
+            s,
+            "  seed 000's FFT head peaks against the nearest FFT peak here"
+        );
+        for p in &self.fft_head_peaks_vs_seed_000 {
+            let here = p.fft_hz.map_or("no peak".into(), |f| {
+                format!(
+                    "{:.2} Hz population, {:.2} ± {:.2} Hz across subjects",
+                    f.population, f.mean, f.sd
+                )
+            });
+            let _ = writeln!(
+                s,
+                "  {:>6.2} ± {:.2} Hz (seed 000)  vs  {here}",
+                p.seed_hz, p.seed_sd_hz
+            );
+        }
     }
 }
