@@ -117,13 +117,13 @@ where
 {
     let p = theta.len();
     if theta.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
-        return Err(FitError::Job(
+        return Err(FitError::Plan(
             "identifiability: parameters must be finite and > 0".into(),
         ));
     }
     let e0 = residual(theta)?;
     if e0.len() != weights.len() {
-        return Err(FitError::Job(format!(
+        return Err(FitError::Plan(format!(
             "identifiability: {} residual channels for {} weights",
             e0.len(),
             weights.len()
@@ -153,7 +153,7 @@ where
     let samples: usize = e0.iter().map(Vec::len).sum();
     let dof = samples as f64 - (p + nuisance) as f64;
     if dof <= 0.0 {
-        return Err(FitError::Job(format!(
+        return Err(FitError::Plan(format!(
             "identifiability: {samples} residual samples for {} parameters",
             p + nuisance
         )));
@@ -219,9 +219,7 @@ pub fn of_fit(
         .collect::<Result<Vec<_>, _>>()?;
     let mut channels = Vec::new();
     for (ch, w) in &plan.objective.weights {
-        let c = view
-            .channel(ch)
-            .ok_or_else(|| FitError::Job(format!("the targets have no channel `{ch}`")))?;
+        let c = view.require_channel(ch)?;
         channels.push((model.site_index(ch)?, view.output(target, c)?, *w));
     }
     let input = view.input(target)?;
