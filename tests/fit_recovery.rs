@@ -2,8 +2,8 @@
 //! back with the grid + polish search, compare with the truth.
 
 use biodyn::fit::{
-    fit_targets, FitOptions, FitPlan, ModelSpec, Objective, TargetKind, TargetMeta, TargetSeries,
-    TargetStore,
+    fit_targets, identifiability, Bound, FitOptions, FitPlan, ModelSpec, Objective, TargetKind,
+    TargetMeta, TargetSeries, TargetStore,
 };
 use biodyn::model::anthropometry::winter_segments;
 use biodyn::model::library::bump_2dof;
@@ -32,14 +32,11 @@ fn bump_input(n: usize) -> Vec<f64> {
         .collect()
 }
 
-#[test]
-fn grid_and_polish_recover_known_parameters() {
+/// Subject targets simulated from `truths` (mass, [k1, c1, k2, c2]) with
+/// white noise uniform in ±0.01 m/s².
+fn store(truths: &[(f64, [f64; 4])]) -> TargetStore {
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let input = bump_input(2000);
-    let truths = [
-        (80.0, [52_000.0, 1400.0, 21_000.0, 250.0]),
-        (75.0, [44_000.0, 1600.0, 26_000.0, 220.0]),
-    ];
     let mut store = TargetStore::new(
         "synthetic",
         FS,
@@ -81,19 +78,36 @@ fn grid_and_polish_recover_known_parameters() {
             })
             .unwrap();
     }
-    let plan = FitPlan {
+    store
+}
+
+fn plan(targets: Vec<usize>, options: FitOptions) -> FitPlan {
+    FitPlan {
         model: ModelSpec::named("bump-2dof"),
         free: ["k1", "c1", "k2", "c2"].map(String::from).to_vec(),
         defaults: vec![48_000.0, 1482.0, 23_000.0, 238.0],
-        targets: vec![0, 1],
+        targets,
         objective: Objective::pcc(&["trunk", "head"]),
-        options: FitOptions::default(),
-    };
+        options,
+    }
+}
+
+#[test]
+fn grid_and_polish_recover_known_parameters() {
+    let truths = [
+        (80.0, [52_000.0, 1400.0, 21_000.0, 250.0]),
+        (75.0, [44_000.0, 1600.0, 26_000.0, 220.0]),
+    ];
+    let store = store(&truths);
+    let plan = plan(vec![0, 1], FitOptions::default());
     let mut exec = LocalBackend { view: store.view() };
     let mut stages = Vec::new();
     let fits = fit_targets(&plan, &mut exec, &mut |p| stages.push(p.stage.clone())).unwrap();
+    // No optimum at a bound: no widened search.
     assert_eq!(stages.len(), 4);
     for (fit, (_, truth)) in fits.iter().zip(&truths) {
+        assert_eq!(fit.at_bound, vec![None; 4]);
+        assert_eq!(fit.widenings, 0);
         assert!(fit.score.objective > 0.999, "{:?}", fit.score);
         for (got, want) in fit.best.iter().zip(truth) {
             assert!(
@@ -102,5 +116,48 @@ fn grid_and_polish_recover_known_parameters() {
                 fit.best
             );
         }
+    }
+}
+
+#[test]
+fn a_truth_below_the_first_bounds_is_flagged_then_reached_by_widening() {
+    // c1 = 250 N·s/m lies below the first search's lower bound 1482 / 4.
+    let truths = [(80.0, [52_000.0, 250.0, 21_000.0, 250.0])];
+    let store = store(&truths);
+    let mut exec = LocalBackend { view: store.view() };
+    let fixed = FitOptions {
+        widen_rounds: 0,
+        ..FitOptions::default()
+    };
+    let fits = fit_targets(&plan(vec![0], fixed), &mut exec, &mut |_| {}).unwrap();
+    assert_eq!(fits[0].at_bound[1], Some(Bound::Lower), "{:?}", fits[0]);
+    assert_eq!(fits[0].best[1], 1482.0 / 4.0);
+
+    let plan = plan(vec![0], FitOptions::default());
+    let mut stages = Vec::new();
+    let fits = fit_targets(&plan, &mut exec, &mut |p| stages.push(p.stage.clone())).unwrap();
+    let fit = &fits[0];
+    assert!(fit.widenings >= 1, "{fit:?}");
+    assert!(
+        stages.iter().any(|s| s.starts_with("widened bounds 1: ")),
+        "{stages:?}"
+    );
+    assert_eq!(fit.at_bound, vec![None; 4], "{fit:?}");
+    assert!(fit.bounds[1][0] < 250.0, "{:?}", fit.bounds);
+    let truth = truths[0].1;
+    for (got, want) in fit.best.iter().zip(&truth) {
+        assert!(
+            (got - want).abs() / want < 0.03,
+            "recovered {:?}, truth {truth:?}",
+            fit.best
+        );
+    }
+    // The standard errors are consistent with the error of the estimate
+    // (white noise: the truth lies within 4 SE) and not vacuous (< 3 %).
+    let id = identifiability::of_fit(&plan, &store.view(), 0, &fit.best).unwrap();
+    for ((got, want), se) in fit.best.iter().zip(&truth).zip(&id.se) {
+        let se = se.expect("identifiable");
+        assert!((got - want).abs() < 4.0 * se, "{got} vs {want}: SE {se}");
+        assert!(se < 0.03 * want, "SE {se} of {want}");
     }
 }
