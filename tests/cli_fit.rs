@@ -113,8 +113,10 @@ fn a_worker_killed_mid_run_changes_nothing_in_the_report() {
         let workers: Vec<u32> = kids
             .into_iter()
             .filter(|p| {
-                std::fs::read_to_string(format!("/proc/{p}/comm"))
-                    .is_ok_and(|c| c.trim() == "worker")
+                // The coordinator runs its workers as its own hidden
+                // `worker` role: `coordinator worker --prefix …`.
+                std::fs::read(format!("/proc/{p}/cmdline"))
+                    .is_ok_and(|c| c.split(|&b| b == 0).nth(1) == Some(b"worker".as_slice()))
             })
             .collect();
         if workers.len() == 2 {

@@ -326,13 +326,11 @@ impl Model {
     ) -> Result<(f64, f64), ModelError> {
         let s = self.site_index(site)?;
         let ss = self.state_space()?;
-        let gain = |f: f64| ss.frequency_response(f).map_or(f64::NAN, |h| h[s].0);
-        let steps = (((hi_hz - lo_hz) / 0.01).ceil() as usize).max(2);
-        let grid: Vec<f64> = (0..=steps)
-            .map(|i| lo_hz + (hi_hz - lo_hz) * i as f64 / steps as f64)
-            .collect();
+        let gain = |f: f64| modes::site_gain(&ss, s, f);
+        let (grid, g) = modes::gain_scan(&ss, s, lo_hz, hi_hz);
+        let steps = grid.len() - 1;
         let best = (0..grid.len())
-            .max_by(|&a, &b| gain(grid[a]).total_cmp(&gain(grid[b])))
+            .max_by(|&a, &b| g[a].total_cmp(&g[b]))
             .unwrap_or(0);
         let f = modes::golden_max(
             gain,

@@ -88,6 +88,22 @@ pub(super) fn golden_max(f: impl Fn(f64) -> f64, mut a: f64, mut b: f64) -> f64 
     0.5 * (a + b)
 }
 
+/// |H| of site `s` at `f_hz` (NaN where the response is singular).
+pub(super) fn site_gain(ss: &StateSpace, s: usize, f_hz: f64) -> f64 {
+    ss.frequency_response(f_hz).map_or(f64::NAN, |h| h[s].0)
+}
+
+/// A 0.01 Hz (at least 3-point) scan of the gain of site `s` from `lo_hz`
+/// to `hi_hz`: (frequencies, gains).
+pub(super) fn gain_scan(ss: &StateSpace, s: usize, lo_hz: f64, hi_hz: f64) -> (Vec<f64>, Vec<f64>) {
+    let steps = (((hi_hz - lo_hz) / 0.01).ceil() as usize).max(2);
+    let grid: Vec<f64> = (0..=steps)
+        .map(|i| lo_hz + (hi_hz - lo_hz) * i as f64 / steps as f64)
+        .collect();
+    let g = grid.iter().map(|&f| site_gain(ss, s, f)).collect();
+    (grid, g)
+}
+
 impl Model {
     /// The modes of the model (nonlinear elements linearised, delayed
     /// feedbacks left out) for the current parameter values.
@@ -115,12 +131,9 @@ impl Model {
     ) -> Result<Vec<TransmissibilityPeak>, ModelError> {
         let s = self.site_index(site)?;
         let ss = self.state_space()?;
-        let gain = |f: f64| ss.frequency_response(f).map_or(f64::NAN, |h| h[s].0);
-        let steps = (((hi_hz - lo_hz) / 0.01).ceil() as usize).max(2);
-        let grid: Vec<f64> = (0..=steps)
-            .map(|i| lo_hz + (hi_hz - lo_hz) * i as f64 / steps as f64)
-            .collect();
-        let g: Vec<f64> = grid.iter().map(|&f| gain(f)).collect();
+        let gain = |f: f64| site_gain(&ss, s, f);
+        let (grid, g) = gain_scan(&ss, s, lo_hz, hi_hz);
+        let steps = grid.len() - 1;
         Ok((1..steps)
             .filter(|&i| g[i] > g[i - 1] && g[i] >= g[i + 1])
             .map(|i| {
