@@ -398,7 +398,7 @@ mod tests {
         let truth = [2.0, 3.0];
         let mut rng = ChaCha8Rng::seed_from_u64(9);
         let mut fits = Vec::new();
-        let mut ses = vec![0.0; 2];
+        let mut ses = [0.0; 2];
         for _ in 0..reps {
             let noise = ar1(n, phi, 0.05, &mut rng);
             let y: Vec<f64> = (0..n)
