@@ -352,8 +352,8 @@ pub fn summarise_parameter(
             .filter(|s| s.bounds != first)
             .count(),
         final_bounds: p.bounds,
-        limits: limits(&plan.options, &plan.defaults)[i],
-        at_bound_factor: finest_step(&plan.options, first).exp(),
+        limits: limits(&plan.options.bound_rule(), &plan.defaults)[i],
+        at_bound_factor: finest_step(&plan.options.bound_rule(), first).exp(),
     }
 }
 

@@ -13,7 +13,6 @@
 //! already at the limit does not move, so a parameter can stay at a bound:
 //! the report says so.
 
-use super::search::FitOptions;
 use serde::Serialize;
 
 /// The side of the search interval an optimum ended at.
@@ -36,27 +35,39 @@ impl Bound {
     }
 }
 
+/// What the bounds rule needs of the search settings (the search's
+/// `FitOptions::bound_rule`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BoundRule {
+    /// Grid points per free parameter and level.
+    pub points_per_axis: usize,
+    /// Grid levels.
+    pub levels: usize,
+    /// Bounds never leave [default / limit, default · limit].
+    pub limit: f64,
+}
+
 /// The physical limits of the bounds of parameters with these defaults.
-pub fn limits(opts: &FitOptions, defaults: &[f64]) -> Vec<[f64; 2]> {
+pub fn limits(rule: &BoundRule, defaults: &[f64]) -> Vec<[f64; 2]> {
     defaults
         .iter()
-        .map(|d| [d / opts.limit, d * opts.limit])
+        .map(|d| [d / rule.limit, d * rule.limit])
         .collect()
 }
 
 /// The log step of the finest grid level within `bounds`.
-pub fn finest_step(opts: &FitOptions, bounds: [f64; 2]) -> f64 {
-    let p = opts.points_per_axis as f64;
-    (bounds[1] / bounds[0]).ln() / (p - 1.0) * (2.0 / (p - 1.0)).powi(opts.levels as i32 - 1)
+pub fn finest_step(rule: &BoundRule, bounds: [f64; 2]) -> f64 {
+    let p = rule.points_per_axis as f64;
+    (bounds[1] / bounds[0]).ln() / (p - 1.0) * (2.0 / (p - 1.0)).powi(rule.levels as i32 - 1)
 }
 
 /// Which bound, if any, each value of `best` is at (within a finest grid
 /// step).
-pub fn at_bounds(opts: &FitOptions, best: &[f64], bounds: &[[f64; 2]]) -> Vec<Option<Bound>> {
+pub fn at_bounds(rule: &BoundRule, best: &[f64], bounds: &[[f64; 2]]) -> Vec<Option<Bound>> {
     best.iter()
         .zip(bounds)
         .map(|(&v, &b)| {
-            let step = finest_step(opts, b);
+            let step = finest_step(rule, b);
             if (v / b[0]).ln() <= step {
                 Some(Bound::Lower)
             } else if (b[1] / v).ln() <= step {
@@ -72,13 +83,13 @@ pub fn at_bounds(opts: &FitOptions, best: &[f64], bounds: &[[f64; 2]]) -> Vec<Op
 /// `bounds` (`at_bound` from [`at_bounds`]) when a parameter at a bound can
 /// still move (module doc); `None` when none can.
 pub fn widen(
-    opts: &FitOptions,
+    rule: &BoundRule,
     defaults: &[f64],
     best: &[f64],
     bounds: &[[f64; 2]],
     at_bound: &[Option<Bound>],
 ) -> Option<Vec<[f64; 2]>> {
-    let limits = limits(opts, defaults);
+    let limits = limits(rule, defaults);
     let mut moved = false;
     let bounds = bounds
         .iter()
@@ -105,16 +116,23 @@ pub fn widen(
 mod tests {
     use super::*;
 
+    /// The search's defaults: 7 points, 3 levels, limit 100.
+    const RULE: BoundRule = BoundRule {
+        points_per_axis: 7,
+        levels: 3,
+        limit: 100.0,
+    };
+
     const DEFAULTS: [f64; 2] = [1482.0, 48_000.0];
 
     fn widened(best: &[f64], bounds: &[[f64; 2]]) -> Option<Vec<[f64; 2]>> {
-        let o = FitOptions::default();
+        let o = RULE;
         widen(&o, &DEFAULTS, best, bounds, &at_bounds(&o, best, bounds))
     }
 
     #[test]
     fn a_value_within_a_finest_grid_step_of_a_bound_is_at_that_bound() {
-        let o = FitOptions::default();
+        let o = RULE;
         let b = [370.5, 5928.0];
         // Default grid: 7 points, 3 levels: step ln(16)/6/9 = 0.0513.
         let step = finest_step(&o, b);
@@ -143,7 +161,7 @@ mod tests {
         assert!((w[0][0] - 14.82).abs() < 1e-9, "{w:?}");
         assert!((w[0][1] - 370.5 * 16.0).abs() < 1e-9, "{w:?}");
         // At the limit: nothing to move, the flag stays.
-        let o = FitOptions::default();
+        let o = RULE;
         assert_eq!(at_bounds(&o, &[14.82, 48_000.0], &w)[0], Some(Bound::Lower));
         assert!(widened(&[14.82, 48_000.0], &w).is_none());
         // Nothing at a bound: no widening.

@@ -5,7 +5,7 @@
 //! and results are consumed in job order, so the outcome is bit-identical
 //! however the jobs are spread.
 
-use super::bounds::{at_bounds, widen, Bound};
+use super::bounds::{at_bounds, widen, Bound, BoundRule};
 use super::job::{GridJob, ModelSpec, PolishJob};
 use super::objective::{Objective, PointScore};
 use super::FitError;
@@ -49,6 +49,17 @@ impl Default for FitOptions {
             polish_iters: 300,
             widen_rounds: 4,
             limit: 100.0,
+        }
+    }
+}
+
+impl FitOptions {
+    /// The settings the bounds rule ([`super::bounds`]) uses.
+    pub fn bound_rule(&self) -> BoundRule {
+        BoundRule {
+            points_per_axis: self.points_per_axis,
+            levels: self.levels,
+            limit: self.limit,
         }
     }
 }
@@ -195,7 +206,13 @@ pub fn fit_targets(
         let mut todo = Vec::new();
         let mut bounds = Vec::new();
         for (i, f) in fits.iter().enumerate() {
-            if let Some(b) = widen(opts, defaults, &f.best, &f.bounds, &f.at_bound) {
+            if let Some(b) = widen(
+                &opts.bound_rule(),
+                defaults,
+                &f.best,
+                &f.bounds,
+                &f.at_bound,
+            ) {
                 todo.push(i);
                 bounds.push(b);
             }
@@ -215,7 +232,7 @@ pub fn fit_targets(
             if old.score.objective >= r.score.objective {
                 r.best = old.best.clone();
                 r.score = old.score.clone();
-                r.at_bound = at_bounds(opts, &r.best, &r.bounds);
+                r.at_bound = at_bounds(&opts.bound_rule(), &r.best, &r.bounds);
             }
             fits[i] = r;
         }
@@ -380,7 +397,7 @@ fn search(
         total += n;
         fits.push(TargetFit {
             target: targets[i],
-            at_bound: at_bounds(opts, &best, &bounds[i]),
+            at_bound: at_bounds(&opts.bound_rule(), &best, &bounds[i]),
             best,
             score,
             evaluations: evaluations[i] + n,
