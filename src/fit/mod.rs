@@ -9,14 +9,19 @@
 //! ([`crate::work::LocalBackend`]) or the worker processes of the service.
 //!
 //! Files in dependency order (no file imports a later one): `objective` →
-//! `polish` → `job` → `search` → `report`, over [`crate::targets`].
+//! `polish` → `job` → `bounds` → `search` → `identifiability` →
+//! `assessment` → `report`, over [`crate::targets`].
 
+pub mod assessment;
+pub mod bounds;
+pub mod identifiability;
 mod job;
 pub mod objective;
 mod polish;
 pub mod report;
 pub mod search;
 
+pub use bounds::Bound;
 pub use job::{GridJob, ModelSpec, PolishJob};
 pub use objective::{Criterion, Objective, PointScore};
 pub use polish::{Polished, Termination};

@@ -18,11 +18,13 @@ pub mod effects;
 mod element;
 pub mod library;
 mod matrices;
+pub mod modes;
 
 pub use element::{
     Coef, DelayedFeedback, Dof, DofKind, Link, MassCoupling, Node, Param, Site, Spring,
 };
 pub use matrices::{Matrices, StateSpace};
+pub use modes::{Mode, Modes, TransmissibilityPeak};
 
 use thiserror::Error;
 
@@ -324,25 +326,17 @@ impl Model {
     ) -> Result<(f64, f64), ModelError> {
         let s = self.site_index(site)?;
         let ss = self.state_space()?;
-        let gain = |f: f64| ss.frequency_response(f).map_or(f64::NAN, |h| h[s].0);
-        let steps = (((hi_hz - lo_hz) / 0.01).ceil() as usize).max(2);
-        let grid: Vec<f64> = (0..=steps)
-            .map(|i| lo_hz + (hi_hz - lo_hz) * i as f64 / steps as f64)
-            .collect();
+        let gain = |f: f64| modes::site_gain(&ss, s, f);
+        let (grid, g) = modes::gain_scan(&ss, s, lo_hz, hi_hz);
+        let steps = grid.len() - 1;
         let best = (0..grid.len())
-            .max_by(|&a, &b| gain(grid[a]).total_cmp(&gain(grid[b])))
+            .max_by(|&a, &b| g[a].total_cmp(&g[b]))
             .unwrap_or(0);
-        let (mut a, mut b) = (grid[best.saturating_sub(1)], grid[(best + 1).min(steps)]);
-        let r = (5f64.sqrt() - 1.0) / 2.0;
-        while b - a > 1e-9 {
-            let (c, d) = (b - r * (b - a), a + r * (b - a));
-            if gain(c) > gain(d) {
-                b = d;
-            } else {
-                a = c;
-            }
-        }
-        let f = 0.5 * (a + b);
+        let f = modes::golden_max(
+            gain,
+            grid[best.saturating_sub(1)],
+            grid[(best + 1).min(steps)],
+        );
         Ok((f, gain(f)))
     }
 
