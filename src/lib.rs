@@ -10,10 +10,12 @@
 //! - [`sim`]: exact discretisation of linear models, nonlinear integration.
 //! - [`diagnose`]: the sim-to-real gap diagnosis (which unmodelled effect).
 //! - [`armax`]: ARMAX estimation (prediction-error method), order search, Bode data.
+//! - [`campaign`]: plans of many (dataset, job) items, their journal and summary.
 //! - [`ipc`]: the process transport (shared-memory store, work protocol,
 //!   worker pool); the science above never depends on it.
 
 pub mod armax;
+pub mod campaign;
 pub mod dataset;
 pub mod diagnose;
 pub mod dsp;

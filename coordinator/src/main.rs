@@ -1,6 +1,7 @@
 //! `coordinator`: the command-line front of `biodyn`.
 
 mod armax;
+mod campaign;
 mod diagnose;
 mod fit;
 mod inspect;
@@ -29,6 +30,8 @@ enum Command {
     Inspect(inspect::InspectArgs),
     /// Estimate seat-to-head ARMAX models (seed 003) and search their orders with the workers.
     Armax(armax::ArmaxArgs),
+    /// Run many (dataset, job) items from a plan, resumably; or submit them to Slurm.
+    Campaign(campaign::CampaignArgs),
 }
 
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
@@ -38,6 +41,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Inspect(args)) => inspect::run(&args),
         Some(Command::Diagnose(args)) => diagnose::run(&args),
         Some(Command::Armax(args)) => armax::run(&args),
+        Some(Command::Campaign(args)) => campaign::run(&args),
     }
 }
 
