@@ -33,9 +33,8 @@ fn bad_plans_are_refused_with_file_line_and_expectation() {
             "unknown job `fitt`: expected one of fit, diagnose, armax",
         ),
         (
-            format!(
-                "datasets = [\"pop-a\"]\nmodels = [\"bump-2dof\",\n  \"bump-9dof\"]\n[jobs.fit]\n"
-            ),
+            "datasets = [\"pop-a\"]\nmodels = [\"bump-2dof\",\n  \"bump-9dof\"]\n[jobs.fit]\n"
+                .to_string(),
             "plan.toml:3:",
             "unknown model `bump-9dof`: expected one of bump-2dof",
         ),

@@ -184,8 +184,11 @@ struct RawPlan {
     effects: Option<Vec<Spanned<Vec<Spanned<String>>>>>,
     #[serde(default)]
     workers: Option<Spanned<i64>>,
-    jobs: Spanned<BTreeMap<String, Spanned<BTreeMap<String, Spanned<toml::Value>>>>>,
+    jobs: Spanned<BTreeMap<String, Spanned<RawOptions>>>,
 }
+
+/// A job's table: option name → value, with spans.
+type RawOptions = BTreeMap<String, Spanned<toml::Value>>;
 
 struct Lines<'a> {
     file: &'a Path,
@@ -529,4 +532,93 @@ fn resolve_datasets(
         }
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn plan(text: &str) -> Result<Plan, PlanError> {
+        let dir = tempfile::tempdir().unwrap();
+        for name in ["pop-a", "pop-b"] {
+            std::fs::create_dir(dir.path().join(name)).unwrap();
+            std::fs::write(dir.path().join(name).join("manifest.json"), "{}").unwrap();
+        }
+        let file = dir.path().join("plan.toml");
+        Plan::parse(&file, text).map_err(|mut e| {
+            e.file = PathBuf::from("plan.toml");
+            e
+        })
+    }
+
+    #[test]
+    fn items_expand_datasets_models_and_effect_sets_per_job() {
+        let p = plan(
+            "datasets = [\"pop-*\"]\nmodels = [\"bump-2dof\", \"suggs-3dof\"]\n\
+             effects = [[], [\"seat-nonlinearity\"]]\n[jobs.armax]\n[jobs.fit]\nlevels = 2\n",
+        )
+        .unwrap();
+        let keys: Vec<String> = p.items().into_iter().map(|i| i.key).collect();
+        assert_eq!(
+            keys,
+            [
+                "pop-a/fit/bump-2dof",
+                "pop-a/fit/bump-2dof+seat-nonlinearity",
+                "pop-a/fit/suggs-3dof",
+                "pop-a/fit/suggs-3dof+seat-nonlinearity",
+                "pop-a/armax",
+                "pop-b/fit/bump-2dof",
+                "pop-b/fit/bump-2dof+seat-nonlinearity",
+                "pop-b/fit/suggs-3dof",
+                "pop-b/fit/suggs-3dof+seat-nonlinearity",
+                "pop-b/armax",
+            ]
+        );
+    }
+
+    #[test]
+    fn shards_partition_the_items() {
+        let p = plan("datasets = [\"pop-*\"]\nmodels = [\"bump-2dof\", \"suggs-3dof\"]\n[jobs.fit]\n[jobs.armax]\n")
+            .unwrap();
+        let items = p.items();
+        let mut seen: Vec<String> = (1..=4)
+            .flat_map(|i| shard(&items, i, 4))
+            .map(|i| i.key)
+            .collect();
+        seen.sort();
+        let mut all: Vec<String> = items.into_iter().map(|i| i.key).collect();
+        all.sort();
+        assert_eq!(seen, all);
+    }
+
+    #[test]
+    fn identity_changes_with_options_and_dataset_only() {
+        let a = plan("datasets = [\"pop-a\"]\nmodels = [\"bump-2dof\"]\n[jobs.fit]\nlevels = 2\n")
+            .unwrap();
+        let b = plan("datasets = [\"pop-a\"]\nmodels = [\"bump-2dof\"]\n[jobs.fit]\nlevels = 3\n")
+            .unwrap();
+        let id = |p: &Plan, h: &str| p.items()[0].identity(p.spec(Job::Fit).unwrap(), h);
+        assert_eq!(id(&a, "h1"), id(&a, "h1"));
+        assert_ne!(id(&a, "h1"), id(&b, "h1"));
+        assert_ne!(id(&a, "h1"), id(&a, "h2"));
+    }
+
+    #[test]
+    fn plan_errors_name_the_line() {
+        let e = plan("datasets = [\"pop-a\"]\n\nmodels = [\"nope\"]\n[jobs.fit]\n").unwrap_err();
+        assert_eq!(e.line, 3);
+        assert!(
+            e.to_string()
+                .starts_with("plan.toml:3: unknown model `nope`"),
+            "{e}"
+        );
+        let e = plan(
+            "datasets = [\"pop-a\"]\nmodels = [\"bump-2dof\"]\n[jobs.fit]\nlevels = {a = 1}\n",
+        )
+        .unwrap_err();
+        assert_eq!(e.line, 4);
+        let e =
+            plan("datasets = [\"pop-a\"]\nmodels = [\"bump-2dof\"]\n[jobs.assess]\n").unwrap_err();
+        assert!(e.message.contains("`assess` is not available"), "{e}");
+    }
 }
