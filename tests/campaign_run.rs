@@ -242,7 +242,7 @@ fn failed_item_is_recorded_while_the_rest_finish() {
     let out = run(&plan, &dir);
     assert_eq!(
         out.status.code(),
-        Some(3),
+        Some(4),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );

@@ -24,7 +24,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant, SystemTime};
 
 /// Exit status of a run whose items all finished but some failed.
-const EXIT_SOME_FAILED: u8 = 3;
+const EXIT_SOME_FAILED: u8 = 4;
 /// Exit status of an interrupted run (SIGINT / SIGTERM).
 const EXIT_INTERRUPTED: u8 = 130;
 
@@ -750,7 +750,7 @@ fn submit(args: &SubmitArgs) -> anyhow::Result<ExitCode> {
         shell_quote(&plan_path.display().to_string()),
         shell_quote(&dir.display().to_string()),
     );
-    // Exit 3 (some items failed, recorded) still lets the merge run.
+    // Exit 4 (some items failed, recorded) still lets the merge run.
     let array = format!(
         "#!/bin/bash\n\
          #SBATCH --job-name=biodyn-campaign\n\
