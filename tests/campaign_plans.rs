@@ -23,62 +23,64 @@ fn bad_plans_are_refused_with_file_line_and_expectation() {
     let head = "datasets = [\"pop-a\"]\nmodels = [\"bump-2dof\"]\n";
     let cases: &[(String, &str, &str)] = &[
         (
-            format!("{head}[jobs.fit\nlevels = 2\n"),
+            format!("{head}[analysis.fit\nlevels = 2\n"),
             "plan.toml:3:",
             "expected",
         ),
         (
-            format!("{head}[jobs.fit]\n[jobs.fitt]\n"),
+            format!("{head}[analysis.fit]\n[analysis.fitt]\n"),
             "plan.toml:4:",
-            "unknown job `fitt`: expected one of fit, diagnose, armax",
+            "unknown analysis `fitt`: expected one of fit, diagnose, armax",
         ),
         (
-            "datasets = [\"pop-a\"]\nmodels = [\"bump-2dof\",\n  \"bump-9dof\"]\n[jobs.fit]\n"
+            "datasets = [\"pop-a\"]\nmodels = [\"bump-2dof\",\n  \"bump-9dof\"]\n[analysis.fit]\n"
                 .to_string(),
             "plan.toml:3:",
             "unknown model `bump-9dof`: expected one of bump-2dof",
         ),
         (
-            format!("{head}effects = [[], [\"seat-nonlinearity\", \"neck-wobble\"]]\n[jobs.fit]\n"),
+            format!(
+                "{head}effects = [[], [\"seat-nonlinearity\", \"neck-wobble\"]]\n[analysis.fit]\n"
+            ),
             "plan.toml:3:",
             "unknown effect `neck-wobble`",
         ),
         (
-            "models = [\"bump-2dof\"]\ndatasets = [\"pop-a\", \"missing\"]\n[jobs.fit]\n"
+            "models = [\"bump-2dof\"]\ndatasets = [\"pop-a\", \"missing\"]\n[analysis.fit]\n"
                 .to_string(),
             "plan.toml:2:",
             "missing: expected a wbv-dataset/1 directory",
         ),
         (
-            "models = [\"bump-2dof\"]\ndatasets = [\"nothing-*\"]\n[jobs.fit]\n".to_string(),
+            "models = [\"bump-2dof\"]\ndatasets = [\"nothing-*\"]\n[analysis.fit]\n".to_string(),
             "plan.toml:2:",
             "matches no directory",
         ),
         (
-            format!("{head}[jobs.fit]\nlevels = 2\nlevles = 3\n"),
+            format!("{head}[analysis.fit]\nlevels = 2\nlevles = 3\n"),
             "plan.toml:5:",
-            "option `levles` of job `fit`",
+            "option `levles` of analysis `fit`",
         ),
         (
-            format!("{head}[jobs.fit]\nlevels = \"many\"\n"),
+            format!("{head}[analysis.fit]\nlevels = \"many\"\n"),
             "plan.toml:4:",
-            "option `levels` of job `fit`",
+            "option `levels` of analysis `fit`",
         ),
         (
-            format!("{head}[jobs.fit]\nout = \"x.json\"\n"),
+            format!("{head}[analysis.fit]\nout = \"x.json\"\n"),
             "plan.toml:4:",
-            "option `out` of job `fit` is set by the campaign",
+            "option `out` of analysis `fit` is set by the campaign",
         ),
         (
-            format!("{head}modles = [\"x\"]\n[jobs.fit]\n"),
+            format!("{head}modles = [\"x\"]\n[analysis.fit]\n"),
             "plan.toml:3:",
             "unknown field `modles`",
         ),
-        (head.to_string(), "plan.toml:1:", "missing field `jobs`"),
+        (head.to_string(), "plan.toml:1:", "missing field `analysis`"),
         (
-            "datasets = [\"pop-a\"]\n[jobs.fit]\n".to_string(),
+            "datasets = [\"pop-a\"]\n[analysis.fit]\n".to_string(),
             "plan.toml:1:",
-            "job `fit` needs models",
+            "analysis `fit` needs models",
         ),
     ];
     for (plan, at, what) in cases {

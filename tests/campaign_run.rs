@@ -131,8 +131,8 @@ fn changed_plan_option_or_dataset_redoes_only_affected_items() {
     let plan_text = |points: usize| {
         format!(
             "datasets = [\"pop-*\"]\nmodels = [\"bump-2dof\"]\n\
-             [jobs.fit]\nlevels = 2\npoints = {points}\nsurvivors = 2\npolish-iters = 0\n\
-             [jobs.armax]\nna = 2\nnb = 2\nnc = 1\nnk = 1\n"
+             [analysis.fit]\nlevels = 2\npoints = {points}\nsurvivors = 2\npolish-iters = 0\n\
+             [analysis.armax]\nna = 2\nnb = 2\nnc = 1\nnk = 1\n"
         )
     };
     let plan = write_plan(tmp.path(), &plan_text(5));
@@ -230,7 +230,7 @@ fn failed_item_is_recorded_while_the_rest_finish() {
     let tmp = tempfile::tempdir().unwrap();
     tiny_dataset(tmp.path(), "pop-a", 1);
     let bad = tiny_dataset(tmp.path(), "pop-bad", 2);
-    // A trial file cut short: the manifest is fine, the job fails reading it.
+    // A trial file cut short: the manifest is fine, the analysis fails reading it.
     let csv = bad.join("S01_T01.csv");
     let text = std::fs::read_to_string(&csv).unwrap();
     std::fs::write(&csv, &text[..text.len() / 3]).unwrap();

@@ -1,16 +1,16 @@
-//! `coordinator campaign run | status | submit`: many (dataset, job) items
-//! from a plan (`biodyn::campaign`), each run as a `coordinator <job>`
+//! `coordinator campaign run | status | submit`: many (dataset, analysis) items
+//! from a plan (`biodyn::campaign`), each run as a `coordinator <analysis>`
 //! process of its own, journalled so that a rerun resumes; `submit` runs
 //! the same as a Slurm job array and a merge job.
 //!
-//! An item runs as a child process so that a failing or crashing job is
+//! An item runs as a child process so that a failing or crashing analysis is
 //! recorded and the others go on; the child dies with the campaign
 //! (`PR_SET_PDEATHSIG`: SIGTERM, so it stops its own workers).
 
 use anyhow::{bail, Context};
 use biodyn::campaign::hash;
 use biodyn::campaign::journal::{write_atomic, Entry, Journal, Status};
-use biodyn::campaign::plan::{self, Item, JobSpec, Plan};
+use biodyn::campaign::plan::{self, AnalysisSpec, Item, Plan};
 use biodyn::campaign::summary::{Outcome, Summary};
 use clap::{Args, Parser, Subcommand};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
@@ -108,12 +108,12 @@ struct ListedItem {
     report: String,
 }
 
-/// Loads the plan and checks every job option against the job's command
+/// Loads the plan and checks every analysis option against its command
 /// line, so a bad option is refused with its line before any work.
 fn load_plan(path: &Path) -> anyhow::Result<Plan> {
     let plan = Plan::load(path)?;
-    for spec in &plan.jobs {
-        let base = ["coordinator", spec.job.name(), "--dataset", "."];
+    for spec in &plan.analyses {
+        let base = ["coordinator", spec.analysis.name(), "--dataset", "."];
         for o in &spec.options {
             let mut argv: Vec<String> = base.iter().map(|s| s.to_string()).collect();
             argv.extend(option_args(o));
@@ -125,12 +125,12 @@ fn load_plan(path: &Path) -> anyhow::Result<Plan> {
                     .unwrap_or("")
                     .trim_start_matches("error: ");
                 bail!(
-                    "{}:{}: option `{}` of job `{}`: {first} (expected an option of `coordinator {} --help`)",
+                    "{}:{}: option `{}` of analysis `{}`: {first} (expected an option of `coordinator {} --help`)",
                     plan.file.display(),
                     o.line,
                     o.key,
-                    spec.job.name(),
-                    spec.job.name()
+                    spec.analysis.name(),
+                    spec.analysis.name()
                 );
             }
         }
@@ -138,7 +138,7 @@ fn load_plan(path: &Path) -> anyhow::Result<Plan> {
     Ok(plan)
 }
 
-fn option_args(o: &plan::JobOption) -> Vec<String> {
+fn option_args(o: &plan::AnalysisOption) -> Vec<String> {
     let flag = format!("--{}", o.key);
     if o.flag {
         return vec![flag];
@@ -150,9 +150,9 @@ fn option_args(o: &plan::JobOption) -> Vec<String> {
 }
 
 /// The command line of an item (without `--out`, `--workers`).
-fn item_args(plan: &Plan, item: &Item, spec: &JobSpec) -> Vec<String> {
+fn item_args(plan: &Plan, item: &Item, spec: &AnalysisSpec) -> Vec<String> {
     let mut a = vec![
-        item.job.name().to_string(),
+        item.analysis.name().to_string(),
         "--dataset".to_string(),
         plan.datasets[item.dataset].dir.display().to_string(),
     ];
@@ -424,7 +424,7 @@ fn run_child(
         .lock()
         .unwrap_or_else(|p| p.into_inner())
         .take()
-        .unwrap_or_else(|| format!("the job exited with {status}"));
+        .unwrap_or_else(|| format!("the analysis exited with {status}"));
     Ok(Ran::Failed(err))
 }
 
@@ -464,8 +464,8 @@ fn run_items(args: &RunArgs) -> anyhow::Result<ExitCode> {
     }
     let identity = |item: &Item| -> anyhow::Result<String> {
         let spec = plan
-            .spec(item.job)
-            .context("an item's job is not in the plan")?;
+            .spec(item.analysis)
+            .context("an item's analysis is not in the plan")?;
         Ok(item.identity(spec, &dataset_hashes[item.dataset]))
     };
     let listed = ItemList {
@@ -525,8 +525,8 @@ fn run_items(args: &RunArgs) -> anyhow::Result<ExitCode> {
             break;
         }
         let spec = plan
-            .spec(item.job)
-            .context("an item's job is not in the plan")?;
+            .spec(item.analysis)
+            .context("an item's analysis is not in the plan")?;
         let started = now_unix();
         let clock = Instant::now();
         journal.append(Entry {

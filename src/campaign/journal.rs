@@ -21,7 +21,7 @@ pub enum Status {
     Started,
     /// The report was written.
     Done,
-    /// The job failed; the error is recorded.
+    /// The analysis failed; the error is recorded.
     Failed,
 }
 
@@ -30,7 +30,7 @@ pub enum Status {
 pub struct Entry {
     /// The item's key.
     pub item: String,
-    /// The item's identity (job, options, dataset content).
+    /// The item's identity (analysis, options, dataset content).
     pub identity: String,
     /// The event.
     pub status: Status,

@@ -1,8 +1,8 @@
-//! Campaigns: many (dataset, job) items run unattended, resumable.
+//! Campaigns: many (dataset, analysis) items run unattended, resumable.
 //!
 //! A campaign is a [`plan`] (TOML) listing datasets, models, effect sets and
-//! jobs with their options; it expands to [`plan::Item`]s, each of which
-//! writes its own report. Each item has an identity — a hash of its job,
+//! analyses with their options; it expands to [`plan::Item`]s, each of which
+//! writes its own report. Each item has an identity — a hash of its analysis,
 //! options and dataset content ([`hash`]) — and the [`journal`] records
 //! which identities finished, so a rerun skips those and redoes the rest.
 //! The [`summary`] gathers the items' reports into one table.
@@ -17,5 +17,5 @@ pub mod plan;
 pub mod summary;
 
 pub use journal::{Entry, Journal, Status};
-pub use plan::{DatasetRef, Item, Job, Plan, PlanError};
+pub use plan::{Analysis, DatasetRef, Item, Plan, PlanError};
 pub use summary::Summary;

@@ -10,13 +10,13 @@
 //! # worker processes per item (the command line's --workers wins)
 //! workers = 2
 //!
-//! # a table per job; its keys are the job's command-line options
-//! [jobs.fit]
+//! # a table per analysis; its keys are its command-line options
+//! [analysis.fit]
 //! levels = 3
 //! free = ["k1", "c1"]
-//! [jobs.diagnose]
+//! [analysis.diagnose]
 //! null-splits = 200
-//! [jobs.armax]
+//! [analysis.armax]
 //! ```
 //!
 //! Items: `fit` runs per dataset × model × effect set, `diagnose` per
@@ -30,9 +30,10 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use toml::Spanned;
 
-/// A job of a campaign: a coordinator command run on one dataset.
+/// An analysis of a campaign: a coordinator command run on one dataset
+/// (not a work item of [`crate::jobs`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub enum Job {
+pub enum Analysis {
     /// Fit a model (with effects) to the dataset.
     Fit,
     /// Diagnose the gap between a model and the dataset.
@@ -41,31 +42,31 @@ pub enum Job {
     Armax,
 }
 
-impl Job {
-    /// Every job, in the order items are listed.
-    pub const ALL: [Job; 3] = [Job::Fit, Job::Diagnose, Job::Armax];
+impl Analysis {
+    /// Every analysis, in the order items are listed.
+    pub const ALL: [Analysis; 3] = [Analysis::Fit, Analysis::Diagnose, Analysis::Armax];
 
-    /// The job's name in plans (the coordinator's subcommand).
+    /// The name in plans (the coordinator's subcommand).
     pub fn name(self) -> &'static str {
         match self {
-            Job::Fit => "fit",
-            Job::Diagnose => "diagnose",
-            Job::Armax => "armax",
+            Analysis::Fit => "fit",
+            Analysis::Diagnose => "diagnose",
+            Analysis::Armax => "armax",
         }
     }
 
-    /// Whether the job takes a model of the plan.
+    /// Whether the analysis takes a model of the plan.
     pub fn uses_model(self) -> bool {
-        self != Job::Armax
+        self != Analysis::Armax
     }
 
-    /// Whether the job takes the plan's effect sets.
+    /// Whether the analysis takes the plan's effect sets.
     pub fn uses_effects(self) -> bool {
-        self == Job::Fit
+        self == Analysis::Fit
     }
 
-    fn parse(name: &str) -> Option<Job> {
-        Job::ALL.into_iter().find(|j| j.name() == name)
+    fn parse(name: &str) -> Option<Analysis> {
+        Analysis::ALL.into_iter().find(|j| j.name() == name)
     }
 }
 
@@ -95,9 +96,9 @@ pub struct DatasetRef {
     pub dir: PathBuf,
 }
 
-/// One option of a job, as written in the plan.
+/// One option of an analysis, as written in the plan.
 #[derive(Clone, Debug, PartialEq)]
-pub struct JobOption {
+pub struct AnalysisOption {
     /// The option's name (the command-line flag without `--`).
     pub key: String,
     /// Its values: one for a scalar, each element of an array, none for `true`.
@@ -108,13 +109,13 @@ pub struct JobOption {
     pub line: usize,
 }
 
-/// A job of the plan with its options (sorted by name).
+/// An analysis of the plan with its options (sorted by name).
 #[derive(Clone, Debug, PartialEq)]
-pub struct JobSpec {
-    /// The job.
-    pub job: Job,
+pub struct AnalysisSpec {
+    /// The analysis.
+    pub analysis: Analysis,
     /// Its options.
-    pub options: Vec<JobOption>,
+    pub options: Vec<AnalysisOption>,
     /// The line of its table.
     pub line: usize,
 }
@@ -132,21 +133,21 @@ pub struct Plan {
     pub effect_sets: Vec<Vec<String>>,
     /// Worker processes per item, if the plan says.
     pub workers: Option<usize>,
-    /// Jobs in [`Job::ALL`] order.
-    pub jobs: Vec<JobSpec>,
+    /// Analyses in [`Analysis::ALL`] order.
+    pub analyses: Vec<AnalysisSpec>,
 }
 
-/// One unit of work: a job on a dataset (with a model and effect set when
-/// the job takes them).
+/// One unit of work: an analysis on a dataset (with a model and effect set when
+/// the analysis takes them).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Item {
     /// Unique key, e.g. `bump40/fit/bump-2dof+seat-nonlinearity`.
     pub key: String,
-    /// The job.
-    pub job: Job,
+    /// The analysis.
+    pub analysis: Analysis,
     /// Index into [`Plan::datasets`].
     pub dataset: usize,
-    /// The model, for jobs that take one.
+    /// The model, for analyses that take one.
     pub model: Option<String>,
     /// The effects added to the model (`fit`).
     pub effects: Vec<String>,
@@ -158,12 +159,12 @@ impl Item {
         format!("{}.json", self.key.replace('/', "."))
     }
 
-    /// The item's identity: a hash of what decides its report — the job,
+    /// The item's identity: a hash of what decides its report — the analysis,
     /// its options, model and effects, and the dataset's content hash.
-    pub fn identity(&self, spec: &JobSpec, dataset_hash: &str) -> String {
+    pub fn identity(&self, spec: &AnalysisSpec, dataset_hash: &str) -> String {
         let mut s = format!(
-            "biodyn-campaign-item/1\njob={}\ndataset={dataset_hash}\nmodel={}\neffects={}\n",
-            self.job.name(),
+            "biodyn-campaign-item/1\nanalysis={}\ndataset={dataset_hash}\nmodel={}\neffects={}\n",
+            self.analysis.name(),
             self.model.as_deref().unwrap_or(""),
             self.effects.join(",")
         );
@@ -184,10 +185,10 @@ struct RawPlan {
     effects: Option<Vec<Spanned<Vec<Spanned<String>>>>>,
     #[serde(default)]
     workers: Option<Spanned<i64>>,
-    jobs: Spanned<BTreeMap<String, Spanned<RawOptions>>>,
+    analysis: Spanned<BTreeMap<String, Spanned<RawOptions>>>,
 }
 
-/// A job's table: option name → value, with spans.
+/// An analysis table: option name → value, with spans.
 type RawOptions = BTreeMap<String, Spanned<toml::Value>>;
 
 struct Lines<'a> {
@@ -233,18 +234,18 @@ impl Plan {
             file: file.to_path_buf(),
             line: at.line(e.span().map_or(0, |s| s.start)),
             message: format!(
-                "{} (expected a campaign plan: datasets, models, effects, workers, [jobs.<name>])",
+                "{} (expected a campaign plan: datasets, models, effects, workers, [analysis.<name>])",
                 e.message().trim_end()
             ),
         })?;
         let base = file.parent().unwrap_or(Path::new("."));
         let datasets = resolve_datasets(&at, base, &raw.datasets)?;
 
-        let mut jobs = Vec::new();
-        for (name, table) in raw.jobs.get_ref() {
+        let mut analyses = Vec::new();
+        for (name, table) in raw.analysis.get_ref() {
             let line_at = table.span().start;
-            let Some(job) = Job::parse(name) else {
-                let known: Vec<&str> = Job::ALL.iter().map(|j| j.name()).collect();
+            let Some(analysis) = Analysis::parse(name) else {
+                let known: Vec<&str> = Analysis::ALL.iter().map(|j| j.name()).collect();
                 let hint = if name == "assess" {
                     " (`assess` is not available in this build)"
                 } else {
@@ -253,7 +254,7 @@ impl Plan {
                 return at.err(
                     line_at,
                     format!(
-                        "unknown job `{name}`{hint}: expected one of {}",
+                        "unknown analysis `{name}`{hint}: expected one of {}",
                         known.join(", ")
                     ),
                 );
@@ -265,7 +266,7 @@ impl Plan {
                     return at.err(
                         value.span().start,
                         format!(
-                            "option `{key}` of job `{name}` is set by the campaign per item; \
+                            "option `{key}` of analysis `{name}` is set by the campaign per item; \
                              use the plan's datasets, models, effects and workers"
                         ),
                     );
@@ -274,32 +275,32 @@ impl Plan {
                     file: file.to_path_buf(),
                     line,
                     message: format!(
-                        "option `{key}` of job `{name}`: expected a string, number, boolean or an array of them"
+                        "option `{key}` of analysis `{name}`: expected a string, number, boolean or an array of them"
                     ),
                 })?;
                 let Some((values, flag)) = parsed else {
                     continue;
                 };
-                options.push(JobOption {
+                options.push(AnalysisOption {
                     key: key.replace('_', "-"),
                     values,
                     flag,
                     line,
                 });
             }
-            jobs.push(JobSpec {
-                job,
+            analyses.push(AnalysisSpec {
+                analysis,
                 options,
                 line: at.line(line_at),
             });
         }
-        if jobs.is_empty() {
+        if analyses.is_empty() {
             return at.err(
-                raw.jobs.span().start,
-                "no jobs: expected at least one [jobs.fit], [jobs.diagnose] or [jobs.armax]",
+                raw.analysis.span().start,
+                "no analyses: expected at least one [analysis.fit], [analysis.diagnose] or [analysis.armax]",
             );
         }
-        jobs.sort_by_key(|j| j.job);
+        analyses.sort_by_key(|j| j.analysis);
 
         let models = match &raw.models {
             None => Vec::new(),
@@ -328,13 +329,13 @@ impl Plan {
             }
         };
         if models.is_empty() {
-            if let Some(j) = jobs.iter().find(|j| j.job.uses_model()) {
+            if let Some(j) = analyses.iter().find(|j| j.analysis.uses_model()) {
                 let offset = raw.models.as_ref().map_or(0, |m| m.span().start);
                 return at.err(
                     offset,
                     format!(
-                        "job `{}` needs models: expected `models = [\"bump-2dof\", ...]`",
-                        j.job.name()
+                        "analysis `{}` needs models: expected `models = [\"bump-2dof\", ...]`",
+                        j.analysis.name()
                     ),
                 );
             }
@@ -377,30 +378,30 @@ impl Plan {
             models,
             effect_sets,
             workers,
-            jobs,
+            analyses,
         })
     }
 
-    /// The items, in a fixed order: per dataset, per job, per model, per
+    /// The items, in a fixed order: per dataset, per analysis, per model, per
     /// effect set.
     pub fn items(&self) -> Vec<Item> {
         let mut items = Vec::new();
         for (d, ds) in self.datasets.iter().enumerate() {
-            for spec in &self.jobs {
-                let job = spec.job;
-                let models: Vec<Option<&String>> = if job.uses_model() {
+            for spec in &self.analyses {
+                let analysis = spec.analysis;
+                let models: Vec<Option<&String>> = if analysis.uses_model() {
                     self.models.iter().map(Some).collect()
                 } else {
                     vec![None]
                 };
-                let sets: &[Vec<String>] = if job.uses_effects() {
+                let sets: &[Vec<String>] = if analysis.uses_effects() {
                     &self.effect_sets
                 } else {
                     &[Vec::new()]
                 };
                 for model in models {
                     for effects in sets {
-                        let mut key = format!("{}/{}", ds.name, job.name());
+                        let mut key = format!("{}/{}", ds.name, analysis.name());
                         if let Some(m) = model {
                             key.push('/');
                             key.push_str(m);
@@ -411,7 +412,7 @@ impl Plan {
                         }
                         items.push(Item {
                             key,
-                            job,
+                            analysis,
                             dataset: d,
                             model: model.cloned(),
                             effects: effects.clone(),
@@ -423,9 +424,9 @@ impl Plan {
         items
     }
 
-    /// The spec of `job` (present for every job of an item).
-    pub fn spec(&self, job: Job) -> Option<&JobSpec> {
-        self.jobs.iter().find(|j| j.job == job)
+    /// The spec of `analysis` (present for every analysis of an item).
+    pub fn spec(&self, analysis: Analysis) -> Option<&AnalysisSpec> {
+        self.analyses.iter().find(|j| j.analysis == analysis)
     }
 }
 
@@ -552,10 +553,10 @@ mod tests {
     }
 
     #[test]
-    fn items_expand_datasets_models_and_effect_sets_per_job() {
+    fn items_expand_datasets_models_and_effect_sets_per_analysis() {
         let p = plan(
             "datasets = [\"pop-*\"]\nmodels = [\"bump-2dof\", \"suggs-3dof\"]\n\
-             effects = [[], [\"seat-nonlinearity\"]]\n[jobs.armax]\n[jobs.fit]\nlevels = 2\n",
+             effects = [[], [\"seat-nonlinearity\"]]\n[analysis.armax]\n[analysis.fit]\nlevels = 2\n",
         )
         .unwrap();
         let keys: Vec<String> = p.items().into_iter().map(|i| i.key).collect();
@@ -578,7 +579,7 @@ mod tests {
 
     #[test]
     fn shards_partition_the_items() {
-        let p = plan("datasets = [\"pop-*\"]\nmodels = [\"bump-2dof\", \"suggs-3dof\"]\n[jobs.fit]\n[jobs.armax]\n")
+        let p = plan("datasets = [\"pop-*\"]\nmodels = [\"bump-2dof\", \"suggs-3dof\"]\n[analysis.fit]\n[analysis.armax]\n")
             .unwrap();
         let items = p.items();
         let mut seen: Vec<String> = (1..=4)
@@ -593,11 +594,13 @@ mod tests {
 
     #[test]
     fn identity_changes_with_options_and_dataset_only() {
-        let a = plan("datasets = [\"pop-a\"]\nmodels = [\"bump-2dof\"]\n[jobs.fit]\nlevels = 2\n")
-            .unwrap();
-        let b = plan("datasets = [\"pop-a\"]\nmodels = [\"bump-2dof\"]\n[jobs.fit]\nlevels = 3\n")
-            .unwrap();
-        let id = |p: &Plan, h: &str| p.items()[0].identity(p.spec(Job::Fit).unwrap(), h);
+        let a =
+            plan("datasets = [\"pop-a\"]\nmodels = [\"bump-2dof\"]\n[analysis.fit]\nlevels = 2\n")
+                .unwrap();
+        let b =
+            plan("datasets = [\"pop-a\"]\nmodels = [\"bump-2dof\"]\n[analysis.fit]\nlevels = 3\n")
+                .unwrap();
+        let id = |p: &Plan, h: &str| p.items()[0].identity(p.spec(Analysis::Fit).unwrap(), h);
         assert_eq!(id(&a, "h1"), id(&a, "h1"));
         assert_ne!(id(&a, "h1"), id(&b, "h1"));
         assert_ne!(id(&a, "h1"), id(&a, "h2"));
@@ -605,7 +608,8 @@ mod tests {
 
     #[test]
     fn plan_errors_name_the_line() {
-        let e = plan("datasets = [\"pop-a\"]\n\nmodels = [\"nope\"]\n[jobs.fit]\n").unwrap_err();
+        let e =
+            plan("datasets = [\"pop-a\"]\n\nmodels = [\"nope\"]\n[analysis.fit]\n").unwrap_err();
         assert_eq!(e.line, 3);
         assert!(
             e.to_string()
@@ -613,12 +617,12 @@ mod tests {
             "{e}"
         );
         let e = plan(
-            "datasets = [\"pop-a\"]\nmodels = [\"bump-2dof\"]\n[jobs.fit]\nlevels = {a = 1}\n",
+            "datasets = [\"pop-a\"]\nmodels = [\"bump-2dof\"]\n[analysis.fit]\nlevels = {a = 1}\n",
         )
         .unwrap_err();
         assert_eq!(e.line, 4);
-        let e =
-            plan("datasets = [\"pop-a\"]\nmodels = [\"bump-2dof\"]\n[jobs.assess]\n").unwrap_err();
+        let e = plan("datasets = [\"pop-a\"]\nmodels = [\"bump-2dof\"]\n[analysis.assess]\n")
+            .unwrap_err();
         assert!(e.message.contains("`assess` is not available"), "{e}");
     }
 }

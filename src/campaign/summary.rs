@@ -8,7 +8,7 @@
 //! Only the items' reports go in (no times, hosts or paths), so a campaign
 //! run on one host and one merged from Slurm shards give the same bytes.
 
-use super::plan::{Item, Job, Plan};
+use super::plan::{Analysis, Item, Plan};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -181,7 +181,7 @@ impl Summary {
                 status,
                 report,
             });
-            let (Outcome::Done(_, text), Job::Fit) = (outcome, item.job) else {
+            let (Outcome::Done(_, text), Analysis::Fit) = (outcome, item.analysis) else {
                 continue;
             };
             let r: FitReportView = serde_json::from_str(text).map_err(|source| SummaryError {

@@ -69,7 +69,8 @@ pub fn tiny_dataset(dir: &Path, name: &str, seed: u64) -> PathBuf {
 }
 
 /// Fast fit options for the plans of the tests.
-pub const FAST_FIT: &str = "[jobs.fit]\nlevels = 2\npoints = 5\nsurvivors = 2\npolish-iters = 0\n";
+pub const FAST_FIT: &str =
+    "[analysis.fit]\nlevels = 2\npoints = 5\nsurvivors = 2\npolish-iters = 0\n";
 
 /// Writes `text` as `dir/plan.toml`.
 pub fn write_plan(dir: &Path, text: &str) -> PathBuf {
