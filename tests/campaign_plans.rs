@@ -2,6 +2,7 @@
 //! the line and what was expected.
 
 mod campaign_support;
+mod ipc_support;
 
 use campaign_support::*;
 
@@ -30,7 +31,7 @@ fn bad_plans_are_refused_with_file_line_and_expectation() {
         (
             format!("{head}[analysis.fit]\n[analysis.fitt]\n"),
             "plan.toml:4:",
-            "unknown analysis `fitt`: expected one of fit, diagnose, armax",
+            "unknown analysis `fitt`: expected one of fit, diagnose, armax, assess",
         ),
         (
             "datasets = [\"pop-a\"]\nmodels = [\"bump-2dof\",\n  \"bump-9dof\"]\n[analysis.fit]\n"

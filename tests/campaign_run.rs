@@ -3,6 +3,7 @@
 //! the summary.
 
 mod campaign_support;
+mod ipc_support;
 
 use campaign_support::*;
 use std::path::Path;
@@ -66,10 +67,7 @@ fn campaign_resumes_after_sigkill_without_recomputing_finished_items() {
     );
     assert_eq!(to_run(&out), 4 - finished.len());
     let after = mtimes(&dir);
-    for (name, t) in &before {
-        let again = after.iter().find(|(n, _)| n == name).unwrap();
-        assert_eq!(&again.1, t, "{name} was recomputed");
-    }
+    assert_not_rewritten(&before, &after);
     assert_eq!(results(&dir), results(&reference));
     // Every item is done once: the finished ones were not run again.
     let mut done = journal_done(&dir);

@@ -7,6 +7,7 @@
 //! `BIODYN_SLURM=1` requires it (as `.ci/run` does).
 
 mod campaign_support;
+mod ipc_support;
 
 use campaign_support::*;
 use std::path::Path;
@@ -132,10 +133,7 @@ fn slurm_array_with_a_cancelled_task_resubmitted_merges_byte_identical() {
     assert_eq!(done_in(&dir, shard2), 2);
     assert_eq!(done_in(&dir, "journal.shard-1-of-2.log"), 2);
     let after = mtimes(&dir);
-    for (name, t) in &before {
-        let again = after.iter().find(|(n, _)| n == name).unwrap();
-        assert_eq!(&again.1, t, "{name} was recomputed");
-    }
+    assert_not_rewritten(&before, &after);
     assert!(dir.join("summary.json").exists(), "the merge did not run");
     assert_eq!(results(&dir), results(&local));
 }

@@ -112,25 +112,36 @@ struct ListedItem {
 /// line, so a bad option is refused with its line before any work.
 fn load_plan(path: &Path) -> anyhow::Result<Plan> {
     let plan = Plan::load(path)?;
+    let refusal = |argv: &[String]| {
+        crate::Cli::try_parse_from(argv).err().map(|e| {
+            let text = e.to_string();
+            let first = text.lines().next().unwrap_or("");
+            first.trim_start_matches("error: ").to_string()
+        })
+    };
     for spec in &plan.analyses {
-        let base = ["coordinator", spec.analysis.name(), "--dataset", "."];
+        let name = spec.analysis.name();
+        let base: Vec<String> = ["coordinator", name, "--dataset", "."]
+            .map(String::from)
+            .to_vec();
+        if let Some(why) = refusal(&base) {
+            bail!(
+                "{}:{}: analysis `{name}` is not available in this coordinator \
+                 (`coordinator {name}`: {why}); expected an analysis it has",
+                plan.file.display(),
+                spec.line
+            );
+        }
         for o in &spec.options {
-            let mut argv: Vec<String> = base.iter().map(|s| s.to_string()).collect();
+            let mut argv = base.clone();
             argv.extend(option_args(o));
-            if let Err(e) = crate::Cli::try_parse_from(&argv) {
-                let text = e.to_string();
-                let first = text
-                    .lines()
-                    .next()
-                    .unwrap_or("")
-                    .trim_start_matches("error: ");
+            if let Some(why) = refusal(&argv) {
                 bail!(
-                    "{}:{}: option `{}` of analysis `{}`: {first} (expected an option of `coordinator {} --help`)",
+                    "{}:{}: option `{}` of analysis `{name}`: {why} \
+                     (expected an option of `coordinator {name} --help`)",
                     plan.file.display(),
                     o.line,
-                    o.key,
-                    spec.analysis.name(),
-                    spec.analysis.name()
+                    o.key
                 );
             }
         }

@@ -19,6 +19,9 @@
 //! [analysis.armax]
 //! ```
 //!
+//! `assess` (seed 002's assessment) runs per dataset × model, where the
+//! coordinator has that command.
+//!
 //! Items: `fit` runs per dataset × model × effect set, `diagnose` per
 //! dataset × model (its candidates are effects already), `armax` per
 //! dataset. Every mistake is reported with the plan's file and line.
@@ -40,11 +43,19 @@ pub enum Analysis {
     Diagnose,
     /// Estimate and search ARMAX models of the dataset.
     Armax,
+    /// Seed 002's assessment of a model on ride recordings (`coordinator
+    /// assess`, where the coordinator has it).
+    Assess,
 }
 
 impl Analysis {
     /// Every analysis, in the order items are listed.
-    pub const ALL: [Analysis; 3] = [Analysis::Fit, Analysis::Diagnose, Analysis::Armax];
+    pub const ALL: [Analysis; 4] = [
+        Analysis::Fit,
+        Analysis::Diagnose,
+        Analysis::Armax,
+        Analysis::Assess,
+    ];
 
     /// The name in plans (the coordinator's subcommand).
     pub fn name(self) -> &'static str {
@@ -52,6 +63,7 @@ impl Analysis {
             Analysis::Fit => "fit",
             Analysis::Diagnose => "diagnose",
             Analysis::Armax => "armax",
+            Analysis::Assess => "assess",
         }
     }
 
@@ -246,15 +258,10 @@ impl Plan {
             let line_at = table.span().start;
             let Some(analysis) = Analysis::parse(name) else {
                 let known: Vec<&str> = Analysis::ALL.iter().map(|j| j.name()).collect();
-                let hint = if name == "assess" {
-                    " (`assess` is not available in this build)"
-                } else {
-                    ""
-                };
                 return at.err(
                     line_at,
                     format!(
-                        "unknown analysis `{name}`{hint}: expected one of {}",
+                        "unknown analysis `{name}`: expected one of {}",
                         known.join(", ")
                     ),
                 );
@@ -621,8 +628,13 @@ mod tests {
         )
         .unwrap_err();
         assert_eq!(e.line, 4);
-        let e = plan("datasets = [\"pop-a\"]\nmodels = [\"bump-2dof\"]\n[analysis.assess]\n")
+        let e = plan("datasets = [\"pop-a\"]\nmodels = [\"bump-2dof\"]\n[analysis.fitt]\n")
             .unwrap_err();
-        assert!(e.message.contains("`assess` is not available"), "{e}");
+        assert_eq!(e.line, 3);
+        assert!(
+            e.message
+                .contains("expected one of fit, diagnose, armax, assess"),
+            "{e}"
+        );
     }
 }

@@ -1,49 +1,11 @@
-//! Shared helpers of the campaign tests: the binaries, tiny generated
-//! datasets, plans, and running `coordinator campaign`.
+//! Shared helpers of the campaign tests: tiny generated datasets, plans,
+//! running `coordinator campaign` (with `ipc_support`'s binaries).
 
 #![allow(dead_code)] // each test binary uses a different subset
 
+use crate::ipc_support::build_binaries;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
-use std::sync::Once;
-
-/// `target/<profile>` (where this test executable's binaries are).
-pub fn bin_dir() -> PathBuf {
-    let exe = std::env::current_exe().expect("test executable path");
-    exe.parent()
-        .and_then(Path::parent)
-        .expect("test executable lives in target/<profile>/deps")
-        .to_path_buf()
-}
-
-/// Builds the coordinator, publisher, worker and datasets binaries once
-/// per test binary (integration tests of the root package do not).
-pub fn build_binaries() -> PathBuf {
-    static BUILD: Once = Once::new();
-    let dir = bin_dir();
-    BUILD.call_once(|| {
-        let target_dir = dir.parent().expect("target dir");
-        let status = Command::new(env!("CARGO"))
-            .args(["build", "--release"])
-            .args([
-                "-p",
-                "worker",
-                "-p",
-                "publisher",
-                "-p",
-                "coordinator",
-                "-p",
-                "datasets",
-            ])
-            .arg("--target-dir")
-            .arg(target_dir)
-            .current_dir(env!("CARGO_MANIFEST_DIR"))
-            .status()
-            .expect("run cargo build");
-        assert!(status.success(), "building the binaries failed");
-    });
-    dir
-}
 
 /// Generates a 2-subject speed-bump dataset (8 trials each) at `dir/name`.
 pub fn tiny_dataset(dir: &Path, name: &str, seed: u64) -> PathBuf {
@@ -131,6 +93,17 @@ pub fn mtimes(dir: &Path) -> Vec<(String, std::time::SystemTime)> {
         .collect();
     out.sort();
     out
+}
+
+/// Asserts that every report of `before` has the same modification time in `after`.
+pub fn assert_not_rewritten(
+    before: &[(String, std::time::SystemTime)],
+    after: &[(String, std::time::SystemTime)],
+) {
+    for (name, t) in before {
+        let again = after.iter().find(|(n, _)| n == name).unwrap();
+        assert_eq!(&again.1, t, "{name} was recomputed");
+    }
 }
 
 /// Items with a `done` line in the campaign's journals (in order).

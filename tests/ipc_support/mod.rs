@@ -42,6 +42,8 @@ pub fn build_binaries() -> PathBuf {
                 "publisher",
                 "-p",
                 "coordinator",
+                "-p",
+                "datasets",
             ])
             .arg("--target-dir")
             .arg(target_dir)
