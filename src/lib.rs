@@ -16,6 +16,7 @@
 //! - [`diagnose`]: the sim-to-real gap diagnosis (which unmodelled effect).
 //! - [`plots`]: SVG plots of the diagnosis and of the fit.
 //! - [`armax`]: ARMAX estimation (prediction-error method), order search, Bode data.
+//! - [`campaign`]: plans of many (dataset, job) items, their journal and summary.
 //! - [`work`]: the work envelope — typed items, batch backends, one typed dispatch.
 //! - [`jobs`]: every kind of work item, for the worker's side of the envelope.
 //! - `ipc` (cargo feature `ipc`, on by default): the process transport
@@ -24,6 +25,7 @@
 
 pub mod armax;
 pub mod comfort;
+pub mod campaign;
 pub mod dataset;
 pub mod diagnose;
 pub mod dsp;

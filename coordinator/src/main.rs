@@ -2,10 +2,12 @@
 //!
 //! Exit codes: 0 success, 1 failure (the error chain is printed), 2 usage
 //! error (clap's and our own checks of the command line), 3 a worker role
-//! refused by its pool.
+//! refused by its pool, 4 a campaign whose items all ran but some failed,
+//! 130 an interrupted campaign.
 
 mod armax;
 mod comfort;
+mod campaign;
 mod diagnose;
 mod fit;
 mod inspect;
@@ -41,6 +43,8 @@ enum Command {
     Armax(armax::ArmaxArgs),
     /// ISO 2631-1 / BS 6841 comfort: weighted r.m.s., VDV, MTVV, crest factor per channel.
     Comfort(comfort::ComfortArgs),
+    /// Run many (dataset, job) items from a plan, resumably; or submit them to Slurm.
+    Campaign(campaign::CampaignArgs),
     /// The publisher role of this coordinator's own worker pool.
     #[command(hide = true, name = roles::PUBLISHER)]
     Publisher(roles::RoleArgs),
@@ -57,6 +61,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Diagnose(args)) => diagnose::run(&args),
         Some(Command::Armax(args)) => armax::run(&args),
         Some(Command::Comfort(args)) => comfort::run(&args),
+        Some(Command::Campaign(args)) => campaign::run(&args),
         Some(Command::Publisher(args)) => roles::publisher(&args),
         Some(Command::Worker(args)) => roles::worker(&args),
     }
