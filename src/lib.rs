@@ -10,6 +10,8 @@
 //! - [`sim`]: exact discretisation of linear models, nonlinear integration.
 //! - [`diagnose`]: the sim-to-real gap diagnosis (which unmodelled effect).
 //! - [`armax`]: ARMAX estimation (prediction-error method), order search, Bode data.
+//! - [`transmissibility`]: H1 transmissibility and coherence from records, curve files,
+//!   frequency-domain model fits (ISO 5982).
 //! - [`ipc`]: the process transport (shared-memory store, work protocol,
 //!   worker pool); the science above never depends on it.
 
@@ -23,3 +25,4 @@ pub mod metrics;
 pub mod model;
 pub mod preprocess;
 pub mod sim;
+pub mod transmissibility;

@@ -59,6 +59,15 @@ pub struct FitArgs {
     /// Nelder–Mead iterations after the grid (0: none).
     #[arg(long, default_value_t = FitOptions::default().polish_iters)]
     pub polish_iters: u64,
+    /// Fit to this transmissibility curve instead of a dataset (CSV `freq_hz,magnitude[,phase_deg]`).
+    #[arg(long, conflicts_with = "dataset")]
+    pub transmissibility: Option<PathBuf>,
+    /// With `--transmissibility`: the body site the curve is measured at.
+    #[arg(long, requires = "transmissibility", default_value = "head")]
+    pub site: String,
+    /// With `--transmissibility`: weight of the phase residuals (0 = magnitude only).
+    #[arg(long, requires = "transmissibility", default_value_t = 1.0)]
+    pub phase_weight: f64,
     /// Write the JSON report here.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -279,6 +288,9 @@ pub fn fit_with_pool(
 /// `coordinator [fit]`.
 pub fn run(args: &FitArgs) -> anyhow::Result<ExitCode> {
     check_out(&args.out, args.force)?;
+    if let Some(file) = &args.transmissibility {
+        return crate::transmissibility::run(args, file);
+    }
     let dir = args.dataset.clone().unwrap_or_else(default_dataset);
     let started = std::time::Instant::now();
     let store = load_targets(&dir, false)?;

@@ -4,6 +4,7 @@ mod armax;
 mod diagnose;
 mod fit;
 mod inspect;
+mod transmissibility;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

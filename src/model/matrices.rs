@@ -1,7 +1,7 @@
 //! Mass, damping and stiffness matrices and the state-space form of a model.
 
 use super::{Model, ModelError, Node};
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{Complex, DMatrix, DVector};
 
 /// The linear(ised) matrices of a model for one parameter vector.
 ///
@@ -93,6 +93,73 @@ impl Matrices {
         Some(StateSpace { a, b, cy })
     }
 
+    /// The derivative of every matrix with respect to parameter `index` at
+    /// `values`. Each entry is linear in any one parameter (a sum of
+    /// parameters, or of products of two different ones for mass shares), so
+    /// the difference quotient over a finite step is exact up to rounding.
+    pub fn derivative(model: &Model, values: &[f64], index: usize) -> Result<Self, ModelError> {
+        let here = Matrices::new(model, values)?;
+        let step = values[index].abs().max(1.0);
+        let mut moved = values.to_vec();
+        moved[index] += step;
+        let there = Matrices::new(model, &moved)?;
+        Ok(Matrices {
+            m: (there.m - &here.m) / step,
+            c: (there.c - &here.c) / step,
+            k: (there.k - &here.k) / step,
+            base: here.base,
+            w: (there.w - &here.w) / step,
+        })
+    }
+
+    /// Complex seat-to-site transmissibility of every site at `freq_hz`,
+    /// from M, C, K directly: `(K − ω²M + jωC) Y = −M·base` for a unit seat
+    /// acceleration gives the relative motion, and the sites read
+    /// `W (−ω² Y + base)`. The same response as
+    /// [`StateSpace::frequency_response`] from an n × n instead of a 2n × 2n
+    /// solve and no inverse of M (the frequency-domain fits evaluate it
+    /// millions of times). `None` when the dynamic stiffness is singular.
+    pub fn site_response(&self, freq_hz: f64) -> Option<DVector<Complex<f64>>> {
+        self.site_response_sensitivities(freq_hz, &[])
+            .map(|(h, _)| h)
+    }
+
+    /// [`Matrices::site_response`] and its derivatives along `directions`
+    /// (each the [`Matrices::derivative`] for one parameter):
+    /// `dY = Z⁻¹ (−dM·base − dZ·Y)` with the same factorisation of Z.
+    pub fn site_response_sensitivities(
+        &self,
+        freq_hz: f64,
+        directions: &[Matrices],
+    ) -> Option<(DVector<Complex<f64>>, Vec<DVector<Complex<f64>>>)> {
+        let w = 2.0 * std::f64::consts::PI * freq_hz;
+        let n = self.dofs();
+        let dynamic = |m: &Matrices| {
+            DMatrix::from_fn(n, n, |i, j| {
+                Complex::new(m.k[(i, j)] - w * w * m.m[(i, j)], w * m.c[(i, j)])
+            })
+        };
+        let load = |m: &Matrices| {
+            DVector::from_fn(n, |i, _| Complex::new(-(m.m.row(i) * &self.base)[0], 0.0))
+        };
+        let lu = dynamic(self).lu();
+        let y = lu.solve(&load(self))?;
+        let acc = y.map(|v| v * (-w * w)) + self.base.map(|v| Complex::new(v, 0.0));
+        let sites = |w_mat: &DMatrix<f64>, a: &DVector<Complex<f64>>| {
+            DVector::from_fn(w_mat.nrows(), |s, _| {
+                (0..n).map(|i| a[i] * w_mat[(s, i)]).sum::<Complex<f64>>()
+            })
+        };
+        let h = sites(&self.w, &acc);
+        let mut dh = Vec::with_capacity(directions.len());
+        for d in directions {
+            let dy = lu.solve(&(load(d) - dynamic(d) * &y))?;
+            let dacc = dy.map(|v| v * (-w * w));
+            dh.push(sites(&self.w, &dacc) + sites(&d.w, &acc));
+        }
+        Some((h, dh))
+    }
+
     /// Undamped natural frequencies, Hz, ascending (eigenvalues of M⁻¹K).
     pub fn natural_frequencies_hz(&self) -> Option<Vec<f64>> {
         // M is symmetric positive definite: with M = LLᵀ the problem
@@ -127,7 +194,6 @@ impl StateSpace {
     /// (magnitude, phase in degrees) per site: the seat-to-site
     /// transmissibility.
     pub fn frequency_response(&self, freq_hz: f64) -> Option<Vec<(f64, f64)>> {
-        use nalgebra::Complex;
         let n = self.a.nrows();
         let w = 2.0 * std::f64::consts::PI * freq_hz;
         let mut m: DMatrix<Complex<f64>> = self.a.map(|v| Complex::new(-v, 0.0));
