@@ -3,6 +3,9 @@
 use super::{Model, ModelError, Node};
 use nalgebra::{Complex, DMatrix, DVector};
 
+/// Complex seat-to-site transmissibility, one entry per body site.
+pub type SiteResponse = DVector<Complex<f64>>;
+
 /// The linear(ised) matrices of a model for one parameter vector.
 ///
 /// Nonlinear springs enter `k`/`c` with their small-deflection values;
@@ -119,7 +122,7 @@ impl Matrices {
     /// [`StateSpace::frequency_response`] from an n × n instead of a 2n × 2n
     /// solve and no inverse of M (the frequency-domain fits evaluate it
     /// millions of times). `None` when the dynamic stiffness is singular.
-    pub fn site_response(&self, freq_hz: f64) -> Option<DVector<Complex<f64>>> {
+    pub fn site_response(&self, freq_hz: f64) -> Option<SiteResponse> {
         self.site_response_sensitivities(freq_hz, &[])
             .map(|(h, _)| h)
     }
@@ -131,7 +134,7 @@ impl Matrices {
         &self,
         freq_hz: f64,
         directions: &[Matrices],
-    ) -> Option<(DVector<Complex<f64>>, Vec<DVector<Complex<f64>>>)> {
+    ) -> Option<(SiteResponse, Vec<SiteResponse>)> {
         let w = 2.0 * std::f64::consts::PI * freq_hz;
         let n = self.dofs();
         let dynamic = |m: &Matrices| {

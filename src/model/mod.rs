@@ -22,7 +22,7 @@ mod matrices;
 pub use element::{
     Coef, DelayedFeedback, Dof, DofKind, Link, MassCoupling, Node, Param, Site, Spring,
 };
-pub use matrices::{Matrices, StateSpace};
+pub use matrices::{Matrices, SiteResponse, StateSpace};
 
 use thiserror::Error;
 

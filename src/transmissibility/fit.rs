@@ -225,7 +225,7 @@ pub fn fit_curve(
     // The published values must give a response (a singular model fails here, named).
     response(&setup, &published)?;
     let starts = halton_starts(free.len(), opts.starts, opts.spread.ln());
-    let runs: Vec<Option<(f64, DVector<f64>, String, usize)>> = starts
+    let runs: Vec<Option<Run>> = starts
         .par_iter()
         .map(|start| {
             let p = Problem {
@@ -304,6 +304,9 @@ pub fn fit_curve(
         values,
     })
 }
+
+/// One start's outcome: cost, search point, termination, evaluations.
+type Run = (f64, DVector<f64>, String, usize);
 
 /// Nominal relative standard errors and bound flags of the fitted
 /// parameters at search point `phi` (see [`FittedParam::relative_se`]).
