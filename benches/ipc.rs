@@ -84,7 +84,8 @@ fn dispatch(c: &mut Criterion) {
 /// polish, default options) through a pool of 1 and of 2 workers.
 fn population_fit(c: &mut Criterion) {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/bump40");
-    let (store, _) = TargetStore::load(&dir, false).expect("bundled campaign");
+    let (store, _) =
+        TargetStore::load(&dir, false, biodyn::preprocess::Align::Auto).expect("bundled campaign");
     let model = ModelSpec::named("bump-2dof");
     let view = store.view();
     let m = model.build(&view, 0).expect("model");

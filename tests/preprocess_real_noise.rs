@@ -126,8 +126,9 @@ fn bias_is_removed_and_scatter_is_the_noise() {
         );
         assert!((t.bias[1] + 0.4).abs() < 0.05, "trial {i}: {}", t.bias[1]);
     }
-    let head = &p.population.channels[1];
-    let n = p.population.n_trials as f64;
+    let population = p.population.as_ref().expect("a speed bump is averaged");
+    let head = &population.channels[1];
+    let n = population.n_trials as f64;
     for (sd, se) in head.sd.iter().zip(&head.se) {
         assert_eq!(*se, sd / n.sqrt());
     }

@@ -577,7 +577,7 @@ pub fn run(args: &ArmaxArgs) -> anyhow::Result<ExitCode> {
     }
     let dir = args.dataset.clone().unwrap_or_else(default_dataset);
     let started = std::time::Instant::now();
-    let store = load_targets(&dir, true)?;
+    let store = load_targets(&dir, true, biodyn::preprocess::Align::Auto)?;
     let view = store.view();
     if view.channel(&args.output).is_none() {
         bail!(

@@ -8,6 +8,7 @@ use biodyn::fit::{
     fit_targets, Criterion, FitOptions, FitPlan, ModelSpec, Objective, TargetKind, TargetStore,
 };
 use biodyn::ipc::{Pool, PoolExecutor, PoolOptions};
+use biodyn::preprocess::Align;
 use clap::Args;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -59,6 +60,10 @@ pub struct FitArgs {
     /// Nelder–Mead iterations after the grid (0: none).
     #[arg(long, default_value_t = FitOptions::default().polish_iters)]
     pub polish_iters: u64,
+    /// Trials: `onset` (align on the event and average), `none` (each
+    /// trial's whole record) or `auto` (from the manifest and the data).
+    #[arg(long, default_value = "auto")]
+    pub align: Align,
     /// Write the JSON report here.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -148,10 +153,11 @@ pub fn write_out(path: &Path, text: &str, force: bool) -> anyhow::Result<()> {
         .with_context(|| format!("cannot write {}", path.display()))
 }
 
-/// Loads and preprocesses a dataset into fit targets.
+/// Loads and preprocesses a dataset into fit targets (`align`: onset,
+/// none, or chosen from the manifest and the data).
 /// Clipped samples are reported on stderr, naming trial and channel.
-pub fn load_targets(dir: &Path, trials: bool) -> anyhow::Result<TargetStore> {
-    let (store, warnings) = TargetStore::load(dir, trials)
+pub fn load_targets(dir: &Path, trials: bool, align: Align) -> anyhow::Result<TargetStore> {
+    let (store, warnings) = TargetStore::load(dir, trials, align)
         .with_context(|| format!("cannot use dataset {}", dir.display()))?;
     for w in warnings {
         eprintln!("warning: {w}");
@@ -281,7 +287,7 @@ pub fn run(args: &FitArgs) -> anyhow::Result<ExitCode> {
     check_out(&args.out, args.force)?;
     let dir = args.dataset.clone().unwrap_or_else(default_dataset);
     let started = std::time::Instant::now();
-    let store = load_targets(&dir, false)?;
+    let store = load_targets(&dir, false, args.align)?;
     let plan = plan(args, &store)?;
     let loaded = started.elapsed();
     let mut pool = start_pool(&store, args.workers)?;

@@ -38,6 +38,10 @@ struct Args {
     /// With --dataset: publish single trials too, not only the averages.
     #[arg(long)]
     trials: bool,
+    /// With --dataset: `onset` (align and average), `none` (whole records)
+    /// or `auto` (from the manifest and the data).
+    #[arg(long, default_value = "auto")]
+    align: biodyn::preprocess::Align,
     /// Interval between connection updates for late workers, milliseconds.
     #[arg(long, default_value_t = 10)]
     poll_ms: u64,
@@ -61,7 +65,7 @@ fn run() -> anyhow::Result<ExitCode> {
     };
     let ((index, data), stop) = match &args.dataset {
         Some(dir) => {
-            let (store, warnings) = TargetStore::load(dir, args.trials)
+            let (store, warnings) = TargetStore::load(dir, args.trials, args.align)
                 .with_context(|| format!("cannot use dataset {}", dir.display()))?;
             for w in warnings {
                 eprintln!("publisher: warning: {w}");

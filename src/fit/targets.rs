@@ -8,7 +8,7 @@ use crate::dataset::{Dataset, Subject};
 use crate::model::anthropometry::segments_for;
 use crate::preprocess::average::Average;
 use crate::preprocess::clip::{count_clipped, ClipOptions, ClipWarning};
-use crate::preprocess::{AlignedTrial, Preprocessed};
+use crate::preprocess::{Align, AlignedTrial, ModeChoice, PreprocessOptions, Preprocessed};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -62,6 +62,18 @@ pub struct TargetIndex {
     pub channels: Vec<String>,
     /// The targets.
     pub targets: Vec<TargetMeta>,
+    /// How the trials were preprocessed (transient: onset-aligned
+    /// averages; continuous: whole single trials).
+    #[serde(default = "transient")]
+    pub preprocessing: ModeChoice,
+}
+
+/// What an index without a `preprocessing` field was made with.
+fn transient() -> ModeChoice {
+    ModeChoice {
+        mode: crate::preprocess::Mode::Transient,
+        reason: "onset-aligned averages".into(),
+    }
 }
 
 /// One target's series: input, then each output mean, then each output
@@ -115,6 +127,7 @@ impl TargetStore {
                 input: input.to_string(),
                 channels,
                 targets: Vec::new(),
+                preprocessing: transient(),
             },
             data: Vec::new(),
         }
@@ -233,10 +246,11 @@ impl<'a> TargetView<'a> {
 impl TargetStore {
     /// The fit targets of a preprocessed dataset: the population average
     /// first, then each subject's average, then (with `trials`) every
-    /// single trial. Outputs are every channel but the input; averages
-    /// carry their standard errors, single trials zeros. Segment masses
-    /// come from the manifest or Winter's table; the population's are the
-    /// subjects' means.
+    /// single trial; continuous records (no averages) give every single
+    /// trial whatever `trials` says. Outputs are every channel but the
+    /// input; averages carry their standard errors, single trials zeros.
+    /// Segment masses come from the manifest or Winter's table; the
+    /// population's are the subjects' means.
     pub fn from_preprocessed(
         ds: &Dataset,
         pre: &Preprocessed,
@@ -252,6 +266,7 @@ impl TargetStore {
             &pre.channels[pre.input],
             outputs.iter().map(|&c| pre.channels[c].clone()).collect(),
         );
+        store.index.preprocessing = pre.mode.clone();
         let subject = |id: &str| ds.manifest.subjects.iter().find(|s| s.id == id);
         let peak = |t: &AlignedTrial| {
             t.channels[pre.input]
@@ -298,16 +313,18 @@ impl TargetStore {
                 len: 0,
                 offset: 0,
             };
-        store.push(from_average(
-            meta(
-                "population",
-                TargetKind::Population,
-                None,
-                pre.population.n_trials,
-                peak_of(None),
-            ),
-            &pre.population,
-        ))?;
+        if let Some(population) = &pre.population {
+            store.push(from_average(
+                meta(
+                    "population",
+                    TargetKind::Population,
+                    None,
+                    population.n_trials,
+                    peak_of(None),
+                ),
+                population,
+            ))?;
+        }
         for sa in &pre.subjects {
             let s = subject(&sa.subject);
             store.push(from_average(
@@ -321,7 +338,7 @@ impl TargetStore {
                 &sa.average,
             ))?;
         }
-        if trials {
+        if trials || pre.population.is_none() {
             for t in &pre.trials {
                 let s = subject(&t.subject);
                 store.push(TargetSeries {
@@ -344,18 +361,25 @@ impl TargetStore {
 
 impl TargetStore {
     /// Reads a dataset directory, preprocesses it with the defaults of
-    /// [`PreprocessOptions`](crate::preprocess::PreprocessOptions) and
-    /// builds its targets (see [`TargetStore::from_preprocessed`]); also
-    /// returns a warning for every trial and channel with clipped samples.
-    pub fn load(dir: &std::path::Path, trials: bool) -> Result<(Self, Vec<ClipWarning>), FitError> {
+    /// [`PreprocessOptions`] but the alignment `align` and builds its
+    /// targets (see [`TargetStore::from_preprocessed`]); also returns a
+    /// warning for every trial and channel with clipped samples.
+    pub fn load(
+        dir: &std::path::Path,
+        trials: bool,
+        align: Align,
+    ) -> Result<(Self, Vec<ClipWarning>), FitError> {
         let ds = crate::dataset::read(dir).map_err(|e| FitError::Targets(e.to_string()))?;
         let warnings = count_clipped(&ds, &ClipOptions::default())
             .iter()
             .filter_map(|c| c.warning())
             .collect();
-        let pre =
-            crate::preprocess::preprocess(&ds, &crate::preprocess::PreprocessOptions::default())
-                .map_err(|e| FitError::Targets(format!("{}: {e}", dir.display())))?;
+        let opts = PreprocessOptions {
+            align,
+            ..PreprocessOptions::default()
+        };
+        let pre = crate::preprocess::preprocess(&ds, &opts)
+            .map_err(|e| FitError::Targets(format!("{}: {e}", dir.display())))?;
         Ok((Self::from_preprocessed(&ds, &pre, trials)?, warnings))
     }
 }

@@ -47,23 +47,27 @@ pub enum PreprocessError {
     #[error("filter design: {0}")]
     FilterDesign(#[source] DspError),
     /// Filtering a trial failed (too short for the edge padding).
-    #[error("subject {subject} trial {trial}: {source}")]
+    #[error("subject {subject} trial {trial} (file {file}): {source}")]
     Filter {
         /// Subject id.
         subject: String,
         /// Trial number.
         trial: u32,
+        /// The trial's file, as the manifest names it.
+        file: String,
         /// The failure.
         #[source]
         source: DspError,
     },
     /// No sample of the input channel rose above the onset threshold.
-    #[error("subject {subject} trial {trial}: no event onset found on input channel {input:?}")]
+    #[error("subject {subject} trial {trial} (file {file}): no event onset found on input channel {input:?}")]
     NoOnset {
         /// Subject id.
         subject: String,
         /// Trial number.
         trial: u32,
+        /// The trial's file, as the manifest names it.
+        file: String,
         /// Input channel name.
         input: String,
     },
@@ -94,6 +98,23 @@ pub enum PreprocessError {
         post: usize,
         /// Trial length.
         len: usize,
+    },
+    /// A continuous record is too short for the filter's edges and one
+    /// second of data.
+    #[error("subject {subject} trial {trial} (file {file}): {len} samples, a continuous record needs at least {needed} (the filter's edge transient of {edge} samples cut at each end, then one second)")]
+    RecordTooShort {
+        /// Subject id.
+        subject: String,
+        /// Trial number.
+        trial: u32,
+        /// The trial's file, as the manifest names it.
+        file: String,
+        /// Samples in the record.
+        len: usize,
+        /// Samples needed.
+        needed: usize,
+        /// Samples cut at each end.
+        edge: usize,
     },
     /// An option is out of range.
     #[error("bad preprocessing option: {0}")]

@@ -3,16 +3,19 @@
 //! Butterworth low-pass, "statistical averages of the acceleration
 //! characteristics for all 120 measurements"): per-channel bias removal from
 //! the pre-event part, zero-phase filtering, event-onset alignment, and
-//! averages with their scatter.
+//! averages with their scatter. Continuous excitation (road rides, random
+//! vibration) keeps each trial's whole record instead ([`mode`]).
 
 pub mod align;
 pub mod average;
 pub mod bias;
 pub mod clip;
 mod error;
+pub mod mode;
 mod pipeline;
 
 pub use error::PreprocessError;
+pub use mode::{Align, Mode, ModeChoice};
 pub use pipeline::{
-    preprocess, AlignedTrial, PreprocessOptions, Preprocessed, Step, SubjectAverage,
+    edge_samples, preprocess, AlignedTrial, PreprocessOptions, Preprocessed, Step, SubjectAverage,
 };

@@ -1,24 +1,32 @@
-//! The preprocessing entry point: a [`Dataset`] in, aligned filtered trials
-//! and their averages (the fit targets) out.
+//! The preprocessing entry point: a [`Dataset`] in, filtered trials (and,
+//! for a transient excitation, their aligned averages: the fit targets) out.
 //!
-//! Per trial, in manifest order:
-//! 1. every channel is low-pass filtered zero-phase (skipped when the
-//!    manifest's `filtered` says it already was, or when no filter is set);
-//! 2. the onset is detected on the filtered input channel
+//! Per trial, in manifest order, every channel is low-pass filtered
+//! zero-phase (skipped when the manifest's `filtered` says it already was,
+//! or when no filter is set). Then the mode is chosen ([`super::mode`]).
+//!
+//! Transient excitation (one dominant event):
+//! 1. the onset is detected on the filtered input channel
 //!    ([`align::detect_onset_filtered`]);
-//! 3. each channel's bias is the mean of its *raw* samples before
+//! 2. each channel's bias is the mean of its *raw* samples before
 //!    `onset - guard` and is subtracted from the filtered channel, which
 //!    equals filtering the bias-removed record because the filter is linear
 //!    with unit DC gain and maps a constant to itself;
-//! 4. the onset is refined by cross-correlation with the average of the
+//! 3. the onset is refined by cross-correlation with the average of the
 //!    input channel ([`align::refine_by_xcorr`]; on by default, can be off);
-//! 5. all trials are cropped to `[onset - pre, onset + post]`.
+//! 4. all trials are cropped to `[onset - pre, onset + post]`;
 //!
-//! Then per-subject (its trials) and population (all trials) averages.
+//! then per-subject (its trials) and population (all trials) averages.
+//!
+//! Continuous excitation (a ride, a sine, a sweep, random vibration): each
+//! trial keeps its whole record less the filter's edge transient
+//! ([`edge_samples`]) at both ends, and each channel's bias is the mean of
+//! the kept record. Trials keep their own lengths; nothing is averaged.
 
 use super::align::{self, OnsetOptions};
 use super::average::{average, Average};
 use super::bias::pre_event_mean;
+use super::mode::{self, Align, Mode, ModeChoice};
 use super::PreprocessError;
 use crate::dataset::Dataset;
 use crate::dsp::ButterworthSpec;
@@ -50,6 +58,9 @@ pub struct PreprocessOptions {
     /// preprocess_real_noise.rs) threshold onsets scatter over ~10 samples
     /// at 500 Hz, refined ones over ~3.
     pub xcorr_max_lag_s: Option<f64>,
+    /// Onset alignment and averaging, whole records, or chosen from the
+    /// manifest and the data (the default).
+    pub align: Align,
 }
 
 impl Default for PreprocessOptions {
@@ -65,6 +76,7 @@ impl Default for PreprocessOptions {
             pre_s: None,
             post_s: None,
             xcorr_max_lag_s: Some(0.02),
+            align: Align::Auto,
         }
     }
 }
@@ -85,6 +97,13 @@ pub enum Step {
         /// Largest shift tried, samples.
         max_lag: usize,
     },
+    /// Continuous records: the filter's edge transient cut at both ends.
+    EdgesTrimmed {
+        /// Samples cut at each end.
+        edge: usize,
+    },
+    /// Per-channel means of each kept record subtracted.
+    RecordMeanRemoved,
     /// Cropped to the common window.
     Cropped {
         /// Samples before the onset.
@@ -101,11 +120,13 @@ pub struct AlignedTrial {
     pub subject: String,
     /// Trial number.
     pub trial: u32,
-    /// Onset, as a sample index of the original record.
+    /// Onset, as a sample index of the original record (continuous
+    /// records: the first kept sample).
     pub onset: usize,
     /// Bias removed per channel (all 0 when bias removal is off).
     pub bias: Vec<f64>,
-    /// Cropped channels, channel-major, manifest order; onset at index `pre`.
+    /// Cropped channels, channel-major, manifest order; onset at index `pre`
+    /// (continuous records: the kept record, its own length).
     pub channels: Vec<Vec<f64>>,
 }
 
@@ -127,18 +148,30 @@ pub struct Preprocessed {
     pub channels: Vec<String>,
     /// Index of the input channel in `channels`.
     pub input: usize,
-    /// Time of each window sample relative to the onset, seconds.
+    /// Transient or continuous, and why.
+    pub mode: ModeChoice,
+    /// Time of each window sample relative to the onset, seconds
+    /// (continuous: of the longest kept record from its first sample).
     pub time_s: Vec<f64>,
-    /// Index of the onset in the window.
+    /// Index of the onset in the window (continuous: 0).
     pub pre: usize,
-    /// Aligned trials, manifest order.
+    /// Aligned trials (continuous: whole records), manifest order.
     pub trials: Vec<AlignedTrial>,
-    /// Per-subject averages, manifest subject order (subjects without trials omitted).
+    /// Per-subject averages, manifest subject order (subjects without
+    /// trials omitted; empty for continuous records).
     pub subjects: Vec<SubjectAverage>,
-    /// Average over all trials.
-    pub population: Average,
+    /// Average over all trials (`None` for continuous records).
+    pub population: Option<Average>,
     /// What was applied, in order.
     pub steps: Vec<Step>,
+}
+
+/// Samples cut at each end of a continuous record filtered zero-phase by
+/// `spec` at `fs_hz`: `max(order, 2)` periods of the cut-off (a 2nd-order
+/// Butterworth's impulse response falls below 1 % of its peak within about
+/// one period, a 4th-order's within two).
+pub fn edge_samples(spec: &ButterworthSpec, fs_hz: f64) -> usize {
+    (spec.order.max(2) as f64 / spec.cutoff_hz * fs_hz).ceil() as usize
 }
 
 /// A filtered, bias-removed full-length trial before cropping.
@@ -189,15 +222,11 @@ pub fn preprocess(
         }
         (_, None) => None,
     };
-    steps.push(Step::OnsetThreshold(opts.onset));
-    if opts.remove_bias {
-        steps.push(Step::BiasRemoved);
-    }
 
+    let file_of = |i: usize| m.trials.get(i).map_or_else(String::new, |t| t.file.clone());
     let mut work = Vec::new();
-    let mut conditioned = Vec::with_capacity(data.trials.len());
-    for t in &data.trials {
-        let name = || (t.subject.clone(), t.trial);
+    let mut filtered = Vec::with_capacity(data.trials.len());
+    for (i, t) in data.trials.iter().enumerate() {
         if t.channels.len() != m.channels.len() {
             return Err(PreprocessError::ChannelCount {
                 subject: t.subject.clone(),
@@ -224,31 +253,77 @@ pub fn preprocess(
         let mut channels = t.channels.clone();
         if let Some(f) = &filter {
             for ch in &mut channels {
-                f.filtfilt_inplace(ch, &mut work).map_err(|source| {
-                    let (subject, trial) = name();
-                    PreprocessError::Filter {
-                        subject,
-                        trial,
+                f.filtfilt_inplace(ch, &mut work)
+                    .map_err(|source| PreprocessError::Filter {
+                        subject: t.subject.clone(),
+                        trial: t.trial,
+                        file: file_of(i),
                         source,
-                    }
-                })?;
+                    })?;
             }
         }
-        let onset =
-            align::detect_onset_filtered(&channels[input], fs, &opts.onset).ok_or_else(|| {
-                let (subject, trial) = name();
-                PreprocessError::NoOnset {
-                    subject,
-                    trial,
-                    input: m.input.clone(),
-                }
-            })?;
+        filtered.push(channels);
+    }
+
+    let mut choice = mode::choose(opts.align, &m.excitation.kind, || {
+        filtered
+            .iter()
+            .all(|ch| mode::single_dominant_event(&ch[input], fs))
+    });
+    let onsets: Vec<Option<usize>> = match choice.mode {
+        Mode::Transient => filtered
+            .iter()
+            .map(|ch| align::detect_onset_filtered(&ch[input], fs, &opts.onset))
+            .collect(),
+        Mode::Continuous => Vec::new(),
+    };
+    // Only an explicit `--align onset` refuses a trial without an event.
+    if opts.align == Align::Auto {
+        if let Some(i) = onsets.iter().position(Option::is_none) {
+            choice = ModeChoice {
+                mode: Mode::Continuous,
+                reason: format!(
+                    "{}, but subject {} trial {} (file {}) has no event onset on input channel {:?}",
+                    choice.reason,
+                    data.trials[i].subject,
+                    data.trials[i].trial,
+                    file_of(i),
+                    m.input
+                ),
+            };
+        }
+    }
+    if choice.mode == Mode::Continuous {
+        let edge = match (&filter, opts.filter) {
+            (Some(_), Some(spec)) => edge_samples(&spec, fs),
+            _ => 0,
+        };
+        return continuous(data, filtered, edge, input, choice, steps, opts.remove_bias);
+    }
+
+    steps.push(Step::OnsetThreshold(opts.onset));
+    if opts.remove_bias {
+        steps.push(Step::BiasRemoved);
+    }
+    let mut conditioned = Vec::with_capacity(data.trials.len());
+    for (i, ((t, mut channels), onset)) in data.trials.iter().zip(filtered).zip(onsets).enumerate()
+    {
+        let name = || (t.subject.clone(), t.trial, file_of(i));
+        let onset = onset.ok_or_else(|| {
+            let (subject, trial, file) = name();
+            PreprocessError::NoOnset {
+                subject,
+                trial,
+                file,
+                input: m.input.clone(),
+            }
+        })?;
         let mut bias = vec![0.0; channels.len()];
         if opts.remove_bias {
             let end = onset.saturating_sub(guard);
             for ((b, raw), ch) in bias.iter_mut().zip(&t.channels).zip(&mut channels) {
                 *b = pre_event_mean(raw, end).ok_or_else(|| {
-                    let (subject, trial) = name();
+                    let (subject, trial, _) = name();
                     PreprocessError::NoPreEventWindow {
                         subject,
                         trial,
@@ -332,11 +407,84 @@ pub fn preprocess(
         fs_hz: fs,
         channels: m.channels.clone(),
         input,
+        mode: choice,
         time_s,
         pre,
         trials,
         subjects,
-        population,
+        population: Some(population),
+        steps,
+    })
+}
+
+/// The continuous branch of [`preprocess`]: filtered records cut by `edge`
+/// samples at each end, the kept record's mean removed per channel.
+fn continuous(
+    data: &Dataset,
+    filtered: Vec<Vec<Vec<f64>>>,
+    edge: usize,
+    input: usize,
+    choice: ModeChoice,
+    mut steps: Vec<Step>,
+    remove_bias: bool,
+) -> Result<Preprocessed, PreprocessError> {
+    let m = &data.manifest;
+    steps.push(Step::EdgesTrimmed { edge });
+    if remove_bias {
+        steps.push(Step::RecordMeanRemoved);
+    }
+    // A record must keep at least one second after its edges are cut (a
+    // shorter one holds less than a period of the lowest body mode).
+    let min_kept = m.sample_rate_hz.ceil() as usize;
+    let mut trials = Vec::with_capacity(filtered.len());
+    for (i, (t, channels)) in data.trials.iter().zip(filtered).enumerate() {
+        let len = channels[input].len();
+        if len < 2 * edge + min_kept {
+            return Err(PreprocessError::RecordTooShort {
+                subject: t.subject.clone(),
+                trial: t.trial,
+                file: m.trials.get(i).map_or_else(String::new, |t| t.file.clone()),
+                len,
+                needed: 2 * edge + min_kept,
+                edge,
+            });
+        }
+        let mut bias = vec![0.0; channels.len()];
+        let kept: Vec<Vec<f64>> = channels
+            .iter()
+            .zip(&mut bias)
+            .map(|(ch, b)| {
+                let mut k = ch[edge..len - edge].to_vec();
+                if remove_bias {
+                    *b = k.iter().sum::<f64>() / k.len() as f64;
+                    k.iter_mut().for_each(|v| *v -= *b);
+                }
+                k
+            })
+            .collect();
+        trials.push(AlignedTrial {
+            subject: t.subject.clone(),
+            trial: t.trial,
+            onset: edge,
+            bias,
+            channels: kept,
+        });
+    }
+    let longest = trials
+        .iter()
+        .map(|t| t.channels[input].len())
+        .max()
+        .unwrap_or(0);
+    Ok(Preprocessed {
+        fs_hz: m.sample_rate_hz,
+        channels: m.channels.clone(),
+        input,
+        mode: choice,
+        time_s: (0..longest).map(|i| i as f64 / m.sample_rate_hz).collect(),
+        pre: 0,
+        trials,
+        subjects: Vec::new(),
+        population: None,
         steps,
     })
 }
@@ -438,7 +586,7 @@ mod tests {
             assert!((t.bias[1] + 0.3).abs() < 1e-12);
         }
         // Identical shapes after alignment: the scatter is rounding noise.
-        let head = &p.population.channels[1];
+        let head = &p.population.as_ref().unwrap().channels[1];
         assert!(
             head.sd.iter().all(|s| *s < 1e-9),
             "max sd {:?}",
@@ -496,16 +644,132 @@ mod tests {
         }
     }
 
+    /// Three rides of different lengths: a seat record of summed sines with
+    /// a bias, the head half the seat; `kind` is the manifest's excitation.
+    fn rides(kind: &str) -> Dataset {
+        let manifest: Manifest = serde_json::from_value(json!({
+            "format": "wbv-dataset/1", "name": "r", "sample_rate_hz": FS, "units": "m/s^2",
+            "input": "seat", "channels": ["seat", "head"],
+            "excitation": {"kind": kind}, "filtered": null,
+            "subjects": [{"id": "S01", "mass_kg": 55.0}],
+            "trials": (0..3).map(|i| json!({"subject": "S01", "trial": i + 1,
+                "file": format!("r{i}.csv")})).collect::<Vec<_>>(),
+        }))
+        .unwrap();
+        let trials = (0..3)
+            .map(|i| {
+                let len = 4000 + 500 * i;
+                let seat: Vec<f64> = (0..len)
+                    .map(|n| {
+                        let t = n as f64 / FS;
+                        0.3 + (2.0 * std::f64::consts::PI * (1.3 + 0.2 * i as f64) * t).sin()
+                            + 0.7 * (2.0 * std::f64::consts::PI * 4.1 * t + i as f64).sin()
+                    })
+                    .collect();
+                let head = seat.iter().map(|v| 0.5 * v - 0.1).collect();
+                Trial {
+                    subject: "S01".into(),
+                    trial: i as u32 + 1,
+                    t0_s: 0.0,
+                    channels: vec![seat, head],
+                }
+            })
+            .collect();
+        Dataset { manifest, trials }
+    }
+
+    #[test]
+    fn road_rides_keep_whole_records_without_averaging() {
+        let p = preprocess(&rides("road"), &PreprocessOptions::default()).unwrap();
+        assert_eq!(p.mode.mode, Mode::Continuous);
+        assert!(p.mode.reason.contains("road"), "{}", p.mode.reason);
+        assert!(p.population.is_none() && p.subjects.is_empty());
+        // 2 periods of 15 Hz at 1 kHz: 134 samples cut at each end.
+        let edge = edge_samples(&ButterworthSpec::default(), FS);
+        assert_eq!(edge, 134);
+        assert!(p.steps.contains(&Step::EdgesTrimmed { edge }));
+        for (i, t) in p.trials.iter().enumerate() {
+            assert_eq!(t.channels[0].len(), 4000 + 500 * i - 2 * edge);
+            assert_eq!(t.onset, edge);
+            // The kept record has zero mean on every channel.
+            for ch in &t.channels {
+                assert!(ch.iter().sum::<f64>().abs() < 1e-9 * ch.len() as f64);
+            }
+            // Bias ≈ the offset (the sines leave a small mean over a finite record).
+            assert!((t.bias[0] - 0.3).abs() < 0.05, "{}", t.bias[0]);
+        }
+        assert_eq!(p.time_s.len(), 5000 - 2 * edge);
+    }
+
+    #[test]
+    fn other_excitation_is_continuous_without_a_dominant_event_and_align_overrides() {
+        let p = preprocess(&rides("other"), &PreprocessOptions::default()).unwrap();
+        assert_eq!(p.mode.mode, Mode::Continuous);
+        // A bump campaign forced to whole records.
+        let opts = PreprocessOptions {
+            align: Align::None,
+            ..PreprocessOptions::default()
+        };
+        let p = preprocess(&dataset(Value::Null, 0.0), &opts).unwrap();
+        assert_eq!(p.mode.mode, Mode::Continuous);
+        assert_eq!(p.trials[5].channels[1].len(), 2500 + 37 * 5 - 2 * 134);
+        // A bump campaign's bumps are single dominant events.
+        let mut data = dataset(Value::Null, 0.0);
+        data.manifest.excitation.kind = "other".into();
+        let p = preprocess(&data, &PreprocessOptions::default()).unwrap();
+        assert_eq!(p.mode.mode, Mode::Transient);
+    }
+
+    #[test]
+    fn only_asked_onset_alignment_refuses_a_trial_without_an_event() {
+        let mut data = dataset(Value::Null, 0.0);
+        data.trials[4].channels[0].iter_mut().for_each(|v| *v = 0.0);
+        let p = preprocess(&data, &PreprocessOptions::default()).unwrap();
+        assert_eq!(p.mode.mode, Mode::Continuous);
+        assert!(
+            p.mode.reason.contains("trial 2 (file t4.csv)"),
+            "{}",
+            p.mode.reason
+        );
+        let opts = PreprocessOptions {
+            align: Align::Onset,
+            ..PreprocessOptions::default()
+        };
+        let e = preprocess(&rides("road"), &opts).unwrap_err();
+        assert!(
+            matches!(e, PreprocessError::NoOnset { trial: 1, ref file, .. } if file == "r0.csv"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_continuous_record_too_short_for_the_filter_names_its_file() {
+        let mut data = rides("road");
+        for ch in &mut data.trials[1].channels {
+            ch.truncate(1200);
+        }
+        let e = preprocess(&data, &PreprocessOptions::default()).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "subject S01 trial 2 (file r1.csv): 1200 samples, a continuous record needs at least \
+             1268 (the filter's edge transient of 134 samples cut at each end, then one second)"
+        );
+    }
+
     #[test]
     fn errors_name_the_trial() {
         let mut data = dataset(Value::Null, 0.0);
         data.trials[4].channels[0].iter_mut().for_each(|v| *v = 0.0);
-        let Err(e) = preprocess(&data, &PreprocessOptions::default()) else {
+        let opts = PreprocessOptions {
+            align: Align::Onset,
+            ..PreprocessOptions::default()
+        };
+        let Err(e) = preprocess(&data, &opts) else {
             panic!("a flat input must not give an onset");
         };
         assert_eq!(
             e.to_string(),
-            "subject S02 trial 2: no event onset found on input channel \"seat\""
+            "subject S02 trial 2 (file t4.csv): no event onset found on input channel \"seat\""
         );
 
         let data = dataset(Value::Null, 0.0);
