@@ -38,6 +38,7 @@ fn store() -> TargetStore {
             trials: 1,
             mass_kg: 80.0,
             segments_kg: winter_segments(80.0),
+            given_segments_kg: winter_segments(80.0),
             peak_input: 1.0,
             len: 0,
             offset: 0,

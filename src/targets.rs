@@ -92,6 +92,11 @@ pub struct TargetMeta {
     pub mass_kg: f64,
     /// Segment masses by site name, kg (means for the population).
     pub segments_kg: BTreeMap<String, f64>,
+    /// The manifest's own `segments_kg` (means over the subjects that give
+    /// each, for the population): what the model library scales with
+    /// ([`crate::model::library::by_name`]).
+    #[serde(default)]
+    pub given_segments_kg: BTreeMap<String, f64>,
     /// Largest |seat acceleration| of the trials, m/s² (mean for averages).
     pub peak_input: f64,
     /// Samples per series.
@@ -357,6 +362,18 @@ impl TargetStore {
                 *seg_mean.entry(k).or_default() += v / subjects.len() as f64;
             }
         }
+        let mut given_mean: BTreeMap<String, (f64, usize)> = BTreeMap::new();
+        for s in &subjects {
+            for (k, v) in s.segments_kg.iter().flatten() {
+                let e = given_mean.entry(k.clone()).or_default();
+                e.0 += v;
+                e.1 += 1;
+            }
+        }
+        let given_mean: BTreeMap<String, f64> = given_mean
+            .into_iter()
+            .map(|(k, (sum, n))| (k, sum / n as f64))
+            .collect();
         let meta =
             |id: &str, kind, subject: Option<&Subject>, n: usize, peak_input: f64| TargetMeta {
                 id: id.to_string(),
@@ -371,6 +388,10 @@ impl TargetStore {
                     |s| s.mass_kg,
                 ),
                 segments_kg: subject.map_or_else(|| seg_mean.clone(), segments_for),
+                given_segments_kg: subject.map_or_else(
+                    || given_mean.clone(),
+                    |s| s.segments_kg.clone().unwrap_or_default(),
+                ),
                 peak_input,
                 len: 0,
                 offset: 0,

@@ -67,6 +67,7 @@ fn grid_and_polish_recover_known_parameters() {
                     subject: Some(format!("S{i}")),
                     trials: 1,
                     mass_kg: *mass,
+                    given_segments_kg: seg.clone(),
                     segments_kg: seg,
                     peak_input: 15.0,
                     len: 0,

@@ -16,9 +16,10 @@
 //! the channel follows the sensor onto its upper part.
 
 use crate::campaign::{CampaignKind, SubjectSpec, DEFAULT_SUBJECT_REL_SD, DEFAULT_TRIAL_REL_SD};
+use biodyn::dataset::Subject;
 use biodyn::model::anthropometry::winter_segments;
 use biodyn::model::effects::{augment, Effect};
-use biodyn::model::library::{boileau_rakheja_4dof, bump_2dof, wan_schimmels_4dof};
+use biodyn::model::library::{bump_2dof, by_name};
 use biodyn::model::{Model, ModelError};
 use biodyn::sim::{nonlinear, simulate, SimError};
 use std::collections::BTreeMap;
@@ -90,16 +91,20 @@ fn base_model(kind: CampaignKind, subject: &SubjectSpec) -> Model {
             bump_2dof(s["head"], s["trunk"])
         }
         CampaignKind::Road30 | CampaignKind::Sth62 => {
-            let mut m = if kind == CampaignKind::Road30 {
-                boileau_rakheja_4dof()
+            let name = if kind == CampaignKind::Road30 {
+                "boileau-rakheja-4dof"
             } else {
-                wan_schimmels_4dof()
+                "wan-schimmels-4dof"
             };
-            // Both library models are for 55 kg (seed 002).
-            let scale = subject.mass_kg / 55.0;
-            for p in m.params.iter_mut().filter(|p| p.name.starts_with("m_")) {
-                p.value *= scale;
-            }
+            // The fit's own rule: published masses scaled to the body mass.
+            let body = Subject {
+                id: String::new(),
+                mass_kg: subject.mass_kg,
+                height_cm: None,
+                age_years: None,
+                segments_kg: None,
+            };
+            let mut m = by_name(name, Some(&body)).expect("a library model");
             if let Some(upper) = m.dof_index("upper_torso") {
                 m.add_site("trunk", upper);
             }

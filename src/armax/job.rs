@@ -173,6 +173,7 @@ mod tests {
                         trials: 1,
                         mass_kg: 66.0,
                         segments_kg: Default::default(),
+                        given_segments_kg: Default::default(),
                         peak_input: 1.0,
                         len: 0,
                         offset: 0,

@@ -37,7 +37,9 @@ impl ModelSpec {
         }
     }
 
-    /// Builds the model for target `target` (its body and segment masses).
+    /// Builds the model for target `target`: its masses scaled to the
+    /// target's body mass and the manifest's segment masses
+    /// ([`library::by_name`]).
     pub fn build(&self, view: &TargetView, target: usize) -> Result<Model, FitError> {
         let meta = view.meta(target)?;
         let subject = Subject {
@@ -45,7 +47,7 @@ impl ModelSpec {
             mass_kg: meta.mass_kg,
             height_cm: None,
             age_years: None,
-            segments_kg: Some(meta.segments_kg.clone()),
+            segments_kg: Some(meta.given_segments_kg.clone()),
         };
         let mut model = library::by_name(&self.name, Some(&subject))?;
         for &effect in &self.effects {

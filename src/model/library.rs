@@ -18,17 +18,39 @@ pub const NAMES: [&str; 7] = [
     "qassem-11dof",
 ];
 
-/// The model called `name`; `subject` scales the segment masses of the
-/// bump study's model (the published models keep their published masses).
+/// Body mass of the subject the published masses of model `name` belong
+/// to, kg: 55 kg for the three models of seed 002 (its Tables A.1–A.3 are
+/// scaled to its 55 kg subject); `None` for the bump study's model (built
+/// from Winter's table for any body mass) and for the seed-003 models,
+/// whose sources give no reference subject.
+pub fn reference_mass_kg(name: &str) -> Option<f64> {
+    match name {
+        "wan-schimmels-4dof" | "boileau-rakheja-4dof" | "qassem-11dof" => Some(55.0),
+        _ => None,
+    }
+}
+
+/// The model called `name`, with its masses for `subject` when given —
+/// the one rule the fit and the generator share:
+/// - `bump-2dof`: the subject's segment masses, Winter's table for those
+///   the manifest does not give;
+/// - models with a [`reference_mass_kg`]: every mass scaled by body mass /
+///   reference mass, then the manifest's `segments_kg` for each degree of
+///   freedom it names (by the dof's name, e.g. `head`, `upper_torso`);
+/// - the others keep their published masses.
+///
+/// Without a subject every model has its published masses.
 pub fn by_name(name: &str, subject: Option<&Subject>) -> Result<Model, ModelError> {
-    Ok(match name {
-        "bump-2dof" => match subject {
-            Some(s) => {
-                let seg = super::anthropometry::segments_for(s);
-                bump_2dof(seg["head"], seg["trunk"])
-            }
-            None => bump_2dof_for_mass(80.2),
-        },
+    let mut model = match name {
+        "bump-2dof" => {
+            return Ok(match subject {
+                Some(s) => {
+                    let seg = super::anthropometry::segments_for(s);
+                    bump_2dof(seg["head"], seg["trunk"])
+                }
+                None => bump_2dof_for_mass(80.2),
+            })
+        }
         "coermann-1dof" => coermann_1dof(),
         "wei-griffin-2dof" => wei_griffin_2dof(),
         "suggs-3dof" => suggs_3dof(),
@@ -36,7 +58,22 @@ pub fn by_name(name: &str, subject: Option<&Subject>) -> Result<Model, ModelErro
         "boileau-rakheja-4dof" => boileau_rakheja_4dof(),
         "qassem-11dof" => qassem_11dof(),
         other => return Err(ModelError::UnknownModel(other.to_string())),
-    })
+    };
+    if let (Some(s), Some(reference)) = (subject, reference_mass_kg(name)) {
+        let scale = s.mass_kg / reference;
+        let given = s.segments_kg.clone().unwrap_or_default();
+        // The library's published models hold each mass in its own parameter.
+        for d in 0..model.dofs.len() {
+            if let super::Coef::Param(p) = model.dofs[d].inertia {
+                let mass = &mut model.params[p].value;
+                *mass = given
+                    .get(&model.dofs[d].name)
+                    .copied()
+                    .unwrap_or(*mass * scale);
+            }
+        }
+    }
+    Ok(model)
 }
 
 /// A chain of masses on the seat: `masses[i]` is joined to `masses[i-1]`
@@ -296,4 +333,42 @@ pub fn qassem_11dof() -> Model {
         m.add_site(site, dofs[z - 1]);
     }
     m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn subject(mass_kg: f64, segments: &[(&str, f64)]) -> Subject {
+        Subject {
+            id: "S".into(),
+            mass_kg,
+            height_cm: None,
+            age_years: None,
+            segments_kg: (!segments.is_empty())
+                .then(|| segments.iter().map(|(k, v)| (k.to_string(), *v)).collect()),
+        }
+    }
+
+    fn mass(m: &Model, dof: &str) -> f64 {
+        m.dofs[m.dof_index(dof).unwrap()].inertia.eval(&m.values())
+    }
+
+    #[test]
+    fn published_masses_scale_to_the_subject_and_manifest_segments_win() {
+        // Seed 002 Table A.2 is for 55 kg: a 66 kg subject has 1.2 times each mass.
+        let m = by_name("boileau-rakheja-4dof", Some(&subject(66.0, &[]))).unwrap();
+        assert!((mass(&m, "pelvis") - 1.2 * 12.733).abs() < 1e-12);
+        assert!((mass(&m, "head") - 1.2 * 5.290).abs() < 1e-12);
+        let m = by_name("wan-schimmels-4dof", Some(&subject(66.0, &[("head", 4.0)]))).unwrap();
+        assert_eq!(mass(&m, "head"), 4.0);
+        assert!((mass(&m, "viscera") - 1.2 * 4.985).abs() < 1e-12);
+        let q = by_name("qassem-11dof", Some(&subject(110.0, &[]))).unwrap();
+        assert!((mass(&q, "z6") - 2.0 * 19.611).abs() < 1e-12);
+        // Without a subject, and for models without a reference subject: as published.
+        let m = by_name("boileau-rakheja-4dof", None).unwrap();
+        assert_eq!(mass(&m, "upper_torso"), 28.386);
+        let c = by_name("coermann-1dof", Some(&subject(90.0, &[]))).unwrap();
+        assert_eq!(mass(&c, "body"), 56.8);
+    }
 }

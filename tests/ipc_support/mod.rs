@@ -93,6 +93,7 @@ pub fn fit_store(samples: usize) -> TargetStore {
                 trials: 1,
                 mass_kg,
                 segments_kg: winter_segments(mass_kg),
+                given_segments_kg: winter_segments(mass_kg),
                 peak_input: 1.0,
                 len: 0,
                 offset: 0,
