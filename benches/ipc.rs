@@ -6,11 +6,12 @@
 mod ipc_support;
 
 use biodyn::fit::{
-    fit_targets, handle, FitOptions, FitPlan, LocalExecutor, ModelSpec, Objective, TargetStore,
-    TargetView,
+    fit_targets, FitOptions, FitPlan, ModelSpec, Objective, TargetStore, TargetView,
 };
 use biodyn::ipc::ports::{StorePublisher, StoreSubscriber};
-use biodyn::ipc::{Pool, PoolExecutor, RunSpec};
+use biodyn::ipc::{Pool, PoolBackend, RunSpec};
+use biodyn::jobs::handle;
+use biodyn::work::LocalBackend;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use std::hint::black_box;
 
@@ -84,7 +85,8 @@ fn dispatch(c: &mut Criterion) {
 /// polish, default options) through a pool of 1 and of 2 workers.
 fn population_fit(c: &mut Criterion) {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/bump40");
-    let (store, _) = TargetStore::load(&dir, false).expect("bundled campaign");
+    let (store, _) =
+        TargetStore::load(&dir, false, biodyn::preprocess::Align::Auto).expect("bundled campaign");
     let model = ModelSpec::named("bump-2dof");
     let view = store.view();
     let m = model.build(&view, 0).expect("model");
@@ -105,17 +107,12 @@ fn population_fit(c: &mut Criterion) {
     group.sample_size(10);
     group.bench_function(BenchmarkId::new("in_process", "rayon"), |b| {
         b.iter(|| {
-            fit_targets(
-                &plan,
-                &mut LocalExecutor { view: store.view() },
-                &mut |_| {},
-            )
-            .expect("fit")
+            fit_targets(&plan, &mut LocalBackend { view: store.view() }, &mut |_| {}).expect("fit")
         })
     });
     for workers in [1, 2] {
         let mut pool = Pool::start(ipc_support::options(workers), store.to_parts()).expect("pool");
-        let mut exec = PoolExecutor {
+        let mut exec = PoolBackend {
             pool: &mut pool,
             progress: &|_, _| {},
         };

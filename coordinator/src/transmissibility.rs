@@ -4,7 +4,8 @@
 //! close the published and the fitted parameters get. In-process: one fit is
 //! milliseconds, so no workers are started.
 
-use crate::fit::{write_out, FitArgs};
+use crate::fit::FitArgs;
+use crate::shared::write_out;
 use anyhow::{bail, Context};
 use biodyn::model::library;
 use biodyn::transmissibility::{fit_curve, Curve, CurveFit, CurveFitOptions, Quality};

@@ -1,16 +1,69 @@
-//! The fit targets: the averaged (or single-trial) recordings that the fits
-//! aim at, laid out as one flat `f64` buffer plus a JSON index so that the
-//! publisher can put them into shared memory once and workers can read them
-//! in place ([`TargetView`]).
+//! The targets: the averaged (or single-trial) recordings that the fits
+//! and the ARMAX estimation aim at, laid out as one flat `f64` buffer plus a
+//! JSON index so that the publisher can put them into shared memory once
+//! and workers can read them in place ([`TargetView`]).
 
-use super::FitError;
+use crate::dataset::DatasetError;
 use crate::dataset::{Dataset, Subject};
 use crate::model::anthropometry::segments_for;
 use crate::preprocess::average::Average;
 use crate::preprocess::clip::{count_clipped, ClipOptions, ClipWarning};
-use crate::preprocess::{AlignedTrial, Preprocessed};
+use crate::preprocess::PreprocessError;
+use crate::preprocess::{Align, AlignedTrial, ModeChoice, PreprocessOptions, Preprocessed};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+/// Errors of the targets.
+#[derive(Debug, thiserror::Error)]
+pub enum TargetError {
+    /// A series of the wrong shape.
+    #[error("target `{id}`: expected {channels} outputs and standard errors of {len} samples")]
+    Shape {
+        /// Target id.
+        id: String,
+        /// Output channels of the store.
+        channels: usize,
+        /// Samples of its input.
+        len: usize,
+    },
+    /// A published index that is not JSON of the expected layout.
+    #[error("bad target index")]
+    Index(#[source] serde_json::Error),
+    /// An index that points past the end of the buffer.
+    #[error("target `{id}` needs {need} values, the buffer has {have}")]
+    Buffer {
+        /// Target id.
+        id: String,
+        /// Values it needs.
+        need: usize,
+        /// Values the buffer has.
+        have: usize,
+    },
+    /// A target index beyond the store.
+    #[error("no target {0}")]
+    Missing(usize),
+    /// An output channel the targets do not have.
+    #[error("no output channel `{name}` (the targets have {channels:?})")]
+    Channel {
+        /// The channel asked for.
+        name: String,
+        /// The targets' channels.
+        channels: Vec<String>,
+    },
+    /// The dataset could not be read.
+    #[error(transparent)]
+    Dataset(#[from] DatasetError),
+    /// The dataset could not be preprocessed.
+    #[error("cannot preprocess {}", dir.display())]
+    Preprocess {
+        /// The dataset directory.
+        dir: PathBuf,
+        /// Why.
+        #[source]
+        source: PreprocessError,
+    },
+}
 
 /// What a target averages.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -39,6 +92,11 @@ pub struct TargetMeta {
     pub mass_kg: f64,
     /// Segment masses by site name, kg (means for the population).
     pub segments_kg: BTreeMap<String, f64>,
+    /// The manifest's own `segments_kg` (means over the subjects that give
+    /// each, for the population): what the model library scales with
+    /// ([`crate::model::library::by_name`]).
+    #[serde(default)]
+    pub given_segments_kg: BTreeMap<String, f64>,
     /// Largest |seat acceleration| of the trials, m/s² (mean for averages).
     pub peak_input: f64,
     /// Samples per series.
@@ -62,6 +120,18 @@ pub struct TargetIndex {
     pub channels: Vec<String>,
     /// The targets.
     pub targets: Vec<TargetMeta>,
+    /// How the trials were preprocessed (transient: onset-aligned
+    /// averages; continuous: whole single trials).
+    #[serde(default = "transient")]
+    pub preprocessing: ModeChoice,
+}
+
+/// What an index without a `preprocessing` field was made with.
+fn transient() -> ModeChoice {
+    ModeChoice {
+        mode: crate::preprocess::Mode::Transient,
+        reason: "onset-aligned averages".into(),
+    }
 }
 
 /// One target's series: input, then each output mean, then each output
@@ -115,6 +185,7 @@ impl TargetStore {
                 input: input.to_string(),
                 channels,
                 targets: Vec::new(),
+                preprocessing: transient(),
             },
             data: Vec::new(),
         }
@@ -122,17 +193,18 @@ impl TargetStore {
 
     /// Appends a target; every series must have the input's length and one
     /// output and one standard error per channel.
-    pub fn push(&mut self, mut t: TargetSeries) -> Result<(), FitError> {
+    pub fn push(&mut self, mut t: TargetSeries) -> Result<(), TargetError> {
         let len = t.input.len();
         let nc = self.index.channels.len();
         if t.outputs.len() != nc
             || t.se.len() != nc
             || t.outputs.iter().chain(&t.se).any(|s| s.len() != len)
         {
-            return Err(FitError::Targets(format!(
-                "target `{}`: expected {nc} outputs and standard errors of {len} samples",
-                t.meta.id
-            )));
+            return Err(TargetError::Shape {
+                id: t.meta.id,
+                channels: nc,
+                len,
+            });
         }
         t.meta.len = len;
         t.meta.offset = self.data.len();
@@ -174,53 +246,52 @@ pub struct TargetView<'a> {
 
 impl<'a> TargetView<'a> {
     /// Reads the JSON index and checks it against the buffer.
-    pub fn from_parts(index: &[u8], data: &'a [f64]) -> Result<Self, FitError> {
-        let index: TargetIndex = serde_json::from_slice(index)
-            .map_err(|e| FitError::Targets(format!("bad target index: {e}")))?;
+    pub fn from_parts(index: &[u8], data: &'a [f64]) -> Result<Self, TargetError> {
+        let index: TargetIndex = serde_json::from_slice(index).map_err(TargetError::Index)?;
         let nc = index.channels.len();
         for t in &index.targets {
             let need = t.offset + t.len * (1 + 2 * nc);
             if need > data.len() {
-                return Err(FitError::Targets(format!(
-                    "target `{}` needs {need} values, the buffer has {}",
-                    t.id,
-                    data.len()
-                )));
+                return Err(TargetError::Buffer {
+                    id: t.id.clone(),
+                    need,
+                    have: data.len(),
+                });
             }
         }
         Ok(TargetView { index, data })
     }
 
-    fn series(&self, target: usize, k: usize) -> Result<&'a [f64], FitError> {
+    fn series(&self, target: usize, k: usize) -> Result<&'a [f64], TargetError> {
         let t = self
             .index
             .targets
             .get(target)
-            .ok_or_else(|| FitError::Targets(format!("no target {target}")))?;
+            .ok_or(TargetError::Missing(target))?;
         let start = t.offset + k * t.len;
         Ok(&self.data[start..start + t.len])
     }
 
     /// The metadata of target `target`.
-    pub fn meta(&self, target: usize) -> Result<&TargetMeta, FitError> {
+    pub fn meta(&self, target: usize) -> Result<&TargetMeta, TargetError> {
         self.index
             .targets
             .get(target)
-            .ok_or_else(|| FitError::Targets(format!("no target {target}")))
+            .ok_or(TargetError::Missing(target))
     }
 
     /// Seat acceleration of target `target`.
-    pub fn input(&self, target: usize) -> Result<&'a [f64], FitError> {
+    pub fn input(&self, target: usize) -> Result<&'a [f64], TargetError> {
         self.series(target, 0)
     }
 
     /// Mean output of channel `c`.
-    pub fn output(&self, target: usize, c: usize) -> Result<&'a [f64], FitError> {
+    pub fn output(&self, target: usize, c: usize) -> Result<&'a [f64], TargetError> {
         self.series(target, 1 + c)
     }
 
     /// Standard error of channel `c`.
-    pub fn se(&self, target: usize, c: usize) -> Result<&'a [f64], FitError> {
+    pub fn se(&self, target: usize, c: usize) -> Result<&'a [f64], TargetError> {
         self.series(target, 1 + self.index.channels.len() + c)
     }
 
@@ -228,20 +299,30 @@ impl<'a> TargetView<'a> {
     pub fn channel(&self, name: &str) -> Option<usize> {
         self.index.channels.iter().position(|c| c == name)
     }
+
+    /// Index of the output channel called `name`, or an error naming the
+    /// channels there are.
+    pub fn require_channel(&self, name: &str) -> Result<usize, TargetError> {
+        self.channel(name).ok_or_else(|| TargetError::Channel {
+            name: name.to_string(),
+            channels: self.index.channels.clone(),
+        })
+    }
 }
 
 impl TargetStore {
     /// The fit targets of a preprocessed dataset: the population average
     /// first, then each subject's average, then (with `trials`) every
-    /// single trial. Outputs are every channel but the input; averages
-    /// carry their standard errors, single trials zeros. Segment masses
-    /// come from the manifest or Winter's table; the population's are the
-    /// subjects' means.
+    /// single trial; continuous records (no averages) give every single
+    /// trial whatever `trials` says. Outputs are every channel but the
+    /// input; averages carry their standard errors, single trials zeros.
+    /// Segment masses come from the manifest or Winter's table; the
+    /// population's are the subjects' means.
     pub fn from_preprocessed(
         ds: &Dataset,
         pre: &Preprocessed,
         trials: bool,
-    ) -> Result<Self, FitError> {
+    ) -> Result<Self, TargetError> {
         let outputs: Vec<usize> = (0..pre.channels.len())
             .filter(|&c| c != pre.input)
             .collect();
@@ -252,6 +333,7 @@ impl TargetStore {
             &pre.channels[pre.input],
             outputs.iter().map(|&c| pre.channels[c].clone()).collect(),
         );
+        store.index.preprocessing = pre.mode.clone();
         let subject = |id: &str| ds.manifest.subjects.iter().find(|s| s.id == id);
         let peak = |t: &AlignedTrial| {
             t.channels[pre.input]
@@ -280,6 +362,18 @@ impl TargetStore {
                 *seg_mean.entry(k).or_default() += v / subjects.len() as f64;
             }
         }
+        let mut given_mean: BTreeMap<String, (f64, usize)> = BTreeMap::new();
+        for s in &subjects {
+            for (k, v) in s.segments_kg.iter().flatten() {
+                let e = given_mean.entry(k.clone()).or_default();
+                e.0 += v;
+                e.1 += 1;
+            }
+        }
+        let given_mean: BTreeMap<String, f64> = given_mean
+            .into_iter()
+            .map(|(k, (sum, n))| (k, sum / n as f64))
+            .collect();
         let meta =
             |id: &str, kind, subject: Option<&Subject>, n: usize, peak_input: f64| TargetMeta {
                 id: id.to_string(),
@@ -294,20 +388,26 @@ impl TargetStore {
                     |s| s.mass_kg,
                 ),
                 segments_kg: subject.map_or_else(|| seg_mean.clone(), segments_for),
+                given_segments_kg: subject.map_or_else(
+                    || given_mean.clone(),
+                    |s| s.segments_kg.clone().unwrap_or_default(),
+                ),
                 peak_input,
                 len: 0,
                 offset: 0,
             };
-        store.push(from_average(
-            meta(
-                "population",
-                TargetKind::Population,
-                None,
-                pre.population.n_trials,
-                peak_of(None),
-            ),
-            &pre.population,
-        ))?;
+        if let Some(population) = &pre.population {
+            store.push(from_average(
+                meta(
+                    "population",
+                    TargetKind::Population,
+                    None,
+                    population.n_trials,
+                    peak_of(None),
+                ),
+                population,
+            ))?;
+        }
         for sa in &pre.subjects {
             let s = subject(&sa.subject);
             store.push(from_average(
@@ -321,7 +421,7 @@ impl TargetStore {
                 &sa.average,
             ))?;
         }
-        if trials {
+        if trials || pre.population.is_none() {
             for t in &pre.trials {
                 let s = subject(&t.subject);
                 store.push(TargetSeries {
@@ -344,18 +444,29 @@ impl TargetStore {
 
 impl TargetStore {
     /// Reads a dataset directory, preprocesses it with the defaults of
-    /// [`PreprocessOptions`](crate::preprocess::PreprocessOptions) and
-    /// builds its targets (see [`TargetStore::from_preprocessed`]); also
-    /// returns a warning for every trial and channel with clipped samples.
-    pub fn load(dir: &std::path::Path, trials: bool) -> Result<(Self, Vec<ClipWarning>), FitError> {
-        let ds = crate::dataset::read(dir).map_err(|e| FitError::Targets(e.to_string()))?;
+    /// [`PreprocessOptions`] but the alignment `align` and builds its
+    /// targets (see [`TargetStore::from_preprocessed`]); also returns a
+    /// warning for every trial and channel with clipped samples.
+    pub fn load(
+        dir: &std::path::Path,
+        trials: bool,
+        align: Align,
+    ) -> Result<(Self, Vec<ClipWarning>), TargetError> {
+        let ds = crate::dataset::read(dir)?;
         let warnings = count_clipped(&ds, &ClipOptions::default())
             .iter()
             .filter_map(|c| c.warning())
             .collect();
-        let pre =
-            crate::preprocess::preprocess(&ds, &crate::preprocess::PreprocessOptions::default())
-                .map_err(|e| FitError::Targets(format!("{}: {e}", dir.display())))?;
+        let opts = PreprocessOptions {
+            align,
+            ..PreprocessOptions::default()
+        };
+        let pre = crate::preprocess::preprocess(&ds, &opts).map_err(|source| {
+            TargetError::Preprocess {
+                dir: dir.to_path_buf(),
+                source,
+            }
+        })?;
         Ok((Self::from_preprocessed(&ds, &pre, trials)?, warnings))
     }
 }
