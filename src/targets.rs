@@ -452,21 +452,30 @@ impl TargetStore {
         trials: bool,
         align: Align,
     ) -> Result<(Self, Vec<ClipWarning>), TargetError> {
+        let opts = PreprocessOptions {
+            align,
+            ..PreprocessOptions::default()
+        };
+        Self::load_with(dir, trials, &opts)
+    }
+
+    /// [`TargetStore::load`] with every preprocessing option given (an
+    /// ARMAX study of raw random vibration keeps its records unfiltered).
+    pub fn load_with(
+        dir: &std::path::Path,
+        trials: bool,
+        opts: &PreprocessOptions,
+    ) -> Result<(Self, Vec<ClipWarning>), TargetError> {
         let ds = crate::dataset::read(dir)?;
         let warnings = count_clipped(&ds, &ClipOptions::default())
             .iter()
             .filter_map(|c| c.warning())
             .collect();
-        let opts = PreprocessOptions {
-            align,
-            ..PreprocessOptions::default()
-        };
-        let pre = crate::preprocess::preprocess(&ds, &opts).map_err(|source| {
-            TargetError::Preprocess {
+        let pre =
+            crate::preprocess::preprocess(&ds, opts).map_err(|source| TargetError::Preprocess {
                 dir: dir.to_path_buf(),
                 source,
-            }
-        })?;
+            })?;
         Ok((Self::from_preprocessed(&ds, &pre, trials)?, warnings))
     }
 }

@@ -3,19 +3,23 @@
 //! either that one configuration or an order search whose candidates are spread over the
 //! workers as [`ArmaxJob`] items and ranked by AIC, BIC or held-out loss.
 //!
-//! Preprocessing is the library's default [`biodyn::preprocess`] (bias removal, zero-phase
-//! 2nd-order 15 Hz low-pass, onset alignment, longest common window) applied to every trial;
-//! each trial is one ARMAX experiment. Seed 003 band-passed instead; filtering input and output
+//! Preprocessing is [`biodyn::preprocess`] by kind of excitation (`--align`): transient sets
+//! get bias removal, onset alignment and the longest common window; continuous ones (random
+//! vibration, rides) keep each trial's whole record less the filter's edge transient, its mean
+//! removed. Both get the zero-phase 2nd-order low-pass of `--lowpass-hz` (15 Hz unless
+//! `none`); each trial is one ARMAX experiment. Seed 003 band-passed instead; filtering input and output
 //! with the same zero-phase filter leaves `B/A` unbiased, so the low-pass only limits where the
 //! identified curve is supported by data (below ~15 Hz).
 
-use crate::shared::{check_out, load_targets, start_pool, write_out, Progress};
+use crate::shared::{check_out, load_targets_with, start_pool, write_out, Progress};
 use anyhow::{bail, Context};
 use biodyn::armax::report::{Report, ReportSettings};
 use biodyn::armax::search::{common_start, grid, rank, Criterion};
 use biodyn::armax::study::{self, OrderRanges, StudyError, SEED_ORDERS};
 use biodyn::armax::{ArmaxJob, ArmaxOptions, Orders};
+use biodyn::dsp::ButterworthSpec;
 use biodyn::ipc::PoolBackend;
+use biodyn::preprocess::{Align, PreprocessOptions};
 use biodyn::work;
 use clap::Args;
 use std::path::{Path, PathBuf};
@@ -56,6 +60,14 @@ pub struct ArmaxArgs {
     /// Output channel (the input is the dataset's input channel).
     #[arg(long, default_value = "head")]
     pub output: String,
+    /// Trials: `onset` (aligned on the event), `none` (each trial's whole record, for random
+    /// vibration and rides) or `auto` (from the manifest and the data).
+    #[arg(long, default_value = "auto")]
+    pub align: Align,
+    /// Zero-phase 2nd-order Butterworth low-pass applied to input and output, Hz, or `none`
+    /// (raw records: the innovations stay white, as the ARMAX noise model assumes).
+    #[arg(long, default_value = "15")]
+    pub lowpass_hz: String,
     /// Stop when a full step would lower the criterion by less than this many percent.
     #[arg(long, default_value_t = ArmaxOptions::default().tolerance_percent)]
     pub tolerance: f64,
@@ -104,6 +116,20 @@ fn candidates(args: &ArmaxArgs) -> anyhow::Result<Vec<Orders>> {
     Ok(grid)
 }
 
+/// `--lowpass-hz`: a cut-off in Hz (2nd order, as the library's default) or `none`.
+fn lowpass(text: &str) -> anyhow::Result<Option<ButterworthSpec>> {
+    if text == "none" {
+        return Ok(None);
+    }
+    match text.parse::<f64>() {
+        Ok(cutoff_hz) if cutoff_hz.is_finite() && cutoff_hz > 0.0 => Ok(Some(ButterworthSpec {
+            cutoff_hz,
+            ..ButterworthSpec::default()
+        })),
+        _ => bail!("--lowpass-hz {text}: expected a cut-off in Hz > 0 or `none`"),
+    }
+}
+
 /// `coordinator armax`.
 pub fn run(args: &ArmaxArgs) -> anyhow::Result<ExitCode> {
     check_out(&args.out, args.force)?;
@@ -120,7 +146,13 @@ pub fn run(args: &ArmaxArgs) -> anyhow::Result<ExitCode> {
     }
     let dir = args.dataset.clone().unwrap_or_else(default_dataset);
     let started = std::time::Instant::now();
-    let store = load_targets(&dir, true, biodyn::preprocess::Align::Auto)?;
+    let lowpass = lowpass(&args.lowpass_hz)?;
+    let preprocess = PreprocessOptions {
+        align: args.align,
+        filter: lowpass,
+        ..PreprocessOptions::default()
+    };
+    let store = load_targets_with(&dir, true, &preprocess)?;
     let view = store.view();
     if view.channel(&args.output).is_none() {
         bail!(
@@ -182,6 +214,7 @@ pub fn run(args: &ArmaxArgs) -> anyhow::Result<ExitCode> {
         options,
         compare_model: args.compare_model.clone(),
         bode_points: args.bode_points,
+        lowpass,
     };
     let report = Report::build(&store, &estimation, &held_out, &fits, &ranked, &settings)?;
     print!("{}", report.to_table(args.top));

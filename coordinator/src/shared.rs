@@ -6,7 +6,7 @@ use crate::roles;
 use anyhow::{bail, Context};
 use biodyn::fit::TargetStore;
 use biodyn::ipc::{ChildCommand, Pool, PoolEvent, PoolOptions};
-use biodyn::preprocess::Align;
+use biodyn::preprocess::{Align, PreprocessOptions};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -102,7 +102,20 @@ pub fn write_out(path: &Path, text: &str, force: bool) -> anyhow::Result<()> {
 /// none, or chosen from the manifest and the data).
 /// Clipped samples are reported on stderr, naming trial and channel.
 pub fn load_targets(dir: &Path, trials: bool, align: Align) -> anyhow::Result<TargetStore> {
-    let (store, warnings) = TargetStore::load(dir, trials, align)
+    let opts = PreprocessOptions {
+        align,
+        ..PreprocessOptions::default()
+    };
+    load_targets_with(dir, trials, &opts)
+}
+
+/// [`load_targets`] with every preprocessing option given.
+pub fn load_targets_with(
+    dir: &Path,
+    trials: bool,
+    opts: &PreprocessOptions,
+) -> anyhow::Result<TargetStore> {
+    let (store, warnings) = TargetStore::load_with(dir, trials, opts)
         .with_context(|| format!("cannot use dataset {}", dir.display()))?;
     for w in warnings {
         eprintln!("warning: {w}");

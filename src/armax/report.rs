@@ -4,15 +4,35 @@
 
 use super::search::{Criterion, Ranked};
 use super::{ArmaxError, ArmaxFit, ArmaxOptions, BodeData, BodePeak, Orders, Termination};
+use crate::dsp::ButterworthSpec;
 use crate::fit::{FitError, ModelSpec};
+use crate::preprocess::{Mode, ModeChoice};
 use crate::targets::TargetStore;
 use serde::Serialize;
 
-/// What the preprocessing did, as the report states it.
-const PREPROCESSING: &str =
-    "biodyn::preprocess defaults per trial: pre-event bias removed, zero-phase \
-    2nd-order Butterworth low-pass at 15 Hz (skipped when the manifest's `filtered` says \
-    the data already are), onset-aligned, longest common window";
+/// What the preprocessing did, as the report states it, for the mode the
+/// targets were made in and the low-pass asked for.
+fn preprocessing(mode: Mode, lowpass: Option<ButterworthSpec>) -> String {
+    let filter = match lowpass {
+        Some(spec) => format!(
+            "zero-phase {}-order Butterworth low-pass at {} Hz (skipped when the manifest's \
+            `filtered` says the data already are)",
+            spec.order, spec.cutoff_hz
+        ),
+        None => "no filter".to_string(),
+    };
+    match mode {
+        Mode::Transient => format!(
+            "biodyn::preprocess per trial: pre-event bias removed, {filter}, onset-aligned, \
+            longest common window"
+        ),
+        Mode::Continuous => format!(
+            "biodyn::preprocess per trial: {filter}, the filter's edge transient cut at both \
+            ends, the record's mean removed; no alignment, each trial's whole record one \
+            experiment"
+        ),
+    }
+}
 
 /// Why a report could not be built.
 #[derive(Debug, thiserror::Error)]
@@ -44,6 +64,8 @@ pub struct ReportSettings {
     pub compare_model: String,
     /// Frequencies of the transmissibility curves, 0 Hz to Nyquist (>= 2).
     pub bode_points: usize,
+    /// The low-pass the targets were preprocessed with (`None`: unfiltered).
+    pub lowpass: Option<ButterworthSpec>,
 }
 
 /// The JSON report of `coordinator armax` (its fields are documented in
@@ -54,7 +76,9 @@ pub struct Report {
     fs_hz: f64,
     input: String,
     output: String,
-    preprocessing: &'static str,
+    preprocessing: String,
+    /// Transient (onset-aligned) or continuous (whole records), and why.
+    preprocessing_mode: ModeChoice,
     trials: Vec<TrialInfo>,
     criterion: &'static str,
     estimation_trials: Vec<String>,
@@ -158,7 +182,8 @@ impl Report {
             fs_hz: store.index().fs_hz,
             input: store.index().input.clone(),
             output: settings.output.clone(),
-            preprocessing: PREPROCESSING,
+            preprocessing: preprocessing(store.index().preprocessing.mode, settings.lowpass),
+            preprocessing_mode: store.index().preprocessing.clone(),
             trials: estimation
                 .iter()
                 .chain(held_out)
