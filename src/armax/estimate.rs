@@ -15,7 +15,7 @@
 use super::model::prediction_errors;
 use super::resid::analyse;
 use super::{ArmaxData, ArmaxError, ArmaxFit, ArmaxModel, ArmaxOptions, Orders, Termination};
-use nalgebra::{Cholesky, Complex, DMatrix, DVector, Schur};
+use nalgebra::{Cholesky, Complex, DMatrix, DMatrixView, DVector, DVectorView, Schur};
 
 /// Damping factor of the first Levenberg–Marquardt step (relative to diag(ψᵀψ)).
 const LAMBDA_START: f64 = 1e-4;
@@ -268,11 +268,13 @@ impl<'a> Problem<'a> {
         let c = &theta[na + nb..];
         let mut gram = Gram::new(d);
         let mut psi: Vec<f64> = Vec::new();
+        let mut target: Vec<f64> = Vec::new();
         for (x, e) in self.data.iter().zip(errors) {
             let (y, u) = (x.y(), x.u());
             let rows = x.len() - self.start;
             psi.clear();
             psi.resize(rows * d, 0.0);
+            target.clear();
             for r in 0..rows {
                 let t = r + self.start;
                 let (done, row) = psi.split_at_mut(r * d);
@@ -293,12 +295,20 @@ impl<'a> Problem<'a> {
                         *p -= ck * q;
                     }
                 }
-                let w = match scale {
-                    Some(s) if e[t].abs() > s => s / e[t].abs(),
-                    _ => 1.0,
-                };
-                gram.add(row, w, e[t]);
+                target.push(e[t]);
             }
+            if let Some(s) = scale {
+                // Huber weights w = s/|e| beyond s: rows and targets scaled by √w give ψᵀWψ, ψᵀWe.
+                for (r, t) in target.iter_mut().enumerate() {
+                    if t.abs() > s {
+                        let sw = (s / t.abs()).sqrt();
+                        *t *= sw;
+                        psi[r * d..(r + 1) * d].iter_mut().for_each(|p| *p *= sw);
+                    }
+                }
+            }
+            // The weights are applied to `psi` after the recursion, which needs the unweighted ψ.
+            gram.add_rows(&psi, &target);
         }
         gram.finish()
     }
@@ -399,61 +409,64 @@ fn least_squares(
     let Orders { na, nb, nc, nk } = orders;
     let d = orders.parameters();
     let mut gram = Gram::new(d);
-    let mut row = vec![0.0; d];
+    let (mut rows, mut target) = (Vec::new(), Vec::new());
     for (trial, x) in data.iter().enumerate() {
         let (y, u) = (x.y(), x.u());
+        rows.clear();
+        target.clear();
         for t in first..x.len() {
             for i in 0..na {
-                row[i] = -y[t - i - 1];
+                rows.push(-y[t - i - 1]);
             }
             for j in 0..nb {
-                row[na + j] = u[t - nk - j];
+                rows.push(u[t - nk - j]);
             }
-            if let Some(ehat) = ehat {
-                for k in 0..nc {
-                    row[na + nb + k] = ehat[trial][t - k - 1];
-                }
+            match ehat {
+                Some(ehat) => rows.extend((0..nc).map(|k| ehat[trial][t - k - 1])),
+                None => rows.extend(std::iter::repeat_n(0.0, nc)),
             }
-            gram.add(&row, 1.0, y[t]);
+            target.push(y[t]);
         }
+        gram.add_rows(&rows, &target);
     }
     let (h, g) = gram.finish();
     (pseudo_inverse(&h) * g).iter().copied().collect()
 }
 
-/// Accumulates `Σ w φφᵀ` and `Σ w φ target` row by row (upper triangle, row-major so the inner
-/// loop runs over contiguous memory).
+/// Accumulates `Σ φφᵀ` and `Σ φ target` over blocks of rows with one matrix product per block
+/// (nalgebra's gemm, which hands blocks of more than 5 columns to `matrixmultiply`: the normal
+/// equations were 60 % of an order search when summed row by row).
 struct Gram {
-    d: usize,
-    h: Vec<f64>,
-    g: Vec<f64>,
+    h: DMatrix<f64>,
+    g: DVector<f64>,
 }
 
 impl Gram {
     fn new(d: usize) -> Self {
         Self {
-            d,
-            h: vec![0.0; d * d],
-            g: vec![0.0; d],
+            h: DMatrix::zeros(d, d),
+            g: DVector::zeros(d),
         }
     }
 
-    fn add(&mut self, row: &[f64], w: f64, target: f64) {
-        for (i, &ri) in row.iter().enumerate() {
-            let wi = w * ri;
-            self.g[i] += wi * target;
-            let h_row = &mut self.h[i * self.d + i..(i + 1) * self.d];
-            for (h, &rj) in h_row.iter_mut().zip(&row[i..]) {
-                *h += wi * rj;
-            }
+    /// Adds the rows of `rows` (row-major, `targets.len()` rows of `d` values).
+    fn add_rows(&mut self, rows: &[f64], targets: &[f64]) {
+        let (d, n) = (self.h.nrows(), targets.len());
+        if n == 0 || d == 0 {
+            return;
         }
+        // Row-major n × d is column-major d × n: Φᵀ without a copy.
+        let phi_t = DMatrixView::from_slice(rows, d, n);
+        let phi = DMatrixView::from_slice_with_strides(rows, n, d, d, 1);
+        self.h.gemm(1.0, &phi_t, &phi, 1.0);
+        self.g
+            .gemv(1.0, &phi_t, &DVectorView::from_slice(targets, n), 1.0);
     }
 
-    /// `(H, g)` with the lower triangle of H filled in.
+    /// `(H, g)`, H symmetrised (the product's halves may differ in the last bit).
     fn finish(self) -> (DMatrix<f64>, DVector<f64>) {
-        let d = self.d;
-        let h = DMatrix::from_fn(d, d, |i, j| self.h[i.min(j) * d + i.max(j)]);
-        (h, DVector::from_vec(self.g))
+        let h = (&self.h + self.h.transpose()) * 0.5;
+        (h, self.g)
     }
 }
 

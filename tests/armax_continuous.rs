@@ -1,0 +1,163 @@
+//! `coordinator armax` on a random-vibration set without events (issue 12.6): three 60 s trials
+//! at 62.5 Hz from a known ARMAX system driven by a road-like random seat input, each trial a
+//! separate experiment kept whole. The BIC order search over `na=1..6,nb=1..5,nc=0..3,nk=0..3`
+//! (480 candidates, the issue's speed case) must return the true orders and coefficients within
+//! two standard errors.
+
+mod dataset_support;
+mod ipc_support;
+
+use biodyn::armax::ArmaxModel;
+use biodyn::dataset::{write, Dataset, Excitation, Trial, WriteOptions};
+use dataset_support::manifest;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use serde_json::Value;
+use std::path::Path;
+use std::process::Command;
+
+const FS_HZ: f64 = 62.5;
+const SECONDS: f64 = 60.0;
+
+/// `1 − 2 r cos(2π f / fs) z⁻¹ + r² z⁻²` without its leading 1.
+fn resonance(r: f64, f_hz: f64) -> [f64; 2] {
+    [
+        -2.0 * r * (2.0 * std::f64::consts::PI * f_hz / FS_HZ).cos(),
+        r * r,
+    ]
+}
+
+/// Seat-to-head ARMAX `[2 2 1 2]`: a resonance at 4.5 Hz (ISO 5982's peak), unit static gain,
+/// seed 003's delay of 2 samples.
+fn truth() -> ArmaxModel {
+    let a = resonance(0.92, 4.5);
+    let gain = 1.0 + a[0] + a[1];
+    ArmaxModel {
+        a: a.to_vec(),
+        b: vec![0.6 * gain, 0.4 * gain],
+        c: vec![0.5],
+        nk: 2,
+    }
+}
+
+/// A road-like seat acceleration: white noise through the car's body-bounce (1.3 Hz) and
+/// wheel-hop (11 Hz) resonances, scaled to about 1 m/s² r.m.s.
+fn road_like(rng: &mut ChaCha8Rng, len: usize) -> Vec<f64> {
+    let normal = Normal::new(0.0, 1.0).unwrap();
+    let (p, q) = (resonance(0.97, 1.3), resonance(0.85, 11.0));
+    let mut x = vec![0.0; len];
+    let (mut body, mut wheel) = ([0.0f64; 2], [0.0f64; 2]);
+    for v in x.iter_mut() {
+        let w = normal.sample(rng);
+        let b = w - p[0] * body[0] - p[1] * body[1];
+        body = [b, body[0]];
+        let h = w - q[0] * wheel[0] - q[1] * wheel[1];
+        wheel = [h, wheel[0]];
+        *v = 0.08 * b + 0.4 * h;
+    }
+    x
+}
+
+/// Three subjects' single 60 s rides: `excitation.kind` `other` (random vibration), no event.
+fn write_dataset(dir: &Path) {
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    let normal = Normal::new(0.0, 1.0).unwrap();
+    let len = (SECONDS * FS_HZ) as usize;
+    let mut m = manifest(&["seat", "head"], FS_HZ, 3, 1);
+    m.excitation = Excitation {
+        kind: "other".to_string(),
+        fields: serde_json::json!({"description": "random vertical vibration, road-like spectrum"})
+            .as_object()
+            .unwrap()
+            .clone(),
+    };
+    let model = truth();
+    let trials = m
+        .trials
+        .iter()
+        .map(|e| {
+            let u = road_like(&mut rng, len);
+            let noise: Vec<f64> = (0..len).map(|_| 0.05 * normal.sample(&mut rng)).collect();
+            let y = model.simulate_with_noise(&u, &noise).unwrap();
+            Trial {
+                subject: e.subject.clone(),
+                trial: e.trial,
+                t0_s: 0.0,
+                channels: vec![u, y],
+            }
+        })
+        .collect();
+    write(
+        dir,
+        &Dataset {
+            manifest: m,
+            trials,
+        },
+        &WriteOptions::default(),
+    )
+    .unwrap();
+}
+
+fn numbers(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+#[test]
+fn bic_search_on_random_vibration_recovers_the_true_orders_and_coefficients() {
+    let dir = tempfile::tempdir().unwrap();
+    write_dataset(dir.path());
+    let report = dir.path().join("search.json");
+    let bin = ipc_support::build_binaries().join("coordinator");
+    let started = std::time::Instant::now();
+    let out = Command::new(bin)
+        .args(["armax", "--dataset"])
+        .arg(dir.path())
+        .args([
+            "--orders",
+            "na=1..6,nb=1..5,nc=0..3,nk=0..3",
+            "--criterion",
+            "bic",
+            "--lowpass-hz",
+            "none",
+            "--workers",
+            "2",
+            "--out",
+        ])
+        .arg(&report)
+        .output()
+        .unwrap();
+    let took = started.elapsed().as_secs_f64();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    println!("480 candidates, 3 x 60 s at 62.5 Hz, --workers 2: {took:.2} s wall (this test's machine load)");
+    let json: Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    // No event, no alignment: every trial kept whole (no filter, so no edge cut).
+    assert_eq!(json["preprocessing_mode"]["mode"], "continuous", "{json:#}");
+    for t in json["trials"].as_array().unwrap() {
+        assert_eq!(t["samples"], 3750, "{t}");
+    }
+    assert_eq!(json["candidates"].as_array().unwrap().len(), 480);
+    let best = &json["best"];
+    let truth = truth();
+    assert_eq!(
+        [&best["na"], &best["nb"], &best["nc"], &best["nk"]],
+        [2, 2, 1, 2],
+        "BIC picked {best:#}"
+    );
+    for (key, want) in [("a", &truth.a), ("b", &truth.b), ("c", &truth.c)] {
+        let est = numbers(&best[key]);
+        let se = numbers(&best[format!("{key}_std_errors")]);
+        for ((e, s), t) in est.iter().zip(&se).zip(want) {
+            let z = (e - t) / s;
+            println!("{key}: {e:.5} ± {s:.5} (true {t:.5}), z = {z:+.2}");
+            assert!(z.abs() < 2.0, "{key}: {e} is {z:.2} SE from {t}");
+            // A standard error that covers everything would make the check empty.
+            assert!(*s < 0.05 * t.abs().max(0.1), "{key}: SE {s} of {e}");
+        }
+    }
+}
