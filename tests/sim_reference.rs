@@ -14,6 +14,9 @@ use std::f64::consts::PI;
 
 fn linear_models() -> Vec<Model> {
     vec![
+        library::coermann_1dof(),
+        library::wei_griffin_2dof(),
+        library::suggs_3dof(),
         bump_2dof_for_mass(80.0),
         boileau_rakheja_4dof(),
         wan_schimmels_4dof(),

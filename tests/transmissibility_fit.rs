@@ -1,5 +1,5 @@
 //! Transmissibility as a frequency-domain target (issue 12.7): the M, C, K frequency response
-//! against the state-space one and against a simulated steady-state sine, H1 from random
+//! against the state-space one (which tests/sim_reference.rs checks against simulated sines), H1 from random
 //! records against the analytic response, recovery of known parameters from a curve the model
 //! made, the ISO 5982:2001 fits as regression bounds, and the CLI's errors on bad curve files.
 
@@ -7,7 +7,7 @@ mod ipc_support;
 
 use biodyn::dsp::spectrum::WelchOptions;
 use biodyn::model::library::by_name;
-use biodyn::model::{Matrices, Model};
+use biodyn::model::Matrices;
 use biodyn::sim::simulate;
 use biodyn::transmissibility::{
     fit_curve, Curve, CurveFitOptions, SegmentTransmissibility, TrialRecord,
@@ -15,7 +15,6 @@ use biodyn::transmissibility::{
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use std::f64::consts::PI;
 use std::path::Path;
 use std::process::Command;
 
@@ -53,53 +52,6 @@ fn mck_response_equals_the_state_space_response() {
                 );
                 assert!((h[s].arg().to_degrees() - ph).abs() < 1e-7, "{name} {f} Hz");
             }
-        }
-    }
-}
-
-/// Amplitude and phase (deg) of `y` at `f` by least squares on sin/cos from sample `start`.
-fn sine_fit(y: &[f64], fs: f64, f: f64, start: usize) -> (f64, f64) {
-    let (mut ss, mut sc, mut cc, mut ys, mut yc) = (0.0, 0.0, 0.0, 0.0, 0.0);
-    for (n, &v) in y.iter().enumerate().skip(start) {
-        let (s, c) = (2.0 * PI * f * n as f64 / fs).sin_cos();
-        ss += s * s;
-        sc += s * c;
-        cc += c * c;
-        ys += v * s;
-        yc += v * c;
-    }
-    let det = ss * cc - sc * sc;
-    let (a, b) = ((ys * cc - yc * sc) / det, (yc * ss - ys * sc) / det);
-    ((a * a + b * b).sqrt(), b.atan2(a).to_degrees())
-}
-
-#[test]
-fn mck_response_matches_a_simulated_steady_state_sine() {
-    // The 1-, 2- and 3-DOF models are not in sim_reference's analytic check.
-    let fs = 1000.0;
-    for name in ["coermann-1dof", "wei-griffin-2dof", "suggs-3dof"] {
-        let model = by_name(name, None).unwrap();
-        let mats = Matrices::new(&model, &model.values()).unwrap();
-        for f in [2.0, 4.5, 10.0] {
-            let n = (fs * 10.0) as usize;
-            let u: Vec<f64> = (0..n)
-                .map(|k| (2.0 * PI * f * k as f64 / fs).sin())
-                .collect();
-            let r = simulate(&model, fs, &u).unwrap();
-            let head = r.site("head").unwrap();
-            let (amp, ph) = sine_fit(head, fs, f, n / 2);
-            let h = mats.site_response(f).unwrap()[model.site_index("head").unwrap()];
-            // First-order hold of the sampled sine: relative error ≈ (ωT)²/12.
-            let tol = (2.0 * PI * f / fs).powi(2) / 12.0 * 1.5 + 1e-6;
-            assert!(
-                (amp / h.norm() - 1.0).abs() < tol,
-                "{name} {f} Hz: {amp} vs {}",
-                h.norm()
-            );
-            assert!(
-                (ph - h.arg().to_degrees()).abs() < 0.05,
-                "{name} {f} Hz: {ph}°"
-            );
         }
     }
 }

@@ -47,7 +47,7 @@ pub enum ReportError {
         model: String,
         /// Why.
         #[source]
-        source: FitError,
+        source: Box<FitError>,
     },
 }
 
@@ -291,7 +291,7 @@ fn transmissibility(
     let identified = fit.model.bode(fs, settings.bode_points)?;
     let compare = |source: FitError| ReportError::Compare {
         model: settings.compare_model.clone(),
-        source,
+        source: Box::new(source),
     };
     let physical = ModelSpec::named(&settings.compare_model)
         .build(&store.view(), trial)
