@@ -17,6 +17,8 @@
 //! - [`plots`]: SVG plots of the diagnosis and of the fit.
 //! - [`armax`]: ARMAX estimation (prediction-error method), order search, Bode data.
 //! - [`campaign`]: plans of many (dataset, job) items, their journal and summary.
+//! - [`transmissibility`]: H1 transmissibility and coherence from records, curve files,
+//!   frequency-domain model fits (ISO 5982).
 //! - [`work`]: the work envelope — typed items, batch backends, one typed dispatch.
 //! - [`jobs`]: every kind of work item, for the worker's side of the envelope.
 //! - `ipc` (cargo feature `ipc`, on by default): the process transport
@@ -41,4 +43,5 @@ pub mod preprocess;
 pub mod sim;
 pub mod summary;
 pub mod targets;
+pub mod transmissibility;
 pub mod work;

@@ -9,7 +9,7 @@ use crate::model::anthropometry::segments_for;
 use crate::preprocess::average::Average;
 use crate::preprocess::clip::{count_clipped, ClipOptions, ClipWarning};
 use crate::preprocess::PreprocessError;
-use crate::preprocess::{AlignedTrial, Preprocessed};
+use crate::preprocess::{Align, AlignedTrial, ModeChoice, PreprocessOptions, Preprocessed};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -92,6 +92,11 @@ pub struct TargetMeta {
     pub mass_kg: f64,
     /// Segment masses by site name, kg (means for the population).
     pub segments_kg: BTreeMap<String, f64>,
+    /// The manifest's own `segments_kg` (means over the subjects that give
+    /// each, for the population): what the model library scales with
+    /// ([`crate::model::library::by_name`]).
+    #[serde(default)]
+    pub given_segments_kg: BTreeMap<String, f64>,
     /// Largest |seat acceleration| of the trials, m/s² (mean for averages).
     pub peak_input: f64,
     /// Samples per series.
@@ -115,6 +120,18 @@ pub struct TargetIndex {
     pub channels: Vec<String>,
     /// The targets.
     pub targets: Vec<TargetMeta>,
+    /// How the trials were preprocessed (transient: onset-aligned
+    /// averages; continuous: whole single trials).
+    #[serde(default = "transient")]
+    pub preprocessing: ModeChoice,
+}
+
+/// What an index without a `preprocessing` field was made with.
+fn transient() -> ModeChoice {
+    ModeChoice {
+        mode: crate::preprocess::Mode::Transient,
+        reason: "onset-aligned averages".into(),
+    }
 }
 
 /// One target's series: input, then each output mean, then each output
@@ -168,6 +185,7 @@ impl TargetStore {
                 input: input.to_string(),
                 channels,
                 targets: Vec::new(),
+                preprocessing: transient(),
             },
             data: Vec::new(),
         }
@@ -295,10 +313,11 @@ impl<'a> TargetView<'a> {
 impl TargetStore {
     /// The fit targets of a preprocessed dataset: the population average
     /// first, then each subject's average, then (with `trials`) every
-    /// single trial. Outputs are every channel but the input; averages
-    /// carry their standard errors, single trials zeros. Segment masses
-    /// come from the manifest or Winter's table; the population's are the
-    /// subjects' means.
+    /// single trial; continuous records (no averages) give every single
+    /// trial whatever `trials` says. Outputs are every channel but the
+    /// input; averages carry their standard errors, single trials zeros.
+    /// Segment masses come from the manifest or Winter's table; the
+    /// population's are the subjects' means.
     pub fn from_preprocessed(
         ds: &Dataset,
         pre: &Preprocessed,
@@ -314,6 +333,7 @@ impl TargetStore {
             &pre.channels[pre.input],
             outputs.iter().map(|&c| pre.channels[c].clone()).collect(),
         );
+        store.index.preprocessing = pre.mode.clone();
         let subject = |id: &str| ds.manifest.subjects.iter().find(|s| s.id == id);
         let peak = |t: &AlignedTrial| {
             t.channels[pre.input]
@@ -342,6 +362,18 @@ impl TargetStore {
                 *seg_mean.entry(k).or_default() += v / subjects.len() as f64;
             }
         }
+        let mut given_mean: BTreeMap<String, (f64, usize)> = BTreeMap::new();
+        for s in &subjects {
+            for (k, v) in s.segments_kg.iter().flatten() {
+                let e = given_mean.entry(k.clone()).or_default();
+                e.0 += v;
+                e.1 += 1;
+            }
+        }
+        let given_mean: BTreeMap<String, f64> = given_mean
+            .into_iter()
+            .map(|(k, (sum, n))| (k, sum / n as f64))
+            .collect();
         let meta =
             |id: &str, kind, subject: Option<&Subject>, n: usize, peak_input: f64| TargetMeta {
                 id: id.to_string(),
@@ -356,20 +388,26 @@ impl TargetStore {
                     |s| s.mass_kg,
                 ),
                 segments_kg: subject.map_or_else(|| seg_mean.clone(), segments_for),
+                given_segments_kg: subject.map_or_else(
+                    || given_mean.clone(),
+                    |s| s.segments_kg.clone().unwrap_or_default(),
+                ),
                 peak_input,
                 len: 0,
                 offset: 0,
             };
-        store.push(from_average(
-            meta(
-                "population",
-                TargetKind::Population,
-                None,
-                pre.population.n_trials,
-                peak_of(None),
-            ),
-            &pre.population,
-        ))?;
+        if let Some(population) = &pre.population {
+            store.push(from_average(
+                meta(
+                    "population",
+                    TargetKind::Population,
+                    None,
+                    population.n_trials,
+                    peak_of(None),
+                ),
+                population,
+            ))?;
+        }
         for sa in &pre.subjects {
             let s = subject(&sa.subject);
             store.push(from_average(
@@ -383,7 +421,7 @@ impl TargetStore {
                 &sa.average,
             ))?;
         }
-        if trials {
+        if trials || pre.population.is_none() {
             for t in &pre.trials {
                 let s = subject(&t.subject);
                 store.push(TargetSeries {
@@ -406,12 +444,27 @@ impl TargetStore {
 
 impl TargetStore {
     /// Reads a dataset directory, preprocesses it with the defaults of
-    /// [`PreprocessOptions`](crate::preprocess::PreprocessOptions) and
-    /// builds its targets (see [`TargetStore::from_preprocessed`]); also
-    /// returns a warning for every trial and channel with clipped samples.
+    /// [`PreprocessOptions`] but the alignment `align` and builds its
+    /// targets (see [`TargetStore::from_preprocessed`]); also returns a
+    /// warning for every trial and channel with clipped samples.
     pub fn load(
         dir: &std::path::Path,
         trials: bool,
+        align: Align,
+    ) -> Result<(Self, Vec<ClipWarning>), TargetError> {
+        let opts = PreprocessOptions {
+            align,
+            ..PreprocessOptions::default()
+        };
+        Self::load_with(dir, trials, &opts)
+    }
+
+    /// [`TargetStore::load`] with every preprocessing option given (an
+    /// ARMAX study of raw random vibration keeps its records unfiltered).
+    pub fn load_with(
+        dir: &std::path::Path,
+        trials: bool,
+        opts: &PreprocessOptions,
     ) -> Result<(Self, Vec<ClipWarning>), TargetError> {
         let ds = crate::dataset::read(dir)?;
         let warnings = count_clipped(&ds, &ClipOptions::default())
@@ -419,11 +472,10 @@ impl TargetStore {
             .filter_map(|c| c.warning())
             .collect();
         let pre =
-            crate::preprocess::preprocess(&ds, &crate::preprocess::PreprocessOptions::default())
-                .map_err(|source| TargetError::Preprocess {
-                    dir: dir.to_path_buf(),
-                    source,
-                })?;
+            crate::preprocess::preprocess(&ds, opts).map_err(|source| TargetError::Preprocess {
+                dir: dir.to_path_buf(),
+                source,
+            })?;
         Ok((Self::from_preprocessed(&ds, &pre, trials)?, warnings))
     }
 }

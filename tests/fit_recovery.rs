@@ -47,6 +47,7 @@ fn store(truths: &[(f64, [f64; 4])]) -> TargetStore {
                     subject: Some(format!("S{i}")),
                     trials: 1,
                     mass_kg: *mass,
+                    given_segments_kg: seg.clone(),
                     segments_kg: seg,
                     peak_input: 15.0,
                     len: 0,

@@ -12,6 +12,7 @@ use biodyn::fit::{
 };
 use biodyn::ipc::{Pool, PoolBackend};
 use biodyn::plots::fit::{self as plots, FitPlotData};
+use biodyn::preprocess::Align;
 use clap::Args;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -61,6 +62,19 @@ pub struct FitArgs {
     /// Widened bounds never leave default ÷ limit to default × limit.
     #[arg(long, default_value_t = FitOptions::default().limit)]
     pub limit: f64,
+    /// Fit to this transmissibility curve instead of a dataset (CSV `freq_hz,magnitude[,phase_deg]`).
+    #[arg(long, conflicts_with = "dataset")]
+    pub transmissibility: Option<PathBuf>,
+    /// With `--transmissibility`: the body site the curve is measured at.
+    #[arg(long, requires = "transmissibility", default_value = "head")]
+    pub site: String,
+    /// With `--transmissibility`: weight of the phase residuals (0 = magnitude only).
+    #[arg(long, requires = "transmissibility", default_value_t = 1.0)]
+    pub phase_weight: f64,
+    /// Trials: `onset` (align on the event and average), `none` (each
+    /// trial's whole record) or `auto` (from the manifest and the data).
+    #[arg(long, default_value = "auto")]
+    pub align: Align,
     /// Write the JSON report here.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -175,12 +189,15 @@ pub fn fit_with_pool(
 /// `coordinator [fit]`.
 pub fn run(args: &FitArgs) -> anyhow::Result<ExitCode> {
     check_out(&args.out, args.force)?;
+    if let Some(file) = &args.transmissibility {
+        return crate::transmissibility::run(args, file);
+    }
     if let Some(dir) = &args.plots {
         plots::check(dir, args.force).map_err(plot_error)?;
     }
     let dir = args.dataset.clone().unwrap_or_else(default_dataset);
     let started = std::time::Instant::now();
-    let store = load_targets(&dir, false)?;
+    let store = load_targets(&dir, false, args.align)?;
     let plan = plan(args, &store)?;
     let loaded = started.elapsed();
     let mut pool = start_pool(&store, args.workers)?;

@@ -13,6 +13,7 @@ mod fit;
 mod inspect;
 mod roles;
 mod shared;
+mod transmissibility;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

@@ -23,7 +23,7 @@ pub mod modes;
 pub use element::{
     Coef, DelayedFeedback, Dof, DofKind, Link, MassCoupling, Node, Param, Site, Spring,
 };
-pub use matrices::{Matrices, StateSpace};
+pub use matrices::{Matrices, SiteResponse, StateSpace};
 pub use modes::{Mode, Modes, TransmissibilityPeak};
 
 use thiserror::Error;
