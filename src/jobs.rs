@@ -5,7 +5,7 @@
 //! here, named by its [`Item::KIND`].
 
 use crate::armax::ArmaxJob;
-use crate::fit::{GridJob, PolishJob};
+use crate::fit::{GridJob, LmJob, PolishJob};
 use crate::targets::TargetView;
 use crate::work::{BoxError, Item, Tagged};
 use serde::{Deserialize, Serialize};
@@ -19,6 +19,8 @@ pub enum Job {
     Polish(PolishJob),
     /// [`ArmaxJob`].
     Armax(ArmaxJob),
+    /// [`LmJob`].
+    Lm(LmJob),
 }
 
 /// Why a worker could not answer an item.
@@ -49,6 +51,7 @@ pub fn handle(job: &[u8], view: &TargetView) -> Result<Vec<u8>, HandleError> {
         Job::Grid(item) => answer(&item, view),
         Job::Polish(item) => answer(&item, view),
         Job::Armax(item) => answer(&item, view),
+        Job::Lm(item) => answer(&item, view),
     }
 }
 

@@ -61,7 +61,7 @@ pub enum TargetError {
         dir: PathBuf,
         /// Why.
         #[source]
-        source: PreprocessError,
+        source: Box<PreprocessError>,
     },
 }
 
@@ -464,7 +464,7 @@ impl TargetStore {
         let pre = crate::preprocess::preprocess(&ds, &opts).map_err(|source| {
             TargetError::Preprocess {
                 dir: dir.to_path_buf(),
-                source,
+                source: Box::new(source),
             }
         })?;
         Ok((Self::from_preprocessed(&ds, &pre, trials)?, warnings))

@@ -6,10 +6,12 @@ use crate::shared::{check_out, default_dataset, load_targets, start_pool, write_
 use anyhow::{bail, Context};
 use biodyn::fit::report::{self, FitReport};
 use biodyn::fit::{
-    fit_targets, Criterion, FitOptions, FitPlan, ModelSpec, Objective, TargetKind, TargetStore,
+    fit_targets, Criterion, FitOptions, FitPlan, ModelSpec, MultiStartOptions, Objective,
+    TargetKind, TargetStore,
 };
 use biodyn::ipc::{Pool, PoolBackend};
 use biodyn::preprocess::Align;
+use biodyn::preprocess::Mode;
 use clap::Args;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -57,6 +59,17 @@ pub struct FitArgs {
     /// trial's whole record) or `auto` (from the manifest and the data).
     #[arg(long, default_value = "auto")]
     pub align: Align,
+    /// Continuous records: also fit every trial alone (the parameters'
+    /// spread over runs and roads).
+    #[arg(long)]
+    pub per_trial: bool,
+    /// Continuous records: Levenberg–Marquardt starts (the published
+    /// values, then Halton points in the bounds).
+    #[arg(long, default_value_t = MultiStartOptions::default().starts)]
+    pub starts: usize,
+    /// Continuous records: accepted Levenberg–Marquardt steps per start at most.
+    #[arg(long, default_value_t = MultiStartOptions::default().max_iters)]
+    pub max_iters: u64,
     /// Write the JSON report here.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -65,24 +78,34 @@ pub struct FitArgs {
     pub force: bool,
 }
 
-/// Builds the fit plan: population and subject targets, the model's free
-/// parameters (or `--free`), its defaults as the centres of the bounds.
-pub fn plan(args: &FitArgs, store: &TargetStore) -> anyhow::Result<FitPlan> {
+impl FitArgs {
+    /// Every option at its default (as `coordinator fit` with none given).
+    pub fn defaults() -> Self {
+        #[derive(clap::Parser)]
+        struct Wrapper {
+            #[command(flatten)]
+            fit: FitArgs,
+        }
+        <Wrapper as clap::Parser>::parse_from(["fit"]).fit
+    }
+}
+
+/// The model, its free parameters with their defaults (the model's built
+/// for target `target`) and the objective of a fit: `--free` or the
+/// model's stiffness and damping, `--weights` or every model site the data
+/// have.
+pub fn setup(
+    args: &FitArgs,
+    store: &TargetStore,
+    target: usize,
+) -> anyhow::Result<(ModelSpec, Vec<String>, Vec<f64>, Objective)> {
     let spec = ModelSpec {
         name: args.model.clone(),
         effects: args.effects.clone(),
         set: Vec::new(),
     };
     let view = store.view();
-    let targets: Vec<usize> = (0..view.index.targets.len())
-        .filter(|&t| view.index.targets[t].kind != TargetKind::Trial)
-        .collect();
-    let population = targets
-        .iter()
-        .copied()
-        .find(|&t| view.index.targets[t].kind == TargetKind::Population)
-        .context("the dataset gave no population average")?;
-    let model = spec.build(&view, population)?;
+    let model = spec.build(&view, target)?;
     let free: Vec<String> = if args.free.is_empty() {
         model
             .free_indices()
@@ -124,17 +147,49 @@ pub fn plan(args: &FitArgs, store: &TargetStore) -> anyhow::Result<FitPlan> {
     };
     if weights.is_empty() {
         bail!(
-            "model {} has no site among the dataset's channels {:?}",
+            "model {} has none of its sites {:?} among the dataset's output channels {:?}",
             args.model,
+            model.site_names(),
             view.index.channels
         );
     }
+    for (c, _) in &weights {
+        if model.site_index(c).is_err() {
+            bail!(
+                "model {} has no site `{c}` (its sites are {:?})",
+                args.model,
+                model.site_names()
+            );
+        }
+        if view.channel(c).is_none() {
+            bail!(
+                "the dataset has no output channel `{c}` (it has {:?})",
+                view.index.channels
+            );
+        }
+    }
+    Ok((spec, free, defaults, Objective { criterion, weights }))
+}
+
+/// Builds the fit plan: population and subject targets, the model's free
+/// parameters (or `--free`), its defaults as the centres of the bounds.
+pub fn plan(args: &FitArgs, store: &TargetStore) -> anyhow::Result<FitPlan> {
+    let view = store.view();
+    let targets: Vec<usize> = (0..view.index.targets.len())
+        .filter(|&t| view.index.targets[t].kind != TargetKind::Trial)
+        .collect();
+    let population = targets
+        .iter()
+        .copied()
+        .find(|&t| view.index.targets[t].kind == TargetKind::Population)
+        .context("the dataset gave no population average")?;
+    let (spec, free, defaults, objective) = setup(args, store, population)?;
     Ok(FitPlan {
         model: spec,
         free,
         defaults,
         targets,
-        objective: Objective { criterion, weights },
+        objective,
         options: FitOptions {
             levels: args.levels,
             points_per_axis: args.points,
@@ -167,6 +222,9 @@ pub fn run(args: &FitArgs) -> anyhow::Result<ExitCode> {
     let dir = args.dataset.clone().unwrap_or_else(default_dataset);
     let started = std::time::Instant::now();
     let store = load_targets(&dir, false, args.align)?;
+    if store.index().preprocessing.mode == Mode::Continuous {
+        return crate::assess::fit_trials(args, &dir, &store, started);
+    }
     let plan = plan(args, &store)?;
     let loaded = started.elapsed();
     let mut pool = start_pool(&store, args.workers)?;

@@ -5,6 +5,7 @@
 //! refused by its pool.
 
 mod armax;
+mod assess;
 mod diagnose;
 mod fit;
 mod inspect;
@@ -33,6 +34,8 @@ enum Command {
     Diagnose(diagnose::DiagnoseArgs),
     /// Check a wbv-dataset/1 directory and describe it.
     Inspect(inspect::InspectArgs),
+    /// Seed 002's assessment of models on ride recordings: published parameters, then fitted.
+    Assess(assess::AssessArgs),
     /// Estimate seat-to-head ARMAX models (seed 003) and search their orders with the workers.
     Armax(armax::ArmaxArgs),
     /// The publisher role of this coordinator's own worker pool.
@@ -50,6 +53,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Inspect(args)) => inspect::run(&args),
         Some(Command::Diagnose(args)) => diagnose::run(&args),
         Some(Command::Armax(args)) => armax::run(&args),
+        Some(Command::Assess(args)) => assess::run(&args),
         Some(Command::Publisher(args)) => roles::publisher(&args),
         Some(Command::Worker(args)) => roles::worker(&args),
     }

@@ -8,19 +8,31 @@
 //! [`crate::work::run`] on any batch backend — in-process
 //! ([`crate::work::LocalBackend`]) or the worker processes of the service.
 //!
+//! Continuous records (road rides) are fitted trial by trial instead: a
+//! subject's trials together, each with its own seat input, by a
+//! multi-start Levenberg–Marquardt ([`trials`], [`lm`]).
+//!
 //! Files in dependency order (no file imports a later one): `objective` →
-//! `polish` → `job` → `search` → `report`, over [`crate::targets`].
+//! `polish` → `job` → `lm` → `search` → `trials` → `assessment` → `trial_report`,
+//! `report`, over
+//! [`crate::targets`].
 
+pub mod assessment;
 mod job;
+pub mod lm;
 pub mod objective;
 mod polish;
 pub mod report;
 pub mod search;
+pub mod trial_report;
+pub mod trials;
 
 pub use job::{GridJob, ModelSpec, PolishJob};
+pub use lm::{LmFit, LmJob};
 pub use objective::{Criterion, Objective, PointScore};
 pub use polish::{Polished, Termination};
 pub use search::{fit_targets, FitOptions, FitPlan, Progress, TargetFit};
+pub use trials::{fit_groups, Group, GroupFit, MultiStartOptions, TrialPlan};
 // The targets live in their own module (ARMAX uses them too); re-exported
 // here, where every fit caller already looks for them.
 pub use crate::targets::{

@@ -1,0 +1,321 @@
+//! Continuous records (road rides, random vibration): `coordinator fit`
+//! trial by trial, and `coordinator assess`, seed 002's assessment of
+//! lumped models — PCC and RMSD per model, body segment and road with the
+//! published parameters, then with the fitted ones, side by side.
+
+use crate::fit::{setup, FitArgs};
+use crate::shared::{check_out, load_targets, start_pool, write_out, Progress};
+use anyhow::{bail, Context};
+use biodyn::fit::assessment::{self, Assessment};
+use biodyn::fit::trial_report::{self, TrialFitReport};
+use biodyn::fit::{
+    fit_groups, trials, Criterion, GroupFit, ModelSpec, MultiStartOptions, Objective, TargetStore,
+    TrialPlan,
+};
+use biodyn::ipc::{Pool, PoolBackend};
+use biodyn::preprocess::{Align, Mode, ModeChoice};
+use clap::Args;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// The three models of seed 002.
+pub const SEED_002_MODELS: [&str; 3] =
+    ["wan-schimmels-4dof", "boileau-rakheja-4dof", "qassem-11dof"];
+
+/// Options of `coordinator assess`.
+#[derive(Args, Debug, Clone)]
+pub struct AssessArgs {
+    /// Dataset directory (wbv-dataset/1) of continuous records.
+    #[arg(long)]
+    pub dataset: PathBuf,
+    /// Models, comma-separated; default: seed 002's three.
+    #[arg(long, value_delimiter = ',')]
+    pub model: Vec<String>,
+    /// Criterion fitted: `rmsd` (seed 002 eq. 1) or `pcc`.
+    #[arg(long, default_value = "rmsd")]
+    pub criterion: String,
+    /// Worker processes; default: the number of cores.
+    #[arg(long)]
+    pub workers: Option<usize>,
+    /// Levenberg–Marquardt starts per subject.
+    #[arg(long, default_value_t = MultiStartOptions::default().starts)]
+    pub starts: usize,
+    /// Accepted Levenberg–Marquardt steps per start at most.
+    #[arg(long, default_value_t = MultiStartOptions::default().max_iters)]
+    pub max_iters: u64,
+    /// Only the published parameters (no fit).
+    #[arg(long)]
+    pub no_fit: bool,
+    /// Trials: `none` (whole records, the default here), `onset` or `auto`.
+    #[arg(long, default_value = "none")]
+    pub align: Align,
+    /// Write the JSON report here.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Overwrite `--out` if it exists.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// The assessment report.
+#[derive(Clone, Debug, Serialize)]
+pub struct AssessReport {
+    /// `biodyn-assessment/1`.
+    pub schema: &'static str,
+    /// Dataset name.
+    pub dataset: String,
+    /// How the trials were preprocessed.
+    pub preprocessing: ModeChoice,
+    /// Published, then (unless `--no-fit`) fitted, per model in order.
+    pub assessments: Vec<Assessment>,
+    /// Fitted parameters per model and subject.
+    pub fitted: BTreeMap<String, BTreeMap<String, BTreeMap<String, f64>>>,
+}
+
+/// What [`setup`] gives: the model, its free parameters, their defaults,
+/// the objective.
+type Setup = (ModelSpec, Vec<String>, Vec<f64>, Objective);
+
+/// The trial plan of a [`setup`] on `store`'s subjects.
+fn trial_plan(
+    (model, free, defaults, objective): Setup,
+    store: &TargetStore,
+    options: MultiStartOptions,
+) -> TrialPlan {
+    TrialPlan {
+        model,
+        free,
+        defaults,
+        groups: trials::subject_groups(&store.view()),
+        objective,
+        options,
+    }
+}
+
+/// The assessment of `plan.model` with the published parameters (every
+/// trial of every subject group, scored here: one simulation each).
+fn published(
+    plan: &TrialPlan,
+    store: &TargetStore,
+    roads: &BTreeMap<String, String>,
+) -> anyhow::Result<Assessment> {
+    let view = store.view();
+    let mut ids = Vec::new();
+    let mut scores = Vec::new();
+    for g in &plan.groups {
+        scores.extend(trials::score_group(
+            &plan.model,
+            &view,
+            &g.targets,
+            &plan.free,
+            &[],
+            &plan.objective,
+        )?);
+        for &t in &g.targets {
+            ids.push(view.meta(t)?.id.clone());
+        }
+    }
+    let channels: Vec<String> = plan
+        .objective
+        .weights
+        .iter()
+        .map(|(c, _)| c.clone())
+        .collect();
+    Ok(Assessment::new(
+        &plan.model.name,
+        "published",
+        &ids,
+        &channels,
+        &scores,
+        roads,
+    ))
+}
+
+/// Fits `plan` on the pool (subjects, then with `per_trial` every trial
+/// from its subject's optimum).
+fn fit_on_pool(
+    plan: &TrialPlan,
+    store: &TargetStore,
+    pool: &mut Pool,
+    progress: &Progress,
+    per_trial: bool,
+) -> anyhow::Result<Vec<GroupFit>> {
+    let mut backend = PoolBackend {
+        pool,
+        progress: &|done, total| progress.items(done, total),
+    };
+    let mut fits = fit_groups(plan, &mut backend, &mut |p| progress.stage(p))?;
+    if per_trial {
+        let more = trials::fit_per_trial(plan, &store.view(), &fits, &mut backend, &mut |p| {
+            progress.stage(p)
+        })?;
+        fits.extend(more);
+    }
+    Ok(fits)
+}
+
+/// The trials' roads from the dataset's manifest.
+fn roads_of(dir: &Path) -> anyhow::Result<BTreeMap<String, String>> {
+    let manifest = biodyn::dataset::read_manifest(dir)
+        .with_context(|| format!("cannot read {}", dir.join("manifest.json").display()))?;
+    Ok(assessment::roads(&manifest))
+}
+
+/// `coordinator fit` on continuous records: trial by trial.
+pub fn fit_trials(
+    args: &FitArgs,
+    dir: &Path,
+    store: &TargetStore,
+    started: Instant,
+) -> anyhow::Result<ExitCode> {
+    let first = trials::subject_groups(&store.view())
+        .first()
+        .and_then(|g| g.targets.first().copied())
+        .context("the dataset gave no trial")?;
+    let setup = setup(args, store, first).with_context(|| format!("dataset {}", dir.display()))?;
+    let plan = trial_plan(
+        setup,
+        store,
+        MultiStartOptions {
+            starts: args.starts,
+            span: args.span,
+            max_iters: args.max_iters,
+        },
+    );
+    let roads = roads_of(dir)?;
+    let before = published(&plan, store, &roads)?;
+    let loaded = started.elapsed();
+    let mut pool = start_pool(store, args.workers)?;
+    let progress = Progress::new();
+    let fits = fit_on_pool(&plan, store, &mut pool, &progress, args.per_trial);
+    progress.finish();
+    drop(pool);
+    let fits = fits?;
+    let report: TrialFitReport = trial_report::build(&plan, &store.view(), &fits, before, &roads)?;
+    print!("{}", report.to_table());
+    eprintln!(
+        "took {:.2} s: load, preprocess and published scores {:.2} s, workers and fit {:.2} s",
+        started.elapsed().as_secs_f64(),
+        loaded.as_secs_f64(),
+        (started.elapsed() - loaded).as_secs_f64()
+    );
+    if let Some(out) = &args.out {
+        let json = serde_json::to_string_pretty(&report)?;
+        write_out(out, &(json + "\n"), args.force)?;
+        eprintln!("report written to {}", out.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `coordinator assess`.
+pub fn run(args: &AssessArgs) -> anyhow::Result<ExitCode> {
+    check_out(&args.out, args.force)?;
+    let criterion = match args.criterion.as_str() {
+        "rmsd" => Criterion::Rmsd,
+        "pcc" => Criterion::Pcc,
+        other => bail!("--criterion {other}: expected rmsd or pcc"),
+    };
+    let models: Vec<String> = if args.model.is_empty() {
+        SEED_002_MODELS.iter().map(|m| m.to_string()).collect()
+    } else {
+        args.model.clone()
+    };
+    let store = load_targets(&args.dataset, true, args.align)?;
+    if store.index().preprocessing.mode != Mode::Continuous {
+        bail!(
+            "dataset {}: the assessment compares single trials; this one was preprocessed as {} ({})",
+            args.dataset.display(),
+            store.index().preprocessing.mode,
+            store.index().preprocessing.reason
+        );
+    }
+    let roads = roads_of(&args.dataset)?;
+    let first = trials::subject_groups(&store.view())
+        .first()
+        .and_then(|g| g.targets.first().copied())
+        .context("the dataset gave no trial")?;
+    let mut plans = Vec::new();
+    for m in &models {
+        let fit_args = FitArgs {
+            model: m.clone(),
+            criterion: args.criterion.clone(),
+            ..FitArgs::defaults()
+        };
+        let (spec, free, defaults, objective) = setup(&fit_args, &store, first)
+            .with_context(|| format!("dataset {}, model {m}", args.dataset.display()))?;
+        let objective = Objective {
+            criterion,
+            ..objective
+        };
+        plans.push(trial_plan(
+            (spec, free, defaults, objective),
+            &store,
+            MultiStartOptions {
+                starts: args.starts,
+                max_iters: args.max_iters,
+                ..MultiStartOptions::default()
+            },
+        ));
+    }
+    let mut assessments = Vec::new();
+    for p in &plans {
+        assessments.push(published(p, &store, &roads)?);
+    }
+    let mut fitted = BTreeMap::new();
+    if !args.no_fit {
+        let mut pool = start_pool(&store, args.workers)?;
+        let progress = Progress::new();
+        for (i, p) in plans.iter().enumerate() {
+            progress.note(&format!("fitting {}", p.model.name));
+            let fits = fit_on_pool(p, &store, &mut pool, &progress, false);
+            let fits = match fits {
+                Ok(f) => f,
+                Err(e) => {
+                    progress.finish();
+                    return Err(e);
+                }
+            };
+            let report =
+                trial_report::build(p, &store.view(), &fits, assessments[i].clone(), &roads)?;
+            fitted.insert(
+                p.model.name.clone(),
+                report
+                    .subjects
+                    .iter()
+                    .map(|(id, s)| {
+                        (
+                            id.clone(),
+                            s.parameters
+                                .iter()
+                                .map(|(k, v)| (k.clone(), v.value))
+                                .collect(),
+                        )
+                    })
+                    .collect(),
+            );
+            assessments.extend(report.assessment.into_iter().skip(1));
+        }
+        progress.finish();
+    }
+    let report = AssessReport {
+        schema: "biodyn-assessment/1",
+        dataset: store.index().dataset.clone(),
+        preprocessing: store.index().preprocessing.clone(),
+        assessments,
+        fitted,
+    };
+    println!(
+        "seed 002 assessment on {} ({}: {})",
+        report.dataset, report.preprocessing.mode, report.preprocessing.reason
+    );
+    print!("{}", assessment::table(&report.assessments));
+    if let Some(out) = &args.out {
+        let json = serde_json::to_string_pretty(&report)?;
+        write_out(out, &(json + "\n"), args.force)?;
+        eprintln!("report written to {}", out.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,330 @@
+//! The report of a trial-by-trial fit (continuous records): each
+//! subject's parameters from all its trials, their local uncertainty and
+//! correlations, with `--per-trial` the spread of one fit per trial, which
+//! decides what the data determine, and seed 002's assessment table.
+
+use super::assessment::{self, Assessment};
+use super::objective::Objective;
+use super::trials::{GroupFit, MultiStartOptions, TrialPlan};
+use super::FitError;
+use crate::preprocess::ModeChoice;
+use crate::targets::TargetView;
+use nalgebra::DMatrix;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+/// Identifies the JSON layout.
+pub const SCHEMA: &str = "biodyn-trial-fit-report/1";
+
+/// A parameter whose relative uncertainty is below this is determined by
+/// the data (issue 12: "honest uncertainty below 5 %").
+pub const DETERMINED: f64 = 0.05;
+
+/// The search that was run.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Search {
+    /// `levenberg-marquardt multi-start`.
+    pub method: String,
+    /// Its settings.
+    pub options: MultiStartOptions,
+}
+
+/// One parameter of one subject.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ParamFit {
+    /// Fitted to all the subject's trials.
+    pub value: f64,
+    /// Unit.
+    pub unit: String,
+    /// Search bounds.
+    pub bounds: [f64; 2],
+    /// Relative standard error from the Gauss–Newton covariance at the
+    /// optimum (white-residual assumption: optimistic on filtered rides).
+    pub local_rel_se: f64,
+    /// Mean of the per-trial fits (with `--per-trial`).
+    pub per_trial_mean: Option<f64>,
+    /// Their sample SD over runs and roads.
+    pub per_trial_sd: Option<f64>,
+    /// The honest relative uncertainty: per-trial SD / mean when per-trial
+    /// fits were made, else the local relative SE.
+    pub rel_uncertainty: f64,
+    /// `rel_uncertainty` below [`DETERMINED`].
+    pub determined: bool,
+    /// The parameter it is most correlated with and that correlation.
+    pub most_correlated: Option<(String, f64)>,
+}
+
+/// One subject's fit.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SubjectFit {
+    /// Trials fitted together.
+    pub trials: Vec<String>,
+    /// Per free parameter.
+    pub parameters: BTreeMap<String, ParamFit>,
+    /// Correlations of the log-parameters (per-trial fits when made, else
+    /// the local covariance), row by row in `free` order.
+    pub correlations: BTreeMap<String, BTreeMap<String, f64>>,
+    /// The cost at the optimum (see `biodyn::fit::lm`).
+    pub cost: f64,
+    /// Which start won (0: the published values).
+    pub best_start: usize,
+    /// Cost reached from each start.
+    pub start_costs: Vec<f64>,
+}
+
+/// The whole report.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TrialFitReport {
+    /// [`SCHEMA`].
+    pub schema: &'static str,
+    /// Model name.
+    pub model: String,
+    /// Where the model comes from.
+    pub citation: String,
+    /// Dataset name.
+    pub dataset: String,
+    /// How the trials were preprocessed.
+    pub preprocessing: ModeChoice,
+    /// The objective (criterion, channel weights).
+    pub objective: Objective,
+    /// The search.
+    pub search: Search,
+    /// Per subject.
+    pub subjects: BTreeMap<String, SubjectFit>,
+    /// Per trial (with `--per-trial`): the fitted parameters.
+    pub per_trial: BTreeMap<String, BTreeMap<String, f64>>,
+    /// Seed 002's assessment with the published parameters and the fitted
+    /// ones (each trial scored with its subject's fit).
+    pub assessment: Vec<Assessment>,
+    /// Trial simulations over the whole fit.
+    pub evaluations: u64,
+}
+
+fn correlation(cov: &DMatrix<f64>) -> DMatrix<f64> {
+    let n = cov.nrows();
+    DMatrix::from_fn(n, n, |i, j| {
+        cov[(i, j)] / (cov[(i, i)] * cov[(j, j)]).sqrt().max(f64::MIN_POSITIVE)
+    })
+}
+
+/// Builds the report of `plan`'s `fits` (subjects first, then trials, as
+/// [`super::trials::groups`] orders them) with the published-parameter
+/// assessment `published` and the trials' roads.
+pub fn build(
+    plan: &TrialPlan,
+    view: &TargetView,
+    fits: &[GroupFit],
+    published: Assessment,
+    roads: &BTreeMap<String, String>,
+) -> Result<TrialFitReport, FitError> {
+    let n = plan.free.len();
+    let model = plan.model.build(view, plan.groups[0].targets[0])?;
+    let (lower, upper) = plan.bounds();
+    let is_trial = |f: &GroupFit| f.group.targets.len() == 1 && f.group.id.contains('/');
+    let per_trial_fits: Vec<&GroupFit> = fits.iter().filter(|f| is_trial(f)).collect();
+    let per_trial: BTreeMap<String, BTreeMap<String, f64>> = per_trial_fits
+        .iter()
+        .map(|f| {
+            (
+                f.group.id.clone(),
+                plan.free
+                    .iter()
+                    .cloned()
+                    .zip(f.fit.best.iter().copied())
+                    .collect(),
+            )
+        })
+        .collect();
+    let channels: Vec<String> = plan
+        .objective
+        .weights
+        .iter()
+        .map(|(c, _)| c.clone())
+        .collect();
+    let mut subjects = BTreeMap::new();
+    let mut fitted_ids = Vec::new();
+    let mut fitted_scores = Vec::new();
+    for f in fits.iter().filter(|f| !is_trial(f)) {
+        let ids: Vec<String> = f
+            .group
+            .targets
+            .iter()
+            .map(|&t| Ok(view.meta(t)?.id.clone()))
+            .collect::<Result<_, FitError>>()?;
+        // Local covariance in log space: s² (JᵀJ)⁻¹.
+        let jtj = DMatrix::from_row_slice(n, n, &f.fit.jtj);
+        let dof = (f.fit.residuals as f64 - n as f64).max(1.0);
+        let local = jtj
+            .clone()
+            .try_inverse()
+            .map(|inv| inv * (f.fit.cost / dof))
+            .unwrap_or_else(|| DMatrix::from_element(n, n, f64::NAN));
+        let mine: Vec<&&GroupFit> = per_trial_fits
+            .iter()
+            .filter(|t| f.group.targets.contains(&t.group.targets[0]))
+            .collect();
+        let spread = (mine.len() > 1).then(|| {
+            let logs: Vec<Vec<f64>> = mine
+                .iter()
+                .map(|t| t.fit.best.iter().map(|v| v.ln()).collect())
+                .collect();
+            let m = mine.len() as f64;
+            let means: Vec<f64> = (0..n)
+                .map(|i| logs.iter().map(|l| l[i]).sum::<f64>() / m)
+                .collect();
+            DMatrix::from_fn(n, n, |i, j| {
+                logs.iter()
+                    .map(|l| (l[i] - means[i]) * (l[j] - means[j]))
+                    .sum::<f64>()
+                    / (m - 1.0)
+            })
+        });
+        let corr = correlation(spread.as_ref().unwrap_or(&local));
+        let mut parameters = BTreeMap::new();
+        for (i, name) in plan.free.iter().enumerate() {
+            let vals: Vec<f64> = mine.iter().map(|t| t.fit.best[i]).collect();
+            let (pm, psd) = if vals.len() > 1 {
+                let (a, b) = assessment::mean_sd(&vals);
+                (Some(a), Some(b))
+            } else {
+                (None, None)
+            };
+            let local_rel_se = local[(i, i)].sqrt();
+            let rel_uncertainty = match (pm, psd) {
+                (Some(m), Some(s)) => s / m,
+                _ => local_rel_se,
+            };
+            let most_correlated = (0..n)
+                .filter(|&j| j != i)
+                .max_by(|&a, &b| corr[(i, a)].abs().total_cmp(&corr[(i, b)].abs()))
+                .map(|j| (plan.free[j].clone(), corr[(i, j)]));
+            parameters.insert(
+                name.clone(),
+                ParamFit {
+                    value: f.fit.best[i],
+                    unit: model.params[model.param_index(name)?].unit.clone(),
+                    bounds: [lower[i], upper[i]],
+                    local_rel_se,
+                    per_trial_mean: pm,
+                    per_trial_sd: psd,
+                    rel_uncertainty,
+                    determined: rel_uncertainty < DETERMINED,
+                    most_correlated,
+                },
+            );
+        }
+        let correlations = plan
+            .free
+            .iter()
+            .enumerate()
+            .map(|(i, a)| {
+                (
+                    a.clone(),
+                    plan.free
+                        .iter()
+                        .enumerate()
+                        .map(|(j, b)| (b.clone(), corr[(i, j)]))
+                        .collect(),
+                )
+            })
+            .collect();
+        fitted_ids.extend(ids.iter().cloned());
+        fitted_scores.extend(f.fit.scores.iter().cloned());
+        subjects.insert(
+            f.group.id.clone(),
+            SubjectFit {
+                trials: ids,
+                parameters,
+                correlations,
+                cost: f.fit.cost,
+                best_start: f.start,
+                start_costs: f.start_costs.clone(),
+            },
+        );
+    }
+    let fitted = Assessment::new(
+        &plan.model.name,
+        "fitted",
+        &fitted_ids,
+        &channels,
+        &fitted_scores,
+        roads,
+    );
+    Ok(TrialFitReport {
+        schema: SCHEMA,
+        model: plan.model.name.clone(),
+        citation: model.citation.clone(),
+        dataset: view.index.dataset.clone(),
+        preprocessing: view.index.preprocessing.clone(),
+        objective: plan.objective.clone(),
+        search: Search {
+            method: "levenberg-marquardt multi-start".into(),
+            options: plan.options.clone(),
+        },
+        subjects,
+        per_trial,
+        assessment: vec![published, fitted],
+        evaluations: fits.iter().map(|f| f.evaluations).sum(),
+    })
+}
+
+impl TrialFitReport {
+    /// The report as a readable table.
+    pub fn to_table(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "model {} on dataset {} ({} subjects), trial by trial",
+            self.model,
+            self.dataset,
+            self.subjects.len()
+        );
+        let _ = writeln!(s, "  {}", self.citation);
+        let _ = writeln!(
+            s,
+            "  preprocessing: {} ({})",
+            self.preprocessing.mode, self.preprocessing.reason
+        );
+        for (id, sub) in &self.subjects {
+            let _ = writeln!(
+                s,
+                "\nsubject {id} ({} trials), cost {:.6e}, best start {}",
+                sub.trials.len(),
+                sub.cost,
+                sub.best_start
+            );
+            let _ = writeln!(
+                s,
+                "{:<8} {:>14} {:>10} {:>14} {:>10}  {:<22} unit",
+                "param", "fitted", "unc. %", "per-trial SD", "local SE %", "most correlated"
+            );
+            for (name, p) in &sub.parameters {
+                let corr = p
+                    .most_correlated
+                    .as_ref()
+                    .map_or_else(String::new, |(o, r)| format!("{o} {r:+.2}"));
+                let _ = writeln!(
+                    s,
+                    "{:<8} {:>14.2} {:>10.2} {:>14} {:>10.2}  {:<22} {}{}",
+                    name,
+                    p.value,
+                    100.0 * p.rel_uncertainty,
+                    p.per_trial_sd
+                        .map_or_else(|| "-".into(), |v| format!("{v:.2}")),
+                    100.0 * p.local_rel_se,
+                    corr,
+                    p.unit,
+                    if p.determined {
+                        ""
+                    } else {
+                        "  (weakly identified)"
+                    }
+                );
+            }
+        }
+        s.push_str(&assessment::table(&self.assessment));
+        let _ = writeln!(s, "\ntrial simulations: {}", self.evaluations);
+        s
+    }
+}
