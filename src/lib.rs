@@ -3,6 +3,8 @@
 //!
 //! The library holds the science, which knows nothing of processes:
 //! - [`dataset`]: the `wbv-dataset/1` on-disk format (read, validate, write).
+//! - [`summary`]: what `coordinator inspect` says of a loaded dataset.
+//! - [`key`]: the `wbv-key/1` answer key of a generated dataset (the truth, typed).
 //! - [`targets`]: preprocessed recordings in one flat buffer, shareable in place.
 //! - [`preprocess`]: bias removal, zero-phase filtering, alignment, averages.
 //! - [`dsp`]: Butterworth design and `filtfilt`, Welch spectra, FFT peaks.
@@ -13,19 +15,23 @@
 //! - [`armax`]: ARMAX estimation (prediction-error method), order search, Bode data.
 //! - [`work`]: the work envelope — typed items, batch backends, one typed dispatch.
 //! - [`jobs`]: every kind of work item, for the worker's side of the envelope.
-//! - [`ipc`]: the process transport (shared-memory store, work protocol,
-//!   worker pool); the science above never depends on it.
+//! - `ipc` (cargo feature `ipc`, on by default): the process transport
+//!   (shared-memory store, work protocol, worker pool, the child roles);
+//!   the science above never depends on it.
 
 pub mod armax;
 pub mod dataset;
 pub mod diagnose;
 pub mod dsp;
 pub mod fit;
+#[cfg(feature = "ipc")]
 pub mod ipc;
 pub mod jobs;
+pub mod key;
 pub mod metrics;
 pub mod model;
 pub mod preprocess;
 pub mod sim;
+pub mod summary;
 pub mod targets;
 pub mod work;
