@@ -175,7 +175,8 @@ pub fn fit_trials(
         .first()
         .and_then(|g| g.targets.first().copied())
         .context("the dataset gave no trial")?;
-    let setup = setup(args, store, first).with_context(|| format!("dataset {}", dir.display()))?;
+    let setup = setup(args, store, first)
+        .with_context(|| format!("{}", dir.join("manifest.json").display()))?;
     let plan = trial_plan(
         setup,
         store,
@@ -244,8 +245,13 @@ pub fn run(args: &AssessArgs) -> anyhow::Result<ExitCode> {
             criterion: args.criterion.clone(),
             ..FitArgs::defaults()
         };
-        let (spec, free, defaults, objective) = setup(&fit_args, &store, first)
-            .with_context(|| format!("dataset {}, model {m}", args.dataset.display()))?;
+        let (spec, free, defaults, objective) =
+            setup(&fit_args, &store, first).with_context(|| {
+                format!(
+                    "{}, model {m}",
+                    args.dataset.join("manifest.json").display()
+                )
+            })?;
         let objective = Objective {
             criterion,
             ..objective

@@ -3,6 +3,7 @@
 //! site, head resonance peaks by FFT — as JSON for machines and a table for
 //! people.
 
+use super::assessment::mean_sd;
 use super::search::{FitPlan, TargetFit};
 use super::FitError;
 use crate::dsp::spectrum::{amplitude_spectrum, AmplitudeOptions, PeakOptions, Window};
@@ -107,17 +108,6 @@ pub struct FitReport {
     pub head_resonances_hz: Vec<Resonance>,
     /// Model evaluations over the whole fit.
     pub evaluations: u64,
-}
-
-fn mean_sd(v: &[f64]) -> (f64, f64) {
-    let n = v.len() as f64;
-    let mean = v.iter().sum::<f64>() / n;
-    let sd = if v.len() > 1 {
-        (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
-    } else {
-        0.0
-    };
-    (mean, sd)
 }
 
 /// Number of head resonances reported (the bump study reports three).
