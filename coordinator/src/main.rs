@@ -8,6 +8,7 @@
 mod armax;
 mod comfort;
 mod campaign;
+mod assess;
 mod diagnose;
 mod fit;
 mod inspect;
@@ -40,6 +41,8 @@ enum Command {
     Diagnose(diagnose::DiagnoseArgs),
     /// Check a wbv-dataset/1 directory and describe it.
     Inspect(inspect::InspectArgs),
+    /// Seed 002's assessment of models on ride recordings: published parameters, then fitted.
+    Assess(assess::AssessArgs),
     /// Estimate seat-to-head ARMAX models (seed 003) and search their orders with the workers.
     Armax(armax::ArmaxArgs),
     /// ISO 2631-1 / BS 6841 comfort: weighted r.m.s., VDV, MTVV, crest factor per channel.
@@ -63,6 +66,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Armax(args)) => armax::run(&args),
         Some(Command::Comfort(args)) => comfort::run(&args),
         Some(Command::Campaign(args)) => campaign::run(&args),
+        Some(Command::Assess(args)) => assess::run(&args),
         Some(Command::Publisher(args)) => roles::publisher(&args),
         Some(Command::Worker(args)) => roles::worker(&args),
     }

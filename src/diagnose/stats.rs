@@ -60,20 +60,7 @@ pub fn quantile(v: &[f64], q: f64) -> f64 {
     }
 }
 
-/// Mean and sample standard deviation (0 for fewer than two values).
-pub fn mean_sd(v: &[f64]) -> (f64, f64) {
-    let n = v.len() as f64;
-    if v.is_empty() {
-        return (f64::NAN, f64::NAN);
-    }
-    let m = v.iter().sum::<f64>() / n;
-    let sd = if v.len() > 1 {
-        (v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0)).sqrt()
-    } else {
-        0.0
-    };
-    (m, sd)
-}
+pub use crate::metrics::mean_sd;
 
 #[cfg(test)]
 mod tests {

@@ -1,16 +1,17 @@
 //! The fit report: what the bump study (seed 000) reported — parameters as
 //! population value and mean ± SD across subjects, correlation per body
 //! site, peaks of the FFT of the head response — and what it takes to trust
-//! it ([`super::assessment`]: bounds, standard errors and correlations, the
+//! it ([`super::trust`]: bounds, standard errors and correlations, the
 //! fitted model's modes and transmissibility peaks), as JSON for machines
 //! and a table for people.
 
-use super::assessment::{
-    self, mean_sd, nearest, FitAssessment, ModeSummary, PairSummary, ParameterAssessment,
-    PeakSummary, SeedPeak,
-};
 use super::bounds::Bound;
 use super::identifiability::STRONG_CORRELATION;
+use super::trust::{
+    self, nearest, FitAssessment, ModeSummary, PairSummary, ParameterAssessment, PeakSummary,
+    SeedPeak,
+};
+use crate::metrics::mean_sd;
 use super::search::{FitPlan, TargetFit};
 use super::FitError;
 use crate::dsp::spectrum::{amplitude_spectrum, AmplitudeOptions, PeakOptions, Window};
@@ -210,7 +211,7 @@ fn target_report(
         objective: fit.score.objective,
         head_peaks_hz: head_peaks(plan, view, fit)?,
         evaluations: fit.evaluations,
-        assessment: assessment::assess(plan, view, fit)?,
+        assessment: trust::assess(plan, view, fit)?,
     })
 }
 
@@ -247,7 +248,7 @@ pub fn build(plan: &FitPlan, view: &TargetView, fits: &[TargetFit]) -> Result<Fi
                 sd,
                 unit,
                 bounds: [d / plan.options.span, d * plan.options.span],
-                assessment: assessment::summarise_parameter(plan, i, &population.assessment, &sa),
+                assessment: trust::summarise_parameter(plan, i, &population.assessment, &sa),
             },
         );
     }
@@ -289,13 +290,13 @@ pub fn build(plan: &FitPlan, view: &TargetView, fits: &[TargetFit]) -> Result<Fi
     let evaluations = fits.iter().map(|f| f.evaluations).sum();
     let subject_peaks: Vec<&[f64]> = subj.iter().map(|s| s.head_peaks_hz.as_slice()).collect();
     Ok(FitReport {
-        occupant_modes: assessment::summarise_modes(&population.assessment, &sa),
-        head_transmissibility_peaks: assessment::summarise_peaks(&population.assessment, &sa),
-        fft_head_peaks_vs_seed_000: assessment::versus_seed_000(
+        occupant_modes: trust::summarise_modes(&population.assessment, &sa),
+        head_transmissibility_peaks: trust::summarise_peaks(&population.assessment, &sa),
+        fft_head_peaks_vs_seed_000: trust::versus_seed_000(
             &population.head_peaks_hz,
             &subject_peaks,
         ),
-        strongly_correlated: assessment::summarise_pairs(&population.assessment, &sa),
+        strongly_correlated: trust::summarise_pairs(&population.assessment, &sa),
         schema: SCHEMA,
         model: plan.model.name.clone(),
         citation: model.citation.clone(),
@@ -518,8 +519,8 @@ impl FitReport {
         let _ = writeln!(
             s,
             "seat-to-head transmissibility peaks (fitted model's frequency response, {}–{} Hz)",
-            assessment::PEAK_BAND_HZ[0],
-            assessment::PEAK_BAND_HZ[1]
+            trust::PEAK_BAND_HZ[0],
+            trust::PEAK_BAND_HZ[1]
         );
         for p in &self.head_transmissibility_peaks {
             let (f, g) = (&p.frequency_hz, &p.gain);

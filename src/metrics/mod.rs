@@ -8,11 +8,13 @@
 //! it simulates gets bit-identical results to the slice functions.
 
 mod scores;
+mod spread;
 
 pub use scores::{
     channel_scores, correlation_percent, pcc, rmsd, rmsd_from_sums, scores, Scores, SimSums,
     TargetSums,
 };
+pub use spread::mean_sd;
 
 use thiserror::Error;
 
