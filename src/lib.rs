@@ -26,8 +26,8 @@
 //!   the science above never depends on it.
 
 pub mod armax;
-pub mod comfort;
 pub mod campaign;
+pub mod comfort;
 pub mod dataset;
 pub mod diagnose;
 pub mod dsp;

@@ -64,6 +64,7 @@ fn fitted() -> (TargetStore, FitPlan, report::FitReport) {
                     trials: 4,
                     mass_kg: *mass,
                     segments_kg: seg,
+                    given_segments_kg: Default::default(),
                     peak_input: 15.0,
                     len: 0,
                     offset: 0,
@@ -97,6 +98,9 @@ fn fitted() -> (TargetStore, FitPlan, report::FitReport) {
                 rmsd: vec![0.0; 2],
             },
             evaluations: 0,
+            bounds: p.iter().map(|v| [v / 4.0, v * 4.0]).collect(),
+            at_bound: vec![None; p.len()],
+            widenings: 0,
         })
         .collect();
     let report = report::build(&plan, &store.view(), &fits).unwrap();

@@ -6,9 +6,9 @@
 //! 130 an interrupted campaign.
 
 mod armax;
-mod comfort;
-mod campaign;
 mod assess;
+mod campaign;
+mod comfort;
 mod diagnose;
 mod fit;
 mod inspect;

@@ -7,14 +7,14 @@
 
 use super::bounds::Bound;
 use super::identifiability::STRONG_CORRELATION;
+use super::search::{FitPlan, TargetFit};
 use super::trust::{
     self, nearest, FitAssessment, ModeSummary, PairSummary, ParameterAssessment, PeakSummary,
     SeedPeak,
 };
-use crate::metrics::mean_sd;
-use super::search::{FitPlan, TargetFit};
 use super::FitError;
 use crate::dsp::spectrum::{amplitude_spectrum, AmplitudeOptions, PeakOptions, Window};
+use crate::metrics::mean_sd;
 use crate::sim::simulate_with;
 use crate::targets::{TargetKind, TargetView};
 use serde::Serialize;
