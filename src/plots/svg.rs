@@ -44,6 +44,46 @@ pub const FLOOR: RGBColor = RGBColor(120, 120, 120);
 /// Colour of the light grid lines.
 pub const FAINT: RGBColor = RGBColor(245, 245, 245);
 
+/// A chart of a time series in `area`, with the mesh every time panel
+/// shares: `caption` above it and `x_desc` under the time axis where given,
+/// `y_desc` beside the value axis, `x_label_area` pixels for the time labels.
+pub fn time_panel<'a, 'b>(
+    area: &'a Area<'b>,
+    caption: Option<String>,
+    x_label_area: u32,
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+    x_desc: Option<&str>,
+    y_desc: &str,
+) -> Result<TimeChart<'a, 'b>, Box<dyn StdError>> {
+    let mut builder = ChartBuilder::on(area);
+    if let Some(caption) = caption {
+        builder.caption(caption, font(14));
+    }
+    let mut chart = builder
+        .margin(8)
+        .x_label_area_size(x_label_area)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x, y)?;
+    let mut mesh = chart.configure_mesh();
+    mesh.light_line_style(FAINT)
+        .y_desc(y_desc)
+        .label_style(font(11))
+        .axis_desc_style(font(12));
+    if let Some(d) = x_desc {
+        mesh.x_desc(d);
+    }
+    mesh.draw()?;
+    Ok(chart)
+}
+
+/// The chart [`time_panel`] returns.
+pub type TimeChart<'a, 'b> = ChartContext<
+    'a,
+    SVGBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
 /// The sans-serif font at `size` pixels.
 pub fn font(size: u32) -> TextStyle<'static> {
     ("sans-serif", size).into_font().into()

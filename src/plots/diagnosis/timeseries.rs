@@ -4,7 +4,8 @@
 
 use crate::diagnose::Diagnosis;
 use crate::plots::svg::{
-    band, font, legend_strip, padded_range, thin, Area, Drawn, Key, FAINT, FLOOR, MODEL, SECOND,
+    band, font, legend_strip, padded_range, thin, time_panel, Area, Drawn, Key, FLOOR, MODEL,
+    SECOND,
 };
 use plotters::prelude::*;
 
@@ -64,19 +65,15 @@ pub(super) fn draw(diag: &Diagnosis, shown: Option<&(&str, String)>, root: &Area
                     .chain(&lower)
                     .chain(lines.iter().flat_map(|l| l.1.iter())),
             );
-            let mut c = ChartBuilder::on(area)
-                .caption(format!("{subject}, {ch}"), font(14))
-                .margin(8)
-                .x_label_area_size(35)
-                .y_label_area_size(60)
-                .build_cartesian_2d(t0..t1, lo..hi)?;
-            c.configure_mesh()
-                .light_line_style(FAINT)
-                .x_desc("time after onset (s)")
-                .y_desc("acceleration (m/s²)")
-                .label_style(font(11))
-                .axis_desc_style(font(12))
-                .draw()?;
+            let mut c = time_panel(
+                area,
+                Some(format!("{subject}, {ch}")),
+                35,
+                t0..t1,
+                lo..hi,
+                Some("time after onset (s)"),
+                "acceleration (m/s²)",
+            )?;
             c.draw_series([Polygon::new(band(t, &upper, &lower, px), band_style)])?;
             for (colour, y) in lines {
                 c.draw_series(LineSeries::new(thin(t, y, px), colour.stroke_width(1)))?;

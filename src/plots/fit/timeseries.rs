@@ -5,7 +5,8 @@
 
 use super::FitPlotData;
 use crate::plots::svg::{
-    band, font, legend_strip, padded_range, thin, Area, Drawn, Key, FAINT, FLOOR, MODEL, SECOND,
+    band, font, legend_strip, padded_range, thin, time_panel, Area, Drawn, Key, FLOOR, MODEL,
+    SECOND,
 };
 use plotters::prelude::*;
 
@@ -50,18 +51,15 @@ pub(super) fn draw(data: &FitPlotData, root: &Area) -> Drawn {
             };
             let (upper, lower) = (two_se(meas, 1.0), two_se(meas, -1.0));
             let (lo, hi) = padded_range(upper.iter().chain(&lower).chain(fit));
-            let mut c = ChartBuilder::on(&top)
-                .caption(format!("{target}, {ch}"), font(14))
-                .margin(8)
-                .x_label_area_size(25)
-                .y_label_area_size(60)
-                .build_cartesian_2d(t0..t1, lo..hi)?;
-            c.configure_mesh()
-                .light_line_style(FAINT)
-                .y_desc("acceleration (m/s²)")
-                .label_style(font(11))
-                .axis_desc_style(font(12))
-                .draw()?;
+            let mut c = time_panel(
+                &top,
+                Some(format!("{target}, {ch}")),
+                25,
+                t0..t1,
+                lo..hi,
+                None,
+                "acceleration (m/s²)",
+            )?;
             c.draw_series([Polygon::new(band(t, &upper, &lower, px), band_style)])?;
             for (colour, y) in [(BLACK, meas), (MODEL, fit)] {
                 c.draw_series(LineSeries::new(thin(t, y, px), colour.stroke_width(1)))?;
@@ -71,18 +69,15 @@ pub(super) fn draw(data: &FitPlotData, root: &Area) -> Drawn {
             let zero = vec![0.0; residual.len()];
             let (r_up, r_lo) = (two_se(&zero, 1.0), two_se(&zero, -1.0));
             let (lo, hi) = padded_range(residual.iter().chain(&r_up).chain(&r_lo));
-            let mut c = ChartBuilder::on(&bottom)
-                .margin(8)
-                .x_label_area_size(35)
-                .y_label_area_size(60)
-                .build_cartesian_2d(t0..t1, lo..hi)?;
-            c.configure_mesh()
-                .light_line_style(FAINT)
-                .x_desc("time (s)")
-                .y_desc("residual (m/s²)")
-                .label_style(font(11))
-                .axis_desc_style(font(12))
-                .draw()?;
+            let mut c = time_panel(
+                &bottom,
+                None,
+                35,
+                t0..t1,
+                lo..hi,
+                Some("time (s)"),
+                "residual (m/s²)",
+            )?;
             c.draw_series([Polygon::new(band(t, &r_up, &r_lo, px), band_style)])?;
             c.draw_series(LineSeries::new(
                 thin(t, &residual, px),
