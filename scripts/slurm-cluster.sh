@@ -58,6 +58,16 @@ start() {
         return 0
     fi
     mkdir -p "$base"/{etc,munge,state,spool,log}
+    # munged refuses a socket below a directory others cannot traverse
+    # (mktemp -d makes 0700 ones): name the directory instead of failing later.
+    local d="$base"
+    while [[ "$d" != / ]]; do
+        if [[ "$(( 0$(stat -c %a "$d") & 01 ))" == 0 ]]; then
+            echo "munge needs execute permission for all on $d (try: chmod o+x '$d')" >&2
+            exit 1
+        fi
+        d="$(dirname "$d")"
+    done
     chmod 711 "$base/munge"
     [[ -s "$base/munge/munge.key" ]] || mungekey --create --keyfile="$base/munge/munge.key"
     chmod 600 "$base/munge/munge.key"
