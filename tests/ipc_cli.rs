@@ -1,5 +1,6 @@
 //! Signals to the real `coordinator` binary in the middle of a fit: it must
-//! stop its publisher and workers and leave no shared memory of its run.
+//! stop its publisher and workers and leave no shared memory of its run;
+//! a SIGKILL of its publisher must not change the report.
 
 mod ipc_support;
 
@@ -60,6 +61,93 @@ fn sigterm_and_sigint_stop_the_children_and_remove_the_shared_memory() {
         }
         assert_eq!(leftovers(&run_prefix), Vec::<PathBuf>::new(), "SIG{sig}");
     }
+}
+
+/// A two-subject bump dataset in `dir/bump`.
+fn two_subjects(dir: &std::path::Path) -> PathBuf {
+    let dataset = dir.join("bump");
+    let status = Command::new(build_binaries().join("datasets"))
+        .args(["generate", "bump40", "--subjects", "2", "--out"])
+        .arg(&dataset)
+        .arg("--key")
+        .arg(dir.join("key.json"))
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    dataset
+}
+
+/// The child of `parent` in the publisher role (`coordinator publisher …`).
+fn publisher_of(parent: u32) -> Option<u32> {
+    children_of(parent).into_iter().find(|pid| {
+        std::fs::read(format!("/proc/{pid}/cmdline"))
+            .is_ok_and(|line| line.split(|&b| b == 0).nth(1) == Some(&b"publisher"[..]))
+    })
+}
+
+/// Issue 14: a SIGKILL of the publisher aborted the fit ("the publisher
+/// (pid …) exited with signal: 9") and the work was lost.
+#[test]
+fn publisher_killed_mid_fit_is_restarted_and_the_report_is_byte_identical() {
+    let bin = build_binaries();
+    let tmp = tempfile::tempdir().unwrap();
+    let dataset = two_subjects(tmp.path());
+    let fit = |out: &std::path::Path| {
+        let mut c = Command::new(bin.join("coordinator"));
+        c.arg("--dataset")
+            .arg(&dataset)
+            .args(["--workers", "2", "--points", "9", "--out"])
+            .arg(out)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
+        c
+    };
+    let reference = tmp.path().join("reference.json");
+    let undisturbed = fit(&reference).output().unwrap();
+    assert!(
+        undisturbed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&undisturbed.stderr)
+    );
+
+    let killed = tmp.path().join("killed.json");
+    let mut coordinator = fit(&killed).spawn().unwrap();
+    let pid = coordinator.id();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let victim = loop {
+        assert!(
+            Instant::now() < deadline,
+            "the fit did not start its children"
+        );
+        // All three children up: the publisher has handed out the store.
+        if children_of(pid).len() >= 3 {
+            if let Some(p) = publisher_of(pid) {
+                break p;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    std::thread::sleep(Duration::from_millis(300)); // into the grid
+    signal(victim, "KILL");
+    let status = wait_with_timeout(&mut coordinator, Duration::from_secs(120))
+        .expect("the fit ends after the publisher's restart");
+    let stdout = std::io::read_to_string(coordinator.stdout.take().unwrap()).unwrap();
+    let stderr = std::io::read_to_string(coordinator.stderr.take().unwrap()).unwrap();
+    assert!(status.success(), "{stderr}");
+    // Noticed during the fit, not at its end.
+    assert!(
+        stderr.contains(&format!("the publisher (pid {victim}) exited (signal: 9")),
+        "{stderr}"
+    );
+    assert!(stderr.contains("restarted as pid"), "{stderr}");
+    assert_eq!(
+        std::fs::read(&killed).unwrap(),
+        std::fs::read(&reference).unwrap(),
+        "the report changed"
+    );
+    assert_eq!(stdout, String::from_utf8_lossy(&undisturbed.stdout));
+    assert_eq!(leftovers(&format!("bd{pid}t")), Vec::<PathBuf>::new());
 }
 
 #[test]

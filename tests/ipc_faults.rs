@@ -1,5 +1,6 @@
 //! Reliability of the worker pool, each fault really provoked: killed,
-//! stopped, missing and foreign workers, malformed results, crashed runs
+//! stopped, missing and foreign workers, a killed publisher, malformed
+//! results, crashed runs
 //! (signals to the coordinator binary: `ipc_cli.rs`).
 
 mod ipc_support;
@@ -8,11 +9,12 @@ use std::cell::Cell;
 use std::os::unix::fs::PermissionsExt;
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use biodyn::ipc::ports::{StoreSubscriber, WorkerPorts};
 use biodyn::ipc::protocol::{write_store, CoordinatorKind, WorkerHeader, WorkerKind};
-use biodyn::ipc::{ChildCommand, Pool, PoolError, RunSpec, PROTOCOL_VERSION};
+use biodyn::ipc::{ChildCommand, Pool, PoolError, PoolEvent, RunSpec, PROTOCOL_VERSION};
 use ipc_support::{build_binaries, expected, job, leftovers, options, signal, store};
 
 fn alive(pid: u32) -> bool {
@@ -22,7 +24,7 @@ fn alive(pid: u32) -> bool {
         .unwrap_or(false)
 }
 
-/// A worker command running a shell script (given the run's arguments).
+/// A worker (or publisher) command running a shell script (given the run's arguments).
 fn fake_worker(name: &str, worker_script: &str) -> ChildCommand {
     let dir = std::env::temp_dir().join(format!("biodyn_ipc_{name}_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -51,6 +53,133 @@ fn worker_killed_with_sigkill_mid_run_its_items_go_to_the_others() {
     assert!(killed.get());
     assert!(!alive(victim));
     assert_eq!(got, want);
+}
+
+/// The pool's events, collected for the test to look at.
+fn recorded_events(opts: &mut biodyn::ipc::PoolOptions) -> Arc<Mutex<Vec<PoolEvent>>> {
+    let events = Arc::new(Mutex::new(Vec::new()));
+    let sink = Arc::clone(&events);
+    opts.events = Some(Arc::new(move |e: &PoolEvent| {
+        sink.lock().unwrap().push(e.clone());
+    }));
+    events
+}
+
+#[test]
+fn only_worker_killed_mid_run_is_replaced_and_the_run_finishes() {
+    let store = store(4_000);
+    let items: Vec<Vec<u8>> = (0..20).map(|k| job(k, 40)).collect();
+    let want: Vec<Vec<u8>> = (0..20).map(|k| expected(&job(k, 40), &store)).collect();
+    let mut opts = options(1);
+    let events = recorded_events(&mut opts);
+    let mut pool = Pool::start(opts, store).unwrap();
+    let victim = pool.worker_pids()[0];
+    let killed = Cell::new(false);
+    let got = pool
+        .run(items, &|done, _| {
+            if done >= 3 && !killed.get() {
+                signal(victim, "KILL");
+                killed.set(true);
+            }
+        })
+        .unwrap();
+    assert!(killed.get());
+    assert_eq!(got, want);
+    let replaced = events
+        .lock()
+        .unwrap()
+        .iter()
+        .any(|e| matches!(e, PoolEvent::WorkerReplaced { pid, .. } if *pid == victim));
+    assert!(replaced, "{:?}", events.lock().unwrap());
+    assert_eq!(pool.worker_pids().len(), 2);
+}
+
+/// Issue 14: a SIGKILL of the publisher aborted the run ("the publisher
+/// (pid …) exited with signal: 9"). Now it is restarted with the same
+/// store; a worker started after that (in place of a killed one) reads the
+/// new publisher's store, and the results are those of an undisturbed run.
+#[test]
+fn publisher_killed_with_sigkill_mid_run_is_restarted_with_the_same_store() {
+    let store = store(4_000);
+    let items: Vec<Vec<u8>> = (0..30).map(|k| job(k, 40)).collect();
+    let want: Vec<Vec<u8>> = (0..30).map(|k| expected(&job(k, 40), &store)).collect();
+    let mut opts = options(2);
+    let events = recorded_events(&mut opts);
+    let mut pool = Pool::start(opts, store).unwrap();
+    let publisher = pool.publisher_pid();
+    let worker = pool.worker_pids()[0];
+    let step = Cell::new(0);
+    let got = pool
+        .run(items, &|done, _| {
+            if done >= 3 && step.get() == 0 {
+                signal(publisher, "KILL");
+                step.set(1);
+            }
+            let restarted = events
+                .lock()
+                .unwrap()
+                .iter()
+                .any(|e| matches!(e, PoolEvent::PublisherRestarted { .. }));
+            if restarted && step.get() == 1 {
+                signal(worker, "KILL");
+                step.set(2);
+            }
+        })
+        .unwrap();
+    assert_eq!(step.get(), 2, "{:?}", events.lock().unwrap());
+    assert_eq!(got, want);
+    let new_publisher = pool.publisher_pid();
+    assert_ne!(new_publisher, publisher);
+    assert!(alive(new_publisher));
+    let events = events.lock().unwrap().clone();
+    assert!(
+        events.iter().any(|e| matches!(e,
+            PoolEvent::PublisherRestarted { pid, status, new_pid }
+                if *pid == publisher && *new_pid == new_publisher && status.contains("signal: 9"))),
+        "{events:?}"
+    );
+    assert!(
+        events
+            .iter()
+            .any(|e| matches!(e, PoolEvent::WorkerReplaced { pid, .. } if *pid == worker)),
+        "{events:?}"
+    );
+    drop(pool);
+    assert!(!alive(new_publisher));
+}
+
+#[test]
+fn publisher_that_keeps_dying_is_given_up_after_the_restart_limit() {
+    let real = build_binaries().join("publisher");
+    let mut opts = options(1);
+    // Each publisher lives one second, long enough to hand out the store.
+    opts.publisher = fake_worker(
+        "dying_publisher",
+        &format!("exec timeout -s KILL 1 {} \"$@\"", real.display()),
+    );
+    opts.restarts = 2;
+    let events = recorded_events(&mut opts);
+    let mut pool = Pool::start(opts, store(1_000)).unwrap();
+    let start = Instant::now();
+    let err = loop {
+        assert!(start.elapsed() < Duration::from_secs(30), "never gave up");
+        let items: Vec<Vec<u8>> = (0..4).map(|k| job(k, 2)).collect();
+        if let Err(e) = pool.run(items, &|_, _| {}) {
+            break e;
+        }
+    };
+    assert!(
+        matches!(err, PoolError::PublisherExited { restarts: 2, .. }),
+        "{err}"
+    );
+    assert!(err.to_string().contains("after 2 restarts"), "{err}");
+    let restarts = events
+        .lock()
+        .unwrap()
+        .iter()
+        .filter(|e| matches!(e, PoolEvent::PublisherRestarted { .. }))
+        .count();
+    assert_eq!(restarts, 2);
 }
 
 #[test]

@@ -8,6 +8,13 @@
 //! next item, and the coordinator holds ("parks") the request until it has
 //! one. Because results are stored by item index, the output does not
 //! depend on the number of workers or on who computed what.
+//!
+//! A child that dies is replaced, a bounded number of times
+//! ([`PoolOptions::restarts`]): a new publisher gets the same store (the
+//! pool keeps it), so workers that join later read the same targets; the
+//! running workers keep the store they mapped and their items. A new
+//! worker takes the place of a dead one; the dead one's item goes back to
+//! the queue. Either way the results, keyed by item, are unchanged.
 
 use std::collections::VecDeque;
 use std::fmt;
@@ -76,6 +83,22 @@ pub enum PoolEvent {
         /// Its exit status, as text.
         status: String,
     },
+    /// The publisher died and a new one took its place, with the same store.
+    PublisherRestarted {
+        /// Pid of the publisher that died.
+        pid: u32,
+        /// Its exit status, as text.
+        status: String,
+        /// Pid of the new publisher.
+        new_pid: u32,
+    },
+    /// A new worker was started in place of one that exited.
+    WorkerReplaced {
+        /// Pid of the worker that exited.
+        pid: u32,
+        /// Pid of the new worker.
+        new_pid: u32,
+    },
     /// An item could not be sent to a worker that had asked for it.
     SendFailed {
         /// Item index within the run.
@@ -111,6 +134,20 @@ impl fmt::Display for PoolEvent {
                 f,
                 "worker pid {pid} exited ({status}); its work goes to the others"
             ),
+            PoolEvent::PublisherRestarted {
+                pid,
+                status,
+                new_pid,
+            } => write!(
+                f,
+                "the publisher (pid {pid}) exited ({status}); restarted as pid {new_pid}"
+            ),
+            PoolEvent::WorkerReplaced { pid, new_pid } => {
+                write!(
+                    f,
+                    "worker pid {pid} replaced by a new worker, pid {new_pid}"
+                )
+            }
             PoolEvent::SendFailed { item, pid, error } => {
                 write!(f, "cannot send item {item} to worker pid {pid}: {error}")
             }
@@ -149,6 +186,9 @@ pub struct PoolOptions {
     pub shutdown_timeout: Duration,
     /// Set to `true` (e.g. by a SIGINT handler) to abort a running `run`.
     pub cancel: Option<Arc<AtomicBool>>,
+    /// How many times a dead publisher, and separately a dead worker, is
+    /// replaced over the pool's life before the pool gives up on it.
+    pub restarts: usize,
 }
 
 impl fmt::Debug for PoolOptions {
@@ -159,6 +199,7 @@ impl fmt::Debug for PoolOptions {
             .field("startup_timeout", &self.startup_timeout)
             .field("item_timeout", &self.item_timeout)
             .field("shutdown_timeout", &self.shutdown_timeout)
+            .field("restarts", &self.restarts)
             .finish_non_exhaustive()
     }
 }
@@ -166,7 +207,7 @@ impl fmt::Debug for PoolOptions {
 impl PoolOptions {
     /// Options for children started by `publisher` and `worker`: one worker
     /// per core, a unique prefix, 30 s to start, 600 s per item, 2 s to
-    /// stop, no events, no cancellation.
+    /// stop, no events, no cancellation, 3 restarts of each kind of child.
     pub fn new(publisher: ChildCommand, worker: ChildCommand) -> Self {
         Self {
             workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
@@ -178,6 +219,7 @@ impl PoolOptions {
             item_timeout: Duration::from_secs(600),
             shutdown_timeout: Duration::from_secs(2),
             cancel: None,
+            restarts: 3,
         }
     }
 }
@@ -207,13 +249,17 @@ pub enum PoolError {
         /// The pipe error.
         source: io::Error,
     },
-    /// The publisher exited while the pool was running.
-    #[error("the publisher (pid {pid}) exited with {status}")]
+    /// The publisher exited while the pool was running, with no restart left.
+    #[error(
+        "the publisher (pid {pid}) exited with {status}, after {restarts} restarts (the limit)"
+    )]
     PublisherExited {
         /// Publisher pid.
         pid: u32,
         /// Its exit status.
         status: ExitStatus,
+        /// How many publishers had been started in place of dead ones.
+        restarts: usize,
     },
     /// A worker exited before it said hello.
     #[error("worker pid {pid} exited with {status} before it was ready")]
@@ -298,6 +344,8 @@ struct Proc {
     child: Child,
     stdin: Option<ChildStdin>,
     exited: Option<ExitStatus>,
+    /// When it was started (a worker must say hello within the startup timeout).
+    started: Instant,
 }
 
 impl Proc {
@@ -344,10 +392,21 @@ pub struct Pool {
     options: PoolOptions,
     publisher: Proc,
     workers: Vec<Proc>,
+    /// The target store, kept to hand it to a publisher started in place of a dead one.
+    store: (Vec<u8>, Vec<f64>),
+    /// Publishers and workers started in place of dead ones so far.
+    restarted: Restarted,
     next_item_id: u64,
     rejections: Vec<Rejection>,
     // Last: its drop runs after the node is gone.
     _leftovers: Leftovers,
+}
+
+/// Children started in place of dead ones, by kind.
+#[derive(Default)]
+struct Restarted {
+    publisher: usize,
+    workers: usize,
 }
 
 /// Tells the events callback, if any.
@@ -395,6 +454,7 @@ fn spawn(command: &ChildCommand, spec: &RunSpec) -> Result<Proc, PoolError> {
         child,
         stdin,
         exited: None,
+        started: Instant::now(),
     })
 }
 
@@ -422,32 +482,23 @@ impl Pool {
         // A crashed earlier run with this very prefix may have left nodes behind.
         spec.cleanup_dead_nodes()?;
         let ports = CoordinatorPorts::create(&node, &spec)?;
-        let mut publisher = spawn(&options.publisher, &spec)?;
+        let publisher = spawn(&options.publisher, &spec)?;
         let mut pool = Self {
             peers: Vec::new(),
             ports,
             _node: node,
             spec,
-            publisher: Proc {
-                child: publisher.child,
-                stdin: None,
-                exited: None,
-            },
+            publisher,
             workers: Vec::new(),
+            store,
+            restarted: Restarted::default(),
             next_item_id: 1,
             rejections: Vec::new(),
             _leftovers: leftovers,
             options,
         };
         // From here on, an error drops the pool, which stops what was started.
-        if let Some(mut stdin) = publisher.stdin.take() {
-            write_store(&mut stdin, &store.0, &store.1).map_err(|source| PoolError::SendStore {
-                pid: pool.publisher.pid(),
-                source,
-            })?;
-            pool.publisher.stdin = Some(stdin);
-        }
-        drop(store);
+        pool.send_store()?;
         for _ in 0..pool.options.workers {
             let worker = spawn(&pool.options.worker, &pool.spec)?;
             pool.workers.push(worker);
@@ -511,6 +562,19 @@ impl Pool {
         }
         // Every slot was filled before `done` reached `total`.
         Ok(round.results.into_iter().flatten().collect())
+    }
+
+    /// Writes the store to the publisher's stdin (it publishes it once read).
+    fn send_store(&mut self) -> Result<(), PoolError> {
+        if let Some(stdin) = self.publisher.stdin.as_mut() {
+            write_store(stdin, &self.store.0, &self.store.1).map_err(|source| {
+                PoolError::SendStore {
+                    pid: self.publisher.child.id(),
+                    source,
+                }
+            })?;
+        }
+        Ok(())
     }
 
     fn check_cancel(&self) -> Result<(), PoolError> {
@@ -718,35 +782,47 @@ impl Pool {
         Ok(())
     }
 
-    /// Notices exited children; their items go back to the queue.
+    /// Notices exited children: a dead publisher is restarted; a dead
+    /// worker's item goes back to the queue and, during a run, a new worker
+    /// takes its place (both within [`PoolOptions::restarts`]).
     fn reap_children(&mut self, round: Option<&mut Round>) -> Result<(), PoolError> {
         if let Some(status) = self.publisher.poll() {
-            return Err(PoolError::PublisherExited {
-                pid: self.publisher.pid(),
-                status,
-            });
+            self.restart_publisher(status)?;
         }
+        let mut lost = Vec::new();
         for worker in &mut self.workers {
             let was_running = worker.exited.is_none();
             if worker.poll().is_some() && was_running {
                 let pid = worker.pid();
+                // A refused worker's exit is expected; any other is a loss.
+                let refused = self.peers.iter().any(|p| p.pid == pid && p.refused);
+                if !refused {
+                    let status = worker.exited.map_or(String::new(), |s| s.to_string());
+                    emit(
+                        &self.options.events,
+                        PoolEvent::WorkerExited { pid, status },
+                    );
+                    lost.push(pid);
+                }
                 for peer in self.peers.iter_mut().filter(|p| p.pid == pid) {
-                    // A refused peer's process exiting is expected.
-                    if !peer.refused {
-                        let status = worker.exited.map_or(String::new(), |s| s.to_string());
-                        emit(
-                            &self.options.events,
-                            PoolEvent::WorkerExited { pid, status },
-                        );
-                    }
                     peer.refused = true;
                     peer.parked = None;
                 }
             }
         }
         if let Some(round) = round {
+            for pid in lost {
+                if self.restarted.workers < self.options.restarts {
+                    self.replace_worker(pid)?;
+                }
+            }
             requeue_lost(&mut self.peers, round);
-            let alive = self.peers.iter().any(|p| !p.refused);
+            // A worker that was started but has not said hello yet counts.
+            let starting = self
+                .workers
+                .iter()
+                .any(|w| w.exited.is_none() && !self.peers.iter().any(|p| p.pid == w.child.id()));
+            let alive = starting || self.peers.iter().any(|p| !p.refused);
             if !alive && round.done < round.items.len() {
                 return Err(PoolError::AllWorkersLost {
                     pending: round.items.len() - round.done,
@@ -756,7 +832,67 @@ impl Pool {
         Ok(())
     }
 
+    /// Starts a new publisher with the same store in place of a dead one,
+    /// or fails once the restarts are used up.
+    fn restart_publisher(&mut self, status: ExitStatus) -> Result<(), PoolError> {
+        let pid = self.publisher.pid();
+        if self.restarted.publisher >= self.options.restarts {
+            return Err(PoolError::PublisherExited {
+                pid,
+                status,
+                restarts: self.restarted.publisher,
+            });
+        }
+        self.restarted.publisher += 1;
+        // Remove the dead publisher's port first, so that the new one's is
+        // the only store a late worker can get. Running workers keep the
+        // sample they hold: iceoryx2 keeps a borrowed sample's segment
+        // mapped after its sender is gone.
+        self.spec.cleanup_dead_nodes()?;
+        self.publisher = spawn(&self.options.publisher, &self.spec)?;
+        self.send_store()?;
+        emit(
+            &self.options.events,
+            PoolEvent::PublisherRestarted {
+                pid,
+                status: status.to_string(),
+                new_pid: self.publisher.pid(),
+            },
+        );
+        Ok(())
+    }
+
+    /// Starts a new worker in place of the dead worker `pid`.
+    fn replace_worker(&mut self, pid: u32) -> Result<(), PoolError> {
+        self.restarted.workers += 1;
+        self.spec.cleanup_dead_nodes()?;
+        let worker = spawn(&self.options.worker, &self.spec)?;
+        emit(
+            &self.options.events,
+            PoolEvent::WorkerReplaced {
+                pid,
+                new_pid: worker.pid(),
+            },
+        );
+        self.workers.push(worker);
+        Ok(())
+    }
+
     fn check_timeouts(&self) -> Result<(), PoolError> {
+        let starting = self
+            .workers
+            .iter()
+            .filter(|w| w.exited.is_none() && !self.peers.iter().any(|p| p.pid == w.child.id()));
+        let missing: Vec<u32> = starting
+            .filter(|w| w.started.elapsed() > self.options.startup_timeout)
+            .map(Proc::pid)
+            .collect();
+        if !missing.is_empty() {
+            return Err(PoolError::StartupTimeout {
+                missing,
+                waited: self.options.startup_timeout,
+            });
+        }
         for peer in &self.peers {
             if let Some((item_id, since)) = peer.assigned {
                 if since.elapsed() > self.options.item_timeout {
