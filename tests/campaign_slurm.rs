@@ -1,6 +1,7 @@
 //! `coordinator campaign submit` on a Slurm cluster: a job array of shards
-//! and a merge job; one running task cancelled, the campaign resubmitted,
-//! and the merged result byte-identical to `campaign run` on one host.
+//! and a merge job; one running task cancelled and the campaign
+//! resubmitted, or one running task requeued by Slurm; either way the
+//! merged result is byte-identical to `campaign run` on one host.
 //!
 //! Needs a reachable cluster (`scripts/slurm-cluster.sh start BASE`, then
 //! `SLURM_CONF=BASE/etc/slurm.conf`); skips with a message otherwise, unless
@@ -83,37 +84,52 @@ fn done_in(dir: &Path, journal: &str) -> usize {
         .unwrap_or(0)
 }
 
+/// Two tiny datasets × two models (four items) run on one host into
+/// `root/local`; returns the plan.
+fn plan_run_locally(root: &Path) -> std::path::PathBuf {
+    tiny_dataset(root, "pop-a", 1);
+    tiny_dataset(root, "pop-b", 2);
+    let plan = write_plan(
+        root,
+        &format!(
+            "datasets = [\"pop-*\"]\nmodels = [\"bump-2dof\", \"wei-griffin-2dof\"]\n{FAST_FIT}"
+        ),
+    );
+    let out = run(&plan, &root.join("local"));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    plan
+}
+
+/// Waits until task 2's journal has a finished item (of two).
+fn await_first_item_of_task_2(dir: &Path) {
+    let deadline = Instant::now() + Duration::from_secs(300);
+    while done_in(dir, SHARD_2) == 0 {
+        assert!(Instant::now() < deadline, "task 2 finished no item");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Task 2's journal.
+const SHARD_2: &str = "journal.shard-2-of-2.log";
+
 #[test]
 fn slurm_array_with_a_cancelled_task_resubmitted_merges_byte_identical() {
     if !cluster() {
         return;
     }
     let tmp = tempfile::tempdir().unwrap();
-    tiny_dataset(tmp.path(), "pop-a", 1);
-    tiny_dataset(tmp.path(), "pop-b", 2);
-    let plan = write_plan(
-        tmp.path(),
-        &format!(
-            "datasets = [\"pop-*\"]\nmodels = [\"bump-2dof\", \"wei-griffin-2dof\"]\n{FAST_FIT}"
-        ),
-    );
+    let plan = plan_run_locally(tmp.path());
     let local = tmp.path().join("local");
-    let out = run(&plan, &local);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
 
     let dir = tmp.path().join("slurm");
     let (array, merge) = submit(&plan, &dir);
     // Cancel task 2 once it has finished its first item (of two).
-    let shard2 = "journal.shard-2-of-2.log";
-    let deadline = Instant::now() + Duration::from_secs(300);
-    while done_in(&dir, shard2) == 0 {
-        assert!(Instant::now() < deadline, "task 2 finished no item");
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    let shard2 = SHARD_2;
+    await_first_item_of_task_2(&dir);
     let st = Command::new("scancel")
         .arg(format!("{array}_2"))
         .status()
@@ -136,4 +152,40 @@ fn slurm_array_with_a_cancelled_task_resubmitted_merges_byte_identical() {
     assert_not_rewritten(&before, &after);
     assert!(dir.join("summary.json").exists(), "the merge did not run");
     assert_eq!(results(&dir), results(&local));
+}
+
+/// `scontrol requeue` of a running task: Slurm kills it and runs it again
+/// (the merge waits for it); the second run redoes only the item the first
+/// did not finish, and the merge's result is byte-identical.
+#[test]
+fn slurm_requeued_task_redoes_only_its_unfinished_item_and_merges_byte_identical() {
+    if !cluster() {
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let plan = plan_run_locally(tmp.path());
+    let dir = tmp.path().join("slurm");
+    let (array, merge) = submit(&plan, &dir);
+    await_first_item_of_task_2(&dir);
+    let before = mtimes(&dir);
+    let st = Command::new("scontrol")
+        .args(["requeue", &format!("{array}_2")])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    wait_gone(&[&array, &merge], Duration::from_secs(300));
+    // One done line per item: the requeued task did not redo its first one.
+    assert_eq!(done_in(&dir, SHARD_2), 2, "the requeue came too late");
+    assert_eq!(done_in(&dir, "journal.shard-1-of-2.log"), 2);
+    assert_not_rewritten(&before, &mtimes(&dir));
+    // Both runs of task 2 appended to its output: the second had one item to run.
+    let log = std::fs::read_to_string(dir.join(format!("slurm/task-{array}_2.out"))).unwrap();
+    let counts: Vec<&str> = log
+        .lines()
+        .filter_map(|l| l.rsplit_once(" to run").map(|(before, _)| before))
+        .filter_map(|before| before.rsplit(' ').next())
+        .collect();
+    assert_eq!(counts, ["2", "1"], "{log}");
+    assert!(dir.join("summary.json").exists(), "the merge did not run");
+    assert_eq!(results(&dir), results(&tmp.path().join("local")));
 }
