@@ -128,7 +128,6 @@ fn slurm_array_with_a_cancelled_task_resubmitted_merges_byte_identical() {
     let dir = tmp.path().join("slurm");
     let (array, merge) = submit(&plan, &dir);
     // Cancel task 2 once it has finished its first item (of two).
-    let shard2 = SHARD_2;
     await_first_item_of_task_2(&dir);
     let st = Command::new("scancel")
         .arg(format!("{array}_2"))
@@ -136,7 +135,7 @@ fn slurm_array_with_a_cancelled_task_resubmitted_merges_byte_identical() {
         .unwrap();
     assert!(st.success());
     wait_gone(&[&array, &merge], Duration::from_secs(300));
-    assert_eq!(done_in(&dir, shard2), 1, "the cancel came too late");
+    assert_eq!(done_in(&dir, SHARD_2), 1, "the cancel came too late");
     assert!(
         !dir.join("summary.json").exists(),
         "the merge ran after a cancelled task"
@@ -146,7 +145,7 @@ fn slurm_array_with_a_cancelled_task_resubmitted_merges_byte_identical() {
     // Resubmitted: task 2 redoes its one unfinished item, task 1 nothing.
     let (array, merge) = submit(&plan, &dir);
     wait_gone(&[&array, &merge], Duration::from_secs(300));
-    assert_eq!(done_in(&dir, shard2), 2);
+    assert_eq!(done_in(&dir, SHARD_2), 2);
     assert_eq!(done_in(&dir, "journal.shard-1-of-2.log"), 2);
     let after = mtimes(&dir);
     assert_not_rewritten(&before, &after);

@@ -34,27 +34,6 @@ fn fake_worker(name: &str, worker_script: &str) -> ChildCommand {
     ChildCommand::program(worker, &[])
 }
 
-#[test]
-fn worker_killed_with_sigkill_mid_run_its_items_go_to_the_others() {
-    let store = store(4_000);
-    let items: Vec<Vec<u8>> = (0..30).map(|k| job(k, 40)).collect();
-    let want: Vec<Vec<u8>> = (0..30).map(|k| expected(&job(k, 40), &store)).collect();
-    let mut pool = Pool::start(options(3), store).unwrap();
-    let victim = pool.worker_pids()[0];
-    let killed = Cell::new(false);
-    let got = pool
-        .run(items, &|done, _| {
-            if done >= 3 && !killed.get() {
-                signal(victim, "KILL");
-                killed.set(true);
-            }
-        })
-        .unwrap();
-    assert!(killed.get());
-    assert!(!alive(victim));
-    assert_eq!(got, want);
-}
-
 /// The pool's events, collected for the test to look at.
 fn recorded_events(opts: &mut biodyn::ipc::PoolOptions) -> Arc<Mutex<Vec<PoolEvent>>> {
     let events = Arc::new(Mutex::new(Vec::new()));
@@ -65,12 +44,14 @@ fn recorded_events(opts: &mut biodyn::ipc::PoolOptions) -> Arc<Mutex<Vec<PoolEve
     events
 }
 
-#[test]
-fn only_worker_killed_mid_run_is_replaced_and_the_run_finishes() {
+/// Runs `n` items on a pool of `workers`, SIGKILLing its first worker after
+/// the third result, and checks the results against this process's own;
+/// returns the pool, its events and the killed worker's pid.
+fn run_killing_a_worker(workers: usize, n: u64) -> (Pool, Arc<Mutex<Vec<PoolEvent>>>, u32) {
     let store = store(4_000);
-    let items: Vec<Vec<u8>> = (0..20).map(|k| job(k, 40)).collect();
-    let want: Vec<Vec<u8>> = (0..20).map(|k| expected(&job(k, 40), &store)).collect();
-    let mut opts = options(1);
+    let items: Vec<Vec<u8>> = (0..n).map(|k| job(k, 40)).collect();
+    let want: Vec<Vec<u8>> = (0..n).map(|k| expected(&job(k, 40), &store)).collect();
+    let mut opts = options(workers);
     let events = recorded_events(&mut opts);
     let mut pool = Pool::start(opts, store).unwrap();
     let victim = pool.worker_pids()[0];
@@ -84,13 +65,24 @@ fn only_worker_killed_mid_run_is_replaced_and_the_run_finishes() {
         })
         .unwrap();
     assert!(killed.get());
+    assert!(!alive(victim));
     assert_eq!(got, want);
+    (pool, events, victim)
+}
+
+#[test]
+fn worker_killed_with_sigkill_mid_run_its_items_go_to_the_others() {
+    run_killing_a_worker(3, 30);
+}
+
+#[test]
+fn only_worker_killed_mid_run_is_replaced_and_the_run_finishes() {
+    let (pool, events, victim) = run_killing_a_worker(1, 20);
+    let events = events.lock().unwrap();
     let replaced = events
-        .lock()
-        .unwrap()
         .iter()
         .any(|e| matches!(e, PoolEvent::WorkerReplaced { pid, .. } if *pid == victim));
-    assert!(replaced, "{:?}", events.lock().unwrap());
+    assert!(replaced, "{events:?}");
     assert_eq!(pool.worker_pids().len(), 2);
 }
 
