@@ -1,8 +1,9 @@
 //! `biodyn::plots::diagnosis` on a hand-built diagnosis (no fits): the
-//! three SVGs are written, are well-formed, carry their titles, legends
-//! and cell values; existing files are never touched without `force`;
-//! and `coordinator diagnose --plots` refuses before any work.
+//! three SVGs are well-formed, carry their titles, legends and cell
+//! values; bad plot data are refused; and `coordinator diagnose --plots`
+//! refuses existing files before any work.
 
+mod cli_support;
 mod ipc_support;
 
 use biodyn::diagnose::analysis::{AmplitudeDrift, BandCoherence, Cell, ChannelGap, Gap, Window};
@@ -12,8 +13,6 @@ use biodyn::dsp::spectrum::WelchOptions;
 use biodyn::plots::diagnosis::{self as plots, FILES};
 use biodyn::plots::PlotError;
 use std::collections::BTreeMap;
-use std::path::Path;
-use std::process::Command;
 
 const CHANNELS: [&str; 2] = ["trunk", "head"];
 const WINDOWS: [&str; 4] = ["pre-event", "impact", "first-rebound", "free-decay"];
@@ -211,24 +210,10 @@ fn assert_well_formed(name: &str, svg: &str) {
     assert!(stack.is_empty(), "{name}: unclosed {stack:?}");
 }
 
-fn read_all(dir: &Path) -> Vec<String> {
-    FILES
-        .iter()
-        .map(|f| std::fs::read_to_string(dir.join(f)).unwrap())
-        .collect()
-}
-
 #[test]
-fn plots_are_written_well_formed_and_never_overwritten_without_force() {
-    let d = diagnosis();
-    let tmp = tempfile::tempdir().unwrap();
-    let dir = tmp.path().join("new").join("plots");
-    let written = plots::write(&d, &dir, false).unwrap();
-    assert_eq!(
-        written,
-        FILES.iter().map(|f| dir.join(f)).collect::<Vec<_>>()
-    );
-    let svgs = read_all(&dir);
+fn plots_render_well_formed_with_their_titles_legends_and_values() {
+    let svgs = plots::render(&diagnosis()).unwrap();
+    assert_eq!(svgs.iter().map(|s| s.name).collect::<Vec<_>>(), FILES);
     let expect: [&[&str]; 3] = [
         &[
             "Held-out residual energy / noise-floor energy: bump-2dof on synthetic",
@@ -262,75 +247,25 @@ fn plots_are_written_well_formed_and_never_overwritten_without_force() {
             "base + trunk-flexibility (verdict)",
         ],
     ];
-    for ((name, svg), texts) in FILES.iter().zip(&svgs).zip(expect) {
-        assert_well_formed(name, svg);
+    for (svg, texts) in svgs.iter().zip(expect) {
+        assert_well_formed(svg.name, &svg.text);
         for t in texts {
-            assert!(svg.contains(t), "{name} lacks {t:?}");
+            assert!(svg.text.contains(t), "{} lacks {t:?}", svg.name);
         }
     }
-
-    // A second run without force refuses and touches nothing, even when
-    // only some files exist; with force it rewrites.
-    std::fs::write(dir.join(FILES[2]), "sentinel").unwrap();
-    match plots::write(&d, &dir, false) {
-        Err(PlotError::Exists(p)) => assert_eq!(p, dir.join(FILES[0])),
-        other => panic!("expected Exists, got {other:?}"),
-    }
-    let after = read_all(&dir);
-    assert_eq!(after[..2], svgs[..2]);
-    assert_eq!(after[2], "sentinel");
-    std::fs::remove_file(dir.join(FILES[0])).unwrap();
-    std::fs::remove_file(dir.join(FILES[1])).unwrap();
-    match plots::write(&d, &dir, false) {
-        Err(PlotError::Exists(p)) => assert_eq!(p, dir.join(FILES[2])),
-        other => panic!("expected Exists, got {other:?}"),
-    }
-    assert!(!dir.join(FILES[0]).exists() && !dir.join(FILES[1]).exists());
-    plots::write(&d, &dir, true).unwrap();
-    assert_eq!(read_all(&dir), svgs);
 }
 
 #[test]
-fn bad_directory_and_bad_data_are_errors_naming_them() {
-    let d = diagnosis();
-    let tmp = tempfile::tempdir().unwrap();
-    let file = tmp.path().join("a-file");
-    std::fs::write(&file, "x").unwrap();
-    match plots::write(&d, &file, false) {
-        Err(e @ PlotError::Io { .. }) => assert!(e.to_string().contains("a-file"), "{e}"),
-        other => panic!("expected Io, got {other:?}"),
-    }
-    let mut short = d.clone();
+fn bad_data_is_an_error_naming_the_series() {
+    let mut short = diagnosis();
     short.plot_data.base[1][0].pop();
-    match plots::write(&short, &tmp.path().join("p"), false) {
+    match plots::render(&short) {
         Err(e @ PlotError::Data(_)) => assert!(e.to_string().contains("base"), "{e}"),
         other => panic!("expected Data, got {other:?}"),
     }
-    assert!(!tmp.path().join("p").exists());
 }
 
 #[test]
 fn cli_refuses_existing_plots_before_the_diagnosis() {
-    let tmp = tempfile::tempdir().unwrap();
-    std::fs::write(tmp.path().join(FILES[1]), "mine").unwrap();
-    let out = Command::new(ipc_support::build_binaries().join("coordinator"))
-        .args(["diagnose", "--dataset"])
-        .arg(tmp.path().join("no-such-dataset"))
-        .arg("--plots")
-        .arg(tmp.path())
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        err.contains(&format!(
-            "{} exists; pass --force",
-            tmp.path().join(FILES[1]).display()
-        )),
-        "{err}"
-    );
-    assert_eq!(
-        std::fs::read_to_string(tmp.path().join(FILES[1])).unwrap(),
-        "mine"
-    );
+    cli_support::refuses_an_existing_plot(&["diagnose"], FILES[1]);
 }

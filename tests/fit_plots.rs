@@ -5,23 +5,16 @@
 //! residual is measured − fitted; existing files are refused before any
 //! work.
 
+mod cli_support;
 mod fit_support;
 mod ipc_support;
 
 use biodyn::fit::report;
 use biodyn::fit::{
-    FitOptions, FitPlan, ModelSpec, Objective, PointScore, TargetFit, TargetKind, TargetMeta,
-    TargetSeries, TargetStore,
+    FitOptions, FitPlan, PointScore, TargetFit, TargetKind, TargetSeries, TargetStore,
 };
-use biodyn::model::anthropometry::winter_segments;
-use biodyn::model::library::bump_2dof;
 use biodyn::plots::fit::{self as plots, FitPlotData, FILES};
-use biodyn::plots::PlotError;
-use biodyn::sim::simulate;
-use fit_support::{bump_input, FS};
-use std::process::Command;
-
-const PARAMS: [&str; 4] = ["k1", "c1", "k2", "c2"];
+use fit_support::{bump_input, bump_plan, bump_response, bump_store, meta};
 
 /// A population and one subject target, noise-free responses of the
 /// bump-2dof model with `truths`; the plan and the report of "fits" that
@@ -32,60 +25,22 @@ fn fitted() -> (TargetStore, FitPlan, report::FitReport) {
         (75.0, [44_000.0, 1600.0, 26_000.0, 220.0]),
     ];
     let input = bump_input(2000);
-    let mut store = TargetStore::new(
-        "synthetic",
-        FS,
-        -0.3,
-        "seat",
-        vec!["trunk".into(), "head".into()],
-    );
+    let mut store = bump_store();
     for (i, (mass, p)) in truths.iter().enumerate() {
-        let seg = winter_segments(*mass);
-        let mut m = bump_2dof(seg["head"], seg["trunk"]);
-        for (name, v) in PARAMS.iter().zip(p) {
-            m.set_param(name, *v).unwrap();
-        }
-        let r = simulate(&m, FS, &input).unwrap();
-        let (id, kind, subject) = if i == 0 {
-            ("population".to_string(), TargetKind::Population, None)
-        } else {
-            (
-                format!("S{i:02}"),
-                TargetKind::Subject,
-                Some(format!("S{i:02}")),
-            )
+        let (id, kind) = match i {
+            0 => ("population".to_string(), TargetKind::Population),
+            _ => (format!("S{i:02}"), TargetKind::Subject),
         };
         store
             .push(TargetSeries {
-                meta: TargetMeta {
-                    id,
-                    kind,
-                    subject,
-                    trials: 4,
-                    mass_kg: *mass,
-                    segments_kg: seg,
-                    given_segments_kg: Default::default(),
-                    peak_input: 15.0,
-                    len: 0,
-                    offset: 0,
-                },
+                meta: meta(&id, kind, 4, *mass),
                 input: input.clone(),
-                outputs: vec![
-                    r.site("trunk").unwrap().to_vec(),
-                    r.site("head").unwrap().to_vec(),
-                ],
+                outputs: bump_response(*mass, p, &input).to_vec(),
                 se: vec![vec![0.05; input.len()]; 2],
             })
             .unwrap();
     }
-    let plan = FitPlan {
-        model: ModelSpec::named("bump-2dof"),
-        free: PARAMS.map(String::from).to_vec(),
-        defaults: vec![48_000.0, 1482.0, 23_000.0, 238.0],
-        targets: vec![0, 1],
-        objective: Objective::pcc(&["trunk", "head"]),
-        options: FitOptions::default(),
-    };
+    let plan = bump_plan(vec![0, 1], FitOptions::default());
     let fits: Vec<TargetFit> = truths
         .iter()
         .enumerate()
@@ -127,9 +82,10 @@ fn fit_plots_parse_and_hold_every_series() {
     assert_eq!(data.targets, ["population", "S01"]);
     assert_eq!(data.channels, ["trunk", "head"]);
     let svgs = plots::render(&data).unwrap();
+    assert_eq!(svgs.iter().map(|s| s.name).collect::<Vec<_>>(), FILES);
     let cells = 2 * 2;
 
-    let doc = roxmltree::Document::parse(&svgs[0]).expect("timeseries SVG is XML");
+    let doc = roxmltree::Document::parse(&svgs[0].text).expect("timeseries SVG is XML");
     assert!(doc.root_element().has_tag_name("svg"));
     let t = texts(&doc);
     for want in [
@@ -158,7 +114,7 @@ fn fit_plots_parse_and_hold_every_series() {
         count(&doc, "polyline")
     );
 
-    let doc = roxmltree::Document::parse(&svgs[1]).expect("transmissibility SVG is XML");
+    let doc = roxmltree::Document::parse(&svgs[1].text).expect("transmissibility SVG is XML");
     let t = texts(&doc);
     for want in [
         "Seat-to-site transmissibility: fitted bump-2dof vs data H1 (synthetic)",
@@ -218,45 +174,6 @@ fn data_h1_matches_the_model_and_residual_is_measured_minus_fitted() {
 }
 
 #[test]
-fn fit_plots_are_never_overwritten_without_force() {
-    let (store, plan, report) = fitted();
-    let data = FitPlotData::new(&plan, &store.view(), &report).unwrap();
-    let tmp = tempfile::tempdir().unwrap();
-    let dir = tmp.path().join("plots");
-    let written = plots::write(&data, &dir, false).unwrap();
-    assert_eq!(written, FILES.map(|f| dir.join(f)));
-    std::fs::write(dir.join(FILES[1]), "mine").unwrap();
-    match plots::write(&data, &dir, false) {
-        Err(PlotError::Exists(p)) => assert_eq!(p, dir.join(FILES[0])),
-        other => panic!("expected Exists, got {other:?}"),
-    }
-    assert_eq!(std::fs::read_to_string(dir.join(FILES[1])).unwrap(), "mine");
-    plots::write(&data, &dir, true).unwrap();
-    assert_ne!(std::fs::read_to_string(dir.join(FILES[1])).unwrap(), "mine");
-}
-
-#[test]
 fn cli_refuses_existing_fit_plots_before_any_work() {
-    let tmp = tempfile::tempdir().unwrap();
-    std::fs::write(tmp.path().join(FILES[1]), "mine").unwrap();
-    let out = Command::new(ipc_support::build_binaries().join("coordinator"))
-        .arg("--dataset")
-        .arg(tmp.path().join("no-such-dataset"))
-        .arg("--plots")
-        .arg(tmp.path())
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        err.contains(&format!(
-            "{} exists; pass --force",
-            tmp.path().join(FILES[1]).display()
-        )),
-        "{err}"
-    );
-    assert_eq!(
-        std::fs::read_to_string(tmp.path().join(FILES[1])).unwrap(),
-        "mine"
-    );
+    cli_support::refuses_an_existing_plot(&[], FILES[1]);
 }

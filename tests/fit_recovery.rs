@@ -4,14 +4,10 @@
 mod fit_support;
 
 use biodyn::fit::{
-    fit_targets, identifiability, Bound, FitOptions, FitPlan, ModelSpec, Objective, TargetKind,
-    TargetMeta, TargetSeries, TargetStore,
+    fit_targets, identifiability, Bound, FitOptions, TargetKind, TargetSeries, TargetStore,
 };
-use biodyn::model::anthropometry::winter_segments;
-use biodyn::model::library::bump_2dof;
-use biodyn::sim::simulate;
 use biodyn::work::LocalBackend;
-use fit_support::{bump_input, FS};
+use fit_support::{bump_input, bump_plan, bump_response, bump_store, meta};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -20,60 +16,24 @@ use rand_chacha::ChaCha8Rng;
 fn store(truths: &[(f64, [f64; 4])]) -> TargetStore {
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let input = bump_input(2000);
-    let mut store = TargetStore::new(
-        "synthetic",
-        FS,
-        -0.3,
-        "seat",
-        vec!["trunk".into(), "head".into()],
-    );
+    let mut store = bump_store();
     for (i, (mass, p)) in truths.iter().enumerate() {
-        let seg = winter_segments(*mass);
-        let mut m = bump_2dof(seg["head"], seg["trunk"]);
-        for (name, v) in ["k1", "c1", "k2", "c2"].iter().zip(p) {
-            m.set_param(name, *v).unwrap();
-        }
-        let r = simulate(&m, FS, &input).unwrap();
         let noisy = |s: &[f64], rng: &mut ChaCha8Rng| {
             s.iter()
                 .map(|v| v + 0.02 * (rng.random::<f64>() - 0.5))
                 .collect::<Vec<f64>>()
         };
+        let [trunk, head] = bump_response(*mass, p, &input);
         store
             .push(TargetSeries {
-                meta: TargetMeta {
-                    id: format!("S{i}"),
-                    kind: TargetKind::Subject,
-                    subject: Some(format!("S{i}")),
-                    trials: 1,
-                    mass_kg: *mass,
-                    given_segments_kg: seg.clone(),
-                    segments_kg: seg,
-                    peak_input: 15.0,
-                    len: 0,
-                    offset: 0,
-                },
+                meta: meta(&format!("S{i}"), TargetKind::Subject, 1, *mass),
                 input: input.clone(),
-                outputs: vec![
-                    noisy(r.site("trunk").unwrap(), &mut rng),
-                    noisy(r.site("head").unwrap(), &mut rng),
-                ],
+                outputs: vec![noisy(&trunk, &mut rng), noisy(&head, &mut rng)],
                 se: vec![vec![0.01; input.len()]; 2],
             })
             .unwrap();
     }
     store
-}
-
-fn plan(targets: Vec<usize>, options: FitOptions) -> FitPlan {
-    FitPlan {
-        model: ModelSpec::named("bump-2dof"),
-        free: ["k1", "c1", "k2", "c2"].map(String::from).to_vec(),
-        defaults: vec![48_000.0, 1482.0, 23_000.0, 238.0],
-        targets,
-        objective: Objective::pcc(&["trunk", "head"]),
-        options,
-    }
 }
 
 #[test]
@@ -83,7 +43,7 @@ fn grid_and_polish_recover_known_parameters() {
         (75.0, [44_000.0, 1600.0, 26_000.0, 220.0]),
     ];
     let store = store(&truths);
-    let plan = plan(vec![0, 1], FitOptions::default());
+    let plan = bump_plan(vec![0, 1], FitOptions::default());
     let mut exec = LocalBackend { view: store.view() };
     let mut stages = Vec::new();
     let fits = fit_targets(&plan, &mut exec, &mut |p| stages.push(p.stage.clone())).unwrap();
@@ -113,11 +73,11 @@ fn a_truth_below_the_first_bounds_is_flagged_then_reached_by_widening() {
         widen_rounds: 0,
         ..FitOptions::default()
     };
-    let fits = fit_targets(&plan(vec![0], fixed), &mut exec, &mut |_| {}).unwrap();
+    let fits = fit_targets(&bump_plan(vec![0], fixed), &mut exec, &mut |_| {}).unwrap();
     assert_eq!(fits[0].at_bound[1], Some(Bound::Lower), "{:?}", fits[0]);
     assert_eq!(fits[0].best[1], 1482.0 / 4.0);
 
-    let plan = plan(vec![0], FitOptions::default());
+    let plan = bump_plan(vec![0], FitOptions::default());
     let mut stages = Vec::new();
     let fits = fit_targets(&plan, &mut exec, &mut |p| stages.push(p.stage.clone())).unwrap();
     let fit = &fits[0];

@@ -6,24 +6,20 @@
 use crate::fit::{setup, FitArgs};
 use crate::shared::{check_out, load_targets, start_pool, write_out, Progress};
 use anyhow::{bail, Context};
-use biodyn::fit::assessment::{self, Assessment};
+use biodyn::fit::assess_report::{self, AssessReport};
+use biodyn::fit::assessment::{self, Assessment, SEED_002_MODELS};
 use biodyn::fit::trial_report::{self, TrialFitReport};
 use biodyn::fit::{
     fit_groups, trials, Criterion, GroupFit, ModelSpec, MultiStartOptions, Objective, TargetStore,
     TrialPlan,
 };
 use biodyn::ipc::{Pool, PoolBackend};
-use biodyn::preprocess::{Align, Mode, ModeChoice};
+use biodyn::preprocess::{Align, Mode};
 use clap::Args;
-use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
-
-/// The three models of seed 002.
-pub const SEED_002_MODELS: [&str; 3] =
-    ["wan-schimmels-4dof", "boileau-rakheja-4dof", "qassem-11dof"];
 
 /// Options of `coordinator assess`.
 #[derive(Args, Debug, Clone)]
@@ -60,21 +56,6 @@ pub struct AssessArgs {
     pub force: bool,
 }
 
-/// The assessment report.
-#[derive(Clone, Debug, Serialize)]
-pub struct AssessReport {
-    /// `biodyn-assessment/1`.
-    pub schema: &'static str,
-    /// Dataset name.
-    pub dataset: String,
-    /// How the trials were preprocessed.
-    pub preprocessing: ModeChoice,
-    /// Published, then (unless `--no-fit`) fitted, per model in order.
-    pub assessments: Vec<Assessment>,
-    /// Fitted parameters per model and subject.
-    pub fitted: BTreeMap<String, BTreeMap<String, BTreeMap<String, f64>>>,
-}
-
 /// What [`setup`] gives: the model, its free parameters, their defaults,
 /// the objective.
 type Setup = (ModelSpec, Vec<String>, Vec<f64>, Objective);
@@ -93,45 +74,6 @@ fn trial_plan(
         objective,
         options,
     }
-}
-
-/// The assessment of `plan.model` with the published parameters (every
-/// trial of every subject group, scored here: one simulation each).
-fn published(
-    plan: &TrialPlan,
-    store: &TargetStore,
-    roads: &BTreeMap<String, String>,
-) -> anyhow::Result<Assessment> {
-    let view = store.view();
-    let mut ids = Vec::new();
-    let mut scores = Vec::new();
-    for g in &plan.groups {
-        scores.extend(trials::score_group(
-            &plan.model,
-            &view,
-            &g.targets,
-            &plan.free,
-            &[],
-            &plan.objective,
-        )?);
-        for &t in &g.targets {
-            ids.push(view.meta(t)?.id.clone());
-        }
-    }
-    let channels: Vec<String> = plan
-        .objective
-        .weights
-        .iter()
-        .map(|(c, _)| c.clone())
-        .collect();
-    Ok(Assessment::new(
-        &plan.model.name,
-        "published",
-        &ids,
-        &channels,
-        &scores,
-        roads,
-    ))
 }
 
 /// Fits `plan` on the pool (subjects, then with `per_trial` every trial
@@ -187,7 +129,7 @@ pub fn fit_trials(
         },
     );
     let roads = roads_of(dir)?;
-    let before = published(&plan, store, &roads)?;
+    let before = Assessment::published(&plan, &store.view(), &roads)?;
     let loaded = started.elapsed();
     let mut pool = start_pool(store, args.workers)?;
     let progress = Progress::new();
@@ -266,11 +208,17 @@ pub fn run(args: &AssessArgs) -> anyhow::Result<ExitCode> {
             },
         ));
     }
-    let mut assessments = Vec::new();
+    let mut report = AssessReport {
+        schema: assess_report::SCHEMA,
+        dataset: store.index().dataset.clone(),
+        preprocessing: store.index().preprocessing.clone(),
+        assessments: Vec::new(),
+        fitted: BTreeMap::new(),
+    };
     for p in &plans {
-        assessments.push(published(p, &store, &roads)?);
+        let published = Assessment::published(p, &store.view(), &roads)?;
+        report.assessments.push(published);
     }
-    let mut fitted = BTreeMap::new();
     if !args.no_fit {
         let mut pool = start_pool(&store, args.workers)?;
         let progress = Progress::new();
@@ -284,40 +232,18 @@ pub fn run(args: &AssessArgs) -> anyhow::Result<ExitCode> {
                     return Err(e);
                 }
             };
-            let report =
-                trial_report::build(p, &store.view(), &fits, assessments[i].clone(), &roads)?;
-            fitted.insert(
-                p.model.name.clone(),
-                report
-                    .subjects
-                    .iter()
-                    .map(|(id, s)| {
-                        (
-                            id.clone(),
-                            s.parameters
-                                .iter()
-                                .map(|(k, v)| (k.clone(), v.value))
-                                .collect(),
-                        )
-                    })
-                    .collect(),
-            );
-            assessments.extend(report.assessment.into_iter().skip(1));
+            let published = report.assessments[i].clone();
+            report.add_fit(trial_report::build(
+                p,
+                &store.view(),
+                &fits,
+                published,
+                &roads,
+            )?);
         }
         progress.finish();
     }
-    let report = AssessReport {
-        schema: "biodyn-assessment/1",
-        dataset: store.index().dataset.clone(),
-        preprocessing: store.index().preprocessing.clone(),
-        assessments,
-        fitted,
-    };
-    println!(
-        "seed 002 assessment on {} ({}: {})",
-        report.dataset, report.preprocessing.mode, report.preprocessing.reason
-    );
-    print!("{}", assessment::table(&report.assessments));
+    print!("{}", report.to_table());
     if let Some(out) = &args.out {
         let json = serde_json::to_string_pretty(&report)?;
         write_out(out, &(json + "\n"), args.force)?;

@@ -1,9 +1,7 @@
 //! `coordinator diagnose`: the sim-to-real gap diagnosis of a dataset
 //! (`biodyn::diagnose`), every fit on the worker processes.
 
-use crate::shared::{
-    check_out, default_dataset, plot_error, start_pool, usage, write_out, Progress,
-};
+use crate::shared::{check_outputs, default_dataset, start_pool, usage, Outputs, Progress};
 use anyhow::Context;
 use biodyn::dataset;
 use biodyn::diagnose::{self, DiagnoseOptions, Reference};
@@ -56,10 +54,7 @@ pub struct DiagnoseArgs {
 
 /// `coordinator diagnose`.
 pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
-    check_out(&args.out, args.force)?;
-    if let Some(dir) = &args.plots {
-        plots::check(dir, args.force).map_err(plot_error)?;
-    }
+    check_outputs(&args.out, &args.plots, &plots::FILES, args.force)?;
     let dir = args.dataset.clone().unwrap_or_else(default_dataset);
     let started = std::time::Instant::now();
     let ds =
@@ -103,16 +98,14 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
     let report = report.with_context(|| format!("diagnosis of {} failed", dir.display()))?;
     print!("{}", report.to_table());
     eprintln!("diagnosis took {:.2} s", started.elapsed().as_secs_f64());
+    let mut outputs = Outputs::default();
     if let Some(out) = &args.out {
-        let json = serde_json::to_string_pretty(&report)?;
-        write_out(out, &(json + "\n"), args.force)?;
-        eprintln!("report written to {}", out.display());
+        outputs.report(out, serde_json::to_string_pretty(&report)? + "\n");
     }
     if let Some(dir) = &args.plots {
-        for p in plots::write(&report, dir, args.force).map_err(plot_error)? {
-            eprintln!("plot written to {}", p.display());
-        }
+        outputs.svgs(dir, plots::render(&report)?);
     }
+    outputs.write(args.force)?;
     Ok(ExitCode::SUCCESS)
 }
 

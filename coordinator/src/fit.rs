@@ -3,7 +3,7 @@
 //! the bundled speed-bump campaign by default).
 
 use crate::shared::{
-    check_out, default_dataset, load_targets, plot_error, start_pool, usage, write_out, Progress,
+    check_out, check_outputs, default_dataset, load_targets, start_pool, usage, Outputs, Progress,
 };
 use anyhow::{bail, Context};
 use biodyn::fit::report::{self, FitReport};
@@ -243,13 +243,11 @@ pub fn fit_with_pool(
 
 /// `coordinator [fit]`.
 pub fn run(args: &FitArgs) -> anyhow::Result<ExitCode> {
-    check_out(&args.out, args.force)?;
     if let Some(file) = &args.transmissibility {
+        check_out(&args.out, args.force)?;
         return crate::transmissibility::run(args, file);
     }
-    if let Some(dir) = &args.plots {
-        plots::check(dir, args.force).map_err(plot_error)?;
-    }
+    check_outputs(&args.out, &args.plots, &plots::FILES, args.force)?;
     let dir = args.dataset.clone().unwrap_or_else(default_dataset);
     let started = std::time::Instant::now();
     let store = load_targets(&dir, false, args.align)?;
@@ -274,16 +272,14 @@ pub fn run(args: &FitArgs) -> anyhow::Result<ExitCode> {
         (up - loaded).as_secs_f64(),
         (fitted - up).as_secs_f64()
     );
+    let mut outputs = Outputs::default();
     if let Some(out) = &args.out {
-        let json = serde_json::to_string_pretty(&report)?;
-        write_out(out, &(json + "\n"), args.force)?;
-        eprintln!("report written to {}", out.display());
+        outputs.report(out, serde_json::to_string_pretty(&report)? + "\n");
     }
     if let Some(dir) = &args.plots {
-        let data = FitPlotData::new(&plan, &store.view(), &report).map_err(plot_error)?;
-        for p in plots::write(&data, dir, args.force).map_err(plot_error)? {
-            eprintln!("plot written to {}", p.display());
-        }
+        let data = FitPlotData::new(&plan, &store.view(), &report)?;
+        outputs.svgs(dir, plots::render(&data)?);
     }
+    outputs.write(args.force)?;
     Ok(ExitCode::SUCCESS)
 }

@@ -3,7 +3,8 @@
 //! Exit codes: 0 success, 1 failure (the error chain is printed), 2 usage
 //! error (clap's and our own checks of the command line), 3 a worker role
 //! refused by its pool, 4 a campaign whose items all ran but some failed,
-//! 130 an interrupted campaign.
+//! 130 an interrupted run (SIGINT / SIGTERM: a fit, diagnosis, ARMAX search,
+//! assessment or campaign; nothing is written).
 
 mod armax;
 mod assess;
@@ -21,6 +22,11 @@ use std::process::ExitCode;
 
 /// Exit code of a usage error (clap's own and [`shared::Usage`]).
 const USAGE: u8 = 2;
+/// Exit code of a campaign whose items all ran but some failed.
+pub const SOME_FAILED: u8 = 4;
+/// Exit code of an interrupted run (SIGINT / SIGTERM; 128 + SIGINT):
+/// [`shared::is_interrupted`].
+pub const INTERRUPTED: u8 = 130;
 
 /// Identify seated-human biodynamic models from vibration measurements.
 #[derive(Parser)]
@@ -81,6 +87,8 @@ fn main() -> ExitCode {
             eprintln!("error: {e:#}");
             if e.downcast_ref::<shared::Usage>().is_some() {
                 ExitCode::from(USAGE)
+            } else if shared::is_interrupted(&e) {
+                ExitCode::from(INTERRUPTED)
             } else {
                 ExitCode::FAILURE
             }

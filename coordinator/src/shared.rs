@@ -1,16 +1,16 @@
 //! What every subcommand shares: the bundled datasets, progress display,
-//! the `--out`/`--force` rule, loading a dataset, and the worker pool with
-//! its Ctrl-C handling.
+//! the `--out`/`--force` rule and the writing of the outputs, loading a
+//! dataset, the worker pool, and cancellation (SIGINT / SIGTERM).
 
 use crate::roles;
 use anyhow::Context;
 use biodyn::fit::TargetStore;
-use biodyn::ipc::{ChildCommand, Pool, PoolEvent, PoolOptions};
+use biodyn::ipc::{ChildCommand, Pool, PoolError, PoolEvent, PoolOptions};
 use biodyn::preprocess::{Align, PreprocessOptions};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::AtomicBool;
-use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, OnceLock};
 
 /// A command line that asks for something impossible (found after clap
 /// parsed it): exits 2, like clap's own usage errors.
@@ -92,31 +92,135 @@ impl Progress {
     }
 }
 
-/// Refuses to overwrite a user's file unless asked: checked before the
-/// work starts, and again at the end with `create_new`.
-pub fn check_out(out: &Option<PathBuf>, force: bool) -> anyhow::Result<()> {
-    if let Some(p) = out {
-        if p.exists() && !force {
-            anyhow::bail!("{} exists; pass --force to overwrite it", p.display());
-        }
+/// Refuses to overwrite a user's file unless asked (`--force`): fails
+/// naming the first of `paths` that exists. The one no-overwrite rule of
+/// every subcommand; checked before the work starts and again by
+/// [`Outputs::write`].
+pub fn check_new<'a>(
+    paths: impl IntoIterator<Item = &'a PathBuf>,
+    force: bool,
+) -> anyhow::Result<()> {
+    match paths.into_iter().find(|p| !force && p.exists()) {
+        Some(p) => Err(exists(p)),
+        None => Ok(()),
     }
-    Ok(())
 }
 
-/// Writes `text` to `path` (refusing an existing file without `force`).
-pub fn write_out(path: &Path, text: &str, force: bool) -> anyhow::Result<()> {
+/// The refusal of an existing file.
+fn exists(path: &Path) -> anyhow::Error {
+    anyhow::anyhow!("{} exists; pass --force to overwrite it", path.display())
+}
+
+/// [`check_new`] of the `--out` file, if any.
+pub fn check_out(out: &Option<PathBuf>, force: bool) -> anyhow::Result<()> {
+    check_new(out, force)
+}
+
+/// [`check_new`] of the `--out` file and the plot files `files` in the
+/// `--plots` directory, if any: before any work.
+pub fn check_outputs(
+    out: &Option<PathBuf>,
+    plots: &Option<PathBuf>,
+    files: &[&str],
+    force: bool,
+) -> anyhow::Result<()> {
+    let plot_files = plots.iter().flat_map(|d| files.iter().map(|f| d.join(f)));
+    check_new(
+        &out.iter().cloned().chain(plot_files).collect::<Vec<_>>(),
+        force,
+    )
+}
+
+/// The files a subcommand writes at its end (the `--out` report, plots):
+/// all are checked before any is written, so a refusal leaves nothing
+/// half-written.
+#[derive(Default)]
+pub struct Outputs {
+    /// Directories to create first.
+    dirs: Vec<PathBuf>,
+    /// `(what, path, text)` in the order written.
+    files: Vec<(&'static str, PathBuf, String)>,
+}
+
+impl Outputs {
+    /// Adds the `--out` report.
+    pub fn report(&mut self, path: &Path, text: String) {
+        self.files.push(("report", path.to_path_buf(), text));
+    }
+
+    /// Adds the plot documents `svgs` as files of `dir` (created if missing).
+    pub fn svgs(&mut self, dir: &Path, svgs: Vec<biodyn::plots::Svg>) {
+        self.dirs.push(dir.to_path_buf());
+        for s in svgs {
+            self.files.push(("plot", dir.join(s.name), s.text));
+        }
+    }
+
+    /// Writes every file and says so on stderr; nothing once interrupted
+    /// ([`Interrupted`]); without `force`, none if any exists (checked for all first, then again per file with
+    /// `create_new`; should a file appear in between, the files this call
+    /// created are removed).
+    pub fn write(self, force: bool) -> anyhow::Result<()> {
+        for (what, path) in self.write_silently(force)? {
+            eprintln!("{what} written to {}", path.display());
+        }
+        Ok(())
+    }
+
+    /// [`Outputs::write`] without the messages; returns what was written.
+    fn write_silently(self, force: bool) -> anyhow::Result<Vec<(&'static str, PathBuf)>> {
+        check_interrupted()?;
+        check_new(self.files.iter().map(|(_, p, _)| p), force)?;
+        for d in &self.dirs {
+            std::fs::create_dir_all(d)
+                .with_context(|| format!("cannot create directory {}", d.display()))?;
+        }
+        let mut created = Vec::new();
+        for (_, path, text) in &self.files {
+            if let Err(e) = write_file(path, text, force, &mut created) {
+                if !force {
+                    for p in &created {
+                        let _ = std::fs::remove_file(p);
+                    }
+                }
+                return Err(e);
+            }
+        }
+        Ok(self.files.into_iter().map(|(w, p, _)| (w, p)).collect())
+    }
+}
+
+/// Writes `text` to `path`, without `force` only as a new file; the path
+/// goes to `created` once the file exists.
+fn write_file(
+    path: &Path,
+    text: &str,
+    force: bool,
+    created: &mut Vec<PathBuf>,
+) -> anyhow::Result<()> {
     use std::io::Write;
-    let mut f = if force {
+    let file = if force {
         std::fs::File::create(path)
     } else {
         std::fs::OpenOptions::new()
             .write(true)
             .create_new(true)
             .open(path)
-    }
-    .with_context(|| format!("cannot write {}", path.display()))?;
+    };
+    let mut f = match file {
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => return Err(exists(path)),
+        f => f.with_context(|| format!("cannot write {}", path.display()))?,
+    };
+    created.push(path.to_path_buf());
     f.write_all(text.as_bytes())
         .with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Writes `text` to `path` (refusing an existing file without `force`).
+pub fn write_out(path: &Path, text: &str, force: bool) -> anyhow::Result<()> {
+    let mut o = Outputs::default();
+    o.report(path, text.to_string());
+    o.write_silently(force).map(drop)
 }
 
 /// Loads and preprocesses a dataset into fit targets (`align`: onset,
@@ -144,20 +248,63 @@ pub fn load_targets_with(
     Ok(store)
 }
 
-/// Starts the worker pool for `store` with `workers` processes and a
-/// Ctrl-C handler that cancels the run (the pool then stops its children
+/// The run was interrupted (SIGINT / SIGTERM): exits 130, writes nothing.
+#[derive(Debug)]
+pub struct Interrupted;
+
+impl std::fmt::Display for Interrupted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("interrupted")
+    }
+}
+
+impl std::error::Error for Interrupted {}
+
+/// The cancellation flag and its handler's installation, once a process.
+static CANCEL: OnceLock<Result<Arc<AtomicBool>, String>> = OnceLock::new();
+
+/// The process's cancellation flag, set by SIGINT / SIGTERM (the handler
+/// is installed on the first call; a process has one).
+pub fn cancel_flag() -> anyhow::Result<Arc<AtomicBool>> {
+    CANCEL
+        .get_or_init(|| {
+            let cancel = Arc::new(AtomicBool::new(false));
+            let flag = cancel.clone();
+            ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
+                .map(|()| cancel)
+                .map_err(|e| e.to_string())
+        })
+        .clone()
+        .map_err(|e| anyhow::anyhow!("cannot install the SIGINT/SIGTERM handler: {e}"))
+}
+
+/// Fails with [`Interrupted`] once SIGINT / SIGTERM came (to a process
+/// that installed [`cancel_flag`]'s handler).
+pub fn check_interrupted() -> anyhow::Result<()> {
+    match CANCEL.get() {
+        Some(Ok(flag)) if flag.load(Ordering::Relaxed) => Err(Interrupted.into()),
+        _ => Ok(()),
+    }
+}
+
+/// Whether `e` is a cancellation: [`Interrupted`], or the pool's
+/// [`PoolError::Cancelled`] anywhere in its chain of sources.
+pub fn is_interrupted(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.is::<Interrupted>() || matches!(c.downcast_ref::<PoolError>(), Some(PoolError::Cancelled))
+    })
+}
+
+/// Starts the worker pool for `store` with `workers` processes, cancelled
+/// by SIGINT / SIGTERM ([`cancel_flag`]: the pool then stops its children
 /// and removes the run's shared memory). The children are this very
 /// executable in its hidden `publisher` and `worker` roles, so the
 /// coordinator needs no sibling binaries; what the pool notices goes to
 /// stderr.
 pub fn start_pool(store: &TargetStore, workers: Option<usize>) -> anyhow::Result<Pool> {
     let me = std::env::current_exe().context("cannot locate the coordinator's own executable")?;
-    let cancel = Arc::new(AtomicBool::new(false));
-    let flag = cancel.clone();
-    // A second handler cannot be installed; the first one's flag serves.
-    let _ = ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::Relaxed));
     let mut opts = PoolOptions {
-        cancel: Some(cancel),
+        cancel: Some(cancel_flag()?),
         events: Some(Arc::new(|e: &PoolEvent| eprintln!("coordinator: {e}"))),
         ..PoolOptions::new(
             ChildCommand::program(&me, &[roles::PUBLISHER]),
@@ -173,12 +320,79 @@ pub fn start_pool(store: &TargetStore, workers: Option<usize>) -> anyhow::Result
     Ok(Pool::start(opts, store.to_parts())?)
 }
 
-/// A plot error, with the flag that overrides the no-overwrite rule.
-pub fn plot_error(e: biodyn::plots::PlotError) -> anyhow::Error {
-    match e {
-        biodyn::plots::PlotError::Exists(p) => {
-            anyhow::anyhow!("{} exists; pass --force to overwrite it", p.display())
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn svg(name: &'static str, text: &str) -> biodyn::plots::Svg {
+        biodyn::plots::Svg {
+            name,
+            text: text.to_string(),
         }
-        e => e.into(),
+    }
+
+    /// The `--out` report and two plots in `dir/plots`.
+    fn outputs(dir: &Path, v: &str) -> Outputs {
+        let mut o = Outputs::default();
+        o.report(&dir.join("report.json"), format!("report {v}"));
+        o.svgs(
+            &dir.join("plots"),
+            vec![
+                svg("a.svg", &format!("a {v}")),
+                svg("b.svg", &format!("b {v}")),
+            ],
+        );
+        o
+    }
+
+    fn read(dir: &Path) -> [Option<String>; 3] {
+        ["report.json", "plots/a.svg", "plots/b.svg"]
+            .map(|f| std::fs::read_to_string(dir.join(f)).ok())
+    }
+
+    #[test]
+    fn no_output_is_written_if_any_exists_without_force() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path();
+        outputs(dir, "1").write(false).unwrap();
+        let first = read(dir);
+        assert_eq!(first[2].as_deref(), Some("b 1"));
+        // Only the last plot is left: the report and the first plot are not
+        // rewritten either, and the refusal names the existing file.
+        std::fs::remove_file(dir.join("report.json")).unwrap();
+        std::fs::remove_file(dir.join("plots/a.svg")).unwrap();
+        let e = outputs(dir, "2").write(false).unwrap_err().to_string();
+        let b = dir.join("plots/b.svg");
+        assert_eq!(
+            e,
+            format!("{} exists; pass --force to overwrite it", b.display())
+        );
+        assert_eq!(read(dir), [None, None, Some("b 1".to_string())]);
+        outputs(dir, "3").write(true).unwrap();
+        assert_eq!(
+            read(dir),
+            ["report 3", "a 3", "b 3"].map(|s| Some(s.to_string()))
+        );
+    }
+
+    #[test]
+    fn a_plot_directory_that_is_a_file_is_an_error_naming_it() {
+        let tmp = tempfile::tempdir().unwrap();
+        std::fs::write(tmp.path().join("plots"), "x").unwrap();
+        let e = outputs(tmp.path(), "1").write(false).unwrap_err();
+        assert!(format!("{e:#}").contains("plots"), "{e:#}");
+        assert!(!tmp.path().join("report.json").exists());
+    }
+
+    #[test]
+    fn the_pre_check_names_an_existing_plot_file() {
+        let tmp = tempfile::tempdir().unwrap();
+        let plots = Some(tmp.path().to_path_buf());
+        std::fs::write(tmp.path().join("b.svg"), "mine").unwrap();
+        let out = Some(tmp.path().join("new.json"));
+        let e = check_outputs(&out, &plots, &["a.svg", "b.svg"], false).unwrap_err();
+        assert!(e.to_string().contains("b.svg exists"), "{e}");
+        check_outputs(&out, &plots, &["a.svg", "b.svg"], true).unwrap();
+        check_outputs(&out, &None, &["a.svg", "b.svg"], false).unwrap();
     }
 }

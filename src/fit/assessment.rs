@@ -5,10 +5,17 @@
 //! Tables 1–3, Figs. 4–6).
 
 use super::objective::PointScore;
+use super::trials::{self, TrialPlan};
+use super::FitError;
 use crate::dataset::Manifest;
+use crate::targets::TargetView;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
+
+/// The three models of seed 002.
+pub const SEED_002_MODELS: [&str; 3] =
+    ["wan-schimmels-4dof", "boileau-rakheja-4dof", "qassem-11dof"];
 
 /// The road of every trial, by target id `<subject>/<trial>`: from the
 /// manifest's `excitation.iso8608_class_by_trial` (`{"1-3": "C", …}`,
@@ -83,6 +90,45 @@ pub struct Assessment {
 }
 
 impl Assessment {
+    /// The assessment of `plan.model` with the published parameters: every
+    /// trial of every subject group of `plan` on `view`, scored here (one
+    /// simulation each), their roads from `roads`.
+    pub fn published(
+        plan: &TrialPlan,
+        view: &TargetView,
+        roads: &BTreeMap<String, String>,
+    ) -> Result<Assessment, FitError> {
+        let mut ids = Vec::new();
+        let mut scores = Vec::new();
+        for g in &plan.groups {
+            scores.extend(trials::score_group(
+                &plan.model,
+                view,
+                &g.targets,
+                &plan.free,
+                &[],
+                &plan.objective,
+            )?);
+            for &t in &g.targets {
+                ids.push(view.meta(t)?.id.clone());
+            }
+        }
+        let channels: Vec<String> = plan
+            .objective
+            .weights
+            .iter()
+            .map(|(c, _)| c.clone())
+            .collect();
+        Ok(Assessment::new(
+            &plan.model.name,
+            "published",
+            &ids,
+            &channels,
+            &scores,
+            roads,
+        ))
+    }
+
     /// The assessment of `model` from the scores of trials `ids`
     /// (channel order `channels`), their roads from `roads`.
     pub fn new(

@@ -14,9 +14,11 @@
 //!
 //! Files in dependency order (no file imports a later one): `objective` →
 //! `polish` → `job` → `bounds` → `lm` → `search` → `identifiability` →
-//! `trust` → `trials` → `assessment` → `trial_report`, `report`, over
+//! `trust` → `trials` → `assessment` → `trial_report` → `assess_report`,
+//! `report`, over
 //! [`crate::targets`].
 
+pub mod assess_report;
 pub mod assessment;
 pub mod bounds;
 pub mod identifiability;

@@ -2,7 +2,7 @@
 //! the colours and fonts, hand-drawn legends and the thinning of long
 //! traces.
 
-use super::PlotError;
+use super::{PlotError, Svg};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -13,13 +13,13 @@ pub type Drawn = Result<(), Box<dyn StdError>>;
 /// A drawing area of an SVG canvas.
 pub type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
 
-/// Draws `file` (its name, for errors) on a white canvas of `size` pixels
-/// and returns the SVG text.
+/// Draws `file` on a white canvas of `size` pixels and returns the SVG
+/// document named `file`.
 pub fn render(
     file: &'static str,
     size: (u32, u32),
     draw: impl FnOnce(&Area) -> Drawn,
-) -> Result<String, PlotError> {
+) -> Result<Svg, PlotError> {
     let mut buf = String::new();
     {
         let root = SVGBackend::with_string(&mut buf, size).into_drawing_area();
@@ -32,7 +32,10 @@ pub fn render(
                 msg: e.to_string(),
             })?;
     }
-    Ok(buf)
+    Ok(Svg {
+        name: file,
+        text: buf,
+    })
 }
 
 /// Colour of the model (the base model of a diagnosis, the fitted model).

@@ -7,12 +7,11 @@ mod residual_map;
 mod spectra;
 mod timeseries;
 
-use super::{svg, PlotError};
+use super::{svg, PlotError, Svg};
 use crate::diagnose::{Candidate, Diagnosis, PlotData};
 use crate::dsp::spectrum::Welch;
-use std::path::{Path, PathBuf};
 
-/// The files written, in order: residual map, spectra, time series.
+/// The plots' file names, in order: residual map, spectra, time series.
 pub const FILES: [&str; 3] = ["residual_map.svg", "spectra.svg", "timeseries.svg"];
 
 /// Checks that every series of `data` has the subjects, channels and
@@ -55,30 +54,14 @@ fn check_data(data: &PlotData) -> Result<(), PlotError> {
     Ok(())
 }
 
-/// Fails with [`PlotError::Exists`] if one of [`FILES`] exists in `dir`
-/// and `force` is not set.
-pub fn check(dir: &Path, force: bool) -> Result<(), PlotError> {
-    super::check(dir, &FILES, force)
-}
-
-/// Renders the plots of `diag` and writes them as [`FILES`] into `dir`
-/// (created if missing); without `force` no existing file is touched.
-/// Returns the paths written.
-pub fn write(diag: &Diagnosis, dir: &Path, force: bool) -> Result<Vec<PathBuf>, PlotError> {
-    check(dir, force)?;
-    let svgs = render(diag)?;
-    let named: Vec<(&str, String)> = FILES.into_iter().zip(svgs).collect();
-    super::write(dir, &named, force)
-}
-
-/// The SVG texts of [`FILES`], in order.
-pub fn render(diag: &Diagnosis) -> Result<[String; 3], PlotError> {
+/// The SVG documents of [`FILES`], in order.
+pub fn render(diag: &Diagnosis) -> Result<Vec<Svg>, PlotError> {
     let data = &diag.plot_data;
     check_data(data)?;
     let shown = shown_candidate(diag);
     let nc = data.channels.len() as u32;
     let ns = data.subjects.len() as u32;
-    Ok([
+    Ok(vec![
         svg::render(FILES[0], (1000, 180 + 110 * nc), |a| {
             residual_map::draw(diag, a)
         })?,

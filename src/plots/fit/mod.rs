@@ -14,14 +14,13 @@
 mod timeseries;
 mod transmissibility;
 
-use super::{svg, PlotError};
+use super::{svg, PlotError, Svg};
 use crate::dsp::spectrum::{Complex, Welch};
 use crate::fit::report::FitReport;
 use crate::fit::{FitError, FitPlan, TargetKind, TargetView};
 use crate::sim::simulate_with;
-use std::path::{Path, PathBuf};
 
-/// The files written, in order: time series, transmissibility.
+/// The plots' file names, in order: time series, transmissibility.
 pub const FILES: [&str; 2] = ["fit_timeseries.svg", "fit_transmissibility.svg"];
 
 /// Lowest frequency of the transmissibility plot, Hz.
@@ -179,20 +178,14 @@ fn fit_error(target: &str, source: FitError) -> PlotError {
     }
 }
 
-/// Fails with [`PlotError::Exists`] if one of [`FILES`] exists in `dir`
-/// and `force` is not set.
-pub fn check(dir: &Path, force: bool) -> Result<(), PlotError> {
-    super::check(dir, &FILES, force)
-}
-
-/// The SVG texts of [`FILES`], in order.
-pub fn render(data: &FitPlotData) -> Result<[String; 2], PlotError> {
+/// The SVG documents of [`FILES`], in order.
+pub fn render(data: &FitPlotData) -> Result<Vec<Svg>, PlotError> {
     if data.targets.is_empty() || data.channels.is_empty() {
         return Err(PlotError::Data("no targets or channels".into()));
     }
     let nc = data.channels.len() as u32;
     let nt = data.targets.len() as u32;
-    Ok([
+    Ok(vec![
         svg::render(FILES[0], (560 * nc, 90 + 330 * nt), |a| {
             timeseries::draw(data, a)
         })?,
@@ -200,13 +193,4 @@ pub fn render(data: &FitPlotData) -> Result<[String; 2], PlotError> {
             transmissibility::draw(data, a)
         })?,
     ])
-}
-
-/// Renders the plots of `data` and writes them as [`FILES`] into `dir`
-/// (created if missing); without `force` no existing file is touched.
-/// Returns the paths written.
-pub fn write(data: &FitPlotData, dir: &Path, force: bool) -> Result<Vec<PathBuf>, PlotError> {
-    check(dir, force)?;
-    let named: Vec<(&str, String)> = FILES.into_iter().zip(render(data)?).collect();
-    super::write(dir, &named, force)
 }

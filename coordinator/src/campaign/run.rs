@@ -1,0 +1,254 @@
+//! `coordinator campaign run`: the plan's items, each as a child process
+//! `coordinator <analysis> --out <tmp>`, journalled; then the summary.
+
+use super::lock::Lock;
+use super::progress::Progress;
+use super::{load_plan, now_unix, RunArgs};
+use crate::{INTERRUPTED as EXIT_INTERRUPTED, SOME_FAILED as EXIT_SOME_FAILED};
+use anyhow::Context;
+use biodyn::campaign::hash;
+use biodyn::campaign::items::{self, Identities, ItemList, Shard};
+use biodyn::campaign::journal::{write_atomic, Entry, Journal, Status};
+use biodyn::campaign::plan::Item;
+use biodyn::campaign::summary::Summary;
+use std::io::{BufRead, Write};
+use std::os::unix::process::CommandExt;
+use std::path::Path;
+use std::process::{Command, ExitCode, Stdio};
+use std::str::FromStr;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// What became of one item's process.
+enum Ran {
+    Done,
+    Failed(String),
+    Interrupted,
+}
+
+/// Runs `coordinator <args> --out tmp`, output to `log`; SIGTERM to the
+/// child when `cancel` is set.
+fn run_child(
+    args: &[String],
+    workers: Option<usize>,
+    out: &Path,
+    log: &Path,
+    cancel: &AtomicBool,
+    progress: &Progress,
+) -> anyhow::Result<Ran> {
+    let exe = std::env::current_exe().context("cannot find the coordinator's executable")?;
+    let log_file =
+        std::fs::File::create(log).with_context(|| format!("cannot write {}", log.display()))?;
+    let mut cmd = Command::new(exe);
+    cmd.args(args)
+        .arg("--out")
+        .arg(out)
+        .arg("--force")
+        .stdin(Stdio::null())
+        .stdout(log_file.try_clone()?)
+        .stderr(Stdio::piped());
+    if let Some(w) = workers {
+        cmd.arg("--workers").arg(w.to_string());
+    }
+    // SAFETY: prctl is async-signal-safe; it asks the kernel to send the
+    // child SIGTERM when the campaign's thread that forked it dies (also
+    // by SIGKILL), so no item outlives its campaign.
+    unsafe {
+        cmd.pre_exec(|| {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+    let mut child = cmd.spawn().context("cannot start the item's process")?;
+    let stderr = child.stderr.take().context("no stderr pipe")?;
+    let last_error: Arc<Mutex<Option<String>>> = Arc::default();
+    let latest: Arc<Mutex<Option<String>>> = Arc::default();
+    let reader = {
+        let last_error = last_error.clone();
+        let latest = latest.clone();
+        let mut log_file = log_file;
+        std::thread::spawn(move || {
+            for line in std::io::BufReader::new(stderr)
+                .lines()
+                .map_while(Result::ok)
+            {
+                let _ = writeln!(log_file, "{line}");
+                if let Some(e) = line.strip_prefix("error: ") {
+                    *last_error.lock().unwrap_or_else(|p| p.into_inner()) = Some(e.to_string());
+                }
+                *latest.lock().unwrap_or_else(|p| p.into_inner()) = Some(line);
+            }
+        })
+    };
+    let mut signalled = false;
+    let status = loop {
+        if let Some(s) = child.try_wait()? {
+            break s;
+        }
+        if let Some(l) = latest.lock().unwrap_or_else(|p| p.into_inner()).take() {
+            progress.line(&l);
+        }
+        if cancel.load(Ordering::Relaxed) && !signalled {
+            // SAFETY: signals our own child, which we have not reaped.
+            unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+            signalled = true;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let _ = reader.join();
+    if cancel.load(Ordering::Relaxed) {
+        return Ok(Ran::Interrupted);
+    }
+    if status.success() && out.is_file() {
+        return Ok(Ran::Done);
+    }
+    let err = last_error
+        .lock()
+        .unwrap_or_else(|p| p.into_inner())
+        .take()
+        .unwrap_or_else(|| format!("the analysis exited with {status}"));
+    Ok(Ran::Failed(err))
+}
+
+pub(super) fn run_items(args: &RunArgs) -> anyhow::Result<ExitCode> {
+    let plan = load_plan(&args.plan)?;
+    let shard = args.shard.as_deref().map(Shard::from_str).transpose()?;
+    let dir = &args.dir;
+    let reports = dir.join("reports");
+    let logs = dir.join("logs");
+    for d in [dir, &reports, &logs] {
+        std::fs::create_dir_all(d).with_context(|| format!("cannot create {}", d.display()))?;
+    }
+    let (lock_name, journal_name) = (items::lock_name(shard), items::journal_name(shard));
+    // A whole run excludes every other run; shards exclude a whole run
+    // and their own shard.
+    let whole = shard.is_none();
+    let _lock = Lock::take(dir, &lock_name, &|other| whole || other == "campaign.lock")?;
+    let cancel = crate::shared::cancel_flag()?;
+
+    let all_items = plan.items();
+    let ids = Identities::new(&plan)?;
+    let listed = ItemList::new(&ids, &all_items)?;
+    write_atomic(
+        &dir.join("items.json"),
+        (serde_json::to_string_pretty(&listed)? + "\n").as_bytes(),
+    )?;
+
+    let mut journal = Journal::open(&dir.join(&journal_name))
+        .with_context(|| format!("cannot read the journal in {}", dir.display()))?;
+    for (file, line) in &journal.corrupt {
+        eprintln!(
+            "warning: {}:{line}: corrupt or truncated journal line ignored (its item is redone)",
+            file.display()
+        );
+    }
+    let mine = items::select(&all_items, shard);
+    let todo: Vec<(&Item, String)> = mine
+        .iter()
+        .map(|it| Ok((it, ids.of(it)?)))
+        .collect::<anyhow::Result<Vec<_>>>()?
+        .into_iter()
+        .filter(|(it, id)| !items::is_done(&journal, it, id, dir))
+        .collect();
+    eprintln!(
+        "campaign: {} items{}, {} done earlier, {} to run",
+        mine.len(),
+        shard.map_or(String::new(), |s| format!(
+            " in shard {}/{}",
+            s.index, s.count
+        )),
+        mine.len() - todo.len(),
+        todo.len()
+    );
+    let workers = args.workers.or(plan.workers);
+    let progress = Progress::new(todo.len());
+    let mut failed = 0;
+    for (n, (item, id)) in todo.iter().enumerate() {
+        if cancel.load(Ordering::Relaxed) {
+            break;
+        }
+        let started = now_unix();
+        let clock = Instant::now();
+        let mut entry = Entry {
+            item: item.key.clone(),
+            identity: id.clone(),
+            status: Status::Started,
+            started_unix_s: started,
+            seconds: 0.0,
+            report_sha256: None,
+            error: None,
+            writer: lock_name.clone(),
+        };
+        journal.append(entry.clone())?;
+        progress.start(n + 1, &item.key);
+        let file = reports.join(item.report_file());
+        let tmp = reports.join(format!(
+            ".{}.tmp-{}",
+            item.report_file(),
+            std::process::id()
+        ));
+        let log = logs.join(format!("{}.log", item.key.replace('/', ".")));
+        let ran = run_child(
+            &items::command_line(&plan, item, ids.spec(item)?),
+            workers,
+            &tmp,
+            &log,
+            &cancel,
+            &progress,
+        )?;
+        let seconds = clock.elapsed().as_secs_f64();
+        entry.status = Status::Done;
+        entry.seconds = seconds;
+        match ran {
+            Ran::Interrupted => {
+                let _ = std::fs::remove_file(&tmp);
+                break;
+            }
+            Ran::Done => {
+                // The report is made durable before the journal says so.
+                std::fs::File::open(&tmp)?.sync_all()?;
+                std::fs::rename(&tmp, &file)?;
+                entry.report_sha256 = Some(hash::file(&file)?);
+                journal.append(entry)?;
+                progress.finish(n + 1, &item.key, &format!("done in {seconds:.2} s"));
+            }
+            Ran::Failed(err) => {
+                let _ = std::fs::remove_file(&tmp);
+                failed += 1;
+                entry.status = Status::Failed;
+                entry.error = Some(err.clone());
+                journal.append(entry)?;
+                progress.finish(
+                    n + 1,
+                    &item.key,
+                    &format!("FAILED after {seconds:.2} s: {err}"),
+                );
+            }
+        }
+    }
+    progress.clear();
+    if cancel.load(Ordering::Relaxed) {
+        eprintln!("campaign: interrupted; run it again to resume");
+        return Ok(ExitCode::from(EXIT_INTERRUPTED));
+    }
+    if shard.is_none() {
+        let outcomes = items::outcomes(&ids, &all_items, &journal, dir)?;
+        let summary = Summary::build(&plan, &outcomes)?;
+        let table = summary.to_table();
+        write_atomic(
+            &dir.join("summary.json"),
+            (serde_json::to_string_pretty(&summary)? + "\n").as_bytes(),
+        )?;
+        write_atomic(&dir.join("summary.txt"), table.as_bytes())?;
+        print!("{table}");
+        eprintln!("summary written to {}", dir.join("summary.json").display());
+    }
+    Ok(if failed > 0 {
+        ExitCode::from(EXIT_SOME_FAILED)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
