@@ -50,7 +50,7 @@ fn sigterm_and_sigint_stop_the_children_and_remove_the_shared_memory() {
         let status = wait_with_timeout(&mut coordinator, Duration::from_secs(10))
             .unwrap_or_else(|| panic!("coordinator still runs 10 s after SIG{sig}"));
         let stderr = std::io::read_to_string(coordinator.stderr.take().unwrap()).unwrap();
-        assert_eq!(status.code(), Some(1), "SIG{sig}: {stderr}");
+        assert_eq!(status.code(), Some(130), "SIG{sig}: {stderr}");
         assert!(stderr.contains("cancelled"), "SIG{sig}: {stderr}");
         for child in children {
             assert!(

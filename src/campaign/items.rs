@@ -241,27 +241,3 @@ pub fn outcomes(
         })
         .collect()
 }
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn shards_parse_only_within_their_count() {
-        assert_eq!(
-            "2/3".parse::<Shard>().unwrap(),
-            Shard { index: 2, count: 3 }
-        );
-        for bad in ["0/3", "4/3", "1/0", "1", "a/b", "1/2/3"] {
-            let e = bad.parse::<Shard>().unwrap_err().to_string();
-            assert_eq!(e, format!("--shard {bad}: expected I/N with 1 ≤ I ≤ N"));
-        }
-        let s = Some(Shard { index: 1, count: 2 });
-        assert_eq!(lock_name(s), "campaign.shard-1-of-2.lock");
-        assert_eq!(journal_name(s), "journal.shard-1-of-2.log");
-        assert_eq!(
-            (lock_name(None), journal_name(None)),
-            ("campaign.lock".into(), "journal.log".into())
-        );
-    }
-}

@@ -113,12 +113,7 @@ impl Assessment {
                 ids.push(view.meta(t)?.id.clone());
             }
         }
-        let channels: Vec<String> = plan
-            .objective
-            .weights
-            .iter()
-            .map(|(c, _)| c.clone())
-            .collect();
+        let channels = plan.objective.channels();
         Ok(Assessment::new(
             &plan.model.name,
             "published",

@@ -38,6 +38,11 @@ impl Objective {
             weights: channels.iter().map(|c| (c.to_string(), 1.0)).collect(),
         }
     }
+
+    /// The scored channels, in order.
+    pub fn channels(&self) -> Vec<String> {
+        self.weights.iter().map(|(c, _)| c.clone()).collect()
+    }
 }
 
 /// The scores of one parameter point.

@@ -136,12 +136,7 @@ pub fn build(
             )
         })
         .collect();
-    let channels: Vec<String> = plan
-        .objective
-        .weights
-        .iter()
-        .map(|(c, _)| c.clone())
-        .collect();
+    let channels = plan.objective.channels();
     let mut subjects = BTreeMap::new();
     let mut fitted_ids = Vec::new();
     let mut fitted_scores = Vec::new();

@@ -64,12 +64,7 @@ impl FitPlotData {
     /// Simulates the fitted model of `report` (from `plan` on `view`) for
     /// every target of the plan and estimates the data's H1.
     pub fn new(plan: &FitPlan, view: &TargetView, report: &FitReport) -> Result<Self, PlotError> {
-        let channels: Vec<String> = plan
-            .objective
-            .weights
-            .iter()
-            .map(|(c, _)| c.clone())
-            .collect();
+        let channels = plan.objective.channels();
         let fs = view.index.fs_hz;
         let hi = F_HI_HZ.min(0.45 * fs);
         let freq_hz: Vec<f64> = (0..MODEL_FREQS)
