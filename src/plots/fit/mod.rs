@@ -14,14 +14,13 @@
 mod timeseries;
 mod transmissibility;
 
-use super::{svg, PlotError};
+use super::{svg, PlotError, Svg};
 use crate::dsp::spectrum::{Complex, Welch};
 use crate::fit::report::FitReport;
 use crate::fit::{FitError, FitPlan, TargetKind, TargetView};
 use crate::sim::simulate_with;
-use std::path::{Path, PathBuf};
 
-/// The files written, in order: time series, transmissibility.
+/// The plots' file names, in order: time series, transmissibility.
 pub const FILES: [&str; 2] = ["fit_timeseries.svg", "fit_transmissibility.svg"];
 
 /// Lowest frequency of the transmissibility plot, Hz.
@@ -65,12 +64,7 @@ impl FitPlotData {
     /// Simulates the fitted model of `report` (from `plan` on `view`) for
     /// every target of the plan and estimates the data's H1.
     pub fn new(plan: &FitPlan, view: &TargetView, report: &FitReport) -> Result<Self, PlotError> {
-        let channels: Vec<String> = plan
-            .objective
-            .weights
-            .iter()
-            .map(|(c, _)| c.clone())
-            .collect();
+        let channels = plan.objective.channels();
         let fs = view.index.fs_hz;
         let hi = F_HI_HZ.min(0.45 * fs);
         let freq_hz: Vec<f64> = (0..MODEL_FREQS)
@@ -179,20 +173,14 @@ fn fit_error(target: &str, source: FitError) -> PlotError {
     }
 }
 
-/// Fails with [`PlotError::Exists`] if one of [`FILES`] exists in `dir`
-/// and `force` is not set.
-pub fn check(dir: &Path, force: bool) -> Result<(), PlotError> {
-    super::check(dir, &FILES, force)
-}
-
-/// The SVG texts of [`FILES`], in order.
-pub fn render(data: &FitPlotData) -> Result<[String; 2], PlotError> {
+/// The SVG documents of [`FILES`], in order.
+pub fn render(data: &FitPlotData) -> Result<Vec<Svg>, PlotError> {
     if data.targets.is_empty() || data.channels.is_empty() {
         return Err(PlotError::Data("no targets or channels".into()));
     }
     let nc = data.channels.len() as u32;
     let nt = data.targets.len() as u32;
-    Ok([
+    Ok(vec![
         svg::render(FILES[0], (560 * nc, 90 + 330 * nt), |a| {
             timeseries::draw(data, a)
         })?,
@@ -200,13 +188,4 @@ pub fn render(data: &FitPlotData) -> Result<[String; 2], PlotError> {
             transmissibility::draw(data, a)
         })?,
     ])
-}
-
-/// Renders the plots of `data` and writes them as [`FILES`] into `dir`
-/// (created if missing); without `force` no existing file is touched.
-/// Returns the paths written.
-pub fn write(data: &FitPlotData, dir: &Path, force: bool) -> Result<Vec<PathBuf>, PlotError> {
-    check(dir, force)?;
-    let named: Vec<(&str, String)> = FILES.into_iter().zip(render(data)?).collect();
-    super::write(dir, &named, force)
 }
