@@ -13,14 +13,19 @@
 //! `metrics`).
 //!
 //! Hand-written: no crate offers a lane-parallel linear recurrence. Eight
-//! lanes fill one AVX-512 register; AVX-512 and AVX2 builds of the same
-//! kernel are chosen at run time. Every product is a fused multiply–add
-//! (`mul_add`: exactly rounded on any CPU, in software without FMA), in the
-//! order of [`Discrete::run_into`] and [`SimSums::push`], so all paths give
-//! the same bits.
+//! lanes fill one AVX-512 register; on CPUs with AVX2 and FMA but not
+//! AVX-512 a kernel of its own (`avx2`, intrinsics, two four-lane groups in
+//! flight) runs instead, and elsewhere the portable kernel, chosen at run
+//! time. Every product is a fused multiply–add (`mul_add`: exactly rounded
+//! on any CPU, in software without FMA), in the order of
+//! [`Discrete::run_into`] and [`SimSums::push`], so all paths give the
+//! same bits.
 
 use super::Discrete;
 use crate::metrics::SimSums;
+
+#[cfg(target_arch = "x86_64")]
+mod avx2;
 
 /// Lanes per kernel call.
 pub const LANES: usize = 8;
@@ -204,12 +209,6 @@ impl<const N: usize, const C: usize> Kernel<N, C> {
         self.run(input, targets)
     }
 
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn run_avx2(&self, input: &[f64], targets: &[&[f64]; C]) -> [[SimSums; C]; LANES] {
-        self.run(input, targets)
-    }
-
     // Index loops over lanes and states are the layout that vectorises.
     #[allow(clippy::needless_range_loop)]
     #[inline(always)]
@@ -285,7 +284,11 @@ impl<const N: usize, const C: usize> Kernel<N, C> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::library::{bump_2dof_for_mass, wan_schimmels_4dof};
+    use crate::model::library::{
+        bump_2dof_for_mass, coermann_1dof, suggs_3dof, wan_schimmels_4dof,
+    };
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
 
     fn systems(model: &crate::model::Model, n: usize) -> Vec<Discrete> {
         let k1 = model.param_index("k1").unwrap();
@@ -315,6 +318,118 @@ mod tests {
             for (g, d) in got.iter().zip(&sys) {
                 assert_eq!(g, &scalar(d, &input, &rows, &targets), "{}", model.name);
             }
+        }
+    }
+
+    /// Every kernel build this CPU can run, on one chunk.
+    fn every_path<const N: usize>(
+        chunk: &[Discrete],
+        input: &[f64],
+        rows: &[usize],
+        targets: &[&[f64]],
+    ) -> Vec<(&'static str, Vec<Vec<SimSums>>)> {
+        match rows.len() {
+            1 => every_path_for::<N, 1>(chunk, input, rows, targets),
+            2 => every_path_for::<N, 2>(chunk, input, rows, targets),
+            3 => every_path_for::<N, 3>(chunk, input, rows, targets),
+            4 => every_path_for::<N, 4>(chunk, input, rows, targets),
+            c => panic!("{c} channels"),
+        }
+    }
+
+    fn every_path_for<const N: usize, const C: usize>(
+        chunk: &[Discrete],
+        input: &[f64],
+        rows: &[usize],
+        targets: &[&[f64]],
+    ) -> Vec<(&'static str, Vec<Vec<SimSums>>)> {
+        let k = Kernel::<N, C>::new(chunk, rows);
+        let targets: [&[f64]; C] = std::array::from_fn(|c| &targets[c][..input.len()]);
+        let mut runs = vec![("portable", k.run(input, &targets))];
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::is_x86_feature_detected as has;
+            if has!("avx2") && has!("fma") {
+                // SAFETY: the CPU supports AVX2 and FMA, checked just above.
+                runs.push(("avx2", unsafe { k.run_avx2(input, &targets) }));
+            }
+            if has!("avx512f") && has!("fma") {
+                // SAFETY: the CPU supports AVX-512F and FMA, checked just above.
+                runs.push(("avx512", unsafe { k.run_avx512(input, &targets) }));
+            }
+        }
+        runs.into_iter()
+            .map(|(name, sums)| {
+                let sums = sums[..chunk.len()].iter().map(|s| s.to_vec()).collect();
+                (name, sums)
+            })
+            .collect()
+    }
+
+    /// Each build of the lane kernel (portable, AVX2, AVX-512: those this
+    /// CPU has) gives exactly the scalar path's sums on random parameter
+    /// sets (free parameters scaled by 1/4..4), random inputs and targets,
+    /// 1 to 4 DOF, 1 to 4 channels, partial chunks and lengths around the
+    /// AVX2 kernel's block of 64 samples: reports must not depend on the CPU.
+    #[test]
+    fn every_kernel_build_equals_the_scalar_path_on_random_sets() {
+        let mut rng = ChaCha8Rng::seed_from_u64(14);
+        let mut seen = std::collections::BTreeSet::new();
+        for model in [
+            coermann_1dof(),
+            bump_2dof_for_mass(80.0),
+            suggs_3dof(),
+            wan_schimmels_4dof(),
+        ] {
+            for len in [0, 1, 63, 64, 65, 777] {
+                let input: Vec<f64> = (0..len).map(|_| rng.random_range(-1.0..1.0)).collect();
+                let targets: Vec<Vec<f64>> = (0..MAX_CHANNELS)
+                    .map(|_| (0..len).map(|_| rng.random_range(-2.0..2.0)).collect())
+                    .collect();
+                let sets = rng.random_range(2..=LANES);
+                let systems: Vec<Discrete> = (0..sets)
+                    .map(|_| {
+                        let v: Vec<f64> = model
+                            .params
+                            .iter()
+                            .map(|p| match p.free {
+                                true => p.value * 4f64.powf(rng.random_range(-1.0..1.0)),
+                                false => p.value,
+                            })
+                            .collect();
+                        Discrete::new(&model, &v, 1e-3).unwrap()
+                    })
+                    .collect();
+                for channels in 1..=model.sites.len().min(MAX_CHANNELS) {
+                    let rows: Vec<usize> = (0..channels).collect();
+                    let t: Vec<&[f64]> = targets[..channels].iter().map(|t| t.as_slice()).collect();
+                    let runs = match systems[0].states() {
+                        2 => every_path::<2>(&systems, &input, &rows, &t),
+                        4 => every_path::<4>(&systems, &input, &rows, &t),
+                        6 => every_path::<6>(&systems, &input, &rows, &t),
+                        8 => every_path::<8>(&systems, &input, &rows, &t),
+                        n => panic!("{}: {n} states", model.name),
+                    };
+                    for (d, lane) in systems.iter().zip(0..) {
+                        let want = scalar(d, &input, &rows, &t);
+                        for (name, got) in &runs {
+                            seen.insert(*name);
+                            assert_eq!(
+                                got[lane], want,
+                                "{name}, {}, {len} samples, {channels} channels, lane {lane}",
+                                model.name
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        // The builds this CPU has all ran.
+        assert!(seen.contains("portable"), "{seen:?}");
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            assert!(seen.contains("avx2"), "{seen:?}");
         }
     }
 }
