@@ -90,6 +90,33 @@ fn reports_are_identical_for_any_worker_count_and_recover_the_truth() {
             "{name}: population fit {pop} vs true mean {mean}"
         );
     }
+
+    // Comfort (issue 11 item 5): the model is the truth here, so the fitted
+    // model's predicted weighted r.m.s. and VDV of each body site match the
+    // measured ones (noise and the sensor chain aside); the seat input has
+    // no prediction.
+    for site in ["head", "trunk"] {
+        let c = &report["comfort"][site];
+        assert_eq!(c["weighting"], "Wk", "{site}: {c}");
+        for metric in ["a_w", "vdv"] {
+            let m = c[format!("{metric}_measured")]["population"]
+                .as_f64()
+                .unwrap();
+            let p = c[format!("{metric}_predicted")]["population"]
+                .as_f64()
+                .unwrap();
+            assert!(
+                (p / m - 1.0).abs() < 0.03,
+                "{site} {metric}: predicted {p} vs measured {m}"
+            );
+        }
+        let subject = &report["subjects"]["S01"]["comfort"]["channels"][site];
+        assert!(
+            subject["predicted"]["a_w"].as_f64().unwrap() > 0.0,
+            "{subject}"
+        );
+    }
+    assert!(report["comfort"]["seat"]["a_w_predicted"].is_null());
 }
 
 #[test]
@@ -178,4 +205,19 @@ fn the_coordinator_alone_runs_its_own_workers() {
     }
     assert_eq!(std::fs::read_dir(&alone).unwrap().count(), 1);
     assert!(reports[0] == reports[1], "the reports differ");
+
+    // Issue 11: on the bundled campaign subject S14 ended in a side basin
+    // (k2 at the physical limit 230 N/m, c2 986 N·s/m, every pair
+    // |ρ| > 0.95) although a polish from the population's basin scores
+    // higher; the polish from the consensus of the fits finds it. No fit
+    // ends at a bound and no pair is flagged.
+    let report: Value = serde_json::from_slice(&reports[0]).unwrap();
+    for (id, s) in report["subjects"].as_object().unwrap() {
+        for (name, p) in s["parameter_details"].as_object().unwrap() {
+            assert!(p["at_bound"].is_null(), "{id} {name} at a bound: {p}");
+        }
+    }
+    let k2 = report["subjects"]["S14"]["parameters"]["k2"].as_f64().unwrap();
+    assert!((5_000.0..30_000.0).contains(&k2), "S14 k2 = {k2}");
+    assert_eq!(report["strongly_correlated"], serde_json::json!([]));
 }

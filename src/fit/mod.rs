@@ -14,11 +14,12 @@
 //!
 //! Files in dependency order (no file imports a later one): `objective` →
 //! `polish` → `job` → `bounds` → `lm` → `search` → `identifiability` →
-//! `trust` → `trials` → `assessment` → `trial_report`, `report`, over
+//! `trust` → `comfort` → `trials` → `assessment` → `trial_report`, `report`, over
 //! [`crate::targets`].
 
 pub mod assessment;
 pub mod bounds;
+pub mod comfort;
 pub mod identifiability;
 mod job;
 pub mod lm;

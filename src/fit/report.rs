@@ -6,16 +6,17 @@
 //! and a table for people.
 
 use super::bounds::Bound;
+use super::comfort::{self, ComfortSummary, FitComfort};
 use super::identifiability::STRONG_CORRELATION;
 use super::search::{FitPlan, TargetFit};
 use super::trust::{
     self, nearest, FitAssessment, ModeSummary, PairSummary, ParameterAssessment, PeakSummary,
-    SeedPeak,
+    SeedPeak, Spread,
 };
 use super::FitError;
 use crate::dsp::spectrum::{amplitude_spectrum, AmplitudeOptions, PeakOptions, Window};
 use crate::metrics::mean_sd;
-use crate::sim::simulate_with;
+use crate::sim::{simulate_with, Response};
 use crate::targets::{TargetKind, TargetView};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -69,6 +70,9 @@ pub struct TargetReport {
     pub head_peaks_hz: Vec<f64>,
     /// Model evaluations spent.
     pub evaluations: u64,
+    /// ISO 2631-1 comfort of the measured series and of the fitted model's
+    /// predicted response.
+    pub comfort: FitComfort,
     /// Bounds, standard errors, correlations, modes, transmissibility peaks.
     #[serde(flatten)]
     pub assessment: FitAssessment,
@@ -133,35 +137,42 @@ pub struct FitReport {
     pub fft_head_peaks_vs_seed_000: Vec<SeedPeak>,
     /// Parameter pairs with |ρ| > 0.95 in the population or a subject fit.
     pub strongly_correlated: Vec<PairSummary>,
+    /// Per channel: ISO 2631-1 comfort measured and predicted by the fit,
+    /// population and mean ± SD over subjects (of the averaged records).
+    pub comfort: BTreeMap<String, ComfortSummary>,
 }
 
 /// Number of FFT head peaks reported (the bump study reports three).
 pub const HEAD_PEAKS: usize = 3;
 
-/// Resonance peaks (Hz, ascending) of the head response of the fitted
-/// model to the target's measured seat input: the bump study's "FFT of the
-/// model under the optimised conditions". Hann window, zero-padded to at
-/// least 16384 points, peaks between 0.5 and 20 Hz with a prominence of at
-/// least 5 % of the largest, the [`HEAD_PEAKS`] largest.
-pub fn head_peaks(
+/// The fitted model's response to the target's measured seat input.
+fn fitted_response(
     plan: &FitPlan,
     view: &TargetView,
     fit: &TargetFit,
-) -> Result<Vec<f64>, FitError> {
+) -> Result<Response, FitError> {
     let model = plan.model.build(view, fit.target)?;
     let mut values = model.values();
     for (name, v) in plan.free.iter().zip(&fit.best) {
         values[model.param_index(name)?] = *v;
     }
     let input = view.input(fit.target)?;
-    let r = simulate_with(&model, &values, view.index.fs_hz, input)?;
-    let Some(head) = r.site("head") else {
+    Ok(simulate_with(&model, &values, view.index.fs_hz, input)?)
+}
+
+/// Resonance peaks (Hz, ascending) of the head response of the fitted
+/// model to the target's measured seat input (`response`): the bump study's
+/// "FFT of the model under the optimised conditions". Hann window,
+/// zero-padded to at least 16384 points, peaks between 0.5 and 20 Hz with a
+/// prominence of at least 5 % of the largest, the [`HEAD_PEAKS`] largest.
+pub fn head_peaks(response: &Response, fs_hz: f64) -> Result<Vec<f64>, FitError> {
+    let Some(head) = response.site("head") else {
         return Ok(Vec::new());
     };
     let nfft = head.len().next_power_of_two().max(16384);
     let spec = amplitude_spectrum(
         head,
-        view.index.fs_hz,
+        fs_hz,
         &AmplitudeOptions {
             window: Window::Hann,
             nfft: Some(nfft),
@@ -199,6 +210,7 @@ fn target_report(
             )
         })
         .collect();
+    let response = fitted_response(plan, view, fit)?;
     Ok(TargetReport {
         trials: view.meta(fit.target)?.trials,
         parameters: plan
@@ -209,8 +221,9 @@ fn target_report(
             .collect(),
         channels,
         objective: fit.score.objective,
-        head_peaks_hz: head_peaks(plan, view, fit)?,
+        head_peaks_hz: head_peaks(&response, view.index.fs_hz)?,
         evaluations: fit.evaluations,
+        comfort: comfort::of_target(view, fit.target, &response)?,
         assessment: trust::assess(plan, view, fit)?,
     })
 }
@@ -297,6 +310,10 @@ pub fn build(plan: &FitPlan, view: &TargetView, fits: &[TargetFit]) -> Result<Fi
             &subject_peaks,
         ),
         strongly_correlated: trust::summarise_pairs(&population.assessment, &sa),
+        comfort: comfort::summarise(
+            &population.comfort,
+            &subj.iter().map(|s| &s.comfort).collect::<Vec<_>>(),
+        ),
         schema: SCHEMA,
         model: plan.model.name.clone(),
         citation: model.citation.clone(),
@@ -364,6 +381,7 @@ impl FitReport {
             );
         }
         self.write_resonances(&mut s);
+        self.write_comfort(&mut s);
         let _ = writeln!(
             s,
             "\n{:<8} {}  correlation %   (< / >: at the lower / upper bound)",
@@ -487,6 +505,49 @@ impl FitReport {
                 p.subjects_flagged,
                 self.subjects.len()
             );
+        }
+    }
+
+    fn write_comfort(&self, s: &mut String) {
+        if let Some(why) = &self.population.comfort.not_assessed {
+            let _ = writeln!(s, "\ncomfort (ISO 2631-1): not assessed: {why}");
+            return;
+        }
+        let _ = writeln!(
+            s,
+            "\ncomfort (ISO 2631-1 clause 6) of the averaged records: measured / predicted by the fitted model;\n  \
+             population (mean ± SD across subjects)\n{:<8} {:<3} {:<46} {:<46} {}",
+            "channel", "w", "a_w m/s²", "VDV m/s^1.75", "pred/meas"
+        );
+        let cell = |m: &Spread, p: &Option<Spread>| match p {
+            Some(p) => format!(
+                "{:.3} / {:.3} ({:.3} ± {:.3} / {:.3} ± {:.3})",
+                m.population, p.population, m.mean, m.sd, p.mean, p.sd
+            ),
+            None => format!("{:.3} ({:.3} ± {:.3})", m.population, m.mean, m.sd),
+        };
+        for (name, c) in &self.comfort {
+            let _ = writeln!(
+                s,
+                "{:<8} {:<3} {:<46} {:<46} {}",
+                name,
+                c.weighting.name(),
+                cell(&c.a_w_measured, &c.a_w_predicted),
+                cell(&c.vdv_measured, &c.vdv_predicted),
+                c.a_w_ratio_population
+                    .map_or("-".into(), |r| format!("{r:.3}"))
+            );
+        }
+        if let Some(head) = self.population.comfort.channels.get("head") {
+            if let Some(p) = &head.predicted {
+                let bands: Vec<&str> = p.comfort.iter().map(|b| b.label()).collect();
+                let _ = writeln!(
+                    s,
+                    "  predicted head a_w {:.3} m/s² (population): ISO 2631-1 Annex C \"{}\"",
+                    p.metrics.a_w,
+                    bands.join("\" / \"")
+                );
+            }
         }
     }
 

@@ -153,7 +153,9 @@ pub struct FitPlan {
 /// Fits the plan's model to each of its targets, reporting progress after
 /// every batch of jobs. A target whose optimum ends at a bound is searched
 /// again with re-centred, widened bounds ([`super::bounds`]), up to
-/// `widen_rounds` times; the better of the two optima is kept.
+/// `widen_rounds` times; the better of the two optima is kept. Last, every
+/// target is polished once more from the consensus of all the optima
+/// ([`consensus_polish`]).
 pub fn fit_targets(
     plan: &FitPlan,
     exec: &mut dyn Backend,
@@ -237,7 +239,72 @@ pub fn fit_targets(
             fits[i] = r;
         }
     }
+    consensus_polish(plan, &mut fits, progress, exec)?;
     Ok(fits)
+}
+
+/// The component-wise median, in log space, of the targets' optima: the
+/// consensus of a population's fits (the lower middle for an even count).
+fn consensus(fits: &[TargetFit]) -> Vec<f64> {
+    let n = fits.first().map_or(0, |f| f.best.len());
+    (0..n)
+        .map(|i| {
+            let mut v: Vec<f64> = fits.iter().map(|f| f.best[i].ln()).collect();
+            v.sort_by(f64::total_cmp);
+            v[(v.len() - 1) / 2].exp()
+        })
+        .collect()
+}
+
+/// A second start for every target: a polish from the [`consensus`] of all
+/// the optima (clamped into the target's bounds), kept where it scores
+/// higher. A grid of a few points per axis can put one subject's best point
+/// in a side basin (a spring at its bound, a damper doing its work) while
+/// the basin its population shares scores higher: this start finds it.
+fn consensus_polish(
+    plan: &FitPlan,
+    fits: &mut [TargetFit],
+    progress: &mut dyn FnMut(&Progress),
+    exec: &mut dyn Backend,
+) -> Result<(), FitError> {
+    let opts = &plan.options;
+    if fits.len() < 2 || opts.polish_iters == 0 {
+        return Ok(());
+    }
+    let centre = consensus(fits);
+    let jobs: Vec<PolishJob> = fits
+        .iter()
+        .map(|f| PolishJob {
+            model: plan.model.clone(),
+            target: f.target,
+            free: plan.free.clone(),
+            start: centre
+                .iter()
+                .zip(&f.bounds)
+                .map(|(c, b)| c.clamp(b[0], b[1]))
+                .collect(),
+            lower: f.bounds.iter().map(|b| b[0]).collect(),
+            upper: f.bounds.iter().map(|b| b[1]).collect(),
+            max_iters: opts.polish_iters,
+            objective: plan.objective.clone(),
+        })
+        .collect();
+    let mut total = 0;
+    for (f, p) in fits.iter_mut().zip(work::run(exec, &jobs)?) {
+        f.evaluations += p.evaluations;
+        total += f.evaluations;
+        if p.score.objective > f.score.objective {
+            f.at_bound = at_bounds(&opts.bound_rule(), &p.best, &f.bounds);
+            f.best = p.best;
+            f.score = p.score;
+        }
+    }
+    progress(&Progress {
+        stage: "polish from the consensus of the fits".into(),
+        jobs: jobs.len(),
+        evaluations: total,
+    });
+    Ok(())
 }
 
 /// One grid-and-polish search of `targets`, `bounds[i]` the bounds of
