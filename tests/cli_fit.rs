@@ -217,7 +217,9 @@ fn the_coordinator_alone_runs_its_own_workers() {
             assert!(p["at_bound"].is_null(), "{id} {name} at a bound: {p}");
         }
     }
-    let k2 = report["subjects"]["S14"]["parameters"]["k2"].as_f64().unwrap();
+    let k2 = report["subjects"]["S14"]["parameters"]["k2"]
+        .as_f64()
+        .unwrap();
     assert!((5_000.0..30_000.0).contains(&k2), "S14 k2 = {k2}");
     assert_eq!(report["strongly_correlated"], serde_json::json!([]));
 }

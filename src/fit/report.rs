@@ -516,8 +516,8 @@ impl FitReport {
         let _ = writeln!(
             s,
             "\ncomfort (ISO 2631-1 clause 6) of the averaged records: measured / predicted by the fitted model;\n  \
-             population (mean ± SD across subjects)\n{:<8} {:<3} {:<46} {:<46} {}",
-            "channel", "w", "a_w m/s²", "VDV m/s^1.75", "pred/meas"
+             population (mean ± SD across subjects)\n{:<8} {:<3} {:<46} {:<46} pred/meas",
+            "channel", "w", "a_w m/s²", "VDV m/s^1.75"
         );
         let cell = |m: &Spread, p: &Option<Spread>| match p {
             Some(p) => format!(
