@@ -47,8 +47,13 @@ pub fn fit(
     let mut loss = problem.criterion(&errors, scale);
     let mut lambda = LAMBDA_START;
     let mut iterations = 0;
+    // The last normal equations are those of the final estimate: the report reuses their
+    // quadratic Gauss–Newton Hessian for the covariance (one pass over the data fewer).
+    let mut last;
     let termination = loop {
         let (h, g) = problem.normal_equations(&theta, &errors, scale);
+        last = h;
+        let h = &last;
         // Expected relative improvement of a full Gauss–Newton step (MATLAB's Tolerance test).
         if let Some(gn) = Cholesky::new(h.clone()) {
             let expected = g.dot(&gn.solve(&g)) / problem.n as f64;
@@ -94,7 +99,11 @@ pub fn fit(
             None => break Termination::NoImprovement,
         }
     };
-    Ok(problem.report(theta, &errors, iterations, termination))
+    let hessian = match scale {
+        None => last,
+        Some(_) => problem.normal_equations(&theta, &errors, None).0,
+    };
+    Ok(problem.report(theta, &errors, &hessian, iterations, termination))
 }
 
 /// Data, orders and the first predicted sample of every trial.
@@ -279,20 +288,33 @@ impl<'a> Problem<'a> {
                 let t = r + self.start;
                 let (done, row) = psi.split_at_mut(r * d);
                 let row = &mut row[..d];
-                for i in 0..na {
-                    row[i] = -y[t - i - 1];
+                // Lags newest first, as slices (no per-element bounds checks): `t >= start`
+                // covers every lag.
+                let (ra, rest) = row.split_at_mut(na);
+                let (rb, rc) = rest.split_at_mut(nb);
+                for (p, v) in ra.iter_mut().zip(y[t - na..t].iter().rev()) {
+                    *p = -v;
                 }
-                for j in 0..nb {
-                    row[na + j] = u[t - nk - j];
+                if nb > 0 {
+                    rb.copy_from_slice(&u[t + 1 - nk - nb..t + 1 - nk]);
+                    rb.reverse();
                 }
-                for k in 0..nc {
-                    row[na + nb + k] = e[t - k - 1];
+                for (p, v) in rc.iter_mut().zip(e[t - nc..t].iter().rev()) {
+                    *p = *v;
                 }
                 // ψ(t) -= Σ c_k ψ(t-k); ψ is zero before `start`, like e.
-                for (k, ck) in c.iter().enumerate().take(r) {
-                    let prev = &done[(r - k - 1) * d..(r - k) * d];
-                    for (p, q) in row.iter_mut().zip(prev) {
-                        *p -= ck * q;
+                match c.len().min(r) {
+                    0 => {}
+                    1 => subtract_lags::<1>(row, done, c),
+                    2 => subtract_lags::<2>(row, done, c),
+                    3 => subtract_lags::<3>(row, done, c),
+                    lags => {
+                        for (k, ck) in c.iter().enumerate().take(lags) {
+                            let prev = &done[(r - k - 1) * d..(r - k) * d];
+                            for (p, q) in row.iter_mut().zip(prev) {
+                                *p -= ck * q;
+                            }
+                        }
                     }
                 }
                 target.push(e[t]);
@@ -318,6 +340,7 @@ impl<'a> Problem<'a> {
         &self,
         theta: Vec<f64>,
         errors: &'a [Vec<f64>],
+        hessian: &DMatrix<f64>,
         iterations: usize,
         termination: Termination,
     ) -> ArmaxFit {
@@ -330,8 +353,7 @@ impl<'a> Problem<'a> {
             .sum();
         let loss = sse / n;
         let noise_variance = sse / (n - d);
-        let (h, _) = self.normal_equations(&theta, errors, None);
-        let covariance = pseudo_inverse(&h) * noise_variance;
+        let covariance = pseudo_inverse(hessian) * noise_variance;
         let std_errors = (0..covariance.nrows())
             .map(|i| covariance[(i, i)].max(0.0).sqrt())
             .collect();
@@ -375,6 +397,25 @@ impl<'a> Problem<'a> {
             termination,
             held_out_loss: None,
         }
+    }
+}
+
+/// `row -= Σ_{k<K} c_k · (row k+1 before it)`, `done` the rows before `row`: each element
+/// kept in a register over the K terms, subtracted in order of k (the same sums as term by
+/// term over the row). A fixed K lets the compiler unroll it: this recursion was a third of an
+/// order search's time with the row in memory between terms.
+#[inline(always)]
+fn subtract_lags<const K: usize>(row: &mut [f64], done: &[f64], c: &[f64]) {
+    let d = row.len();
+    let r = done.len() / d;
+    let prev: [&[f64]; K] = std::array::from_fn(|k| &done[(r - k - 1) * d..(r - k) * d]);
+    let ck: [f64; K] = std::array::from_fn(|k| c[k]);
+    for (i, p) in row.iter_mut().enumerate() {
+        let mut v = *p;
+        for (c, q) in ck.iter().zip(&prev) {
+            v -= c * q[i];
+        }
+        *p = v;
     }
 }
 

@@ -192,8 +192,35 @@ pub(crate) fn prediction_errors(
 ) {
     let lead = start.min(e.len());
     e[..lead].fill(0.0);
+    // From here on every lag exists: the sums run over slices (no per-lag checks), in the
+    // same order as `ar_term` and `input_term`.
+    let full = model
+        .a
+        .len()
+        .max(model.nk + model.b.len().saturating_sub(1))
+        .max(start);
     for t in start..y.len() {
-        let mut v = y[t] + model.ar_term(y, t) - model.input_term(u, t);
+        let mut v = if t >= full {
+            let ar: f64 = model
+                .a
+                .iter()
+                .zip(y[t - model.a.len()..t].iter().rev())
+                .map(|(a, y)| a * y)
+                .sum();
+            let input: f64 = model
+                .b
+                .iter()
+                .zip(
+                    u[t + 1 - model.nk - model.b.len()..=t - model.nk]
+                        .iter()
+                        .rev(),
+                )
+                .map(|(b, u)| b * u)
+                .sum();
+            y[t] + ar - input
+        } else {
+            y[t] + model.ar_term(y, t) - model.input_term(u, t)
+        };
         for (k, c) in model.c.iter().enumerate().take(t) {
             v -= c * e[t - k - 1];
         }
