@@ -19,7 +19,7 @@ use biodyn::armax::study::{self, OrderRanges, StudyError, SEED_ORDERS};
 use biodyn::armax::{ArmaxJob, ArmaxOptions, Orders};
 use biodyn::dsp::ButterworthSpec;
 use biodyn::ipc::PoolBackend;
-use biodyn::preprocess::{Align, PreprocessOptions};
+use biodyn::preprocess::{Align, Bias, PreprocessOptions};
 use biodyn::work;
 use clap::Args;
 use std::path::{Path, PathBuf};
@@ -68,6 +68,10 @@ pub struct ArmaxArgs {
     /// (raw records: the innovations stay white, as the ARMAX noise model assumes).
     #[arg(long, default_value = "15")]
     pub lowpass_hz: String,
+    /// Continuous records' bias: `mean` (each kept record's) or `highpass:F`, a zero-phase
+    /// 2nd-order Butterworth high-pass at F Hz that also removes slow drift.
+    #[arg(long, default_value = "mean")]
+    pub bias: Bias,
     /// Stop when a full step would lower the criterion by less than this many percent.
     #[arg(long, default_value_t = ArmaxOptions::default().tolerance_percent)]
     pub tolerance: f64,
@@ -145,6 +149,7 @@ pub fn run(args: &ArmaxArgs) -> anyhow::Result<ExitCode> {
     let preprocess = PreprocessOptions {
         align: args.align,
         filter: lowpass,
+        bias: args.bias,
         ..PreprocessOptions::default()
     };
     let store = load_targets_with(&dir, true, &preprocess)?;
@@ -190,7 +195,9 @@ pub fn run(args: &ArmaxArgs) -> anyhow::Result<ExitCode> {
         })
         .collect();
 
+    let prepared = started.elapsed();
     let mut pool = start_pool(&store, args.workers)?;
+    let pooled = started.elapsed();
     let progress = Progress::new();
     let fits = work::run(
         &mut PoolBackend {
@@ -202,6 +209,7 @@ pub fn run(args: &ArmaxArgs) -> anyhow::Result<ExitCode> {
     progress.finish();
     drop(pool);
     let fits = fits?;
+    let searched = started.elapsed();
     let ranked = rank(&fits, criterion)?;
     let settings = ReportSettings {
         output: args.output.clone(),
@@ -210,13 +218,20 @@ pub fn run(args: &ArmaxArgs) -> anyhow::Result<ExitCode> {
         compare_model: args.compare_model.clone(),
         bode_points: args.bode_points,
         lowpass,
+        bias: args.bias,
     };
     let report = Report::build(&store, &estimation, &held_out, &fits, &ranked, &settings)?;
     print!("{}", report.to_table(args.top));
+    let secs = |d: std::time::Duration| d.as_secs_f64();
     eprintln!(
-        "{} candidates in {:.2} s",
+        "{} candidates in {:.2} s: load and preprocess {:.2} s, worker start {:.2} s, \
+        search {:.2} s, report {:.2} s",
         grid.len(),
-        started.elapsed().as_secs_f64()
+        secs(started.elapsed()),
+        secs(prepared),
+        secs(pooled - prepared),
+        secs(searched - pooled),
+        secs(started.elapsed() - searched)
     );
     if let Some(out) = &args.out {
         let json = serde_json::to_string_pretty(&report)?;

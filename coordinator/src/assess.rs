@@ -4,7 +4,7 @@
 //! published parameters, then with the fitted ones, side by side.
 
 use crate::fit::{setup, FitArgs};
-use crate::shared::{check_out, load_targets, start_pool, write_out, Progress};
+use crate::shared::{check_out, load_targets_with, start_pool, write_out, Progress};
 use anyhow::{bail, Context};
 use biodyn::fit::assessment::{self, Assessment};
 use biodyn::fit::trial_report::{self, TrialFitReport};
@@ -13,7 +13,7 @@ use biodyn::fit::{
     TrialPlan,
 };
 use biodyn::ipc::{Pool, PoolBackend};
-use biodyn::preprocess::{Align, Mode, ModeChoice};
+use biodyn::preprocess::{Align, Bias, Mode, ModeChoice, PreprocessOptions};
 use clap::Args;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -52,6 +52,10 @@ pub struct AssessArgs {
     /// Trials: `none` (whole records, the default here), `onset` or `auto`.
     #[arg(long, default_value = "none")]
     pub align: Align,
+    /// Continuous records' bias: `mean` (each kept record's) or `highpass:F`, a zero-phase
+    /// 2nd-order Butterworth high-pass at F Hz that also removes slow drift.
+    #[arg(long, default_value = "mean")]
+    pub bias: Bias,
     /// Write the JSON report here.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -69,6 +73,8 @@ pub struct AssessReport {
     pub dataset: String,
     /// How the trials were preprocessed.
     pub preprocessing: ModeChoice,
+    /// Bias removal of the continuous records: `mean` or `highpass:F` (Hz).
+    pub bias: String,
     /// Published, then (unless `--no-fit`) fitted, per model in order.
     pub assessments: Vec<Assessment>,
     /// Fitted parameters per model and subject.
@@ -224,7 +230,12 @@ pub fn run(args: &AssessArgs) -> anyhow::Result<ExitCode> {
     } else {
         args.model.clone()
     };
-    let store = load_targets(&args.dataset, true, args.align)?;
+    let preprocess = PreprocessOptions {
+        align: args.align,
+        bias: args.bias,
+        ..PreprocessOptions::default()
+    };
+    let store = load_targets_with(&args.dataset, true, &preprocess)?;
     if store.index().preprocessing.mode != Mode::Continuous {
         bail!(
             "dataset {}: the assessment compares single trials; this one was preprocessed as {} ({})",
@@ -310,6 +321,7 @@ pub fn run(args: &AssessArgs) -> anyhow::Result<ExitCode> {
         schema: "biodyn-assessment/1",
         dataset: store.index().dataset.clone(),
         preprocessing: store.index().preprocessing.clone(),
+        bias: args.bias.to_string(),
         assessments,
         fitted,
     };

@@ -6,13 +6,14 @@ use super::search::{Criterion, Ranked};
 use super::{ArmaxError, ArmaxFit, ArmaxOptions, BodeData, BodePeak, Orders, Termination};
 use crate::dsp::ButterworthSpec;
 use crate::fit::{FitError, ModelSpec};
-use crate::preprocess::{Mode, ModeChoice};
+use crate::preprocess::bias::HIGHPASS_ORDER;
+use crate::preprocess::{Bias, Mode, ModeChoice};
 use crate::targets::TargetStore;
 use serde::Serialize;
 
 /// What the preprocessing did, as the report states it, for the mode the
 /// targets were made in and the low-pass asked for.
-fn preprocessing(mode: Mode, lowpass: Option<ButterworthSpec>) -> String {
+fn preprocessing(mode: Mode, lowpass: Option<ButterworthSpec>, bias: Bias) -> String {
     let filter = match lowpass {
         Some(spec) => format!(
             "zero-phase {}-order Butterworth low-pass at {} Hz (skipped when the manifest's \
@@ -26,11 +27,19 @@ fn preprocessing(mode: Mode, lowpass: Option<ButterworthSpec>) -> String {
             "biodyn::preprocess per trial: pre-event bias removed, {filter}, onset-aligned, \
             longest common window"
         ),
-        Mode::Continuous => format!(
-            "biodyn::preprocess per trial: {filter}, the filter's edge transient cut at both \
-            ends, the record's mean removed; no alignment, each trial's whole record one \
-            experiment"
-        ),
+        Mode::Continuous => {
+            let bias = match bias {
+                Bias::Mean => "the record's mean removed".to_string(),
+                Bias::HighPass { cutoff_hz } => format!(
+                    "the bias removed by a zero-phase {HIGHPASS_ORDER}-order Butterworth \
+                    high-pass at {cutoff_hz} Hz (its edge transient cut as well)"
+                ),
+            };
+            format!(
+                "biodyn::preprocess per trial: {filter}, the filter's edge transient cut at both \
+                ends, {bias}; no alignment, each trial's whole record one experiment"
+            )
+        }
     }
 }
 
@@ -66,6 +75,8 @@ pub struct ReportSettings {
     pub bode_points: usize,
     /// The low-pass the targets were preprocessed with (`None`: unfiltered).
     pub lowpass: Option<ButterworthSpec>,
+    /// How continuous records' bias was removed.
+    pub bias: Bias,
 }
 
 /// The JSON report of `coordinator armax` (its fields are documented in
@@ -79,6 +90,8 @@ pub struct Report {
     preprocessing: String,
     /// Transient (onset-aligned) or continuous (whole records), and why.
     preprocessing_mode: ModeChoice,
+    /// Continuous records' bias removal asked for: `mean` or `highpass:F` (Hz).
+    bias: String,
     trials: Vec<TrialInfo>,
     criterion: &'static str,
     estimation_trials: Vec<String>,
@@ -182,8 +195,13 @@ impl Report {
             fs_hz: store.index().fs_hz,
             input: store.index().input.clone(),
             output: settings.output.clone(),
-            preprocessing: preprocessing(store.index().preprocessing.mode, settings.lowpass),
+            preprocessing: preprocessing(
+                store.index().preprocessing.mode,
+                settings.lowpass,
+                settings.bias,
+            ),
             preprocessing_mode: store.index().preprocessing.clone(),
+            bias: settings.bias.to_string(),
             trials: estimation
                 .iter()
                 .chain(held_out)

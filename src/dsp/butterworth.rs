@@ -103,7 +103,7 @@ impl Biquad {
     }
 }
 
-/// A designed digital Butterworth low-pass, as second-order sections.
+/// A designed digital Butterworth low-pass (or high-pass), as second-order sections.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Butterworth {
     spec: ButterworthSpec,
@@ -168,7 +168,28 @@ impl Butterworth {
         })
     }
 
-    /// Order and cut-off.
+    /// Designs an order-`order` high-pass with -3 dB point `cutoff_hz` at
+    /// sample rate `fs_hz`, like scipy's
+    /// `butter(order, cutoff_hz, 'highpass', fs=fs_hz)`: the low-pass's poles
+    /// (the map `s -> 1/s` takes the Butterworth poles onto themselves), all
+    /// zeros at `z = 1`, each section scaled to unit gain at Nyquist.
+    pub fn highpass(order: usize, cutoff_hz: f64, fs_hz: f64) -> Result<Self, DspError> {
+        let mut filter = Self::lowpass(order, cutoff_hz, fs_hz)?;
+        for s in &mut filter.sections {
+            let [a1, a2] = s.a;
+            // The low-pass's first-order section is the one without a z^-2 term.
+            s.b = if s.b[2] == 0.0 {
+                let g = (1.0 - a1) / 2.0;
+                [g, -g, 0.0]
+            } else {
+                let g = (1.0 - a1 + a2) / 4.0;
+                [g, -2.0 * g, g]
+            };
+        }
+        Ok(filter)
+    }
+
+    /// Order and cut-off (of a low-pass or a high-pass alike).
     pub fn spec(&self) -> ButterworthSpec {
         self.spec
     }
@@ -330,6 +351,26 @@ mod tests {
                 let got = magnitude_at(&f, freq);
                 assert!(
                     (got - expect).abs() < 1e-10 * expect.max(1e-3),
+                    "order {order} fc {fc}: |H({freq})| = {got}, expected {expect}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn highpass_magnitude_is_butterworth_at_prewarped_frequencies() {
+        // |H(e^jw)|^2 = 1 / (1 + (tan(wc/2) / tan(w/2))^(2N)) for the bilinear
+        // high-pass (the same closed form with the ratio inverted); 0 at DC.
+        for (order, fc, fs) in [(2, 0.2, 62.5), (3, 1.0, 512.0), (4, 10.0, 1000.0)] {
+            let f = Butterworth::highpass(order, fc, fs).unwrap();
+            let tc = (std::f64::consts::PI * fc / fs).tan();
+            assert!(magnitude_at(&f, 0.0) < 1e-12, "order {order}: DC passes");
+            for freq in [fc / 3.0, fc, 2.0 * fc, 0.4 * fs] {
+                let r = tc / (std::f64::consts::PI * freq / fs).tan();
+                let expect = 1.0 / (1.0 + r.powi(2 * order as i32)).sqrt();
+                let got = magnitude_at(&f, freq);
+                assert!(
+                    (got - expect).abs() < 1e-9 * expect.max(1e-3),
                     "order {order} fc {fc}: |H({freq})| = {got}, expected {expect}"
                 );
             }

@@ -14,6 +14,7 @@ mod error;
 pub mod mode;
 mod pipeline;
 
+pub use bias::Bias;
 pub use error::PreprocessError;
 pub use mode::{Align, Mode, ModeChoice};
 pub use pipeline::{

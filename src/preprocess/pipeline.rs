@@ -21,15 +21,17 @@
 //! Continuous excitation (a ride, a sine, a sweep, random vibration): each
 //! trial keeps its whole record less the filter's edge transient
 //! ([`edge_samples`]) at both ends, and each channel's bias is the mean of
-//! the kept record. Trials keep their own lengths; nothing is averaged.
+//! the kept record or, when stated ([`Bias::HighPass`]), whatever a
+//! zero-phase high-pass removes (its edge transient cut as well). Trials
+//! keep their own lengths; nothing is averaged.
 
 use super::align::{self, OnsetOptions};
 use super::average::{average, Average};
-use super::bias::pre_event_mean;
+use super::bias::{pre_event_mean, Bias, HIGHPASS_ORDER};
 use super::mode::{self, Align, Mode, ModeChoice};
 use super::PreprocessError;
 use crate::dataset::Dataset;
-use crate::dsp::ButterworthSpec;
+use crate::dsp::{Butterworth, ButterworthSpec};
 use serde_json::Value;
 
 /// What [`preprocess`] does.
@@ -61,6 +63,10 @@ pub struct PreprocessOptions {
     /// Onset alignment and averaging, whole records, or chosen from the
     /// manifest and the data (the default).
     pub align: Align,
+    /// Continuous records: bias from the kept record's mean (the default)
+    /// or a stated high-pass (refused for transient excitation, whose bias
+    /// is the pre-event mean). Ignored without `remove_bias`.
+    pub bias: Bias,
 }
 
 impl Default for PreprocessOptions {
@@ -77,6 +83,7 @@ impl Default for PreprocessOptions {
             post_s: None,
             xcorr_max_lag_s: Some(0.02),
             align: Align::Auto,
+            bias: Bias::Mean,
         }
     }
 }
@@ -104,6 +111,9 @@ pub enum Step {
     },
     /// Per-channel means of each kept record subtracted.
     RecordMeanRemoved,
+    /// Continuous records: zero-phase Butterworth high-pass (the stated
+    /// bias removal), before the edges were cut.
+    HighPassed(ButterworthSpec),
     /// Cropped to the common window.
     Cropped {
         /// Samples before the onset.
@@ -298,7 +308,15 @@ pub fn preprocess(
             (Some(_), Some(spec)) => edge_samples(&spec, fs),
             _ => 0,
         };
-        return continuous(data, filtered, edge, input, choice, steps, opts.remove_bias);
+        let bias = opts.remove_bias.then_some(opts.bias);
+        return continuous(data, filtered, edge, input, choice, steps, bias);
+    }
+    if opts.remove_bias && matches!(opts.bias, Bias::HighPass { .. }) {
+        return Err(PreprocessError::BadOption(format!(
+            "bias {}: a stated high-pass applies to continuous records; these trials are \
+            preprocessed as transient ({}), whose bias is the pre-event mean",
+            opts.bias, choice.reason
+        )));
     }
 
     steps.push(Step::OnsetThreshold(opts.onset));
@@ -417,20 +435,50 @@ pub fn preprocess(
     })
 }
 
-/// The continuous branch of [`preprocess`]: filtered records cut by `edge`
-/// samples at each end, the kept record's mean removed per channel.
+/// The continuous branch of [`preprocess`]: filtered records, high-passed
+/// if stated, cut by the longer of the filters' edges at each end, the
+/// kept record's mean removed per channel unless high-passed (`bias`:
+/// `None` = no bias removal).
 fn continuous(
     data: &Dataset,
-    filtered: Vec<Vec<Vec<f64>>>,
+    mut filtered: Vec<Vec<Vec<f64>>>,
     edge: usize,
     input: usize,
     choice: ModeChoice,
     mut steps: Vec<Step>,
-    remove_bias: bool,
+    bias: Option<Bias>,
 ) -> Result<Preprocessed, PreprocessError> {
     let m = &data.manifest;
+    let file_of = |i: usize| m.trials.get(i).map_or_else(String::new, |t| t.file.clone());
+    let mut edge = edge;
+    // The raw (low-passed) records, kept to report what the high-pass removed.
+    let mut before_highpass = None;
+    if let Some(Bias::HighPass { cutoff_hz }) = bias {
+        let spec = ButterworthSpec {
+            order: HIGHPASS_ORDER,
+            cutoff_hz,
+        };
+        let highpass = Butterworth::highpass(spec.order, cutoff_hz, m.sample_rate_hz)
+            .map_err(PreprocessError::FilterDesign)?;
+        steps.push(Step::HighPassed(spec));
+        edge = edge.max(edge_samples(&spec, m.sample_rate_hz));
+        before_highpass = Some(filtered.clone());
+        let mut work = Vec::new();
+        for (i, (t, channels)) in data.trials.iter().zip(&mut filtered).enumerate() {
+            for ch in channels.iter_mut() {
+                highpass.filtfilt_inplace(ch, &mut work).map_err(|source| {
+                    PreprocessError::Filter {
+                        subject: t.subject.clone(),
+                        trial: t.trial,
+                        file: file_of(i),
+                        source,
+                    }
+                })?;
+            }
+        }
+    }
     steps.push(Step::EdgesTrimmed { edge });
-    if remove_bias {
+    if bias == Some(Bias::Mean) {
         steps.push(Step::RecordMeanRemoved);
     }
     // A record must keep at least one second after its edges are cut (a
@@ -443,21 +491,30 @@ fn continuous(
             return Err(PreprocessError::RecordTooShort {
                 subject: t.subject.clone(),
                 trial: t.trial,
-                file: m.trials.get(i).map_or_else(String::new, |t| t.file.clone()),
+                file: file_of(i),
                 len,
                 needed: 2 * edge + min_kept,
                 edge,
             });
         }
-        let mut bias = vec![0.0; channels.len()];
+        let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len() as f64;
+        let mut removed = vec![0.0; channels.len()];
         let kept: Vec<Vec<f64>> = channels
             .iter()
-            .zip(&mut bias)
-            .map(|(ch, b)| {
+            .zip(&mut removed)
+            .enumerate()
+            .map(|(c, (ch, b))| {
                 let mut k = ch[edge..len - edge].to_vec();
-                if remove_bias {
-                    *b = k.iter().sum::<f64>() / k.len() as f64;
-                    k.iter_mut().for_each(|v| *v -= *b);
+                match (bias, &before_highpass) {
+                    (Some(Bias::Mean), _) => {
+                        *b = mean(&k);
+                        k.iter_mut().for_each(|v| *v -= *b);
+                    }
+                    // The high-pass's share of the kept record's mean.
+                    (Some(Bias::HighPass { .. }), Some(raw)) => {
+                        *b = mean(&raw[i][c][edge..len - edge]) - mean(&k);
+                    }
+                    _ => {}
                 }
                 k
             })
@@ -466,7 +523,7 @@ fn continuous(
             subject: t.subject.clone(),
             trial: t.trial,
             onset: edge,
-            bias,
+            bias: removed,
             channels: kept,
         });
     }
@@ -740,6 +797,82 @@ mod tests {
             matches!(e, PreprocessError::NoOnset { trial: 1, ref file, .. } if file == "r0.csv"),
             "{e}"
         );
+    }
+
+    /// `rides("road")` with both channels replaced by a 4.1 Hz sine plus a
+    /// 0.3 offset and a drift of 0.2 per second, 8 s long.
+    fn drifting_rides() -> (Dataset, impl Fn(usize) -> f64) {
+        let sine = |n: usize| (2.0 * std::f64::consts::PI * 4.1 * n as f64 / FS).sin();
+        let mut data = rides("road");
+        for t in &mut data.trials {
+            for ch in &mut t.channels {
+                *ch = (0..8000)
+                    .map(|n| sine(n) + 0.3 + 0.2 * n as f64 / FS)
+                    .collect();
+            }
+        }
+        (data, sine)
+    }
+
+    #[test]
+    fn stated_highpass_removes_a_drift_that_the_record_mean_leaves() {
+        let (data, sine) = drifting_rides();
+        let error = |p: &Preprocessed, gain: f64| {
+            let t = &p.trials[0];
+            t.channels[1]
+                .iter()
+                .enumerate()
+                .map(|(k, v)| (v - gain * sine(k + t.onset)).abs())
+                .fold(0.0, f64::max)
+        };
+        // The mean takes the offset only: the drift stays (±0.2/s × 3.87 s about the middle).
+        let p = preprocess(&data, &PreprocessOptions::default()).unwrap();
+        assert!(p.steps.contains(&Step::RecordMeanRemoved));
+        assert!(error(&p, 1.0) > 0.3, "{}", error(&p, 1.0));
+        let opts = PreprocessOptions {
+            bias: Bias::HighPass { cutoff_hz: 1.0 },
+            ..PreprocessOptions::default()
+        };
+        let p = preprocess(&data, &opts).unwrap();
+        let spec = ButterworthSpec {
+            order: 2,
+            cutoff_hz: 1.0,
+        };
+        assert!(p.steps.contains(&Step::HighPassed(spec)));
+        assert!(!p.steps.contains(&Step::RecordMeanRemoved));
+        // The high-pass's edge (2 periods of 1 Hz) is longer than the low-pass's.
+        assert!(p.steps.contains(&Step::EdgesTrimmed { edge: 2000 }));
+        assert_eq!(p.trials[0].channels[1].len(), 4000);
+        // Zero-phase 2nd order twice: |H|² = 1 / (1 + (tan(π fc/fs) / tan(π f/fs))⁴);
+        // the 15 Hz low-pass's own gain at 4.1 Hz the same way.
+        let tan = |f: f64| (std::f64::consts::PI * f / FS).tan();
+        let gain =
+            1.0 / (1.0 + (tan(1.0) / tan(4.1)).powi(4)) / (1.0 + (tan(4.1) / tan(15.0)).powi(4));
+        assert!(error(&p, gain) < 0.01, "{}", error(&p, gain));
+        // What the high-pass removed: offset plus the drift's mean over the kept part (2–6 s),
+        // give or take the sine's mean over 16.4 periods (< 1 / (2π · 4.1 · 4)).
+        let removed = p.trials[0].bias[1];
+        assert!((removed - (0.3 + 0.2 * 4.0)).abs() < 0.02, "{removed}");
+    }
+
+    #[test]
+    fn stated_highpass_is_refused_for_transient_trials_and_past_nyquist() {
+        let opts = PreprocessOptions {
+            bias: Bias::HighPass { cutoff_hz: 1.0 },
+            ..PreprocessOptions::default()
+        };
+        let e = preprocess(&dataset(Value::Null, 0.0), &opts).unwrap_err();
+        assert!(matches!(e, PreprocessError::BadOption(_)), "{e}");
+        assert!(
+            e.to_string().contains("applies to continuous records"),
+            "{e}"
+        );
+        let opts = PreprocessOptions {
+            bias: Bias::HighPass { cutoff_hz: 600.0 },
+            ..PreprocessOptions::default()
+        };
+        let e = preprocess(&drifting_rides().0, &opts).unwrap_err();
+        assert!(matches!(e, PreprocessError::FilterDesign(_)), "{e}");
     }
 
     #[test]
