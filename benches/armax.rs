@@ -1,12 +1,20 @@
 //! ARMAX estimation speed at seed 003's scale: ARMAX(8,8,3,2) on three 60 s trials at 62.5 Hz,
-//! and a small order search (18 candidates) on the same data.
+//! a small order search (18 candidates) on the same data, and issue 12's order search
+//! (`na=1..6,nb=1..5,nc=0..3,nk=0..3`, 480 candidates) on the random-vibration set of
+//! tests/armax_continuous.rs, in parallel as the workers run it (no process start-up or IPC).
 
 #[path = "../tests/armax_support/mod.rs"]
 mod armax_support;
+#[path = "../tests/armax_support/vibration.rs"]
+mod vibration;
 
 use biodyn::armax::search::{common_start, grid, rank, Criterion};
 use biodyn::armax::{fit, ArmaxData, ArmaxFit, ArmaxModel, ArmaxOptions};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion as Bench};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use rayon::prelude::*;
 use std::hint::black_box;
 
 const FS_HZ: f64 = 62.5;
@@ -95,5 +103,47 @@ fn bench_fit(c: &mut Bench) {
     group.finish();
 }
 
-criterion_group!(benches, bench_fit);
+/// tests/armax_continuous.rs's three 60 s random-vibration trials (same seed, same draws).
+fn random_vibration_data() -> Vec<ArmaxData> {
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    let normal = Normal::new(0.0, 1.0).unwrap();
+    let len = (TRIAL_SECONDS * FS_HZ) as usize;
+    let model = vibration::truth();
+    (0..3)
+        .map(|_| {
+            let u = vibration::road_like(&mut rng, len);
+            let noise: Vec<f64> = (0..len).map(|_| 0.05 * normal.sample(&mut rng)).collect();
+            let y = model.simulate_with_noise(&u, &noise).unwrap();
+            ArmaxData::from_channels(u, y).unwrap()
+        })
+        .collect()
+}
+
+fn bench_issue12_search(c: &mut Bench) {
+    let data = random_vibration_data();
+    let candidates = grid(1..=6, 1..=5, 0..=3, 0..=3);
+    let options = ArmaxOptions {
+        start: Some(common_start(&candidates)),
+        ..ArmaxOptions::default()
+    };
+    let search = || -> Result<_, _> {
+        let fits: Vec<ArmaxFit> = candidates
+            .par_iter()
+            .map(|&o| fit(black_box(&data), o, &options))
+            .collect::<Result<_, _>>()?;
+        rank(&fits, Criterion::Bic).map(|r| r[0].orders)
+    };
+    eprintln!(
+        "issue 12 search: BIC picks {}",
+        search().expect("the search")
+    );
+    let mut group = c.benchmark_group("armax");
+    group.sample_size(10);
+    group.bench_function(BenchmarkId::new("search_480_candidates", "3x3750"), |bch| {
+        bch.iter(search)
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench_fit, bench_issue12_search);
 criterion_main!(benches);
