@@ -4,7 +4,7 @@
 //! published parameters, then with the fitted ones, side by side.
 
 use crate::fit::{setup, FitArgs};
-use crate::shared::{check_out, load_targets, start_pool, write_out, Progress};
+use crate::shared::{check_out, load_targets_with, start_pool, write_out, Progress};
 use anyhow::{bail, Context};
 use biodyn::fit::assess_report::{self, AssessReport};
 use biodyn::fit::assessment::{self, Assessment, SEED_002_MODELS};
@@ -14,7 +14,7 @@ use biodyn::fit::{
     TrialPlan,
 };
 use biodyn::ipc::{Pool, PoolBackend};
-use biodyn::preprocess::{Align, Mode};
+use biodyn::preprocess::{Align, Bias, Mode, PreprocessOptions};
 use clap::Args;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -48,6 +48,10 @@ pub struct AssessArgs {
     /// Trials: `none` (whole records, the default here), `onset` or `auto`.
     #[arg(long, default_value = "none")]
     pub align: Align,
+    /// Continuous records' bias: `mean` (each kept record's) or `highpass:F`, a zero-phase
+    /// 2nd-order Butterworth high-pass at F Hz that also removes slow drift.
+    #[arg(long, default_value = "mean")]
+    pub bias: Bias,
     /// Write the JSON report here.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -166,7 +170,12 @@ pub fn run(args: &AssessArgs) -> anyhow::Result<ExitCode> {
     } else {
         args.model.clone()
     };
-    let store = load_targets(&args.dataset, true, args.align)?;
+    let preprocess = PreprocessOptions {
+        align: args.align,
+        bias: args.bias,
+        ..PreprocessOptions::default()
+    };
+    let store = load_targets_with(&args.dataset, true, &preprocess)?;
     if store.index().preprocessing.mode != Mode::Continuous {
         bail!(
             "dataset {}: the assessment compares single trials; this one was preprocessed as {} ({})",
@@ -212,6 +221,7 @@ pub fn run(args: &AssessArgs) -> anyhow::Result<ExitCode> {
         schema: assess_report::SCHEMA,
         dataset: store.index().dataset.clone(),
         preprocessing: store.index().preprocessing.clone(),
+        bias: args.bias.to_string(),
         assessments: Vec::new(),
         fitted: BTreeMap::new(),
     };

@@ -20,6 +20,8 @@ pub struct AssessReport {
     pub dataset: String,
     /// How the trials were preprocessed.
     pub preprocessing: ModeChoice,
+    /// Bias removal of the continuous records: `mean` or `highpass:F` (Hz).
+    pub bias: String,
     /// Published, then (unless `--no-fit`) fitted, per model in order.
     pub assessments: Vec<Assessment>,
     /// Fitted parameters per model and subject.
