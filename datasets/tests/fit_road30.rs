@@ -1,25 +1,32 @@
-//! The road30 rides (ISO 8608 roads, no dominant event) fitted trial by
-//! trial: Boileau & Rakheja's 4-DOF model recovered from a generated set
-//! with the measurement chain on (issue 12, "Done when").
+//! Rides fitted trial by trial (issue 12, "Done when"): Boileau &
+//! Rakheja's 4-DOF model on a generated road30 set (ISO 8608 roads, no
+//! dominant event, measurement chain on), Wan & Schimmels' on a generated
+//! sth62 set (seat-to-head only). The fit must reach the key's residual;
+//! every parameter the report calls determined (honest uncertainty: the
+//! larger of the per-trial fits' spread and the spread of equally good
+//! starts, below 5 %) must lie within 5 % of the key; the rest are reported
+//! weakly identified with that uncertainty and their strongest correlation.
 
+use biodyn::fit::assessment::{roads, Assessment};
 use biodyn::fit::{
-    fit_groups, trials, Criterion, ModelSpec, MultiStartOptions, Objective, TargetStore, TrialPlan,
+    fit_groups, trial_report, trials, Criterion, ModelSpec, MultiStartOptions, Objective,
+    TargetStore, TrialPlan,
 };
 use biodyn::preprocess::{preprocess, Mode, PreprocessOptions};
 use biodyn::work::LocalBackend;
 use datasets::campaign::CampaignKind;
 use datasets::generate::{generate, Options};
 
-const CHANNELS: [&str; 3] = ["lower_torso", "upper_torso", "head"];
-
 /// Mean over trials of each channel's NRMSD.
-fn mean_rmsd(scores: &[biodyn::fit::PointScore]) -> Vec<f64> {
-    (0..CHANNELS.len())
+fn mean_rmsd(scores: &[biodyn::fit::PointScore], channels: usize) -> Vec<f64> {
+    (0..channels)
         .map(|c| scores.iter().map(|s| s.rmsd[c]).sum::<f64>() / scores.len() as f64)
         .collect()
 }
 
-fn recovers(model: &str, kind: CampaignKind) {
+/// Fits `model` to campaign `kind` (seed 0) and checks the Done-when rule;
+/// returns how many parameters the report calls determined.
+fn recovers(model: &str, kind: CampaignKind, trials_expected: usize) -> usize {
     let gen = generate(
         kind,
         &Options {
@@ -36,9 +43,16 @@ fn recovers(model: &str, kind: CampaignKind) {
     assert_eq!(pre.mode.mode, Mode::Continuous, "{}", pre.mode.reason);
     let store = TargetStore::from_preprocessed(ds, &pre, false).unwrap();
     let view = store.view();
-    assert_eq!(view.index.targets.len(), 9);
+    assert_eq!(view.index.targets.len(), trials_expected);
     let spec = ModelSpec::named(model);
     let m = spec.build(&view, 0).unwrap();
+    let channels: Vec<String> = view
+        .index
+        .channels
+        .iter()
+        .filter(|c| m.site_index(c).is_ok())
+        .cloned()
+        .collect();
     let free: Vec<String> = m
         .free_indices()
         .iter()
@@ -51,7 +65,7 @@ fn recovers(model: &str, kind: CampaignKind) {
         .collect();
     let objective = Objective {
         criterion: Criterion::Rmsd,
-        weights: CHANNELS.iter().map(|c| (c.to_string(), 1.0)).collect(),
+        weights: channels.iter().map(|c| (c.clone(), 1.0)).collect(),
     };
     let plan = TrialPlan {
         model: spec.clone(),
@@ -64,60 +78,83 @@ fn recovers(model: &str, kind: CampaignKind) {
     let mut backend = LocalBackend { view: view.clone() };
     let fits = fit_groups(&plan, &mut backend, &mut |_| {}).unwrap();
     let per_trial = trials::fit_per_trial(&plan, &view, &fits, &mut backend, &mut |_| {}).unwrap();
+    assert_eq!(per_trial.len(), trials_expected);
     let subject = &fits[0];
     assert_eq!(subject.group.id, "S01");
     let key = &gen.key.subjects[0].params;
     let truth: Vec<f64> = free.iter().map(|n| key[n]).collect();
-    let truth_scores = trials::score_group(
-        &spec,
-        &view,
-        &subject.group.targets,
-        &free,
-        &truth,
-        &objective,
-    )
-    .unwrap();
-    let (got, want) = (mean_rmsd(&subject.fit.scores), mean_rmsd(&truth_scores));
-    for (c, (g, w)) in CHANNELS.iter().zip(got.iter().zip(&want)) {
+    let score = |values: &[f64]| {
+        trials::score_group(
+            &spec,
+            &view,
+            &subject.group.targets,
+            &free,
+            values,
+            &objective,
+        )
+        .unwrap()
+    };
+    let (got, want) = (
+        mean_rmsd(&subject.fit.scores, channels.len()),
+        mean_rmsd(&score(&truth), channels.len()),
+    );
+    for (c, (g, w)) in channels.iter().zip(got.iter().zip(&want)) {
         assert!(
             g <= &(w * 1.01),
             "{model} {c}: NRMSD {g} vs the truth's {w}"
         );
     }
-    // Honest uncertainty: the spread of the per-trial fits.
-    let per: Vec<&Vec<f64>> = per_trial.iter().map(|f| &f.fit.best).collect();
-    assert_eq!(per.len(), 9);
+    // The report's verdict on every parameter.
+    let road_of = roads(&ds.manifest);
+    let ids: Vec<String> = subject
+        .group
+        .targets
+        .iter()
+        .map(|&t| view.meta(t).unwrap().id.clone())
+        .collect();
+    let published = Assessment::new(model, "published", &ids, &channels, &score(&[]), &road_of);
+    let all: Vec<_> = fits.iter().cloned().chain(per_trial).collect();
+    let report = trial_report::build(&plan, &view, &all, published, &road_of).unwrap();
+    let params = &report.subjects["S01"].parameters;
     let mut determined = 0;
     for (i, name) in free.iter().enumerate() {
-        let v: Vec<f64> = per.iter().map(|p| p[i]).collect();
-        let mean = v.iter().sum::<f64>() / v.len() as f64;
-        let sd = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt();
-        let cv = sd / mean;
-        let fitted = subject.fit.best[i];
-        let err = (fitted - truth[i]) / truth[i];
+        let p = &params[name];
+        let err = (p.value - truth[i]) / truth[i];
+        let (with, rho) = p.most_correlated.clone().unwrap();
         eprintln!(
-            "{model} {name}: fitted {fitted:.1}, key {:.1} ({:+.1} %), per-trial SD {:.1} %",
+            "{model} {name}: fitted {:.1}, key {:.1} ({:+.1} %), uncertainty {:.1} % \
+             (per-trial SD {:.1} %, start spread {:.1} %), most correlated {with} {rho:+.2}",
+            p.value,
             truth[i],
             100.0 * err,
-            100.0 * cv
+            100.0 * p.rel_uncertainty,
+            100.0 * p.per_trial_sd.unwrap() / p.per_trial_mean.unwrap(),
+            100.0 * p.start_spread,
         );
-        if cv < 0.05 {
+        assert!(p.rel_uncertainty.is_finite() && rho.is_finite());
+        if p.determined {
             determined += 1;
             assert!(
                 err.abs() < 0.05,
-                "{model} {name}: {:+.1} % off the key",
+                "{model} {name}: determined but {:+.1} % off the key",
                 100.0 * err
             );
         }
     }
     eprintln!(
-        "{model}: NRMSD fit {got:?} truth {want:?}; {determined} of {} well determined",
+        "{model}: NRMSD fit {got:?} truth {want:?}; {determined} of {} determined",
         free.len()
     );
-    assert!(determined >= 1, "{model}: no parameter is determined");
+    determined
 }
 
 #[test]
 fn boileau_rakheja_is_recovered_from_road30_rides() {
-    recovers("boileau-rakheja-4dof", CampaignKind::Road30);
+    let determined = recovers("boileau-rakheja-4dof", CampaignKind::Road30, 9);
+    assert!(determined >= 1, "no parameter is determined");
+}
+
+#[test]
+fn wan_schimmels_is_recovered_from_sth62_rides() {
+    recovers("wan-schimmels-4dof", CampaignKind::Sth62, 3);
 }

@@ -24,11 +24,13 @@ use super::objective::{Criterion, Objective, PointScore};
 use super::FitError;
 use crate::metrics::Scores;
 use crate::model::Model;
+use crate::sim::lanes::run_lanes;
 use crate::sim::Discrete;
 use crate::targets::TargetView;
 use crate::work::Item;
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
+use std::cell::RefCell;
 
 /// Start of every trial left out of the residuals and scores, s: the model
 /// starts from rest, the measured body was already moving (a
@@ -45,11 +47,20 @@ const FD_STEP: f64 = 1e-6;
 /// One trial of a group, ready to simulate.
 struct Trial<'a> {
     model: Model,
+    /// Whether the previous trial has the same model and parameter values
+    /// (then its discretisations serve this trial too).
+    shares_previous: bool,
     input: &'a [f64],
     /// Measured series of the scored channels.
     measured: Vec<&'a [f64]>,
     /// Model output rows of the scored channels.
     rows: Vec<usize>,
+    /// Per scored channel, after the warm-up: the part of the residual
+    /// that does not depend on the simulation (`g` in [`TrialSet`]'s
+    /// `r = a·s + b + g`).
+    offsets: Vec<Vec<f64>>,
+    /// Per scored channel: the residual's scale `κ`.
+    scales: Vec<f64>,
 }
 
 /// The residuals and scores of a model on a group of trial targets.
@@ -60,6 +71,9 @@ pub struct TrialSet<'a> {
     criterion: Criterion,
     fs: f64,
     skip: usize,
+    /// The simulated series of the last trial, kept between calls: each
+    /// call would otherwise allocate and zero megabytes.
+    series: RefCell<Vec<Vec<Vec<f64>>>>,
 }
 
 impl<'a> TrialSet<'a> {
@@ -80,6 +94,12 @@ impl<'a> TrialSet<'a> {
         }
         let fs = view.index.fs_hz;
         let skip = (WARMUP_S * fs).round() as usize;
+        let weights: Vec<f64> = objective.weights.iter().map(|(_, w)| *w).collect();
+        let wsum: f64 = weights.iter().sum();
+        if weights.is_empty() || wsum <= 0.0 {
+            return Err(FitError::Plan("the objective scores no channel".into()));
+        }
+        let nt = targets.len() as f64;
         let mut trials = Vec::with_capacity(targets.len());
         let mut free_idx = Vec::new();
         for (i, &t) in targets.iter().enumerate() {
@@ -110,16 +130,33 @@ impl<'a> TrialSet<'a> {
                     input.len()
                 )));
             }
+            let shares_previous = trials.last().is_some_and(|p: &Trial| p.model == model);
+            let (mut offsets, mut scales) = (Vec::new(), Vec::new());
+            for (m, w) in measured.iter().zip(&weights) {
+                let m = &m[skip..];
+                let (k, g) = match objective.criterion {
+                    Criterion::Rmsd => {
+                        let k = (w / (wsum * nt)).sqrt() / sum8(m, |x| x * x).sqrt();
+                        (k, m.iter().map(|x| -k * x).collect())
+                    }
+                    Criterion::Pcc => {
+                        let k = (w / (2.0 * wsum * nt)).sqrt();
+                        let (mean, inv) = centred(m);
+                        (k, m.iter().map(|x| -k * ((x - mean) * inv)).collect())
+                    }
+                };
+                scales.push(k);
+                offsets.push(g);
+            }
             trials.push(Trial {
+                shares_previous,
                 model,
                 input,
                 measured,
                 rows,
+                offsets,
+                scales,
             });
-        }
-        let weights: Vec<f64> = objective.weights.iter().map(|(_, w)| *w).collect();
-        if weights.is_empty() || weights.iter().sum::<f64>() <= 0.0 {
-            return Err(FitError::Plan("the objective scores no channel".into()));
         }
         Ok(TrialSet {
             trials,
@@ -128,6 +165,7 @@ impl<'a> TrialSet<'a> {
             criterion: objective.criterion,
             fs,
             skip,
+            series: RefCell::new(Vec::new()),
         })
     }
 
@@ -146,112 +184,158 @@ impl<'a> TrialSet<'a> {
         self.trials.is_empty()
     }
 
-    /// Simulated series of trial `t`'s scored channels at `point`.
-    fn simulate(&self, t: usize, point: &[f64]) -> Result<Vec<Vec<f64>>, FitError> {
-        let tr = &self.trials[t];
-        let mut v = tr.model.values();
-        for (&i, &x) in self.free.iter().zip(point) {
-            v[i] = x;
+    /// The trial models discretised at each of `points`. Trials that share
+    /// the previous trial's model (same subject, same masses) reuse its
+    /// systems: `None` means "the same as before".
+    fn discretise(&self, t: usize, points: &[Vec<f64>]) -> Result<Option<Vec<Discrete>>, FitError> {
+        if self.trials[t].shares_previous {
+            return Ok(None);
         }
-        let d = Discrete::new(&tr.model, &v, 1.0 / self.fs)?;
-        let mut out = vec![vec![0.0; tr.input.len()]; d.cy.nrows()];
-        d.run_into(tr.input, &mut out);
-        Ok(tr
-            .rows
+        let tr = &self.trials[t];
+        let systems = points
             .iter()
-            .map(|&r| std::mem::take(&mut out[r]))
-            .collect())
+            .map(|point| {
+                let mut v = tr.model.values();
+                for (&i, &x) in self.free.iter().zip(point) {
+                    v[i] = x;
+                }
+                Discrete::new(&tr.model, &v, 1.0 / self.fs)
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Some(systems))
     }
 
-    /// Residuals of trial `t` at `point`, appended to `out`.
-    fn residuals_into(&self, t: usize, point: &[f64], out: &mut Vec<f64>) -> Result<(), FitError> {
-        let sims = self.simulate(t, point)?;
-        let wsum: f64 = self.weights.iter().sum();
-        let nt = self.trials.len() as f64;
-        for ((s, m), w) in sims.iter().zip(&self.trials[t].measured).zip(&self.weights) {
-            let (s, m) = (&s[self.skip..], &m[self.skip..]);
-            match self.criterion {
-                Criterion::Rmsd => {
-                    let norm = m.iter().map(|x| x * x).sum::<f64>().sqrt();
-                    let k = (w / (wsum * nt)).sqrt() / norm;
-                    out.extend(s.iter().zip(m).map(|(a, b)| k * (a - b)));
-                }
-                Criterion::Pcc => {
-                    let centred = |x: &[f64]| {
-                        let mean = x.iter().sum::<f64>() / x.len() as f64;
-                        let norm = x.iter().map(|v| (v - mean).powi(2)).sum::<f64>().sqrt();
-                        (mean, if norm > 0.0 { 1.0 / norm } else { 0.0 })
-                    };
-                    let ((ms, ks), (mm, km)) = (centred(s), centred(m));
-                    let k = (w / (2.0 * wsum * nt)).sqrt();
-                    out.extend(
-                        s.iter()
-                            .zip(m)
-                            .map(|(a, b)| k * ((a - ms) * ks - (b - mm) * km)),
-                    );
-                }
+    /// Simulates every trial at each of `points` (as lanes of one kernel)
+    /// and hands `each` the trial and the scored series per point
+    /// (`series[point][channel]`).
+    fn for_each_trial(
+        &self,
+        points: &[Vec<f64>],
+        mut each: impl FnMut(usize, &[Vec<Vec<f64>>]) -> Result<(), FitError>,
+    ) -> Result<(), FitError> {
+        let mut systems = Vec::new();
+        let mut series = self.series.borrow_mut();
+        for t in 0..self.trials.len() {
+            if let Some(s) = self.discretise(t, points)? {
+                systems = s;
             }
+            let tr = &self.trials[t];
+            run_lanes(&systems, tr.input, &tr.rows, &mut series);
+            each(t, &series[..points.len()])?;
         }
         Ok(())
     }
 
+    /// The coefficients `(a, b)` of the residual `r = a·s + b + g` of
+    /// scored channel `c` for a simulated series `s` (after the warm-up):
+    /// - `rmsd`: `a = κ`, `b = 0`, `g = −κ m` with `κ = sqrt(w_c / (W T)) / ‖m‖`;
+    /// - `pcc`: `a = κ / ‖s − s̄‖`, `b = −a s̄`, `g = −κ (m − m̄) / ‖m − m̄‖`
+    ///   with `κ = sqrt(w_c / (2 W T))`.
+    fn coefficients(&self, scale: f64, s: &[f64]) -> (f64, f64) {
+        match self.criterion {
+            Criterion::Rmsd => (scale, 0.0),
+            Criterion::Pcc => {
+                let (mean, inv) = centred(s);
+                (scale * inv, -(scale * inv) * mean)
+            }
+        }
+    }
+
+    /// Adds trial `t`'s share of the cost and, with stepped points, of
+    /// `JᵀJ` and `Jᵀr` to `sums`, from the simulated series of its points
+    /// (`series[0]` the base point, `series[i + 1]` stepped by `steps[i]`
+    /// in log-parameter `i`). The residuals and the Jacobian's columns are
+    /// formed a block of samples at a time and never stored whole: the
+    /// block's columns stay in the cache while every product is taken.
+    fn accumulate(&self, t: usize, series: &[Vec<Vec<f64>>], steps: &[f64], sums: &mut Sums) {
+        let tr = &self.trials[t];
+        let np = series.len();
+        let inv: Vec<f64> = steps.iter().map(|h| 1.0 / h).collect();
+        let mut buf = vec![0.0; np * BLOCK];
+        for (c, (g, &scale)) in tr.offsets.iter().zip(&tr.scales).enumerate() {
+            let coef: Vec<(f64, f64)> = series
+                .iter()
+                .map(|s| self.coefficients(scale, &s[c][self.skip..]))
+                .collect();
+            for from in (0..g.len()).step_by(BLOCK) {
+                let len = BLOCK.min(g.len() - from);
+                let g = &g[from..from + len];
+                for (p, (a, b)) in coef.iter().enumerate() {
+                    let s = &series[p][c][self.skip + from..self.skip + from + len];
+                    let out = &mut buf[p * BLOCK..(p + 1) * BLOCK];
+                    for n in 0..len {
+                        out[n] = a * s[n] + b + g[n];
+                    }
+                    out[len..].fill(0.0);
+                }
+                let (r0, cols) = buf.split_at_mut(BLOCK);
+                for (col, k) in cols.chunks_exact_mut(BLOCK).zip(&inv) {
+                    for (x, r) in col.iter_mut().zip(r0.iter()) {
+                        *x = (*x - r) * k;
+                    }
+                }
+                sums.add(&buf, np);
+            }
+        }
+    }
+
     /// The cost (sum of squared residuals over every trial) at `point`.
     pub fn cost(&self, point: &[f64]) -> Result<f64, FitError> {
-        let mut r = Vec::new();
-        let mut cost = 0.0;
-        for t in 0..self.trials.len() {
-            r.clear();
-            self.residuals_into(t, point, &mut r)?;
-            cost += r.iter().map(|v| v * v).sum::<f64>();
-        }
-        Ok(cost)
+        let mut sums = Sums::new(0);
+        self.for_each_trial(std::slice::from_ref(&point.to_vec()), |t, series| {
+            self.accumulate(t, series, &[], &mut sums);
+            Ok(())
+        })?;
+        Ok(sums.cost())
     }
 
     /// Scores of every trial at `point` (after the warm-up), in group order.
     pub fn scores(&self, point: &[f64]) -> Result<Vec<PointScore>, FitError> {
         let wsum: f64 = self.weights.iter().sum();
-        (0..self.trials.len())
-            .map(|t| {
-                let sims = self.simulate(t, point)?;
-                let mut pcc = Vec::new();
-                let mut rmsd = Vec::new();
-                for (s, m) in sims.iter().zip(&self.trials[t].measured) {
-                    let sc = crate::metrics::scores(&m[self.skip..], &s[self.skip..]).or_else(
-                        |_| -> Result<Scores, FitError> {
-                            // A simulation that does not move has no correlation.
-                            Ok(Scores {
-                                pcc: 0.0,
-                                rmsd: crate::metrics::rmsd(&m[self.skip..], &s[self.skip..])?,
-                            })
-                        },
-                    )?;
-                    pcc.push(sc.pcc);
-                    rmsd.push(sc.rmsd);
-                }
-                let per = match self.criterion {
-                    Criterion::Pcc => &pcc,
-                    Criterion::Rmsd => &rmsd,
-                };
-                let mean = per
-                    .iter()
-                    .zip(&self.weights)
-                    .map(|(v, w)| v * w)
-                    .sum::<f64>()
-                    / wsum;
-                Ok(PointScore {
-                    objective: match self.criterion {
-                        Criterion::Pcc => mean,
-                        Criterion::Rmsd => 1.0 - mean,
+        let mut out = Vec::with_capacity(self.trials.len());
+        self.for_each_trial(std::slice::from_ref(&point.to_vec()), |t, series| {
+            let mut pcc = Vec::new();
+            let mut rmsd = Vec::new();
+            for (s, m) in series[0].iter().zip(&self.trials[t].measured) {
+                let sc = crate::metrics::scores(&m[self.skip..], &s[self.skip..]).or_else(
+                    |_| -> Result<Scores, FitError> {
+                        // A simulation that does not move has no correlation.
+                        Ok(Scores {
+                            pcc: 0.0,
+                            rmsd: crate::metrics::rmsd(&m[self.skip..], &s[self.skip..])?,
+                        })
                     },
-                    pcc,
-                    rmsd,
-                })
-            })
-            .collect()
+                )?;
+                pcc.push(sc.pcc);
+                rmsd.push(sc.rmsd);
+            }
+            let per = match self.criterion {
+                Criterion::Pcc => &pcc,
+                Criterion::Rmsd => &rmsd,
+            };
+            let mean = per
+                .iter()
+                .zip(&self.weights)
+                .map(|(v, w)| v * w)
+                .sum::<f64>()
+                / wsum;
+            out.push(PointScore {
+                objective: match self.criterion {
+                    Criterion::Pcc => mean,
+                    Criterion::Rmsd => 1.0 - mean,
+                },
+                pcc,
+                rmsd,
+            });
+            Ok(())
+        })?;
+        Ok(out)
     }
 
     /// `JᵀJ`, `Jᵀr` and the cost at log-point `x` (forward differences in
     /// log space), accumulated trial by trial; also the evaluations spent.
+    /// Each trial's base and stepped points run as lanes of one kernel
+    /// ([`run_lanes`]): one pass over the seat input for the whole Jacobian.
     fn normal_equations(
         &self,
         x: &[f64],
@@ -259,48 +343,145 @@ impl<'a> TrialSet<'a> {
         upper: &[f64],
     ) -> Result<(DMatrix<f64>, DVector<f64>, f64, u64), FitError> {
         let n = x.len();
-        let mut jtj = DMatrix::zeros(n, n);
-        let mut jtr = DVector::zeros(n);
-        let mut cost = 0.0;
-        let base = point_of(x, lower, upper);
-        let mut r0 = Vec::new();
-        let mut cols: Vec<Vec<f64>> = vec![Vec::new(); n];
+        let mut points = vec![point_of(x, lower, upper)];
         let mut steps = vec![0.0; n];
-        for t in 0..self.trials.len() {
-            r0.clear();
-            self.residuals_into(t, &base, &mut r0)?;
-            cost += r0.iter().map(|v| v * v).sum::<f64>();
-            for (i, col) in cols.iter_mut().enumerate() {
-                let mut xi = x.to_vec();
-                // Step inwards at the upper bound so the point moves.
-                let h = if x[i] + FD_STEP > upper[i].ln() {
-                    -FD_STEP
-                } else {
-                    FD_STEP
-                };
-                xi[i] += h;
-                steps[i] = h;
-                col.clear();
-                self.residuals_into(t, &point_of(&xi, lower, upper), col)?;
-                col.iter_mut().zip(&r0).for_each(|(c, r)| *c = (*c - r) / h);
-            }
-            for i in 0..n {
-                jtr[i] += dot(&cols[i], &r0);
-                for j in 0..=i {
-                    let v = dot(&cols[i], &cols[j]);
-                    jtj[(i, j)] += v;
-                    if i != j {
-                        jtj[(j, i)] += v;
-                    }
-                }
-            }
+        for (i, step) in steps.iter_mut().enumerate() {
+            let mut xi = x.to_vec();
+            // Step inwards at the upper bound so the point moves.
+            let h = if x[i] + FD_STEP > upper[i].ln() {
+                -FD_STEP
+            } else {
+                FD_STEP
+            };
+            xi[i] += h;
+            *step = h;
+            points.push(point_of(&xi, lower, upper));
         }
-        Ok((jtj, jtr, cost, ((n + 1) * self.trials.len()) as u64))
+        let mut sums = Sums::new(n);
+        self.for_each_trial(&points, |t, series| {
+            self.accumulate(t, series, &steps, &mut sums);
+            Ok(())
+        })?;
+        let (jtj, jtr) = sums.normal_equations();
+        Ok((jtj, jtr, sums.cost(), ((n + 1) * self.trials.len()) as u64))
     }
 }
 
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+/// Samples per block of [`TrialSet::accumulate`]: `n + 1` columns of it fit
+/// in the first-level cache.
+const BLOCK: usize = 256;
+
+/// Running sums of the cost, `Jᵀr` and the lower triangle of `JᵀJ`, each in
+/// eight interleaved partial sums (one per sample index mod 8): a fixed
+/// order, so the same bits on any CPU, that the compiler vectorises, unlike
+/// a single running sum.
+struct Sums {
+    n: usize,
+    cost: [f64; 8],
+    jtr: Vec<[f64; 8]>,
+    jtj: Vec<[f64; 8]>,
+}
+
+impl Sums {
+    fn new(n: usize) -> Self {
+        Sums {
+            n,
+            cost: [0.0; 8],
+            jtr: vec![[0.0; 8]; n],
+            jtj: vec![[0.0; 8]; n * (n + 1) / 2],
+        }
+    }
+
+    /// Adds one block: `buf` holds the residuals, then (when `np > 1`) the
+    /// `np − 1` columns, [`BLOCK`] samples each.
+    fn add(&mut self, buf: &[f64], np: usize) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2, checked just above.
+                return unsafe { self.add_avx2(buf, np) };
+            }
+        }
+        self.add_impl(buf, np)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn add_avx2(&mut self, buf: &[f64], np: usize) {
+        self.add_impl(buf, np)
+    }
+
+    // Index loops over the eight partial sums are the layout that
+    // vectorises (no closures: they would not be built for AVX2).
+    #[allow(clippy::needless_range_loop)]
+    #[inline(always)]
+    fn add_impl(&mut self, buf: &[f64], np: usize) {
+        let r0 = &buf[..BLOCK];
+        products(&mut self.cost, r0, r0);
+        if np > 1 {
+            let mut pair = 0;
+            for i in 0..self.n {
+                let ci = &buf[(i + 1) * BLOCK..(i + 2) * BLOCK];
+                products(&mut self.jtr[i], ci, r0);
+                for j in 0..=i {
+                    let cj = &buf[(j + 1) * BLOCK..(j + 2) * BLOCK];
+                    products(&mut self.jtj[pair], ci, cj);
+                    pair += 1;
+                }
+            }
+        }
+    }
+
+    fn cost(&self) -> f64 {
+        fold8(&self.cost)
+    }
+
+    fn normal_equations(&self) -> (DMatrix<f64>, DVector<f64>) {
+        let n = self.n;
+        let mut jtj = DMatrix::zeros(n, n);
+        let mut pair = 0;
+        for i in 0..n {
+            for j in 0..=i {
+                let v = fold8(&self.jtj[pair]);
+                jtj[(i, j)] = v;
+                jtj[(j, i)] = v;
+                pair += 1;
+            }
+        }
+        (jtj, DVector::from_iterator(n, self.jtr.iter().map(fold8)))
+    }
+}
+
+/// `acc[l] += Σ_k a[8k + l] · b[8k + l]`.
+#[allow(clippy::needless_range_loop)]
+#[inline(always)]
+fn products(acc: &mut [f64; 8], a: &[f64], b: &[f64]) {
+    for (x, y) in a.chunks_exact(8).zip(b.chunks_exact(8)) {
+        for l in 0..8 {
+            acc[l] += x[l] * y[l];
+        }
+    }
+}
+
+/// The eight partial sums added pairwise.
+fn fold8(acc: &[f64; 8]) -> f64 {
+    ((acc[0] + acc[4]) + (acc[2] + acc[6])) + ((acc[1] + acc[5]) + (acc[3] + acc[7]))
+}
+
+/// `Σ f(xᵢ)` in eight interleaved partial sums (as [`Sums`]).
+fn sum8(x: &[f64], f: impl Fn(f64) -> f64) -> f64 {
+    let mut acc = [0.0; 8];
+    for (k, v) in x.iter().enumerate() {
+        acc[k % 8] += f(*v);
+    }
+    fold8(&acc)
+}
+
+/// The mean of `x` and the inverse norm of `x − x̄` (0 for a constant `x`).
+fn centred(x: &[f64]) -> (f64, f64) {
+    let mean = sum8(x, |v| v) / x.len() as f64;
+    let norm = sum8(x, |v| (v - mean) * (v - mean)).sqrt();
+    (mean, if norm > 0.0 { 1.0 / norm } else { 0.0 })
 }
 
 /// The parameter point of log-point `x`, clamped to the bounds.

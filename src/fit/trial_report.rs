@@ -21,6 +21,24 @@ pub const SCHEMA: &str = "biodyn-trial-fit-report/1";
 /// the data (issue 12: "honest uncertainty below 5 %").
 pub const DETERMINED: f64 = 0.05;
 
+/// Starts whose cost is within this share of the best one's reached an
+/// equally good fit (their NRMSD within about half of it): where they
+/// disagree, the data do not decide between them.
+pub const EQUALLY_GOOD: f64 = 0.01;
+
+/// The largest relative deviation `|ln(v / best)|` of free parameter `i`
+/// over the starts of `fit` that reached an equally good cost
+/// ([`EQUALLY_GOOD`]): a long valley or a second optimum shows here even
+/// where each optimum's local SE is small.
+pub fn start_spread(fit: &GroupFit, i: usize) -> f64 {
+    fit.start_costs
+        .iter()
+        .zip(&fit.start_points)
+        .filter(|(c, _)| **c <= fit.fit.cost * (1.0 + EQUALLY_GOOD))
+        .map(|(_, p)| (p[i] / fit.fit.best[i]).ln().abs())
+        .fold(0.0, f64::max)
+}
+
 /// The search that was run.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Search {
@@ -46,8 +64,11 @@ pub struct ParamFit {
     pub per_trial_mean: Option<f64>,
     /// Their sample SD over runs and roads.
     pub per_trial_sd: Option<f64>,
-    /// The honest relative uncertainty: per-trial SD / mean when per-trial
-    /// fits were made, else the local relative SE.
+    /// [`start_spread`]: how far the equally good starts ended apart.
+    pub start_spread: f64,
+    /// The honest relative uncertainty: the larger of the start spread and
+    /// the per-trial SD / mean when per-trial fits were made, else the
+    /// local relative SE.
     pub rel_uncertainty: f64,
     /// `rel_uncertainty` below [`DETERMINED`].
     pub determined: bool,
@@ -191,10 +212,12 @@ pub fn build(
                 (None, None)
             };
             let local_rel_se = local[(i, i)].sqrt();
+            let spread = start_spread(f, i);
             let rel_uncertainty = match (pm, psd) {
                 (Some(m), Some(s)) => s / m,
                 _ => local_rel_se,
-            };
+            }
+            .max(spread);
             let most_correlated = (0..n)
                 .filter(|&j| j != i)
                 .max_by(|&a, &b| corr[(i, a)].abs().total_cmp(&corr[(i, b)].abs()))
@@ -208,6 +231,7 @@ pub fn build(
                     local_rel_se,
                     per_trial_mean: pm,
                     per_trial_sd: psd,
+                    start_spread: spread,
                     rel_uncertainty,
                     determined: rel_uncertainty < DETERMINED,
                     most_correlated,

@@ -158,6 +158,8 @@ pub struct GroupFit {
     pub start: usize,
     /// Costs reached from every start, in start order.
     pub start_costs: Vec<f64>,
+    /// Points reached from every start, in start order.
+    pub start_points: Vec<Vec<f64>>,
     /// Trial simulations over all starts.
     pub evaluations: u64,
 }
@@ -224,6 +226,7 @@ pub fn fit_groups(
             fit: best.clone(),
             start,
             start_costs: chunk.iter().map(|f| f.cost).collect(),
+            start_points: chunk.iter().map(|f| f.best.clone()).collect(),
             evaluations: chunk.iter().map(|f| f.evaluations).sum(),
         });
     }
@@ -273,6 +276,7 @@ pub fn fit_per_trial(
         .zip(answers)
         .map(|(group, fit)| GroupFit {
             start_costs: vec![fit.cost],
+            start_points: vec![fit.best.clone()],
             evaluations: fit.evaluations,
             group,
             fit,

@@ -14,6 +14,7 @@
 pub mod batch;
 mod delayed;
 mod discrete;
+pub mod lanes;
 pub mod nonlinear;
 pub mod ode;
 
