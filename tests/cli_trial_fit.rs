@@ -50,5 +50,22 @@ fn lm_fit_reports_are_identical_for_1_and_2_workers() {
         "a trial-by-trial fit"
     );
     assert_eq!(report["per_trial"].as_object().unwrap().len(), 9);
+    // Issue 11 item 5 on rides: every trial's measured and predicted
+    // ISO 2631-1 comfort, the predicted head a_w the fitted model's own (a
+    // few LM steps from the published parameters: the same order as the
+    // measured, not a copy of it).
+    for (id, s) in report["subjects"].as_object().unwrap() {
+        let trials = s["comfort"].as_object().unwrap();
+        assert_eq!(trials.len(), s["trials"].as_array().unwrap().len(), "{id}");
+        for (t, c) in trials {
+            let head = &c["channels"]["head"];
+            let (m, p) = (
+                head["measured"]["a_w"].as_f64().unwrap(),
+                head["predicted"]["a_w"].as_f64().unwrap(),
+            );
+            assert!(p != m && (0.5..2.0).contains(&(p / m)), "{t}: {m} vs {p}");
+            assert!(c["channels"]["seat"]["predicted"].is_null(), "{t}");
+        }
+    }
     assert!(one == two, "reports differ between 1 and 2 workers");
 }

@@ -4,10 +4,12 @@
 //! decides what the data determine, and seed 002's assessment table.
 
 use super::assessment::{self, Assessment};
+use super::comfort::{self, FitComfort};
 use super::objective::Objective;
 use super::trials::{GroupFit, MultiStartOptions, TrialPlan};
 use super::FitError;
 use crate::preprocess::ModeChoice;
+use crate::sim::simulate_with;
 use crate::targets::TargetView;
 use nalgebra::DMatrix;
 use serde::Serialize;
@@ -92,6 +94,9 @@ pub struct SubjectFit {
     pub best_start: usize,
     /// Cost reached from each start.
     pub start_costs: Vec<f64>,
+    /// Per trial id: ISO 2631-1 comfort of its measured records and of the
+    /// fitted model's response to its seat input.
+    pub comfort: BTreeMap<String, FitComfort>,
 }
 
 /// The whole report.
@@ -248,6 +253,15 @@ pub fn build(
                 )
             })
             .collect();
+        let mut trial_comfort = BTreeMap::new();
+        for (&t, id) in f.group.targets.iter().zip(&ids) {
+            let mut m = plan.model.build(view, t)?;
+            for (name, v) in plan.free.iter().zip(&f.fit.best) {
+                m.set_param(name, *v)?;
+            }
+            let response = simulate_with(&m, &m.values(), view.index.fs_hz, view.input(t)?)?;
+            trial_comfort.insert(id.clone(), comfort::of_target(view, t, &response)?);
+        }
         fitted_ids.extend(ids.iter().cloned());
         fitted_scores.extend(f.fit.scores.iter().cloned());
         subjects.insert(
@@ -259,6 +273,7 @@ pub fn build(
                 cost: f.fit.cost,
                 best_start: f.start,
                 start_costs: f.start_costs.clone(),
+                comfort: trial_comfort,
             },
         );
     }
@@ -341,9 +356,48 @@ impl TrialFitReport {
                     }
                 );
             }
+            write_comfort(&mut s, &sub.comfort);
         }
         s.push_str(&assessment::table(&self.assessment));
         let _ = writeln!(s, "\ntrial simulations: {}", self.evaluations);
         s
+    }
+}
+
+/// One line per channel: the trials' mean ISO 2631-1 `a_w`, measured and
+/// predicted by the fitted model.
+fn write_comfort(s: &mut String, trials: &BTreeMap<String, FitComfort>) {
+    let skipped: Vec<&String> = trials
+        .values()
+        .filter_map(|c| c.not_assessed.as_ref())
+        .collect();
+    if let Some(why) = skipped.first() {
+        let _ = writeln!(
+            s,
+            "comfort (ISO 2631-1): {} trial(s) not assessed: {why}",
+            skipped.len()
+        );
+    }
+    let mut per_channel: BTreeMap<&str, (Vec<f64>, Vec<f64>)> = BTreeMap::new();
+    for c in trials.values() {
+        for (name, ch) in &c.channels {
+            let e = per_channel.entry(name).or_default();
+            e.0.push(ch.measured.metrics.a_w);
+            e.1.extend(ch.predicted.as_ref().map(|p| p.metrics.a_w));
+        }
+    }
+    for (name, (measured, predicted)) in per_channel {
+        let mean = |v: &[f64]| crate::metrics::mean_sd(v).0;
+        let pred = if predicted.is_empty() {
+            String::new()
+        } else {
+            format!(", predicted {:.4}", mean(&predicted))
+        };
+        let _ = writeln!(
+            s,
+            "comfort {name}: a_w (ISO 2631-1, mean of {} trials) measured {:.4} m/s²{pred}",
+            measured.len(),
+            mean(&measured)
+        );
     }
 }
