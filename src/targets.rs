@@ -4,12 +4,13 @@
 //! and workers can read them in place ([`TargetView`]).
 
 use crate::dataset::DatasetError;
-use crate::dataset::{Dataset, Subject};
+use crate::dataset::{Dataset, Spill, Subject};
 use crate::model::anthropometry::segments_for;
 use crate::preprocess::average::Average;
-use crate::preprocess::clip::{count_clipped, ClipOptions, ClipWarning};
+use crate::preprocess::clip::{count_clipped, count_clipped_trial, ClipOptions, ClipWarning};
+use crate::preprocess::stream::{stream, Streamed};
 use crate::preprocess::PreprocessError;
-use crate::preprocess::{Align, AlignedTrial, ModeChoice, PreprocessOptions, Preprocessed};
+use crate::preprocess::{Align, ModeChoice, PreprocessOptions, Preprocessed};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -310,52 +311,35 @@ impl<'a> TargetView<'a> {
     }
 }
 
-impl TargetStore {
-    /// The fit targets of a preprocessed dataset: the population average
-    /// first, then each subject's average, then (with `trials`) every
-    /// single trial; continuous records (no averages) give every single
-    /// trial whatever `trials` says. Outputs are every channel but the
-    /// input; averages carry their standard errors, single trials zeros.
-    /// Segment masses come from the manifest or Winter's table; the
-    /// population's are the subjects' means.
-    pub fn from_preprocessed(
-        ds: &Dataset,
-        pre: &Preprocessed,
-        trials: bool,
-    ) -> Result<Self, TargetError> {
-        let outputs: Vec<usize> = (0..pre.channels.len())
-            .filter(|&c| c != pre.input)
-            .collect();
-        let mut store = TargetStore::new(
-            &ds.manifest.name,
-            pre.fs_hz,
-            pre.time_s.first().copied().unwrap_or(0.0),
-            &pre.channels[pre.input],
-            outputs.iter().map(|&c| pre.channels[c].clone()).collect(),
-        );
-        store.index.preprocessing = pre.mode.clone();
-        let subject = |id: &str| ds.manifest.subjects.iter().find(|s| s.id == id);
-        let peak = |t: &AlignedTrial| {
-            t.channels[pre.input]
-                .iter()
-                .fold(0.0f64, |m, v| m.max(v.abs()))
-        };
-        let peak_of = |id: Option<&str>| {
-            let p: Vec<f64> = pre
-                .trials
-                .iter()
-                .filter(|t| id.is_none_or(|id| t.subject == id))
-                .map(peak)
-                .collect();
-            p.iter().sum::<f64>() / p.len().max(1) as f64
-        };
-        let from_average =
-            |meta, avg: &Average| TargetSeries::from_average(meta, avg, pre.input, &outputs);
-        let subjects: Vec<&Subject> = pre
-            .subjects
-            .iter()
-            .filter_map(|s| subject(&s.subject))
-            .collect();
+/// Target metadata from the manifest: the population's means over the
+/// subjects with trials, each subject's own values (shared by the
+/// in-memory [`TargetStore::from_preprocessed`] and the streamed
+/// [`TargetStream`]).
+struct Metas<'a> {
+    subjects: Vec<&'a Subject>,
+    seg_mean: BTreeMap<String, f64>,
+    given_mean: BTreeMap<String, f64>,
+}
+
+/// The manifest's subject `id`.
+fn subject_of<'a>(m: &'a crate::dataset::Manifest, id: &str) -> Option<&'a Subject> {
+    m.subjects.iter().find(|s| s.id == id)
+}
+
+/// Largest |sample| of a series.
+fn peak(x: &[f64]) -> f64 {
+    x.iter().fold(0.0f64, |m, v| m.max(v.abs()))
+}
+
+/// Mean of peaks (0 for none).
+fn mean_peak(peaks: impl Iterator<Item = f64>) -> f64 {
+    let p: Vec<f64> = peaks.collect();
+    p.iter().sum::<f64>() / p.len().max(1) as f64
+}
+
+impl<'a> Metas<'a> {
+    /// `subjects`: the manifest's subjects with trials, in manifest order.
+    fn new(subjects: Vec<&'a Subject>) -> Self {
         let mut seg_mean: BTreeMap<String, f64> = BTreeMap::new();
         for s in &subjects {
             for (k, v) in segments_for(s) {
@@ -374,31 +358,86 @@ impl TargetStore {
             .into_iter()
             .map(|(k, (sum, n))| (k, sum / n as f64))
             .collect();
-        let meta =
-            |id: &str, kind, subject: Option<&Subject>, n: usize, peak_input: f64| TargetMeta {
-                id: id.to_string(),
-                kind,
-                subject: subject.map(|s| s.id.clone()),
-                trials: n,
-                mass_kg: subject.map_or_else(
-                    || {
-                        subjects.iter().map(|s| s.mass_kg).sum::<f64>()
-                            / subjects.len().max(1) as f64
-                    },
-                    |s| s.mass_kg,
-                ),
-                segments_kg: subject.map_or_else(|| seg_mean.clone(), segments_for),
-                given_segments_kg: subject.map_or_else(
-                    || given_mean.clone(),
-                    |s| s.segments_kg.clone().unwrap_or_default(),
-                ),
-                peak_input,
-                len: 0,
-                offset: 0,
-            };
+        Metas {
+            subjects,
+            seg_mean,
+            given_mean,
+        }
+    }
+
+    /// The metadata of target `id` (of `subject`, or the population).
+    fn meta(
+        &self,
+        id: &str,
+        kind: TargetKind,
+        subject: Option<&Subject>,
+        n: usize,
+        peak_input: f64,
+    ) -> TargetMeta {
+        let subjects = &self.subjects;
+        TargetMeta {
+            id: id.to_string(),
+            kind,
+            subject: subject.map(|s| s.id.clone()),
+            trials: n,
+            mass_kg: subject.map_or_else(
+                || subjects.iter().map(|s| s.mass_kg).sum::<f64>() / subjects.len().max(1) as f64,
+                |s| s.mass_kg,
+            ),
+            segments_kg: subject.map_or_else(|| self.seg_mean.clone(), segments_for),
+            given_segments_kg: subject.map_or_else(
+                || self.given_mean.clone(),
+                |s| s.segments_kg.clone().unwrap_or_default(),
+            ),
+            peak_input,
+            len: 0,
+            offset: 0,
+        }
+    }
+}
+
+impl TargetStore {
+    /// The fit targets of a preprocessed dataset: the population average
+    /// first, then each subject's average, then (with `trials`) every
+    /// single trial; continuous records (no averages) give every single
+    /// trial whatever `trials` says. Outputs are every channel but the
+    /// input; averages carry their standard errors, single trials zeros.
+    /// Segment masses come from the manifest or Winter's table; the
+    /// population's are the subjects' means.
+    pub fn from_preprocessed(
+        ds: &Dataset,
+        pre: &Preprocessed,
+        trials: bool,
+    ) -> Result<Self, TargetError> {
+        let mut store = Self::for_channels(
+            &ds.manifest.name,
+            pre.fs_hz,
+            &pre.time_s,
+            &pre.channels,
+            pre.input,
+            &pre.mode,
+        );
+        let outputs = store.outputs(&pre.channels);
+        let subject = |id: &str| subject_of(&ds.manifest, id);
+        let peak_of = |id: Option<&str>| {
+            mean_peak(
+                pre.trials
+                    .iter()
+                    .filter(|t| id.is_none_or(|id| t.subject == id))
+                    .map(|t| peak(&t.channels[pre.input])),
+            )
+        };
+        let from_average =
+            |meta, avg: &Average| TargetSeries::from_average(meta, avg, pre.input, &outputs);
+        let metas = Metas::new(
+            pre.subjects
+                .iter()
+                .filter_map(|s| subject(&s.subject))
+                .collect(),
+        );
         if let Some(population) = &pre.population {
             store.push(from_average(
-                meta(
+                metas.meta(
                     "population",
                     TargetKind::Population,
                     None,
@@ -411,7 +450,7 @@ impl TargetStore {
         for sa in &pre.subjects {
             let s = subject(&sa.subject);
             store.push(from_average(
-                meta(
+                metas.meta(
                     &sa.subject,
                     TargetKind::Subject,
                     s,
@@ -425,18 +464,216 @@ impl TargetStore {
             for t in &pre.trials {
                 let s = subject(&t.subject);
                 store.push(TargetSeries {
-                    meta: meta(
+                    meta: metas.meta(
                         &format!("{}/{}", t.subject, t.trial),
                         TargetKind::Trial,
                         s,
                         1,
-                        peak(t),
+                        peak(&t.channels[pre.input]),
                     ),
                     input: t.channels[pre.input].clone(),
                     outputs: outputs.iter().map(|&c| t.channels[c].clone()).collect(),
                     se: vec![vec![0.0; t.channels[pre.input].len()]; outputs.len()],
                 })?;
             }
+        }
+        Ok(store)
+    }
+
+    /// An empty store of a preprocessed dataset's output channels (every
+    /// channel but `input`).
+    fn for_channels(
+        dataset: &str,
+        fs_hz: f64,
+        time_s: &[f64],
+        channels: &[String],
+        input: usize,
+        mode: &ModeChoice,
+    ) -> Self {
+        let mut store = TargetStore::new(
+            dataset,
+            fs_hz,
+            time_s.first().copied().unwrap_or(0.0),
+            &channels[input],
+            channels
+                .iter()
+                .enumerate()
+                .filter(|&(c, _)| c != input)
+                .map(|(_, n)| n.clone())
+                .collect(),
+        );
+        store.index.preprocessing = mode.clone();
+        store
+    }
+
+    /// Indices into `channels` (the preprocessed ones) of the store's outputs.
+    fn outputs(&self, channels: &[String]) -> Vec<usize> {
+        self.index
+            .channels
+            .iter()
+            .filter_map(|o| channels.iter().position(|c| c == o))
+            .collect()
+    }
+}
+
+/// Why a streamed preprocessing stopped (mapped to [`TargetError`]).
+enum Failure {
+    Read(DatasetError),
+    Preprocess(PreprocessError),
+}
+
+impl From<DatasetError> for Failure {
+    fn from(e: DatasetError) -> Self {
+        Failure::Read(e)
+    }
+}
+
+impl From<PreprocessError> for Failure {
+    fn from(e: PreprocessError) -> Self {
+        Failure::Preprocess(e)
+    }
+}
+
+impl Failure {
+    fn at(self, dir: &std::path::Path) -> TargetError {
+        match self {
+            Failure::Read(e) => TargetError::Dataset(e),
+            Failure::Preprocess(source) => TargetError::Preprocess {
+                dir: dir.to_path_buf(),
+                source: Box::new(source),
+            },
+        }
+    }
+}
+
+/// The targets of a transient dataset made a few subjects at a time, in
+/// bounded memory: the trials are parsed once into a [`Spill`] and
+/// preprocessed in passes ([`crate::preprocess::stream`]); then the
+/// population's target ([`TargetStream::population`]) and any range of
+/// subjects' targets ([`TargetStream::shard`]) are built on demand. Every
+/// target is bit for bit the one [`TargetStore::load_with`] makes.
+pub struct TargetStream {
+    dir: PathBuf,
+    spill: Spill,
+    streamed: Streamed,
+    /// Subjects with trials (manifest order) and their trials (manifest order).
+    subjects: Vec<(String, Vec<usize>)>,
+}
+
+impl TargetStream {
+    /// Reads and preprocesses the dataset `dir` as
+    /// [`TargetStore::load_with`] does (with its clip warnings), or
+    /// `Ok(None)` for continuous records (no averages to build).
+    pub fn open(
+        dir: &std::path::Path,
+        opts: &PreprocessOptions,
+    ) -> Result<Option<(Self, Vec<ClipWarning>)>, TargetError> {
+        let manifest = crate::dataset::read_manifest(dir)?;
+        let clip = ClipOptions::default();
+        let mut warnings = Vec::new();
+        let spill = Spill::create(dir, &manifest, |i, t| {
+            warnings.extend(
+                count_clipped_trial(&manifest.channels, i, t, &clip)
+                    .iter()
+                    .filter_map(|c| c.warning()),
+            );
+        })?;
+        let read = |i: usize| spill.trial(i).map_err(Failure::from);
+        let Some(streamed) = stream(&manifest, &read, opts).map_err(|e| e.at(dir))? else {
+            return Ok(None);
+        };
+        let mut at: BTreeMap<&str, usize> = BTreeMap::new();
+        let mut subjects: Vec<(String, Vec<usize>)> = Vec::new();
+        for s in &manifest.subjects {
+            at.insert(&s.id, subjects.len());
+            subjects.push((s.id.clone(), Vec::new()));
+        }
+        for (i, t) in manifest.trials.iter().enumerate() {
+            if let Some(&k) = at.get(t.subject.as_str()) {
+                subjects[k].1.push(i);
+            }
+        }
+        subjects.retain(|(_, trials)| !trials.is_empty());
+        let me = TargetStream {
+            dir: dir.to_path_buf(),
+            spill,
+            streamed,
+            subjects,
+        };
+        Ok(Some((me, warnings)))
+    }
+
+    /// Ids of the subjects with trials, manifest order (one target each).
+    pub fn subjects(&self) -> impl ExactSizeIterator<Item = &str> {
+        self.subjects.iter().map(|(id, _)| id.as_str())
+    }
+
+    fn metas(&self) -> Metas<'_> {
+        let m = self.spill.manifest();
+        Metas::new(
+            self.subjects
+                .iter()
+                .filter_map(|(id, _)| subject_of(m, id))
+                .collect(),
+        )
+    }
+
+    fn empty(&self) -> TargetStore {
+        let s = &self.streamed;
+        TargetStore::for_channels(
+            &self.spill.manifest().name,
+            s.fs_hz,
+            &s.time_s,
+            &s.channels,
+            s.input,
+            &s.mode,
+        )
+    }
+
+    /// The dataset's name.
+    pub fn dataset(&self) -> String {
+        self.spill.manifest().name.clone()
+    }
+
+    /// A store holding the targets of subjects `range` (indices into
+    /// [`TargetStream::subjects`]), in order, after the population's with
+    /// `population` (the whole range with it: [`TargetStore::load_with`]'s
+    /// store).
+    pub fn shard(
+        &self,
+        range: std::ops::Range<usize>,
+        population: bool,
+    ) -> Result<TargetStore, TargetError> {
+        let s = &self.streamed;
+        let mut store = self.empty();
+        let outputs = store.outputs(&s.channels);
+        let metas = self.metas();
+        if population {
+            let meta = metas.meta(
+                "population",
+                TargetKind::Population,
+                None,
+                s.population.n_trials,
+                mean_peak(s.peaks.iter().copied()),
+            );
+            store.push(TargetSeries::from_average(
+                meta,
+                &s.population,
+                s.input,
+                &outputs,
+            ))?;
+        }
+        let read = |i: usize| self.spill.trial(i).map_err(Failure::from);
+        for (id, trials) in &self.subjects[range] {
+            let avg = s.average(trials, &read).map_err(|e| e.at(&self.dir))?;
+            let meta = metas.meta(
+                id,
+                TargetKind::Subject,
+                subject_of(self.spill.manifest(), id),
+                avg.n_trials,
+                mean_peak(trials.iter().map(|&i| s.peaks[i])),
+            );
+            store.push(TargetSeries::from_average(meta, &avg, s.input, &outputs))?;
         }
         Ok(store)
     }

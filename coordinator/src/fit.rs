@@ -13,11 +13,18 @@ use biodyn::fit::{
 };
 use biodyn::ipc::{Pool, PoolBackend};
 use biodyn::plots::fit::{self as plots, FitPlotData};
-use biodyn::preprocess::Align;
 use biodyn::preprocess::Mode;
+use biodyn::preprocess::{Align, PreprocessOptions};
+use biodyn::targets::TargetStream;
+use std::collections::BTreeMap;
+use std::path::Path;
 use clap::Args;
 use std::path::PathBuf;
 use std::process::ExitCode;
+
+/// Subjects fitted at a time by default: ≈ 16 MB of targets per shard of
+/// 4 s trials at 1 kHz with two outputs (`--shard-subjects`).
+pub const SHARD_SUBJECTS: usize = 100;
 
 /// Options of a fit.
 #[derive(Args, Debug, Clone)]
@@ -88,12 +95,19 @@ pub struct FitArgs {
     /// Continuous records: accepted Levenberg–Marquardt steps per start at most.
     #[arg(long, default_value_t = MultiStartOptions::default().max_iters)]
     pub max_iters: u64,
+    /// Subjects fitted at a time (bounded memory: the trials are read and
+    /// preprocessed in passes, each shard's targets published, fitted and
+    /// dropped, only its results kept); 0: the whole population in memory
+    /// at once. The report is the same bit for bit.
+    #[arg(long, default_value_t = SHARD_SUBJECTS)]
+    pub shard_subjects: usize,
     /// Write the JSON report here.
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Write SVG plots of the fit into this directory (created if missing):
     /// fit_timeseries.svg (measured ± 2 SE vs fitted, residual beneath) and
-    /// fit_transmissibility.svg (model and data H1).
+    /// fit_transmissibility.svg (model and data H1). Holds the whole
+    /// population in memory (as `--shard-subjects 0`).
     #[arg(long)]
     pub plots: Option<PathBuf>,
     /// Overwrite `--out` and the plot files if they exist.
@@ -241,6 +255,90 @@ pub fn fit_with_pool(
     Ok(report::build(plan, &store.view(), &fits)?)
 }
 
+/// The dataset `dir` read for a sharded fit ([`TargetStream`]), or `None`
+/// for continuous records (fitted trial by trial, in memory).
+fn open_stream(dir: &Path, align: Align) -> anyhow::Result<Option<TargetStream>> {
+    let opts = PreprocessOptions {
+        align,
+        ..PreprocessOptions::default()
+    };
+    let Some((stream, warnings)) = TargetStream::open(dir, &opts)
+        .with_context(|| format!("cannot use dataset {}", dir.display()))?
+    else {
+        return Ok(None);
+    };
+    for w in warnings {
+        eprintln!("warning: {w}");
+    }
+    Ok(Some(stream))
+}
+
+/// Fits the population and `--shard-subjects` subjects at a time: each
+/// shard's targets (the first's with the population's) are published to a
+/// pool of their own, fitted, reduced to their target reports and dropped;
+/// the report is assembled from those (the same as [`fit_with_pool`]'s on
+/// the whole store, bit for bit: every target's search is independent of
+/// the others').
+pub fn fit_sharded(
+    args: &FitArgs,
+    stream: &TargetStream,
+    progress: &Progress,
+) -> anyhow::Result<(FitPlan, FitReport)> {
+    let n = stream.subjects().len();
+    let shards: Vec<std::ops::Range<usize>> = (0..n.max(1))
+        .step_by(args.shard_subjects)
+        .map(|a| a..(a + args.shard_subjects).min(n))
+        .collect();
+    let mut plan = None;
+    let mut population = None;
+    let mut model = None;
+    let mut subjects = BTreeMap::new();
+    for (k, range) in shards.into_iter().enumerate() {
+        let store = stream.shard(range.clone(), k == 0)?;
+        if k == 0 {
+            let p = self::plan(args, &store)?;
+            model = Some(p.model.build(&store.view(), 0)?);
+            plan = Some(p);
+        }
+        let Some(base) = &plan else {
+            unreachable!("the first shard makes the plan")
+        };
+        let shard_plan = FitPlan {
+            targets: (0..store.index().targets.len()).collect(),
+            ..base.clone()
+        };
+        let mut pool = start_pool(&store, args.workers)?;
+        progress.note(&format!(
+            "subjects {}–{} of {n}",
+            range.start + 1,
+            range.end
+        ));
+        let mut exec = PoolBackend {
+            pool: &mut pool,
+            progress: &|done, total| progress.items(done, total),
+        };
+        let fits = fit_targets(&shard_plan, &mut exec, &mut |p| progress.stage(p))?;
+        drop(pool);
+        let view = store.view();
+        for fit in &fits {
+            let meta = view.meta(fit.target)?;
+            let rep = report::target_report(&shard_plan, &view, fit)?;
+            match meta.kind {
+                TargetKind::Population => population = Some(rep),
+                _ => {
+                    subjects.insert(meta.id.clone(), rep);
+                }
+            }
+        }
+    }
+    let (Some(plan), Some(model)) = (plan, model) else {
+        unreachable!("there is at least one shard")
+    };
+    let population = population.context("the dataset gave no population average")?;
+    let report = report::assemble(&plan, &model, &stream.dataset(), population, subjects)?;
+    Ok((plan, report))
+}
+
 /// `coordinator [fit]`.
 pub fn run(args: &FitArgs) -> anyhow::Result<ExitCode> {
     check_out(&args.out, args.force)?;
@@ -252,34 +350,57 @@ pub fn run(args: &FitArgs) -> anyhow::Result<ExitCode> {
     }
     let dir = args.dataset.clone().unwrap_or_else(default_dataset);
     let started = std::time::Instant::now();
-    let store = load_targets(&dir, false, args.align)?;
-    if store.index().preprocessing.mode == Mode::Continuous {
-        return crate::assess::fit_trials(args, &dir, &store, started);
-    }
-    let plan = plan(args, &store)?;
-    let loaded = started.elapsed();
-    let mut pool = start_pool(&store, args.workers)?;
-    let up = started.elapsed();
-    let progress = Progress::new();
-    let report = fit_with_pool(&plan, &store, &mut pool, &progress);
-    progress.finish();
-    let fitted = started.elapsed();
-    drop(pool);
-    let report = report?;
+    let sharded = args.shard_subjects > 0 && args.plots.is_none();
+    let stream = if sharded {
+        open_stream(&dir, args.align)?
+    } else {
+        None
+    };
+    let (report, plan, store) = match stream {
+        Some(stream) => {
+            let progress = Progress::new();
+            let report = fit_sharded(args, &stream, &progress);
+            progress.finish();
+            let (plan, report) = report?;
+            eprintln!(
+                "took {:.2} s: {} subjects in shards of {}",
+                started.elapsed().as_secs_f64(),
+                stream.subjects().len(),
+                args.shard_subjects
+            );
+            (report, plan, None)
+        }
+        None => {
+            let store = load_targets(&dir, false, args.align)?;
+            if store.index().preprocessing.mode == Mode::Continuous {
+                return crate::assess::fit_trials(args, &dir, &store, started);
+            }
+            let plan = plan(args, &store)?;
+            let loaded = started.elapsed();
+            let mut pool = start_pool(&store, args.workers)?;
+            let up = started.elapsed();
+            let progress = Progress::new();
+            let report = fit_with_pool(&plan, &store, &mut pool, &progress);
+            progress.finish();
+            let fitted = started.elapsed();
+            drop(pool);
+            eprintln!(
+                "took {:.2} s: load and preprocess {:.2} s, start workers {:.2} s, fit and report {:.2} s",
+                started.elapsed().as_secs_f64(),
+                loaded.as_secs_f64(),
+                (up - loaded).as_secs_f64(),
+                (fitted - up).as_secs_f64()
+            );
+            (report?, plan, Some(store))
+        }
+    };
     print!("{}", report.to_table());
-    eprintln!(
-        "took {:.2} s: load and preprocess {:.2} s, start workers {:.2} s, fit and report {:.2} s",
-        started.elapsed().as_secs_f64(),
-        loaded.as_secs_f64(),
-        (up - loaded).as_secs_f64(),
-        (fitted - up).as_secs_f64()
-    );
     if let Some(out) = &args.out {
         let json = serde_json::to_string_pretty(&report)?;
         write_out(out, &(json + "\n"), args.force)?;
         eprintln!("report written to {}", out.display());
     }
-    if let Some(dir) = &args.plots {
+    if let (Some(dir), Some(store)) = (&args.plots, &store) {
         let data = FitPlotData::new(&plan, &store.view(), &report).map_err(plot_error)?;
         for p in plots::write(&data, dir, args.force).map_err(plot_error)? {
             eprintln!("plot written to {}", p.display());

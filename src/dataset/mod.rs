@@ -10,13 +10,15 @@
 mod error;
 mod manifest;
 mod read;
+mod spill;
 mod write;
 
 pub use error::DatasetError;
 pub use manifest::{
     Excitation, Manifest, Subject, TrialEntry, EXCITATION_KINDS, FORMAT, TIME_COLUMN, UNITS,
 };
-pub use read::{read, read_manifest};
+pub use read::{read, read_manifest, read_trial_at};
+pub use spill::Spill;
 pub use write::{write, WriteOptions};
 
 /// The manifest's file name inside a dataset directory.

@@ -32,6 +32,12 @@ pub fn read(dir: &Path) -> Result<Dataset, DatasetError> {
     Ok(Dataset { manifest, trials })
 }
 
+/// Reads and checks trial `index` of `manifest` alone (`dir` holds it).
+pub fn read_trial_at(dir: &Path, manifest: &Manifest, index: usize) -> Result<Trial, DatasetError> {
+    let entry = &manifest.trials[index];
+    read_trial(&dir.join(&entry.file), manifest, entry)
+}
+
 fn csv_error(path: &Path, err: csv::Error) -> DatasetError {
     let line = err.position().map_or(0, |p| p.line());
     let message = err.to_string();

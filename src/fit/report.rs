@@ -178,7 +178,9 @@ pub fn head_peaks(
     Ok(peaks.iter().map(|p| p.freq_hz).collect())
 }
 
-fn target_report(
+/// The report of one fit (`fit.target` in `view`): what [`build`] makes of
+/// each fit, and a sharded run of each shard's, keeping only these.
+pub fn target_report(
     plan: &FitPlan,
     view: &TargetView,
     fit: &TargetFit,
@@ -231,8 +233,21 @@ pub fn build(plan: &FitPlan, view: &TargetView, fits: &[TargetFit]) -> Result<Fi
         }
     }
     let population = population.ok_or(FitError::NoPopulation)?;
-    let subj: Vec<&TargetReport> = subjects.values().collect();
     let model = plan.model.build(view, fits[0].target)?;
+    assemble(plan, &model, &view.index.dataset, population, subjects)
+}
+
+/// Builds the report from the target reports ([`target_report`]) of the
+/// population's fit and of each subject's (by id) on dataset `dataset`;
+/// `model` gives the units and the citation.
+pub fn assemble(
+    plan: &FitPlan,
+    model: &crate::model::Model,
+    dataset: &str,
+    population: TargetReport,
+    subjects: BTreeMap<String, TargetReport>,
+) -> Result<FitReport, FitError> {
+    let subj: Vec<&TargetReport> = subjects.values().collect();
     let sa: Vec<&FitAssessment> = subj.iter().map(|s| &s.assessment).collect();
     let mut parameters = BTreeMap::new();
     for (i, name) in plan.free.iter().enumerate() {
@@ -287,7 +302,8 @@ pub fn build(plan: &FitPlan, view: &TargetView, fits: &[TargetFit]) -> Result<Fi
             }
         })
         .collect();
-    let evaluations = fits.iter().map(|f| f.evaluations).sum();
+    let evaluations =
+        population.evaluations + subj.iter().map(|s| s.evaluations).sum::<u64>();
     let subject_peaks: Vec<&[f64]> = subj.iter().map(|s| s.head_peaks_hz.as_slice()).collect();
     Ok(FitReport {
         occupant_modes: trust::summarise_modes(&population.assessment, &sa),
@@ -301,7 +317,7 @@ pub fn build(plan: &FitPlan, view: &TargetView, fits: &[TargetFit]) -> Result<Fi
         model: plan.model.name.clone(),
         citation: model.citation.clone(),
         effects: plan.model.effects.clone(),
-        dataset: view.index.dataset.clone(),
+        dataset: dataset.to_string(),
         objective: plan.objective.clone(),
         parameters,
         channels,

@@ -5,7 +5,7 @@
 //! of seat separation. Clipped samples are not the body's response, so they
 //! are counted and reported before anything is fitted to them.
 
-use crate::dataset::Dataset;
+use crate::dataset::{Dataset, Trial};
 use serde::Serialize;
 use std::fmt;
 
@@ -160,24 +160,33 @@ pub fn count_clipped(ds: &Dataset, opts: &ClipOptions) -> Vec<ClipCount> {
     ds.trials
         .iter()
         .enumerate()
-        .flat_map(|(trial_index, t)| {
-            ds.manifest
-                .channels
-                .iter()
-                .zip(&t.channels)
-                .enumerate()
-                .map(move |(channel_index, (name, x))| {
-                    let runs = clipped_runs(x, opts);
-                    ClipCount {
-                        trial_index,
-                        subject: t.subject.clone(),
-                        trial: t.trial,
-                        channel_index,
-                        channel: name.clone(),
-                        samples: runs.iter().map(|r| r.len).sum(),
-                        runs: runs.len(),
-                    }
-                })
+        .flat_map(|(trial_index, t)| count_clipped_trial(&ds.manifest.channels, trial_index, t, opts))
+        .collect()
+}
+
+/// Clipped-sample counts of each channel (named `channels`) of trial
+/// `trial_index`, `t` (a dataset read trial by trial).
+pub fn count_clipped_trial(
+    channels: &[String],
+    trial_index: usize,
+    t: &Trial,
+    opts: &ClipOptions,
+) -> Vec<ClipCount> {
+    channels
+        .iter()
+        .zip(&t.channels)
+        .enumerate()
+        .map(|(channel_index, (name, x))| {
+            let runs = clipped_runs(x, opts);
+            ClipCount {
+                trial_index,
+                subject: t.subject.clone(),
+                trial: t.trial,
+                channel_index,
+                channel: name.clone(),
+                samples: runs.iter().map(|r| r.len).sum(),
+                runs: runs.len(),
+            }
         })
         .collect()
 }

@@ -3,7 +3,8 @@
 //! Butterworth low-pass, "statistical averages of the acceleration
 //! characteristics for all 120 measurements"): per-channel bias removal from
 //! the pre-event part, zero-phase filtering, event-onset alignment, and
-//! averages with their scatter. Continuous excitation (road rides, random
+//! averages with their scatter ([`stream`]: the same trial by trial, in
+//! bounded memory). Continuous excitation (road rides, random
 //! vibration) keeps each trial's whole record instead ([`mode`]).
 
 pub mod align;
@@ -13,6 +14,7 @@ pub mod clip;
 mod error;
 pub mod mode;
 mod pipeline;
+pub mod stream;
 
 pub use error::PreprocessError;
 pub use mode::{Align, Mode, ModeChoice};

@@ -28,8 +28,8 @@ use super::average::{average, Average};
 use super::bias::pre_event_mean;
 use super::mode::{self, Align, Mode, ModeChoice};
 use super::PreprocessError;
-use crate::dataset::Dataset;
-use crate::dsp::ButterworthSpec;
+use crate::dataset::{Dataset, Manifest, Trial};
+use crate::dsp::{Butterworth, ButterworthSpec};
 use serde_json::Value;
 
 /// What [`preprocess`] does.
@@ -181,52 +181,81 @@ struct Conditioned {
     channels: Vec<Vec<f64>>,
 }
 
-/// Preprocesses `data` (see the module doc for the order of the steps).
-pub fn preprocess(
-    data: &Dataset,
-    opts: &PreprocessOptions,
-) -> Result<Preprocessed, PreprocessError> {
-    let m = &data.manifest;
-    let fs = m.sample_rate_hz;
-    let input = m
-        .channels
-        .iter()
-        .position(|c| *c == m.input)
-        .ok_or_else(|| PreprocessError::UnknownInput {
-            input: m.input.clone(),
-            channels: m.channels.clone(),
-        })?;
-    if data.trials.is_empty() {
-        return Err(PreprocessError::NoTrials);
+/// What every trial's preprocessing needs, known before any trial is read:
+/// the input channel, the bias guard and the filter (shared by
+/// [`preprocess`] and the streamed [`super::stream`]).
+#[derive(Clone, Debug)]
+pub(super) struct Setup {
+    /// Sample rate, Hz.
+    pub fs: f64,
+    /// Index of the input channel.
+    pub input: usize,
+    /// Bias guard, samples.
+    pub guard: usize,
+    /// The low-pass, if one is applied.
+    pub filter: Option<Butterworth>,
+    /// The steps so far (filtering).
+    pub steps: Vec<Step>,
+}
+
+/// `s` seconds as samples at `fs`, or an error naming option `what`.
+pub(super) fn seconds(fs: f64, what: &str, s: f64) -> Result<usize, PreprocessError> {
+    if s.is_finite() && s >= 0.0 {
+        Ok((s * fs).round() as usize)
+    } else {
+        Err(PreprocessError::BadOption(format!(
+            "{what} must be finite and >= 0 s, got {s}"
+        )))
     }
-    let seconds = |what: &str, s: f64| -> Result<usize, PreprocessError> {
-        if s.is_finite() && s >= 0.0 {
-            Ok((s * fs).round() as usize)
-        } else {
-            Err(PreprocessError::BadOption(format!(
-                "{what} must be finite and >= 0 s, got {s}"
-            )))
-        }
-    };
-    let guard = seconds("bias_guard_s", opts.bias_guard_s)?;
+}
 
-    let mut steps = Vec::new();
-    let filter = match (&m.filtered, opts.filter) {
-        (Some(done), _) if !done.is_null() => {
-            steps.push(Step::FilterSkipped(done.clone()));
-            None
-        }
-        (_, Some(spec)) => {
-            steps.push(Step::Filtered(spec));
-            Some(spec.design(fs).map_err(PreprocessError::FilterDesign)?)
-        }
-        (_, None) => None,
-    };
+/// The trial file of manifest trial `i` (empty if there is none).
+pub(super) fn file_of(m: &Manifest, i: usize) -> String {
+    m.trials.get(i).map_or_else(String::new, |t| t.file.clone())
+}
 
-    let file_of = |i: usize| m.trials.get(i).map_or_else(String::new, |t| t.file.clone());
-    let mut work = Vec::new();
-    let mut filtered = Vec::with_capacity(data.trials.len());
-    for (i, t) in data.trials.iter().enumerate() {
+impl Setup {
+    /// The setup of manifest `m` under `opts`.
+    pub fn new(m: &Manifest, opts: &PreprocessOptions) -> Result<Self, PreprocessError> {
+        let fs = m.sample_rate_hz;
+        let input = m
+            .channels
+            .iter()
+            .position(|c| *c == m.input)
+            .ok_or_else(|| PreprocessError::UnknownInput {
+                input: m.input.clone(),
+                channels: m.channels.clone(),
+            })?;
+        let guard = seconds(fs, "bias_guard_s", opts.bias_guard_s)?;
+        let mut steps = Vec::new();
+        let filter = match (&m.filtered, opts.filter) {
+            (Some(done), _) if !done.is_null() => {
+                steps.push(Step::FilterSkipped(done.clone()));
+                None
+            }
+            (_, Some(spec)) => {
+                steps.push(Step::Filtered(spec));
+                Some(spec.design(fs).map_err(PreprocessError::FilterDesign)?)
+            }
+            (_, None) => None,
+        };
+        Ok(Setup {
+            fs,
+            input,
+            guard,
+            filter,
+            steps,
+        })
+    }
+
+    /// Checks trial `i`'s shape and returns its channels filtered.
+    pub fn filtered(
+        &self,
+        m: &Manifest,
+        i: usize,
+        t: &Trial,
+        work: &mut Vec<f64>,
+    ) -> Result<Vec<Vec<f64>>, PreprocessError> {
         if t.channels.len() != m.channels.len() {
             return Err(PreprocessError::ChannelCount {
                 subject: t.subject.clone(),
@@ -235,7 +264,7 @@ pub fn preprocess(
                 found: t.channels.len(),
             });
         }
-        let len = t.channels[input].len();
+        let len = t.channels[self.input].len();
         if let Some((c, ch)) = t
             .channels
             .iter()
@@ -251,18 +280,106 @@ pub fn preprocess(
             });
         }
         let mut channels = t.channels.clone();
-        if let Some(f) = &filter {
-            for ch in &mut channels {
-                f.filtfilt_inplace(ch, &mut work)
-                    .map_err(|source| PreprocessError::Filter {
-                        subject: t.subject.clone(),
-                        trial: t.trial,
-                        file: file_of(i),
-                        source,
-                    })?;
+        for ch in &mut channels {
+            self.filter_channel(m, i, t, ch, work)?;
+        }
+        Ok(channels)
+    }
+
+    /// Filters one channel of trial `i` in place (nothing without a filter).
+    pub fn filter_channel(
+        &self,
+        m: &Manifest,
+        i: usize,
+        t: &Trial,
+        ch: &mut [f64],
+        work: &mut Vec<f64>,
+    ) -> Result<(), PreprocessError> {
+        if let Some(f) = &self.filter {
+            f.filtfilt_inplace(ch, work)
+                .map_err(|source| PreprocessError::Filter {
+                    subject: t.subject.clone(),
+                    trial: t.trial,
+                    file: file_of(m, i),
+                    source,
+                })?;
+        }
+        Ok(())
+    }
+
+    /// Trial `i`'s threshold onset (or the error of a trial without one)
+    /// and per-channel bias (the raw pre-event means, zeros without bias
+    /// removal).
+    pub fn onset_and_bias(
+        &self,
+        m: &Manifest,
+        i: usize,
+        t: &Trial,
+        onset: Option<usize>,
+        remove_bias: bool,
+    ) -> Result<(usize, Vec<f64>), PreprocessError> {
+        let onset = onset.ok_or_else(|| PreprocessError::NoOnset {
+            subject: t.subject.clone(),
+            trial: t.trial,
+            file: file_of(m, i),
+            input: m.input.clone(),
+        })?;
+        let mut bias = vec![0.0; t.channels.len()];
+        if remove_bias {
+            let end = onset.saturating_sub(self.guard);
+            for (b, raw) in bias.iter_mut().zip(&t.channels) {
+                *b = pre_event_mean(raw, end).ok_or_else(|| PreprocessError::NoPreEventWindow {
+                    subject: t.subject.clone(),
+                    trial: t.trial,
+                    onset,
+                    guard: self.guard,
+                })?;
             }
         }
-        filtered.push(channels);
+        Ok((onset, bias))
+    }
+
+    /// The common window `(pre, post)`: the options', else the longest every
+    /// trial `(onset, length)` allows.
+    pub fn window(
+        &self,
+        opts: &PreprocessOptions,
+        trials: impl Iterator<Item = (usize, usize)> + Clone,
+    ) -> Result<(usize, usize), PreprocessError> {
+        let pre = match opts.pre_s {
+            Some(s) => seconds(self.fs, "pre_s", s)?,
+            None => trials.clone().map(|(o, _)| o).min().unwrap_or(0),
+        };
+        let post = match opts.post_s {
+            Some(s) => seconds(self.fs, "post_s", s)?,
+            None => trials.map(|(o, len)| len - 1 - o).min().unwrap_or(0),
+        };
+        Ok((pre, post))
+    }
+}
+
+/// Subtracts each channel's bias.
+pub(super) fn subtract(channels: &mut [Vec<f64>], bias: &[f64]) {
+    for (ch, b) in channels.iter_mut().zip(bias) {
+        ch.iter_mut().for_each(|v| *v -= *b);
+    }
+}
+
+/// Preprocesses `data` (see the module doc for the order of the steps).
+pub fn preprocess(
+    data: &Dataset,
+    opts: &PreprocessOptions,
+) -> Result<Preprocessed, PreprocessError> {
+    let m = &data.manifest;
+    let setup = Setup::new(m, opts)?;
+    if data.trials.is_empty() {
+        return Err(PreprocessError::NoTrials);
+    }
+    let (fs, input) = (setup.fs, setup.input);
+    let mut work = Vec::new();
+    let mut filtered = Vec::with_capacity(data.trials.len());
+    for (i, t) in data.trials.iter().enumerate() {
+        filtered.push(setup.filtered(m, i, t, &mut work)?);
     }
 
     let mut choice = mode::choose(opts.align, &m.excitation.kind, || {
@@ -277,24 +394,12 @@ pub fn preprocess(
             .collect(),
         Mode::Continuous => Vec::new(),
     };
-    // Only an explicit `--align onset` refuses a trial without an event.
-    if opts.align == Align::Auto {
-        if let Some(i) = onsets.iter().position(Option::is_none) {
-            choice = ModeChoice {
-                mode: Mode::Continuous,
-                reason: format!(
-                    "{}, but subject {} trial {} (file {}) has no event onset on input channel {:?}",
-                    choice.reason,
-                    data.trials[i].subject,
-                    data.trials[i].trial,
-                    file_of(i),
-                    m.input
-                ),
-            };
-        }
+    if let Some(i) = onsets.iter().position(Option::is_none) {
+        choice = no_onset(opts, m, choice, &data.trials[i], i);
     }
+    let mut steps = setup.steps.clone();
     if choice.mode == Mode::Continuous {
-        let edge = match (&filter, opts.filter) {
+        let edge = match (&setup.filter, opts.filter) {
             (Some(_), Some(spec)) => edge_samples(&spec, fs),
             _ => 0,
         };
@@ -308,32 +413,8 @@ pub fn preprocess(
     let mut conditioned = Vec::with_capacity(data.trials.len());
     for (i, ((t, mut channels), onset)) in data.trials.iter().zip(filtered).zip(onsets).enumerate()
     {
-        let name = || (t.subject.clone(), t.trial, file_of(i));
-        let onset = onset.ok_or_else(|| {
-            let (subject, trial, file) = name();
-            PreprocessError::NoOnset {
-                subject,
-                trial,
-                file,
-                input: m.input.clone(),
-            }
-        })?;
-        let mut bias = vec![0.0; channels.len()];
-        if opts.remove_bias {
-            let end = onset.saturating_sub(guard);
-            for ((b, raw), ch) in bias.iter_mut().zip(&t.channels).zip(&mut channels) {
-                *b = pre_event_mean(raw, end).ok_or_else(|| {
-                    let (subject, trial, _) = name();
-                    PreprocessError::NoPreEventWindow {
-                        subject,
-                        trial,
-                        onset,
-                        guard,
-                    }
-                })?;
-                ch.iter_mut().for_each(|v| *v -= *b);
-            }
-        }
+        let (onset, bias) = setup.onset_and_bias(m, i, t, onset, opts.remove_bias)?;
+        subtract(&mut channels, &bias);
         conditioned.push(Conditioned {
             onset,
             bias,
@@ -341,24 +422,15 @@ pub fn preprocess(
         });
     }
 
-    let window = |cond: &[Conditioned]| -> Result<(usize, usize), PreprocessError> {
-        let pre = match opts.pre_s {
-            Some(s) => seconds("pre_s", s)?,
-            None => cond.iter().map(|c| c.onset).min().unwrap_or(0),
-        };
-        let post = match opts.post_s {
-            Some(s) => seconds("post_s", s)?,
-            None => cond
-                .iter()
-                .map(|c| c.channels[input].len() - 1 - c.onset)
-                .min()
-                .unwrap_or(0),
-        };
-        Ok((pre, post))
+    let window = |cond: &[Conditioned]| {
+        setup.window(
+            opts,
+            cond.iter().map(|c| (c.onset, c.channels[input].len())),
+        )
     };
     let mut bounds = window(&conditioned)?;
     if let Some(lag_s) = opts.xcorr_max_lag_s {
-        let max_lag = seconds("xcorr_max_lag_s", lag_s)?;
+        let max_lag = seconds(fs, "xcorr_max_lag_s", lag_s)?;
         let template = crop_all(data, &conditioned, bounds)?;
         let avg = average(template.iter().map(|t| t.channels.as_slice()))?;
         for c in &mut conditioned {
@@ -400,21 +472,51 @@ pub fn preprocess(
         .collect::<Result<Vec<_>, _>>()?;
     let population = average(trials.iter().map(|t| t.channels.as_slice()))?;
     let pre = bounds.0;
-    let time_s = (0..=bounds.0 + bounds.1)
-        .map(|i| (i as f64 - pre as f64) / fs)
-        .collect();
     Ok(Preprocessed {
         fs_hz: fs,
         channels: m.channels.clone(),
         input,
         mode: choice,
-        time_s,
+        time_s: window_times(bounds, fs),
         pre,
         trials,
         subjects,
         population: Some(population),
         steps,
     })
+}
+
+/// Times of the window's samples relative to the onset, s.
+pub(super) fn window_times((pre, post): (usize, usize), fs: f64) -> Vec<f64> {
+    (0..=pre + post)
+        .map(|i| (i as f64 - pre as f64) / fs)
+        .collect()
+}
+
+/// The mode when trial `i` has no event onset: continuous if the mode was
+/// chosen automatically (only an explicit `--align onset` refuses it,
+/// later), else `choice` unchanged.
+pub(super) fn no_onset(
+    opts: &PreprocessOptions,
+    m: &Manifest,
+    choice: ModeChoice,
+    t: &Trial,
+    i: usize,
+) -> ModeChoice {
+    if opts.align != Align::Auto {
+        return choice;
+    }
+    ModeChoice {
+        mode: Mode::Continuous,
+        reason: format!(
+            "{}, but subject {} trial {} (file {}) has no event onset on input channel {:?}",
+            choice.reason,
+            t.subject,
+            t.trial,
+            file_of(m, i),
+            m.input
+        ),
+    }
 }
 
 /// The continuous branch of [`preprocess`]: filtered records cut by `edge`
@@ -493,34 +595,42 @@ fn continuous(
 fn crop_all(
     data: &Dataset,
     cond: &[Conditioned],
-    (pre, post): (usize, usize),
+    bounds: (usize, usize),
 ) -> Result<Vec<AlignedTrial>, PreprocessError> {
     data.trials
         .iter()
         .zip(cond)
-        .map(|(t, c)| {
-            let channels = c
-                .channels
-                .iter()
-                .map(|ch| align::crop(ch, c.onset, pre, post).map(<[f64]>::to_vec))
-                .collect::<Option<Vec<_>>>()
-                .ok_or_else(|| PreprocessError::TrialTooShort {
-                    subject: t.subject.clone(),
-                    trial: t.trial,
-                    onset: c.onset,
-                    pre,
-                    post,
-                    len: c.channels[0].len(),
-                })?;
-            Ok(AlignedTrial {
-                subject: t.subject.clone(),
-                trial: t.trial,
-                onset: c.onset,
-                bias: c.bias.clone(),
-                channels,
-            })
-        })
+        .map(|(t, c)| crop_trial(t, c.onset, &c.bias, &c.channels, bounds))
         .collect()
+}
+
+/// Crops the conditioned `channels` of trial `t` to `[onset - pre, onset + post]`.
+pub(super) fn crop_trial(
+    t: &Trial,
+    onset: usize,
+    bias: &[f64],
+    channels: &[Vec<f64>],
+    (pre, post): (usize, usize),
+) -> Result<AlignedTrial, PreprocessError> {
+    let cropped = channels
+        .iter()
+        .map(|ch| align::crop(ch, onset, pre, post).map(<[f64]>::to_vec))
+        .collect::<Option<Vec<_>>>()
+        .ok_or_else(|| PreprocessError::TrialTooShort {
+            subject: t.subject.clone(),
+            trial: t.trial,
+            onset,
+            pre,
+            post,
+            len: channels[0].len(),
+        })?;
+    Ok(AlignedTrial {
+        subject: t.subject.clone(),
+        trial: t.trial,
+        onset,
+        bias: bias.to_vec(),
+        channels: cropped,
+    })
 }
 
 #[cfg(test)]
