@@ -16,9 +16,9 @@ use biodyn::plots::fit::{self as plots, FitPlotData};
 use biodyn::preprocess::Mode;
 use biodyn::preprocess::{Align, PreprocessOptions};
 use biodyn::targets::TargetStream;
+use clap::Args;
 use std::collections::BTreeMap;
 use std::path::Path;
-use clap::Args;
 use std::path::PathBuf;
 use std::process::ExitCode;
 

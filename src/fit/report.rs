@@ -302,8 +302,7 @@ pub fn assemble(
             }
         })
         .collect();
-    let evaluations =
-        population.evaluations + subj.iter().map(|s| s.evaluations).sum::<u64>();
+    let evaluations = population.evaluations + subj.iter().map(|s| s.evaluations).sum::<u64>();
     let subject_peaks: Vec<&[f64]> = subj.iter().map(|s| s.head_peaks_hz.as_slice()).collect();
     Ok(FitReport {
         occupant_modes: trust::summarise_modes(&population.assessment, &sa),

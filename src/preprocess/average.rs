@@ -104,10 +104,7 @@ impl Sums {
             return Err(PreprocessError::EmptyAverage);
         }
         let n = self.n as f64;
-        self.sums
-            .iter_mut()
-            .flatten()
-            .for_each(|m| *m /= n);
+        self.sums.iter_mut().flatten().for_each(|m| *m /= n);
         Ok(Deviations {
             n: self.n,
             seen: 0,

@@ -160,7 +160,9 @@ pub fn count_clipped(ds: &Dataset, opts: &ClipOptions) -> Vec<ClipCount> {
     ds.trials
         .iter()
         .enumerate()
-        .flat_map(|(trial_index, t)| count_clipped_trial(&ds.manifest.channels, trial_index, t, opts))
+        .flat_map(|(trial_index, t)| {
+            count_clipped_trial(&ds.manifest.channels, trial_index, t, opts)
+        })
         .collect()
 }
 

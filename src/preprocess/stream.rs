@@ -143,9 +143,8 @@ where
         biases.push(bias);
         lens.push(f.len);
     }
-    let window = |onsets: &[usize]| {
-        setup.window(opts, onsets.iter().copied().zip(lens.iter().copied()))
-    };
+    let window =
+        |onsets: &[usize]| setup.window(opts, onsets.iter().copied().zip(lens.iter().copied()));
     let mut bounds = window(&onsets)?;
     // The input channel of trial `i` conditioned.
     let input_of = |i: usize| -> Result<(Trial, Vec<f64>), E> {
