@@ -67,8 +67,10 @@ while os.path.exists(f"/proc/{timer}"):
         seen.append(p)
         todo.extend(children(p))
     for p in seen:
-        h, r = hwm(p), role(p)
-        if h is not None and r is not None:
+        # Role read before and after: a child between fork and exec still
+        # shows the coordinator's memory under the coordinator's name.
+        r, h, r2 = role(p), hwm(p), role(p)
+        if h is not None and r is not None and r == r2:
             peak[p] = (r, max(h, peak.get(p, (r, 0))[1]))
     time.sleep(0.1)
 with open(out, "w") as f:

@@ -22,9 +22,11 @@ use std::path::Path;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-/// Subjects fitted at a time by default: ≈ 16 MB of targets per shard of
-/// 4 s trials at 1 kHz with two outputs (`--shard-subjects`).
-pub const SHARD_SUBJECTS: usize = 100;
+/// Subjects fitted at a time by default (`--shard-subjects`): the
+/// coordinator holds ≈ 2.5 MB per target of a shard in flight (the grid's
+/// work items, their scores and the ranking; 4 s trials at 1 kHz, 4 free
+/// parameters), so a shard of 25 keeps it near 100 MB.
+pub const SHARD_SUBJECTS: usize = 25;
 
 /// Options of a fit.
 #[derive(Args, Debug, Clone)]

@@ -10,7 +10,7 @@ use biodyn::preprocess::{Align, PreprocessOptions};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 /// A command line that asks for something impossible (found after clap
 /// parsed it): exits 2, like clap's own usage errors.
@@ -144,6 +144,22 @@ pub fn load_targets_with(
     Ok(store)
 }
 
+/// The process's Ctrl-C / SIGTERM flag, its handler installed on first use:
+/// one for every pool the process starts (a sharded fit starts one per
+/// shard, and a second handler cannot be installed).
+fn cancel_flag() -> Arc<AtomicBool> {
+    static FLAG: OnceLock<Arc<AtomicBool>> = OnceLock::new();
+    FLAG.get_or_init(|| {
+        let cancel = Arc::new(AtomicBool::new(false));
+        let flag = cancel.clone();
+        // Best effort: without a handler, Ctrl-C kills the process (and its
+        // children by their parent-death signal).
+        let _ = ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::Relaxed));
+        cancel
+    })
+    .clone()
+}
+
 /// Starts the worker pool for `store` with `workers` processes and a
 /// Ctrl-C handler that cancels the run (the pool then stops its children
 /// and removes the run's shared memory). The children are this very
@@ -152,12 +168,8 @@ pub fn load_targets_with(
 /// stderr.
 pub fn start_pool(store: &TargetStore, workers: Option<usize>) -> anyhow::Result<Pool> {
     let me = std::env::current_exe().context("cannot locate the coordinator's own executable")?;
-    let cancel = Arc::new(AtomicBool::new(false));
-    let flag = cancel.clone();
-    // A second handler cannot be installed; the first one's flag serves.
-    let _ = ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::Relaxed));
     let mut opts = PoolOptions {
-        cancel: Some(cancel),
+        cancel: Some(cancel_flag()),
         events: Some(Arc::new(|e: &PoolEvent| eprintln!("coordinator: {e}"))),
         ..PoolOptions::new(
             ChildCommand::program(&me, &[roles::PUBLISHER]),

@@ -283,7 +283,6 @@ fn search(
     for level in 0..opts.levels {
         let mut jobs = Vec::new();
         let mut owner = Vec::new();
-        let mut points_of: Vec<Vec<Vec<f64>>> = Vec::new();
         for (ti, &t) in targets.iter().enumerate() {
             let points = if level == 0 {
                 let axes: Vec<Vec<f64>> = (0..free.len())
@@ -322,18 +321,17 @@ fn search(
                     objective: objective.clone(),
                 });
                 owner.push(ti);
-                points_of.push(block.to_vec());
             }
         }
         let results = work::run(exec, &jobs)?;
         let mut ranked: Vec<Ranked> = vec![Vec::new(); targets.len()];
-        for ((scores, &ti), pts) in results.iter().zip(&owner).zip(&points_of) {
+        for ((scores, &ti), job) in results.iter().zip(&owner).zip(&jobs) {
             evaluations[ti] += scores.len() as u64;
             total += scores.len() as u64;
             ranked[ti].extend(
                 scores
                     .iter()
-                    .zip(pts)
+                    .zip(&job.points)
                     .map(|(s, q)| (s.objective, q.clone())),
             );
         }
