@@ -209,7 +209,7 @@ fn the_coordinator_alone_runs_its_own_workers() {
     // Issue 11: on the bundled campaign subject S14 ended in a side basin
     // (k2 at the physical limit 230 N/m, c2 986 N·s/m, every pair
     // |ρ| > 0.95) although a polish from the population's basin scores
-    // higher; the polish from the consensus of the fits finds it. No fit
+    // higher; the polish from the population's optimum finds it. No fit
     // ends at a bound and no pair is flagged.
     let report: Value = serde_json::from_slice(&reports[0]).unwrap();
     for (id, s) in report["subjects"].as_object().unwrap() {

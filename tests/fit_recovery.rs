@@ -47,9 +47,8 @@ fn grid_and_polish_recover_known_parameters() {
     let mut exec = LocalBackend { view: store.view() };
     let mut stages = Vec::new();
     let fits = fit_targets(&plan, &mut exec, &mut |p| stages.push(p.stage.clone())).unwrap();
-    // No optimum at a bound: no widened search; then the consensus polish.
-    assert_eq!(stages.len(), 5, "{stages:?}");
-    assert_eq!(stages[4], "polish from the consensus of the fits");
+    // No optimum at a bound: no widened search.
+    assert_eq!(stages.len(), 4, "{stages:?}");
     for (fit, (_, truth)) in fits.iter().zip(&truths) {
         assert_eq!(fit.at_bound, vec![None; 4]);
         assert_eq!(fit.widenings, 0);

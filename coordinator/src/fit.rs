@@ -8,7 +8,7 @@ use crate::shared::{
 use anyhow::{bail, Context};
 use biodyn::fit::report::{self, FitReport};
 use biodyn::fit::{
-    fit_targets, Criterion, FitOptions, FitPlan, ModelSpec, MultiStartOptions, Objective,
+    fit_population, Criterion, FitOptions, FitPlan, ModelSpec, MultiStartOptions, Objective,
     TargetKind, TargetStore,
 };
 use biodyn::ipc::{Pool, PoolBackend};
@@ -253,8 +253,9 @@ pub fn fit_with_pool(
         pool,
         progress: &|done, total| progress.items(done, total),
     };
-    let fits = fit_targets(plan, &mut exec, &mut |p| progress.stage(p))?;
-    Ok(report::build(plan, &store.view(), &fits)?)
+    let view = store.view();
+    let fits = fit_population(plan, &view, None, &mut exec, &mut |p| progress.stage(p))?;
+    Ok(report::build(plan, &view, &fits)?)
 }
 
 /// The dataset `dir` read for a sharded fit ([`TargetStream`]), or `None`
@@ -319,14 +320,21 @@ pub fn fit_sharded(
             pool: &mut pool,
             progress: &|done, total| progress.items(done, total),
         };
-        let fits = fit_targets(&shard_plan, &mut exec, &mut |p| progress.stage(p))?;
-        drop(pool);
         let view = store.view();
+        // Later shards' subjects get the population's optimum as their
+        // second start, as in the all-in-memory fit.
+        let start = population
+            .as_ref()
+            .map(|(best, _): &(Vec<f64>, _)| best.as_slice());
+        let fits = fit_population(&shard_plan, &view, start, &mut exec, &mut |p| {
+            progress.stage(p)
+        })?;
+        drop(pool);
         for fit in &fits {
             let meta = view.meta(fit.target)?;
             let rep = report::target_report(&shard_plan, &view, fit)?;
             match meta.kind {
-                TargetKind::Population => population = Some(rep),
+                TargetKind::Population => population = Some((fit.best.clone(), rep)),
                 _ => {
                     subjects.insert(meta.id.clone(), rep);
                 }
@@ -336,7 +344,7 @@ pub fn fit_sharded(
     let (Some(plan), Some(model)) = (plan, model) else {
         unreachable!("there is at least one shard")
     };
-    let population = population.context("the dataset gave no population average")?;
+    let (_, population) = population.context("the dataset gave no population average")?;
     let report = report::assemble(&plan, &model, &stream.dataset(), population, subjects)?;
     Ok((plan, report))
 }

@@ -38,7 +38,7 @@ pub use job::{GridJob, ModelSpec, PolishJob};
 pub use lm::{LmFit, LmJob};
 pub use objective::{Criterion, Objective, PointScore};
 pub use polish::{Polished, Termination};
-pub use search::{fit_targets, FitOptions, FitPlan, Progress, TargetFit};
+pub use search::{fit_population, fit_targets, FitOptions, FitPlan, Progress, TargetFit};
 pub use trials::{fit_groups, Group, GroupFit, MultiStartOptions, TrialPlan};
 // The targets live in their own module (ARMAX uses them too); re-exported
 // here, where every fit caller already looks for them.

@@ -9,6 +9,7 @@ use super::bounds::{at_bounds, widen, Bound, BoundRule};
 use super::job::{GridJob, ModelSpec, PolishJob};
 use super::objective::{Objective, PointScore};
 use super::FitError;
+use crate::targets::{TargetKind, TargetView};
 use crate::work::{self, Backend};
 
 /// Search settings (defaults: 3 levels of 7 points per axis, 3 survivors,
@@ -153,9 +154,7 @@ pub struct FitPlan {
 /// Fits the plan's model to each of its targets, reporting progress after
 /// every batch of jobs. A target whose optimum ends at a bound is searched
 /// again with re-centred, widened bounds ([`super::bounds`]), up to
-/// `widen_rounds` times; the better of the two optima is kept. Last, every
-/// target is polished once more from the consensus of all the optima
-/// ([`consensus_polish`]).
+/// `widen_rounds` times; the better of the two optima is kept.
 pub fn fit_targets(
     plan: &FitPlan,
     exec: &mut dyn Backend,
@@ -239,60 +238,80 @@ pub fn fit_targets(
             fits[i] = r;
         }
     }
-    consensus_polish(plan, &mut fits, progress, exec)?;
     Ok(fits)
 }
 
-/// The component-wise median, in log space, of the targets' optima: the
-/// consensus of a population's fits (the lower middle for an even count).
-fn consensus(fits: &[TargetFit]) -> Vec<f64> {
-    let n = fits.first().map_or(0, |f| f.best.len());
-    (0..n)
-        .map(|i| {
-            let mut v: Vec<f64> = fits.iter().map(|f| f.best[i].ln()).collect();
-            v.sort_by(f64::total_cmp);
-            v[(v.len() - 1) / 2].exp()
-        })
-        .collect()
+/// [`fit_targets`] of a population, then every subject target polished
+/// once more from the population average's optimum ([`polish_from`]):
+/// `population` when given (a shard of subjects fitted after the shard
+/// holding the population), else the fit of the plan's population target
+/// (none: no second start).
+pub fn fit_population(
+    plan: &FitPlan,
+    view: &TargetView,
+    population: Option<&[f64]>,
+    exec: &mut dyn Backend,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Vec<TargetFit>, FitError> {
+    let mut fits = fit_targets(plan, exec, progress)?;
+    let is_population = |f: &TargetFit| -> Result<bool, FitError> {
+        Ok(view.meta(f.target)?.kind == TargetKind::Population)
+    };
+    let mut start = population.map(<[f64]>::to_vec);
+    let mut subjects = Vec::new();
+    for (i, f) in fits.iter().enumerate() {
+        if is_population(f)? {
+            start.get_or_insert_with(|| f.best.clone());
+        } else {
+            subjects.push(i);
+        }
+    }
+    if let Some(start) = start {
+        polish_from(plan, &mut fits, &subjects, &start, exec, progress)?;
+    }
+    Ok(fits)
 }
 
-/// A second start for every target: a polish from the [`consensus`] of all
-/// the optima (clamped into the target's bounds), kept where it scores
-/// higher. A grid of a few points per axis can put one subject's best point
-/// in a side basin (a spring at its bound, a damper doing its work) while
-/// the basin its population shares scores higher: this start finds it.
-fn consensus_polish(
+/// A second start for the fits `which`: a polish from `start` (clamped
+/// into each target's bounds), kept where it scores higher. A grid of a
+/// few points per axis can put one subject's best point in a side basin (a
+/// spring at its bound, a damper doing its work) while the basin of its
+/// population's average scores higher: this start finds it.
+fn polish_from(
     plan: &FitPlan,
     fits: &mut [TargetFit],
-    progress: &mut dyn FnMut(&Progress),
+    which: &[usize],
+    start: &[f64],
     exec: &mut dyn Backend,
+    progress: &mut dyn FnMut(&Progress),
 ) -> Result<(), FitError> {
     let opts = &plan.options;
-    if fits.len() < 2 || opts.polish_iters == 0 {
+    if which.is_empty() || opts.polish_iters == 0 {
         return Ok(());
     }
-    let centre = consensus(fits);
-    let jobs: Vec<PolishJob> = fits
+    let jobs: Vec<PolishJob> = which
         .iter()
-        .map(|f| PolishJob {
-            model: plan.model.clone(),
-            target: f.target,
-            free: plan.free.clone(),
-            start: centre
-                .iter()
-                .zip(&f.bounds)
-                .map(|(c, b)| c.clamp(b[0], b[1]))
-                .collect(),
-            lower: f.bounds.iter().map(|b| b[0]).collect(),
-            upper: f.bounds.iter().map(|b| b[1]).collect(),
-            max_iters: opts.polish_iters,
-            objective: plan.objective.clone(),
+        .map(|&i| {
+            let f = &fits[i];
+            PolishJob {
+                model: plan.model.clone(),
+                target: f.target,
+                free: plan.free.clone(),
+                start: start
+                    .iter()
+                    .zip(&f.bounds)
+                    .map(|(c, b)| c.clamp(b[0], b[1]))
+                    .collect(),
+                lower: f.bounds.iter().map(|b| b[0]).collect(),
+                upper: f.bounds.iter().map(|b| b[1]).collect(),
+                max_iters: opts.polish_iters,
+                objective: plan.objective.clone(),
+            }
         })
         .collect();
-    let mut total = 0;
-    for (f, p) in fits.iter_mut().zip(work::run(exec, &jobs)?) {
+    for (&i, p) in which.iter().zip(work::run(exec, &jobs)?) {
+        let f = &mut fits[i];
         f.evaluations += p.evaluations;
-        total += f.evaluations;
         if p.score.objective > f.score.objective {
             f.at_bound = at_bounds(&opts.bound_rule(), &p.best, &f.bounds);
             f.best = p.best;
@@ -300,9 +319,9 @@ fn consensus_polish(
         }
     }
     progress(&Progress {
-        stage: "polish from the consensus of the fits".into(),
+        stage: "polish from the population's optimum".into(),
         jobs: jobs.len(),
-        evaluations: total,
+        evaluations: fits.iter().map(|f| f.evaluations).sum(),
     });
     Ok(())
 }
