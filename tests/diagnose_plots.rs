@@ -166,6 +166,7 @@ fn diagnosis() -> Diagnosis {
             n_eff: BTreeMap::new(),
             lr_critical: BTreeMap::new(),
             drift_t_critical: 2.8,
+            name_min_gap_closed: 0.5,
             rules: Vec::new(),
         },
         gap,
@@ -179,6 +180,7 @@ fn diagnosis() -> Diagnosis {
         },
         candidates: vec![candidate],
         reference: None,
+        pair: None,
         evaluations: 0,
         plot_data,
     }

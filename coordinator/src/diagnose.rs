@@ -31,7 +31,7 @@ pub struct DiagnoseArgs {
     /// Worker processes; default: the number of cores.
     #[arg(long)]
     pub workers: Option<usize>,
-    /// Random re-splits of the noise-floor null distribution.
+    /// Bootstrap replicates (random re-splits) of the gap test's null distribution.
     #[arg(long, default_value_t = DiagnoseOptions::default().null_splits)]
     pub null_splits: usize,
     /// Nelder–Mead iterations of the nonlinear candidates (RK4: the dearest fits).

@@ -11,11 +11,27 @@
 //! (`se²`) and per frequency (the Welch PSD of the residuals' deviations
 //! from their mean, over n·(n − 1)). The SE of the raw outputs would not
 //! do: trials differ mostly because their inputs differ (speed, road),
-//! which the model explains. The null distribution of the gap statistic
-//! `Q = Σ residual² / Σ se²` comes from the data too: over random re-splits
-//! of each subject's trial residuals, the difference of the two half
-//! averages is pure scatter, and `Σ diff² / (Σ se_a² + Σ se_b²)` is what
-//! `Q` looks like when the model is right.
+//! which the model explains.
+//!
+//! The null distribution of the gap statistic `Q = Σ residual² / Σ se²`
+//! must include the fitting step (issue 13): trial-to-trial scatter lies
+//! partly in the model's own parameter space, so the fit half absorbs its
+//! half's scatter into the fitted parameters and a *correct* model's
+//! held-out residual carries both halves' scatter while the floor counts
+//! only the test half's (Q ≈ 2 under the null, not 1). [`Design::set_null`]
+//! makes the null by a parametric bootstrap of the whole held-out
+//! procedure: synthetic trials are the base model's prediction plus each
+//! subject's own trial-residual deviations (from the subject's mean
+//! residual, scaled by √(n/(n − 1)) to the sample variance), permuted over
+//! the trials and sign-flipped at random (so that the two halves' scatter
+//! is independent, as in the data); the refit of the fit half from the
+//! optimum is the linearised least-squares step of the RMSD objective
+//! (Gauss–Newton with the log-parameter sensitivities of the fit-half
+//! prediction, channel weights reweighted at the refit as the objective's
+//! gradient does), and the synthetic test half is scored with the
+//! sensitivities of the test-half prediction against the floor of its own
+//! synthetic trials. `tests/diagnose_null.rs` checks that this linear step
+//! gives the same `Q` as refitting by the polish.
 
 use super::DiagnoseError;
 use crate::dataset::Dataset;
@@ -24,8 +40,9 @@ use crate::fit::{TargetKind, TargetMeta, TargetSeries, TargetStore};
 use crate::model::anthropometry::segments_for;
 use crate::preprocess::average::average;
 use crate::preprocess::Preprocessed;
+use nalgebra::{DMatrix, DVector};
 use rand::seq::SliceRandom;
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// One subject of the design.
@@ -53,13 +70,28 @@ pub struct SubjectSplit {
 /// The null distribution of the gap statistic of one channel.
 #[derive(Clone, Debug, PartialEq)]
 pub struct NullStats {
-    /// `Q` of each random re-split.
+    /// `Q` of each bootstrap replicate.
     pub q: Vec<f64>,
     /// Critical value: the `1 − α / channels` quantile of `q`.
     pub critical: f64,
-    /// Effective number of independent samples, `2 / var(q)` (for a
-    /// χ²/ν variable the variance is 2/ν).
+    /// Effective number of independent samples, `2 mean(q)² / var(q)`
+    /// (for a scaled χ²_ν variable `m·χ²_ν/ν` it is ν).
     pub n_eff: f64,
+}
+
+/// How the base model's predictions of one subject's half averages move
+/// with its free parameters at the fit-half optimum: what the linearised
+/// refit of the null needs ([`Design::set_null`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sensitivity {
+    /// `∂ prediction / ∂ ln θ_p` of the fit-half average, `[p][k][sample]`
+    /// (k: position among the scored channels).
+    pub fit: Vec<Vec<Vec<f64>>>,
+    /// The same for the test-half average.
+    pub test: Vec<Vec<Vec<f64>>>,
+    /// `Σ measured²` of the fit-half average per scored channel (the RMSD
+    /// objective's normaliser).
+    pub fit_energy: Vec<f64>,
 }
 
 /// Everything the diagnosis needs from the data before any fit.
@@ -84,9 +116,9 @@ pub struct Design {
     pub freq_hz: Vec<f64>,
     /// The channels the floor was set for (the model's sites among `channels`).
     pub scored: Vec<String>,
-    /// Null distribution per scored channel.
+    /// Null distribution per scored channel (set by [`Design::set_null`]).
     pub null: Vec<NullStats>,
-    /// Random re-splits drawn.
+    /// Bootstrap replicates (random re-splits) of the null.
     pub null_splits: usize,
 }
 
@@ -104,8 +136,9 @@ fn welch_options(len: usize) -> WelchOptions {
 }
 
 /// Builds the design of `pre` (the preprocessed `ds`), with `null_splits`
-/// random re-splits for the null distribution (seeded: deterministic);
-/// the floor is set once the base model is fitted ([`Design::set_floor`]).
+/// bootstrap replicates (random re-splits) for the null distribution
+/// (seeded: deterministic); the floor and the null are set once the base
+/// model is fitted ([`Design::set_floor`], [`Design::set_null`]).
 pub fn design(
     ds: &Dataset,
     pre: &Preprocessed,
@@ -263,57 +296,207 @@ impl Design {
                 s.floor_psd.push(acc);
             }
         }
-        let groups: Vec<Vec<&[Vec<f64>]>> = residuals
-            .iter()
-            .map(|r| r.iter().map(Vec::as_slice).collect())
-            .collect();
-        let all: Vec<usize> = (0..scored.len()).collect();
-        self.null = null_stats(&groups, &all, self.null_splits)?;
         self.scored = scored.to_vec();
         Ok(())
     }
 }
 
-/// The split-half null distribution of `Q` per channel `outputs[k]` of
-/// each subject's trials `groups[s]`.
-fn null_stats(
-    groups: &[Vec<&[Vec<f64>]>],
-    outputs: &[usize],
-    splits: usize,
-) -> Result<Vec<NullStats>, DiagnoseError> {
+
+impl Design {
+    /// Sets the null distribution of `Q` per scored channel by the
+    /// parametric bootstrap of the module doc (`null_splits` replicates,
+    /// seeded: deterministic): `residuals` as for [`Design::set_floor`],
+    /// `sens[s]` subject `s`'s sensitivities at its fit-half optimum.
+    pub fn set_null(
+        &mut self,
+        residuals: &[Vec<Vec<Vec<f64>>>],
+        sens: &[Sensitivity],
+    ) -> Result<(), DiagnoseError> {
+        if residuals.len() != self.subjects.len() || sens.len() != self.subjects.len() {
+            return Err(DiagnoseError::Design(format!(
+                "null: {} residual sets and {} sensitivities for {} subjects",
+                residuals.len(),
+                sens.len(),
+                self.subjects.len()
+            )));
+        }
+        let pools: Vec<Pool> = self
+            .subjects
+            .iter()
+            .zip(residuals)
+            .zip(sens)
+            .map(|((s, r), j)| Pool::new(&s.test_trials, r, j))
+            .collect();
+        self.null = bootstrap_null(&pools, self.null_splits);
+        Ok(())
+    }
+}
+
+/// One subject's part of the bootstrap: its scaled trial-residual
+/// deviations, its split and the pieces of its linearised refit.
+struct Pool<'a> {
+    /// `(r_i − r̄) · √(n/(n − 1))`, `[trial][k][sample]`.
+    dev: Vec<Vec<Vec<f64>>>,
+    /// Positions of the test-half trials (the rest are the fit half).
+    test: Vec<bool>,
+    sens: &'a Sensitivity,
+    /// `J_kᵀ J_k` of the fit-half sensitivities per channel.
+    gram: Vec<DMatrix<f64>>,
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+impl<'a> Pool<'a> {
+    fn new(test_trials: &[usize], residuals: &[Vec<Vec<f64>>], sens: &'a Sensitivity) -> Self {
+        let n = residuals.len();
+        let scale = (n as f64 / (n as f64 - 1.0).max(1.0)).sqrt();
+        let channels = residuals.first().map_or(0, Vec::len);
+        let mean: Vec<Vec<f64>> = (0..channels)
+            .map(|k| {
+                let mut m = vec![0.0; residuals[0][k].len()];
+                for r in residuals {
+                    m.iter_mut().zip(&r[k]).for_each(|(a, v)| *a += v / n as f64);
+                }
+                m
+            })
+            .collect();
+        let dev = residuals
+            .iter()
+            .map(|trial| {
+                trial
+                    .iter()
+                    .zip(&mean)
+                    .map(|(r, m)| r.iter().zip(m).map(|(v, m)| (v - m) * scale).collect())
+                    .collect()
+            })
+            .collect();
+        let p = sens.fit.len();
+        let gram = (0..channels)
+            .map(|k| DMatrix::from_fn(p, p, |i, j| dot(&sens.fit[i][k], &sens.fit[j][k])))
+            .collect();
+        Pool {
+            dev,
+            test: (0..n).map(|i| test_trials.contains(&i)).collect(),
+            sens,
+            gram,
+        }
+    }
+
+    /// The refit's step `δ` (log parameters) from the fit-half residual
+    /// `e[k][sample]`: the RMSD objective `Σ_k sqrt(E_k / M_k)` is
+    /// stationary where `Σ_k J_kᵀ (e_k − J_k δ) / sqrt(E_k M_k) = 0`, so
+    /// weighted least squares reweighted at its own refit (three rounds).
+    fn refit_step(&self, e: &[Vec<f64>]) -> DVector<f64> {
+        let p = self.sens.fit.len();
+        let jte: Vec<DVector<f64>> = e
+            .iter()
+            .enumerate()
+            .map(|(k, ek)| DVector::from_fn(p, |i, _| dot(&self.sens.fit[i][k], ek)))
+            .collect();
+        let ete: Vec<f64> = e.iter().map(|ek| dot(ek, ek)).collect();
+        let mut delta = DVector::zeros(p);
+        for _ in 0..3 {
+            let mut a = DMatrix::zeros(p, p);
+            let mut b = DVector::zeros(p);
+            for k in 0..e.len() {
+                let energy =
+                    ete[k] - 2.0 * delta.dot(&jte[k]) + (&self.gram[k] * &delta).dot(&delta);
+                let w = 1.0 / (energy.max(1e-300) * self.sens.fit_energy[k]).sqrt();
+                a += &self.gram[k] * w;
+                b += &jte[k] * w;
+            }
+            delta = solve_psd(a, &b);
+        }
+        delta
+    }
+}
+
+/// `A⁺ b` for a symmetric positive semi-definite `A`: directions the
+/// fit half cannot resolve (eigenvalues below 1e-10 of the largest) do not move.
+fn solve_psd(a: DMatrix<f64>, b: &DVector<f64>) -> DVector<f64> {
+    let eig = a.symmetric_eigen();
+    let top = eig.eigenvalues.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let mut x = DVector::zeros(b.len());
+    for (i, &l) in eig.eigenvalues.iter().enumerate() {
+        if l > 1e-10 * top {
+            let v = eig.eigenvectors.column(i);
+            x += v * (v.dot(b) / l);
+        }
+    }
+    x
+}
+
+/// The bootstrap null of `Q` per channel over `pools` (one per subject):
+/// per replicate and subject, the trials' deviations permuted and
+/// sign-flipped, the fit half refitted ([`Pool::refit_step`]), the test
+/// half's residual against the floor of its own synthetic trials.
+fn bootstrap_null(pools: &[Pool], replicates: usize) -> Vec<NullStats> {
+    let channels = pools
+        .first()
+        .and_then(|p| p.dev.first())
+        .map_or(0, Vec::len);
     let mut rng = ChaCha8Rng::seed_from_u64(0x6469_6167);
-    let mut q = vec![Vec::with_capacity(splits); outputs.len()];
-    for _ in 0..splits {
-        let mut num = vec![0.0; outputs.len()];
-        let mut den = vec![0.0; outputs.len()];
-        for trials in groups {
-            let mut order: Vec<usize> = (0..trials.len()).collect();
+    let mut q = vec![Vec::with_capacity(replicates); channels];
+    for _ in 0..replicates {
+        let mut num = vec![0.0; channels];
+        let mut den = vec![0.0; channels];
+        for pool in pools {
+            let n = pool.dev.len();
+            let mut order: Vec<usize> = (0..n).collect();
             order.shuffle(&mut rng);
-            let half = trials.len().div_ceil(2);
-            let a = average(order[..half].iter().map(|&i| trials[i]))?;
-            let b = average(order[half..].iter().map(|&i| trials[i]))?;
-            for (k, &c) in outputs.iter().enumerate() {
-                let (ca, cb) = (&a.channels[c], &b.channels[c]);
-                for t in 0..ca.mean.len() {
-                    let d = ca.mean[t] - cb.mean[t];
-                    num[k] += d * d;
-                    den[k] += ca.se[t] * ca.se[t] + cb.se[t] * cb.se[t];
+            let signs: Vec<f64> = (0..n)
+                .map(|_| if rng.random::<bool>() { 1.0 } else { -1.0 })
+                .collect();
+            let n_test = pool.test.iter().filter(|&&t| t).count() as f64;
+            let n_fit = n as f64 - n_test;
+            let len = pool.dev[0][0].len();
+            let mut e_fit = vec![vec![0.0; len]; channels];
+            let mut e_test = vec![vec![0.0; len]; channels];
+            for (j, &i) in order.iter().enumerate() {
+                let (half, m) = if pool.test[j] {
+                    (&mut e_test, n_test)
+                } else {
+                    (&mut e_fit, n_fit)
+                };
+                for (h, d) in half.iter_mut().zip(&pool.dev[i]) {
+                    h.iter_mut().zip(d).for_each(|(a, v)| *a += signs[j] * v / m);
                 }
             }
+            let delta = pool.refit_step(&e_fit);
+            for k in 0..channels {
+                // The floor: se² of the synthetic test half's mean.
+                for (j, &i) in order.iter().enumerate().filter(|(j, _)| pool.test[*j]) {
+                    den[k] += pool.dev[i][k]
+                        .iter()
+                        .zip(&e_test[k])
+                        .map(|(v, m)| (signs[j] * v - m).powi(2))
+                        .sum::<f64>()
+                        / (n_test * (n_test - 1.0));
+                }
+                let mut r = e_test[k].clone();
+                for (p, dp) in delta.iter().enumerate() {
+                    r.iter_mut()
+                        .zip(&pool.sens.test[p][k])
+                        .for_each(|(a, j)| *a -= dp * j);
+                }
+                num[k] += dot(&r, &r);
+            }
         }
-        for k in 0..outputs.len() {
+        for k in 0..channels {
             q[k].push(num[k] / den[k]);
         }
     }
-    let level = 1.0 - super::stats::ALPHA / outputs.len().max(1) as f64;
-    Ok(q.into_iter()
+    let level = 1.0 - super::stats::ALPHA / channels.max(1) as f64;
+    q.into_iter()
         .map(|q| {
-            let (_, sd) = super::stats::mean_sd(&q);
+            let (mean, sd) = super::stats::mean_sd(&q);
             NullStats {
                 critical: super::stats::quantile(&q, level),
-                n_eff: 2.0 / (sd * sd),
+                n_eff: 2.0 * mean * mean / (sd * sd),
                 q,
             }
         })
-        .collect())
+        .collect()
 }

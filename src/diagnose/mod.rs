@@ -32,7 +32,7 @@ mod report;
 pub mod stats;
 mod verdict;
 
-pub use design::{design, Design, SubjectSplit};
+pub use design::{design, Design, Sensitivity, SubjectSplit};
 pub use plot_data::PlotData;
 pub use report::{
     Candidate, ChannelShrink, Diagnosis, Holdout, Remaining, Tests, Uncertain, UnknownVerdict,
@@ -82,7 +82,7 @@ pub struct DiagnoseOptions {
     pub model: String,
     /// Candidate effects.
     pub candidates: Vec<Effect>,
-    /// Random re-splits for the null distribution of the gap statistic.
+    /// Bootstrap replicates (random re-splits) of the gap statistic's null.
     pub null_splits: usize,
     /// Search of the base model on each fit half.
     pub base_fit: FitOptions,
@@ -263,7 +263,9 @@ struct Planned {
 /// ([`trial_refits`]), the candidates' grids ([`candidate_grids`]) and
 /// polishes ([`candidate_polishes`], [`reference_polishes`],
 /// [`best_polishes`], [`restart_polishes`]), each scored on the test halves
-/// ([`score_fitted`]) and judged ([`verdict::judge`]).
+/// ([`score_fitted`]) and judged ([`verdict::judge`]); when no single
+/// effect leaves the gap at the floor, the best pair is fitted
+/// ([`pair_polishes`], [`score_pair`]) and reported.
 pub fn diagnose(
     d: &mut Design,
     exec: &mut dyn Backend,
@@ -279,6 +281,8 @@ pub fn diagnose(
     let base_opt = fit_base(&setup, d, exec, &mut evaluations, progress)?;
     let (inputs, residuals) = trial_residuals(&setup, d, &base_opt)?;
     d.set_floor(&setup.sites, &residuals)?;
+    let sens = null_sensitivities(&setup, d, &base_opt)?;
+    d.set_null(&residuals, &sens)?;
     let d: &Design = d;
     let base_scored = score(d, &setup, &setup.spec, &setup.free, &base_opt)?;
 
@@ -301,6 +305,11 @@ pub fn diagnose(
     };
     let (kept, mut polished) = best_polishes(exec, jobs, &groups, &mut evaluations)?;
     restart_polishes(&setup, exec, &kept, &mut polished, &mut evaluations)?;
+    let singles = Singles {
+        planned: &planned,
+        jobs: &kept,
+        polished: polished.clone(),
+    };
 
     // 4. Every candidate scored on the test halves, then judged.
     let mut polished = polished.into_iter();
@@ -347,7 +356,25 @@ pub fn diagnose(
         base_scored.model,
         predictions,
     )?;
-    let (candidates, verdict) = verdict::judge(&base_scored.gap, scored);
+    // 5. When no single effect leaves the gap at the floor: the best pair.
+    let ranked = verdict::rank(scored);
+    let pair = match verdict::pair_wanted(&base_scored.gap, &ranked) {
+        None => None,
+        Some(pair) => {
+            progress("candidates: best pair");
+            let fitted = pair_polishes(&setup, d, exec, pair, &singles, &mut evaluations)?;
+            Some(score_pair(
+                &setup,
+                d,
+                &base_scored.gap,
+                &amplitude,
+                &coherence,
+                pair,
+                fitted,
+            )?)
+        }
+    };
+    let (candidates, verdict) = verdict::judge(&base_scored.gap, ranked, pair.as_ref());
     Ok(report::assemble(
         d,
         &opts.model,
@@ -358,6 +385,7 @@ pub fn diagnose(
         candidates,
         verdict,
         reference,
+        pair,
         evaluations,
         plot_data,
     ))
@@ -477,6 +505,57 @@ fn trial_residuals<'v>(
         by_subject.push(mine);
     }
     Ok((inputs, by_subject))
+}
+
+/// Log step of the sensitivities' central differences.
+const SENSITIVITY_STEP: f64 = 1e-4;
+
+/// Stage 1b: per subject, the sensitivities of the base model's fit- and
+/// test-half predictions to its free parameters at the fit-half optimum
+/// (central differences in ln θ), for the bootstrap null's linearised
+/// refit ([`Design::set_null`]).
+fn null_sensitivities(
+    s: &Setup,
+    d: &Design,
+    base_opt: &[Vec<f64>],
+) -> Result<Vec<Sensitivity>, DiagnoseError> {
+    let mut out = Vec::with_capacity(d.subjects.len());
+    for (sub, opt) in d.subjects.iter().zip(base_opt) {
+        let mut halves = [Vec::new(), Vec::new()];
+        for (h, target) in halves.iter_mut().zip([sub.fit, sub.test]) {
+            for p in 0..opt.len() {
+                let at = |sign: f64| {
+                    let mut v = opt.clone();
+                    v[p] *= (sign * SENSITIVITY_STEP).exp();
+                    predict(&s.view, &s.spec, target, &s.free, &v, &s.sites)
+                };
+                let (up, down) = (at(1.0)?, at(-1.0)?);
+                h.push(
+                    up.iter()
+                        .zip(&down)
+                        .map(|(u, w)| {
+                            u.iter()
+                                .zip(w)
+                                .map(|(a, b)| (a - b) / (2.0 * SENSITIVITY_STEP))
+                                .collect()
+                        })
+                        .collect(),
+                );
+            }
+        }
+        let [fit, test] = halves;
+        let fit_energy = s
+            .scored
+            .iter()
+            .map(|&c| Ok(s.view.output(sub.fit, c)?.iter().map(|v| v * v).sum()))
+            .collect::<Result<Vec<f64>, FitError>>()?;
+        out.push(Sensitivity {
+            fit,
+            test,
+            fit_energy,
+        });
+    }
+    Ok(out)
 }
 
 /// Stage 2: the base model refitted on every trial from its subject's
@@ -822,4 +901,108 @@ fn score_fitted(
         coherence,
     );
     Ok((c, sc.model))
+}
+
+/// The single candidates' polishes, for the pair stage: the planned
+/// effects and, per effect then subject, the kept job and its result.
+struct Singles<'p> {
+    planned: &'p [Planned],
+    jobs: &'p [PolishJob],
+    polished: Vec<Polished>,
+}
+
+/// Stage 5a: the effects `(a, b)` fitted together per subject, from `a`'s
+/// optimum (base and `a`'s extras) with `b`'s extras from `b`'s optimum;
+/// the base bounded by the union of both candidates' bounds, each extra by
+/// its own; recurrence models restarted once ([`restart_polishes`]).
+/// Returns the model, the parameter names and the polishes per subject.
+fn pair_polishes(
+    s: &Setup,
+    d: &Design,
+    exec: &mut dyn Backend,
+    (a, b): (Effect, Effect),
+    singles: &Singles,
+    evaluations: &mut u64,
+) -> Result<(ModelSpec, Vec<String>, Vec<Polished>), DiagnoseError> {
+    let ns = d.subjects.len();
+    let nf = s.free.len();
+    let group = |e: Effect| {
+        singles
+            .planned
+            .iter()
+            .position(|p| p.effect == e)
+            .ok_or_else(|| DiagnoseError::Design(format!("pair: {} was not fitted", e.name())))
+    };
+    let (ga, gb) = (group(a)?, group(b)?);
+    let spec = ModelSpec {
+        name: s.opts.model.clone(),
+        effects: vec![a, b],
+        set: Vec::new(),
+    };
+    let mut names = singles.jobs[ga * ns].free.clone();
+    names.extend(singles.jobs[gb * ns].free[nf..].iter().cloned());
+    let mut jobs = Vec::with_capacity(ns);
+    for (i, sub) in d.subjects.iter().enumerate() {
+        let (ja, jb) = (&singles.jobs[ga * ns + i], &singles.jobs[gb * ns + i]);
+        let (ra, rb) = (&singles.polished[ga * ns + i], &singles.polished[gb * ns + i]);
+        let mut start = ra.best.clone();
+        start.extend_from_slice(&rb.best[nf..]);
+        let join = |x: &[f64], y: &[f64], f: fn(f64, f64) -> f64| -> Vec<f64> {
+            let mut v: Vec<f64> = x[..nf].iter().zip(&y[..nf]).map(|(p, q)| f(*p, *q)).collect();
+            v.extend_from_slice(&x[nf..]);
+            v.extend_from_slice(&y[nf..]);
+            v
+        };
+        let iters = if spec.build(&s.view, sub.fit)?.has_linear_links() {
+            s.opts.linear_polish_iters
+        } else {
+            s.opts.nonlinear_polish_iters
+        };
+        jobs.push(polish_job(
+            spec.clone(),
+            sub.fit,
+            names.clone(),
+            start,
+            (
+                join(&ja.lower, &jb.lower, f64::min),
+                join(&ja.upper, &jb.upper, f64::max),
+            ),
+            iters,
+            &s.objective,
+        ));
+    }
+    let mut polished = work::run(exec, &jobs)?;
+    *evaluations += polished.iter().map(|p| p.evaluations).sum::<u64>();
+    restart_polishes(s, exec, &jobs, &mut polished, evaluations)?;
+    Ok((spec, names, polished))
+}
+
+/// Stage 5b: the fitted pair scored on the test halves against the base
+/// gap ([`verdict::pair_candidate`]).
+fn score_pair(
+    s: &Setup,
+    d: &Design,
+    base_gap: &Gap,
+    amplitude: &analysis::AmplitudeDrift,
+    coherence: &BTreeMap<String, Vec<analysis::BandCoherence>>,
+    pair: (Effect, Effect),
+    (spec, names, polished): (ModelSpec, Vec<String>, Vec<Polished>),
+) -> Result<Candidate, DiagnoseError> {
+    let best: Vec<Vec<f64>> = polished.into_iter().map(|p| p.best).collect();
+    let sc = score(d, s, &spec, &names, &best)?;
+    let mut parameters = BTreeMap::new();
+    for (i, n) in names.iter().enumerate() {
+        let v: Vec<f64> = best.iter().map(|b| b[i]).collect();
+        parameters.insert(n.clone(), uncertain(&v));
+    }
+    Ok(verdict::pair_candidate(
+        pair,
+        names.len() - s.free.len(),
+        parameters,
+        base_gap,
+        sc.gap,
+        d,
+        amplitude,
+        coherence,
+    ))
 }

@@ -169,16 +169,18 @@ pub struct Holdout {
 pub struct Tests {
     /// Family-wise level.
     pub alpha: f64,
-    /// Random re-splits of the null distribution.
+    /// Bootstrap replicates (random re-splits) of the null distribution.
     pub null_splits: usize,
     /// Critical gap statistic per channel (1 − α/channels quantile of the null).
     pub q_critical: BTreeMap<String, f64>,
-    /// Effective independent samples per channel, `2 / var(Q_null)`.
+    /// Effective independent samples per channel, `2 mean(Q_null)² / var(Q_null)`.
     pub n_eff: BTreeMap<String, f64>,
     /// Likelihood-ratio critical values by number of extra parameters.
     pub lr_critical: BTreeMap<usize, f64>,
     /// Critical |t| of the parameter drift.
     pub drift_t_critical: f64,
+    /// Share of the above-floor gap a candidate must close to be named.
+    pub name_min_gap_closed: f64,
     /// The rules, in words.
     pub rules: Vec<String>,
 }
@@ -214,6 +216,11 @@ pub struct Diagnosis {
     /// its true values; not part of the verdict.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reference: Option<Candidate>,
+    /// When no single candidate leaves the held-out gap at the floor: the
+    /// best two combinable singles fitted together (`effect` is `a+b`),
+    /// scored like a candidate; never the verdict.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pair: Option<Candidate>,
     /// Model evaluations spent on fits.
     pub evaluations: u64,
     /// Held-out series and spectra for [`crate::plots::diagnosis`] (not in the JSON).
@@ -252,6 +259,7 @@ pub(super) fn assemble(
     candidates: Vec<Candidate>,
     (verdict, verdict_reason): (Verdict, String),
     reference: Option<Candidate>,
+    pair: Option<Candidate>,
     evaluations: u64,
     plot_data: PlotData,
 ) -> Diagnosis {
@@ -279,11 +287,13 @@ pub(super) fn assemble(
         n_eff: by_channel(&|i| d.null[i].n_eff),
         lr_critical: (1..=3).map(|k| (k, stats::lr_critical(k))).collect(),
         drift_t_critical: amplitude.t_critical,
+        name_min_gap_closed: super::verdict::NAME_MIN_CLOSED,
         rules: vec![
-            "gap on a channel: Q = sum(residual^2) / sum(SE^2) of the held-out test averages exceeds the 1 - alpha/channels quantile of Q over random split-half differences (pure trial scatter)".into(),
-            "candidate significant: held-out LR = sum_c n_eff,c ln(E_base,c / E_cand,c) exceeds chi2(1 - alpha/5, extra parameters); n_eff,c = 2 / var(Q_null,c)".into(),
+            "gap on a channel: Q = sum(residual^2) / sum(SE^2) of the held-out test averages exceeds the 1 - alpha/channels quantile of Q under the null made by the whole held-out procedure: a parametric bootstrap (null_splits replicates) of synthetic trials = base prediction + the subject's own trial-residual deviations (permuted, sign-flipped), the fit half refitted from the optimum (linearised step of the RMSD objective), scored on the test half against its own floor".into(),
+            "candidate significant: held-out LR = sum_c n_eff,c ln(E_base,c / E_cand,c) exceeds chi2(1 - alpha/5, extra parameters); n_eff,c = 2 mean(Q_null,c)^2 / var(Q_null,c)".into(),
             "rank: LR - extra parameters * ln(sum n_eff) (BIC-like)".into(),
-            "verdict: none if no channel has a gap; else the best-ranked significant candidate; else unexplained".into(),
+            format!("verdict: none if no channel has a gap; else the best-ranked candidate that is significant and closes at least {:.0} % of the above-floor gap; else unexplained (with the partial candidates and what each closes)", 100.0 * super::verdict::NAME_MIN_CLOSED),
+            "pair: when no single significant candidate leaves every channel at its floor, the best-ranked candidate and the next one combinable with it are fitted together and reported as `pair` (never the verdict)".into(),
             "drift: within-subject slope of ln(parameter) on ln(peak input) over per-trial refits, |t| above the two-sided alpha/parameters normal quantile".into(),
         ],
     };
@@ -307,6 +317,7 @@ pub(super) fn assemble(
         amplitude,
         candidates,
         reference,
+        pair,
         evaluations,
         plot_data,
     }
@@ -395,6 +406,13 @@ impl Diagnosis {
         };
         for c in &self.candidates {
             row(&mut s, &c.rank.to_string(), c);
+        }
+        if let Some(p) = &self.pair {
+            let _ = writeln!(
+                s,
+                "\nBest pair (no single effect leaves the gap at the floor; not the verdict):"
+            );
+            row(&mut s, "pair", p);
         }
         if let Some(r) = &self.reference {
             let _ = writeln!(

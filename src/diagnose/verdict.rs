@@ -1,6 +1,15 @@
 //! The judgement of a diagnosis: each candidate's held-out
 //! likelihood-ratio test against the base model, its ranking and the rule
 //! that names an effect (or `none`, or `unexplained`).
+//!
+//! The rule (issue 13, an honest verdict): an effect is named only when it
+//! explains the larger part of the above-floor gap — it closes at least
+//! [`NAME_MIN_CLOSED`] of it *and* its held-out LR test is significant.
+//! Otherwise the verdict is `unexplained`, with the partial candidates and
+//! what each closes. When no single effect leaves the held-out gap at the
+//! floor, the best two combinable singles are fitted together
+//! ([`pair_wanted`]) and the pair is reported with how far it shrinks the
+//! gap; a pair is never the verdict (the catalogue names single effects).
 
 use super::analysis::{AmplitudeDrift, BandCoherence, Gap};
 use super::candidates;
@@ -9,6 +18,9 @@ use super::report::{place, Candidate, ChannelShrink, Remaining, Uncertain, Verdi
 use super::stats;
 use crate::model::effects::Effect;
 use std::collections::BTreeMap;
+
+/// Share of the above-floor gap an effect must close to be named.
+pub const NAME_MIN_CLOSED: f64 = 0.5;
 
 /// The held-out likelihood-ratio test of a candidate against the base model.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -178,25 +190,110 @@ pub(super) fn candidate(
     }
 }
 
-/// Ranks the scored candidates (by score, ties by name) and applies the
-/// verdict rule: `none` if no channel has a gap above its floor; else the
-/// best-ranked significant candidate; else `unexplained`.
-/// Returns the candidates best first and the verdict with its reason.
-pub(super) fn judge(
-    gap: &Gap,
-    mut cands: Vec<(Effect, Candidate)>,
-) -> (Vec<Candidate>, (Verdict, String)) {
+/// A fitted pair of effects scored like a candidate: named `a+b`, with the
+/// signature flags of both (each prefixed by its effect).
+#[allow(clippy::too_many_arguments)]
+pub(super) fn pair_candidate(
+    (a, b): (Effect, Effect),
+    k: usize,
+    parameters: BTreeMap<String, Uncertain>,
+    before: &Gap,
+    after: Gap,
+    d: &Design,
+    amplitude: &AmplitudeDrift,
+    coherence: &BTreeMap<String, Vec<BandCoherence>>,
+) -> Candidate {
+    let flags_b =
+        candidate(b, k, BTreeMap::new(), before, after.clone(), d, amplitude, coherence).signature_flags;
+    let mut c = candidate(a, k, parameters, before, after, d, amplitude, coherence);
+    c.effect = pair_name(a, b);
+    c.signature_flags = c
+        .signature_flags
+        .iter()
+        .map(|f| format!("{}: {f}", a.name()))
+        .chain(flags_b.iter().map(|f| format!("{}: {f}", b.name())))
+        .collect();
+    c
+}
+
+/// The report's name of a pair.
+fn pair_name(a: Effect, b: Effect) -> String {
+    format!("{}+{}", a.name(), b.name())
+}
+
+/// Ranks the scored candidates: by score, ties by name; sets `rank`.
+pub(super) fn rank(mut cands: Vec<(Effect, Candidate)>) -> Vec<(Effect, Candidate)> {
     cands.sort_by(|(_, a), (_, b)| b.score.total_cmp(&a.score).then(a.effect.cmp(&b.effect)));
     for (i, (_, c)) in cands.iter_mut().enumerate() {
         c.rank = i + 1;
     }
+    cands
+}
+
+/// Whether `c` leaves no scored channel above its floor.
+fn leaves_floor(c: &Candidate) -> bool {
+    c.remaining.channels.values().all(|g| !g.significant)
+}
+
+/// Two effects that change the same part of the model cannot be fitted
+/// together: both seat effects replace the seat link's spring.
+fn combinable(a: Effect, b: Effect) -> bool {
+    let seat = |e| matches!(e, Effect::SeatNonlinearity | Effect::SeatSeparation);
+    a != b && !(seat(a) && seat(b))
+}
+
+/// The pair to fit when there is a gap and no single significant candidate
+/// leaves the held-out gap at the floor: the best-ranked single and the
+/// next-ranked one combinable with it (`ranked` as from [`rank`]).
+pub(super) fn pair_wanted(gap: &Gap, ranked: &[(Effect, Candidate)]) -> Option<(Effect, Effect)> {
+    let any_gap = gap.channels.values().any(|g| g.significant);
+    if !any_gap || ranked.iter().any(|(_, c)| c.significant && leaves_floor(c)) {
+        return None;
+    }
+    let (first, rest) = ranked.split_first()?;
+    let second = rest.iter().find(|(e, _)| combinable(first.0, *e))?;
+    Some((first.0, second.0))
+}
+
+/// Applies the verdict rule to the ranked candidates (from [`rank`]):
+/// `none` if no channel has a gap above its floor; else the best-ranked
+/// candidate that is significant and closes at least [`NAME_MIN_CLOSED`]
+/// of the gap; else `unexplained`, naming the partial candidates. `pair`
+/// (when fitted) is quoted in the reason. Returns the candidates best
+/// first and the verdict with its reason.
+pub(super) fn judge(
+    gap: &Gap,
+    ranked: Vec<(Effect, Candidate)>,
+    pair: Option<&Candidate>,
+) -> (Vec<Candidate>, (Verdict, String)) {
     let gap_channels: Vec<&String> = gap
         .channels
         .iter()
         .filter(|(_, g)| g.significant)
         .map(|(n, _)| n)
         .collect();
-    let best = cands.iter().find(|(_, c)| c.significant);
+    let names = |v: &[&String]| v.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", ");
+    let closes = |c: &Candidate| {
+        format!(
+            "{} closes {:.0} % (LR = {:.1} {} {:.1})",
+            c.effect,
+            100.0 * c.gap_closed_fraction,
+            c.lr_statistic,
+            if c.significant { ">" } else { "<=" },
+            c.lr_critical
+        )
+    };
+    let pair_tail = pair.map_or(String::new(), |p| {
+        let left = if leaves_floor(p) {
+            "leaving the gap at the floor".to_string()
+        } else {
+            format!("a gap remaining at {}", place(&p.remaining.top_windows))
+        };
+        format!("; no single effect leaves the gap at the floor: the best pair {}, {left}", closes(p))
+    });
+    let best = ranked
+        .iter()
+        .find(|(_, c)| c.significant && c.gap_closed_fraction >= NAME_MIN_CLOSED);
     let (verdict, reason) = if gap_channels.is_empty() {
         (
             Verdict::None,
@@ -222,18 +319,15 @@ pub(super) fn judge(
         } else {
             format!(
                 "; a gap above the floor remains on {} at {}",
-                left.iter()
-                    .map(|s| s.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", "),
+                names(&left),
                 place(&c.remaining.top_windows)
             )
         };
         (
             Verdict::Effect(*e),
             format!(
-                "gap above the floor on {}; {} closes {:.0} % of it on held-out data (LR = {:.1} > {:.1}){tail}",
-                gap_channels.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", "),
+                "gap above the floor on {}; {} closes {:.0} % of it on held-out data (LR = {:.1} > {:.1}){tail}{pair_tail}",
+                names(&gap_channels),
                 c.effect,
                 100.0 * c.gap_closed_fraction,
                 c.lr_statistic,
@@ -241,18 +335,30 @@ pub(super) fn judge(
             ),
         )
     } else {
+        let partial: Vec<String> = ranked
+            .iter()
+            .filter(|(_, c)| c.gap_closed_fraction > 0.0)
+            .take(3)
+            .map(|(_, c)| closes(c))
+            .collect();
         (
             Verdict::Unexplained,
             format!(
-                "gap above the floor on {} at {} / {}, and no candidate reduces the held-out residual significantly",
-                gap_channels.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", "),
+                "gap above the floor on {} at {} / {}, and no candidate both closes {:.0} % of it and is significant ({}){pair_tail}",
+                names(&gap_channels),
                 place(&gap.top_windows),
-                place(&gap.top_bands)
+                place(&gap.top_bands),
+                100.0 * NAME_MIN_CLOSED,
+                if partial.is_empty() {
+                    "none closes any of it".to_string()
+                } else {
+                    format!("partial: {}", partial.join("; "))
+                }
             ),
         )
     };
     (
-        cands.into_iter().map(|(_, c)| c).collect(),
+        ranked.into_iter().map(|(_, c)| c).collect(),
         (verdict, reason),
     )
 }
