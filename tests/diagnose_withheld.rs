@@ -2,9 +2,16 @@
 //! the diagnosis never reads the key for its verdict (`--reference-key`
 //! only adds the truth's refit beside it; one case checks that the report
 //! is otherwise the same without the key), then the verdict is compared
-//! with the key. The test builds the confusion table (injected ×
-//! diagnosed) over seeds and strengths and prints it with the failing
-//! cases (`cargo test --release --test diagnose_withheld -- --nocapture`).
+//! with the key. The tests build the confusion table (injected ×
+//! diagnosed) and print it with the failing cases:
+//!
+//! - `quick_confusion` (the test command): seed 1, 4 subjects, each
+//!   catalogue entry once from the library-model generator, and the
+//!   independent occupant physics' `none` and `trunk-flexibility`;
+//! - `full_confusion_table` (ignored; its own `.ci/run` step, `cargo test
+//!   --release --test diagnose_withheld -- --ignored --nocapture`): seeds
+//!   1–3 and the strength variants of the library-model generator, and
+//!   seeds 1–3 of every entry from the independent physics.
 
 use serde_json::Value;
 use std::path::Path;
@@ -30,10 +37,47 @@ fn cargo_run(package: &str, args: &[&str]) -> std::process::Output {
         .expect("cargo runs")
 }
 
-/// Generates `bump40` with `effect` (and `params`), diagnoses it without
-/// the key, returns (the key's effect, the report).
-fn case(dir: &Path, effect: &str, params: &[&str], seed: u64, subjects: usize) -> (String, Value) {
-    let tag = format!("{effect}-{seed}-{subjects}-{}", params.join("_"));
+/// The generators' occupant physics: the library's models, or the
+/// generator's own (`datasets generate --physics independent`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Physics {
+    Model,
+    Independent,
+}
+
+/// One generated campaign of the table.
+#[derive(Clone, Debug)]
+struct Case {
+    physics: Physics,
+    effect: &'static str,
+    params: Vec<&'static str>,
+    seed: u64,
+    subjects: usize,
+}
+
+impl Case {
+    /// The set's directory name.
+    fn tag(&self) -> String {
+        format!(
+            "{}{}-{}-{}-{}",
+            if self.physics == Physics::Independent {
+                "ind-"
+            } else {
+                ""
+            },
+            self.effect,
+            self.seed,
+            self.subjects,
+            self.params.join("_")
+        )
+    }
+}
+
+/// Generates `bump40` for case `c`, diagnoses it without reading the key,
+/// returns (the key's effect, the report).
+fn case(dir: &Path, c: &Case) -> (String, Value) {
+    let (effect, params, seed, subjects) = (c.effect, &c.params, c.seed, c.subjects);
+    let tag = c.tag();
     let data = dir.join(&tag);
     let key = dir.join(format!("{tag}.key.json"));
     let (seed, subjects) = (seed.to_string(), subjects.to_string());
@@ -53,6 +97,9 @@ fn case(dir: &Path, effect: &str, params: &[&str], seed: u64, subjects: usize) -
     ];
     for p in params {
         args.extend(["--effect-param", p]);
+    }
+    if c.physics == Physics::Independent {
+        args.extend(["--physics", "independent"]);
     }
     let g = cargo_run("datasets", &args);
     assert!(g.status.success(), "{}", String::from_utf8_lossy(&g.stderr));
@@ -106,22 +153,31 @@ fn same_without_key(dir: &Path, tag: &str, with_key: &Value) {
 }
 
 /// What the truth achieves: whether the key's effect, refitted from its
-/// true values (the report's `reference`), closes a significant part of
-/// the gap. `None` for `none`.
+/// true values (the report's `reference`), explains the gap as the verdict
+/// rule requires of a named effect — significant, and closing at least
+/// the report's `tests.name_min_gap_closed` of it. `None` for `none`.
 fn detectable(r: &Value) -> Option<bool> {
-    r.get("reference").map(|c| c["significant"] == true)
+    let least = r["tests"]["name_min_gap_closed"].as_f64().unwrap_or(0.5);
+    r.get("reference").map(|c| {
+        c["significant"] == true
+            && c["gap_closed_fraction"]
+                .as_f64()
+                .is_some_and(|f| f >= least)
+    })
 }
 
 /// The checks a diagnosis must pass against its key; `Err` says why not.
 ///
 /// - `none` injected: the verdict is `none`.
-/// - The truth closes a significant part of the gap: the verdict names the
+/// - The truth explains the gap (significant, closing at least half of
+///   it: what the verdict rule asks of a named effect): the verdict names the
 ///   injected effect, its coherence signature is not flagged as missing,
 ///   and the shrink reported for it is what the truth's refit achieves
 ///   (within 0.2 of the gap: two polishes from different starts).
-/// - The truth does not (too weak an effect for the trial scatter): no
-///   effect can be named honestly, so the verdict must not name another
-///   one; `none`, `unexplained` or the injected effect pass.
+/// - The truth does not (too weak an effect for the trial scatter, or one
+///   that explains less than half of the gap): no effect can be named
+///   honestly, so the verdict must not name another one; `none`,
+///   `unexplained` or the injected effect pass.
 fn check(injected: &str, r: &Value) -> Result<(), String> {
     let verdict = r["verdict"].as_str().unwrap_or("?");
     let why = || {
@@ -193,41 +249,41 @@ fn variants(effect: &str) -> Vec<(Vec<&'static str>, usize)> {
     v
 }
 
-/// The confusion table (injected × diagnosed) over seeds 1–3 and the
-/// strength variants, with each case's shrink against the truth's refit.
-#[test]
-fn confusion_table() {
+/// Runs the cases, prints each with its shrink against the truth's refit
+/// and the confusion table, and fails on any case that breaks [`check`].
+/// The key-blind re-run ([`same_without_key`]) is done on `blind`'s tag.
+fn table(cases: &[Case], blind: Option<&str>) {
     let dir = tempfile::tempdir().unwrap();
     let mut table = std::collections::BTreeMap::<(String, String), usize>::new();
     let mut failures = Vec::new();
-    println!("case | verdict | closed | truth closed | truth significant");
-    for effect in EFFECTS {
-        for (params, subjects) in variants(effect) {
-            for seed in 1..=3 {
-                let (injected, r) = case(dir.path(), effect, &params, seed, subjects);
-                assert_eq!(injected, effect, "the key records the injected effect");
-                let verdict = r["verdict"].as_str().unwrap_or("?").to_string();
-                let closed = r["candidates"]
-                    .as_array()
-                    .and_then(|a| a.iter().find(|c| c["effect"] == injected.as_str()))
-                    .and_then(|c| c["gap_closed_fraction"].as_f64());
-                let reference = &r["reference"];
-                println!(
-                    "{effect} {params:?} seed {seed}, {subjects} subjects | {verdict} | {} | {} | {}",
-                    closed.map_or("-".into(), |v| format!("{v:.2}")),
-                    reference["gap_closed_fraction"]
-                        .as_f64()
-                        .map_or("-".into(), |v| format!("{v:.2}")),
-                    detectable(&r).map_or("-".into(), |b| b.to_string()),
-                );
-                *table.entry((injected.clone(), verdict)).or_default() += 1;
-                if effect == "head-rotation" && seed == 1 && params.is_empty() {
-                    same_without_key(dir.path(), "head-rotation-1-4-", &r);
-                }
-                if let Err(why) = check(&injected, &r) {
-                    failures.push(format!("{effect} {params:?} seed {seed}: {why}"));
-                }
-            }
+    println!("case | verdict | closed | truth closed | truth explains");
+    for c in cases {
+        let (injected, r) = case(dir.path(), c);
+        assert_eq!(injected, c.effect, "the key records the injected effect");
+        let verdict = r["verdict"].as_str().unwrap_or("?").to_string();
+        let closed = r["candidates"]
+            .as_array()
+            .and_then(|a| a.iter().find(|x| x["effect"] == injected.as_str()))
+            .and_then(|x| x["gap_closed_fraction"].as_f64());
+        let reference = &r["reference"];
+        println!(
+            "{} | {verdict} | {} | {} | {}",
+            c.tag(),
+            closed.map_or("-".into(), |v| format!("{v:.2}")),
+            reference["gap_closed_fraction"]
+                .as_f64()
+                .map_or("-".into(), |v| format!("{v:.2}")),
+            detectable(&r).map_or("-".into(), |b| b.to_string()),
+        );
+        let physics = format!("{:?}", c.physics).to_lowercase();
+        *table
+            .entry((format!("{physics} {injected}"), verdict))
+            .or_default() += 1;
+        if blind == Some(c.tag().as_str()) {
+            same_without_key(dir.path(), &c.tag(), &r);
+        }
+        if let Err(why) = check(&injected, &r) {
+            failures.push(format!("{}: {why}", c.tag()));
         }
     }
     let diagnosed = [
@@ -240,12 +296,13 @@ fn confusion_table() {
         "unexplained",
     ];
     println!("injected \\ diagnosed | {}", diagnosed.join(" | "));
-    for e in EFFECTS {
+    let rows: std::collections::BTreeSet<&String> = table.keys().map(|(i, _)| i).collect();
+    for e in rows {
         let row: Vec<String> = diagnosed
             .iter()
             .map(|d| {
                 table
-                    .get(&(e.to_string(), d.to_string()))
+                    .get(&(e.clone(), d.to_string()))
                     .copied()
                     .unwrap_or(0)
                     .to_string()
@@ -257,4 +314,69 @@ fn confusion_table() {
         println!("FAIL {f}");
     }
     assert!(failures.is_empty(), "{} failing cases", failures.len());
+}
+
+fn model_case(effect: &'static str, params: Vec<&'static str>, seed: u64, subjects: usize) -> Case {
+    Case {
+        physics: Physics::Model,
+        effect,
+        params,
+        seed,
+        subjects,
+    }
+}
+
+fn independent_case(effect: &'static str, seed: u64, subjects: usize) -> Case {
+    Case {
+        physics: Physics::Independent,
+        effect,
+        params: Vec::new(),
+        seed,
+        subjects,
+    }
+}
+
+/// The quick table of the test command: seed 1, 4 subjects, each
+/// catalogue entry once from the library-model generator (seat-separation
+/// with `seat_preload_n=250`: at the default preload it barely lifts off),
+/// and the independent physics' `none` and `trunk-flexibility`; the
+/// key-blind re-run on head-rotation.
+#[test]
+fn quick_confusion() {
+    let mut cases: Vec<Case> = EFFECTS
+        .iter()
+        .map(|&e| {
+            let params = if e == "seat-separation" {
+                vec!["seat_preload_n=250"]
+            } else {
+                Vec::new()
+            };
+            model_case(e, params, 1, 4)
+        })
+        .collect();
+    cases.push(independent_case("none", 1, 4));
+    cases.push(independent_case("trunk-flexibility", 1, 4));
+    table(&cases, Some("head-rotation-1-4-"));
+}
+
+/// The full table: over seeds 1–3, every strength variant of the
+/// library-model generator, and every catalogue entry at its default
+/// strength from the independent physics (4 subjects).
+#[test]
+#[ignore = "long (about 15 minutes on 2 cores): its own step of .ci/run"]
+fn full_confusion_table() {
+    let mut cases = Vec::new();
+    for effect in EFFECTS {
+        for (params, subjects) in variants(effect) {
+            for seed in 1..=3 {
+                cases.push(model_case(effect, params.clone(), seed, subjects));
+            }
+        }
+    }
+    for effect in EFFECTS {
+        for seed in 1..=3 {
+            cases.push(independent_case(effect, seed, 4));
+        }
+    }
+    table(&cases, Some("head-rotation-1-4-"));
 }

@@ -30,8 +30,10 @@
 //! prediction, channel weights reweighted at the refit as the objective's
 //! gradient does), and the synthetic test half is scored with the
 //! sensitivities of the test-half prediction against the floor of its own
-//! synthetic trials. `tests/diagnose_null.rs` checks that this linear step
-//! gives the same `Q` as refitting by the polish.
+//! synthetic trials. The linear step stands for the polish's refit
+//! because the scatter moves the parameters by a few percent; the
+//! calibration is checked end to end by the false-alarm rate on generated
+//! `none` campaigns (`tests/diagnose_null.rs`).
 
 use super::DiagnoseError;
 use crate::dataset::Dataset;
@@ -301,7 +303,6 @@ impl Design {
     }
 }
 
-
 impl Design {
     /// Sets the null distribution of `Q` per scored channel by the
     /// parametric bootstrap of the module doc (`null_splits` replicates,
@@ -357,7 +358,9 @@ impl<'a> Pool<'a> {
             .map(|k| {
                 let mut m = vec![0.0; residuals[0][k].len()];
                 for r in residuals {
-                    m.iter_mut().zip(&r[k]).for_each(|(a, v)| *a += v / n as f64);
+                    m.iter_mut()
+                        .zip(&r[k])
+                        .for_each(|(a, v)| *a += v / n as f64);
                 }
                 m
             })
@@ -461,7 +464,9 @@ fn bootstrap_null(pools: &[Pool], replicates: usize) -> Vec<NullStats> {
                     (&mut e_fit, n_fit)
                 };
                 for (h, d) in half.iter_mut().zip(&pool.dev[i]) {
-                    h.iter_mut().zip(d).for_each(|(a, v)| *a += signs[j] * v / m);
+                    h.iter_mut()
+                        .zip(d)
+                        .for_each(|(a, v)| *a += signs[j] * v / m);
                 }
             }
             let delta = pool.refit_step(&e_fit);

@@ -944,11 +944,18 @@ fn pair_polishes(
     let mut jobs = Vec::with_capacity(ns);
     for (i, sub) in d.subjects.iter().enumerate() {
         let (ja, jb) = (&singles.jobs[ga * ns + i], &singles.jobs[gb * ns + i]);
-        let (ra, rb) = (&singles.polished[ga * ns + i], &singles.polished[gb * ns + i]);
+        let (ra, rb) = (
+            &singles.polished[ga * ns + i],
+            &singles.polished[gb * ns + i],
+        );
         let mut start = ra.best.clone();
         start.extend_from_slice(&rb.best[nf..]);
         let join = |x: &[f64], y: &[f64], f: fn(f64, f64) -> f64| -> Vec<f64> {
-            let mut v: Vec<f64> = x[..nf].iter().zip(&y[..nf]).map(|(p, q)| f(*p, *q)).collect();
+            let mut v: Vec<f64> = x[..nf]
+                .iter()
+                .zip(&y[..nf])
+                .map(|(p, q)| f(*p, *q))
+                .collect();
             v.extend_from_slice(&x[nf..]);
             v.extend_from_slice(&y[nf..]);
             v

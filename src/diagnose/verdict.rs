@@ -203,8 +203,17 @@ pub(super) fn pair_candidate(
     amplitude: &AmplitudeDrift,
     coherence: &BTreeMap<String, Vec<BandCoherence>>,
 ) -> Candidate {
-    let flags_b =
-        candidate(b, k, BTreeMap::new(), before, after.clone(), d, amplitude, coherence).signature_flags;
+    let flags_b = candidate(
+        b,
+        k,
+        BTreeMap::new(),
+        before,
+        after.clone(),
+        d,
+        amplitude,
+        coherence,
+    )
+    .signature_flags;
     let mut c = candidate(a, k, parameters, before, after, d, amplitude, coherence);
     c.effect = pair_name(a, b);
     c.signature_flags = c
@@ -289,7 +298,10 @@ pub(super) fn judge(
         } else {
             format!("a gap remaining at {}", place(&p.remaining.top_windows))
         };
-        format!("; no single effect leaves the gap at the floor: the best pair {}, {left}", closes(p))
+        format!(
+            "; no single effect leaves the gap at the floor: the best pair {}, {left}",
+            closes(p)
+        )
     });
     let best = ranked
         .iter()

@@ -1,0 +1,140 @@
+//! The gap test's calibration: on campaigns with no withheld effect, made
+//! by the independent occupant physics (`datasets generate bump40
+//! --physics independent`: trial-to-trial and subject scatter, preloaded
+//! foam, sensor mounting), the diagnosis must say `none` as often as its
+//! family-wise α = 0.01 promises.
+//!
+//! Long (one diagnosis per seed): `cargo test --release --test
+//! diagnose_null -- --ignored --nocapture`, its own step of `.ci/run`.
+//! `BIODYN_FALSE_ALARM_SEEDS` (default 20) and `BIODYN_FALSE_ALARM_SUBJECTS`
+//! (default 15) size it.
+
+use serde_json::Value;
+use std::path::Path;
+use std::process::Command;
+
+/// Runs a workspace binary in release mode through cargo.
+fn cargo_run(package: &str, args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO"))
+        .args(["run", "--release", "-q", "-p", package, "--"])
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("cargo runs")
+}
+
+fn env_usize(name: &str, default: usize) -> usize {
+    std::env::var(name)
+        .ok()
+        .map(|v| {
+            v.parse()
+                .unwrap_or_else(|_| panic!("{name}={v}: not a count"))
+        })
+        .unwrap_or(default)
+}
+
+/// Generates the independent `none` campaign of `seed` and diagnoses it
+/// (one cheap candidate: `none` rests on the base model's gap alone).
+fn diagnose_none(dir: &Path, seed: usize, subjects: usize) -> Value {
+    let data = dir.join(format!("none-{seed}"));
+    let key = dir.join(format!("none-{seed}.key.json"));
+    let out = dir.join(format!("none-{seed}.json"));
+    let (seed, subjects) = (seed.to_string(), subjects.to_string());
+    let g = cargo_run(
+        "datasets",
+        &[
+            "generate",
+            "bump40",
+            "--physics",
+            "independent",
+            "--seed",
+            &seed,
+            "--subjects",
+            &subjects,
+            "--key",
+            key.to_str().unwrap(),
+            "--out",
+            data.to_str().unwrap(),
+        ],
+    );
+    assert!(g.status.success(), "{}", String::from_utf8_lossy(&g.stderr));
+    let d = cargo_run(
+        "coordinator",
+        &[
+            "diagnose",
+            "--dataset",
+            data.to_str().unwrap(),
+            "--candidates",
+            "trunk-flexibility",
+            "--workers",
+            "2",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    );
+    assert!(d.status.success(), "{}", String::from_utf8_lossy(&d.stderr));
+    serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap()
+}
+
+/// Largest number of false alarms among `n` campaigns that a test of
+/// level `alpha` passes with probability at least 0.999 (binomial upper tail).
+fn allowed_false_alarms(n: usize, alpha: f64) -> usize {
+    let (mut cdf, mut pmf) = (0.0, (1.0 - alpha).powi(n as i32));
+    for k in 0..=n {
+        cdf += pmf;
+        if cdf >= 0.999 {
+            return k;
+        }
+        pmf *= (n - k) as f64 / (k + 1) as f64 * alpha / (1.0 - alpha);
+    }
+    n
+}
+
+#[test]
+fn binomial_allowance_matches_a_hand_count() {
+    // n = 20, α = 0.01: P(X ≤ 1) = 0.9831, P(X ≤ 2) = 0.99899, P(X ≤ 3) = 0.99996.
+    assert_eq!(allowed_false_alarms(20, 0.01), 3);
+    assert_eq!(allowed_false_alarms(20, 0.0), 0);
+}
+
+#[test]
+#[ignore = "long: one diagnosis per seed; its own step of .ci/run"]
+fn false_alarm_rate_on_independent_none_campaigns() {
+    let seeds = env_usize("BIODYN_FALSE_ALARM_SEEDS", 20);
+    let subjects = env_usize("BIODYN_FALSE_ALARM_SUBJECTS", 15);
+    let dir = tempfile::tempdir().unwrap();
+    let mut alarms = Vec::new();
+    let mut alpha = f64::NAN;
+    println!("seed | verdict | per channel Q / critical");
+    for seed in 1..=seeds {
+        let r = diagnose_none(dir.path(), seed, subjects);
+        alpha = r["tests"]["alpha"].as_f64().unwrap();
+        let verdict = r["verdict"].as_str().unwrap_or("?").to_string();
+        let q: Vec<String> = r["gap"]["channels"]
+            .as_object()
+            .unwrap()
+            .iter()
+            .map(|(n, g)| {
+                format!(
+                    "{n} {:.2} / {:.2}",
+                    g["q"].as_f64().unwrap_or(f64::NAN),
+                    g["q_critical"].as_f64().unwrap_or(f64::NAN)
+                )
+            })
+            .collect();
+        println!("{seed} | {verdict} | {}", q.join(", "));
+        if verdict != "none" {
+            alarms.push(seed);
+        }
+    }
+    let allowed = allowed_false_alarms(seeds, alpha);
+    println!(
+        "false alarms: {} of {seeds} ({subjects} subjects each; seeds {alarms:?}); alpha = {alpha}, at most {allowed} expected with probability 0.999",
+        alarms.len()
+    );
+    assert!(
+        alarms.len() <= allowed,
+        "{} false alarms in {seeds} none campaigns (seeds {alarms:?}); a test of level {alpha} allows {allowed}",
+        alarms.len()
+    );
+}
