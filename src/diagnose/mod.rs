@@ -200,6 +200,18 @@ fn uncertain(v: &[f64]) -> Uncertain {
     }
 }
 
+/// Each parameter `names[i]` across subjects (`values[subject][i]`).
+fn across_subjects(names: &[String], values: &[Vec<f64>]) -> BTreeMap<String, Uncertain> {
+    names
+        .iter()
+        .enumerate()
+        .map(|(i, n)| {
+            let v: Vec<f64> = values.iter().map(|b| b[i]).collect();
+            (n.clone(), uncertain(&v))
+        })
+        .collect()
+}
+
 fn polish_job(
     spec: ModelSpec,
     target: usize,
@@ -344,11 +356,7 @@ pub fn diagnose(
             .map(|r| r.0)
         })
         .transpose()?;
-    let mut base_parameters = BTreeMap::new();
-    for (i, n) in setup.free.iter().enumerate() {
-        let v: Vec<f64> = base_opt.iter().map(|b| b[i]).collect();
-        base_parameters.insert(n.clone(), uncertain(&v));
-    }
+    let base_parameters = across_subjects(&setup.free, &base_opt);
     let plot_data = PlotData::new(
         d,
         &setup.view,
@@ -885,11 +893,7 @@ fn score_fitted(
         }
     }
     let sc = score(d, s, spec, names, &best)?;
-    let mut parameters = BTreeMap::new();
-    for (i, n) in names.iter().enumerate() {
-        let v: Vec<f64> = best.iter().map(|b| b[i]).collect();
-        parameters.insert(n.clone(), uncertain(&v));
-    }
+    let parameters = across_subjects(names, &best);
     let c = verdict::candidate(
         e,
         names.len() - s.free.len(),
@@ -997,11 +1001,7 @@ fn score_pair(
 ) -> Result<Candidate, DiagnoseError> {
     let best: Vec<Vec<f64>> = polished.into_iter().map(|p| p.best).collect();
     let sc = score(d, s, &spec, &names, &best)?;
-    let mut parameters = BTreeMap::new();
-    for (i, n) in names.iter().enumerate() {
-        let v: Vec<f64> = best.iter().map(|b| b[i]).collect();
-        parameters.insert(n.clone(), uncertain(&v));
-    }
+    let parameters = across_subjects(&names, &best);
     Ok(verdict::pair_candidate(
         pair,
         names.len() - s.free.len(),
