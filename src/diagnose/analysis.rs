@@ -27,7 +27,7 @@ pub struct ChannelGap {
     pub above_floor_fraction: f64,
     /// The gap statistic `Q = Σ residual² / Σ se²`.
     pub q: f64,
-    /// Its critical value (split-half null, α / channels).
+    /// Its critical value (the bootstrap null of the held-out procedure, α / channels).
     pub q_critical: f64,
     /// `q > q_critical`: a gap above the floor.
     pub significant: bool,

@@ -9,7 +9,9 @@
 //!
 //! 1. [`design()`]: a held-out split of each subject's trials (fit half, test
 //!    half), the noise floor (SE of the test-half average, per sample and
-//!    per frequency) and a split-half null distribution of the gap statistic.
+//!    per frequency) and the gap statistic's null, a parametric bootstrap
+//!    of the whole held-out procedure fitting included
+//!    ([`Design::set_null`], after the base fit).
 //! 2. The base model is fitted per subject on the fit half
 //!    ([`crate::fit::fit_targets`] through any [`Backend`]); its held-out
 //!    residual is located ([`analysis`]): per channel, channel × window,
@@ -108,7 +110,7 @@ pub struct Reference {
 }
 
 impl Default for DiagnoseOptions {
-    /// The bump study's model, all five candidates, 400 re-splits, the
+    /// The bump study's model, all five candidates, 400 bootstrap replicates, the
     /// fit's default search for the base, 400 / 80 / 150 polish iterations,
     /// no reference.
     fn default() -> Self {
