@@ -368,7 +368,20 @@ pub fn diagnose(
     )?;
     // 5. When no single effect leaves the gap at the floor: the best pair.
     let ranked = verdict::rank(scored);
-    let pair = match verdict::pair_wanted(&base_scored.gap, &ranked) {
+    // The first of the seconds whose combined model builds (two effects
+    // may claim the same site, e.g. head-rotation and muscle-reflex).
+    let pair = verdict::pair_wanted(&base_scored.gap, &ranked).and_then(|(a, seconds)| {
+        seconds.into_iter().map(|b| (a, b)).find(|&(a, b)| {
+            ModelSpec {
+                name: opts.model.clone(),
+                effects: vec![a, b],
+                set: Vec::new(),
+            }
+            .build(&setup.view, d.subjects[0].fit)
+            .is_ok()
+        })
+    });
+    let pair = match pair {
         None => None,
         Some(pair) => {
             progress("candidates: best pair");

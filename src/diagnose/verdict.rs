@@ -252,16 +252,24 @@ fn combinable(a: Effect, b: Effect) -> bool {
 }
 
 /// The pair to fit when there is a gap and no single significant candidate
-/// leaves the held-out gap at the floor: the best-ranked single and the
-/// next-ranked one combinable with it (`ranked` as from [`rank`]).
-pub(super) fn pair_wanted(gap: &Gap, ranked: &[(Effect, Candidate)]) -> Option<(Effect, Effect)> {
+/// leaves the held-out gap at the floor: the best-ranked single and, in
+/// rank order, the others that may combine with it (`ranked` as from
+/// [`rank`]); the caller takes the first whose model builds.
+pub(super) fn pair_wanted(
+    gap: &Gap,
+    ranked: &[(Effect, Candidate)],
+) -> Option<(Effect, Vec<Effect>)> {
     let any_gap = gap.channels.values().any(|g| g.significant);
     if !any_gap || ranked.iter().any(|(_, c)| c.significant && leaves_floor(c)) {
         return None;
     }
     let (first, rest) = ranked.split_first()?;
-    let second = rest.iter().find(|(e, _)| combinable(first.0, *e))?;
-    Some((first.0, second.0))
+    let seconds: Vec<Effect> = rest
+        .iter()
+        .map(|(e, _)| *e)
+        .filter(|e| combinable(first.0, *e))
+        .collect();
+    Some((first.0, seconds))
 }
 
 /// Applies the verdict rule to the ranked candidates (from [`rank`]):
