@@ -379,3 +379,100 @@ fn bad_parameters_are_errors_not_panics() {
     assert!(simulate(&m, 1000.0, &[0.0, f64::INFINITY]).is_err());
     assert!(m.clone().set_param("k9", 1.0).is_err());
 }
+
+/// The preloaded foam (`seat-nonlinearity`) at small amplitude is the
+/// linear oscillator with the tangent stiffness at its static compression,
+/// k_t = k_f·(1 + 3α·(d₀/d_ref)²) (the link's `k`): a 1-DOF mass on the
+/// foam under its own weight, driven by a 0.001 m/s² sine, against the
+/// analytic base-excitation transmissibility with k_t (were `k` taken as
+/// the foam's own coefficient k_f, the tangent would be 1 + 3αu₀² ≈ 13
+/// times stiffer here and the amplitude far off).
+#[test]
+fn preloaded_foam_small_amplitude_follows_its_tangent_stiffness() {
+    use biodyn::model::{DofKind, Node, Spring};
+    let (mass, k_t, c, alpha) = (50.0, 48_000.0, 600.0, 2.0);
+    let one_dof = |preload_n: f64| {
+        let mut m = Model::new("foam-1dof", "test");
+        let mc = m.add_param("m", mass, "kg", false);
+        let kc = m.add_param("k", k_t, "N/m", true);
+        let cc = m.add_param("c", c, "N·s/m", true);
+        let ac = m.add_param("alpha", alpha, "1", true);
+        let pc = m.add_param("load", preload_n, "N", false);
+        let d = m.add_dof("body", DofKind::Translation, mc);
+        let l = m.add_link(Node::Seat, d, kc, cc);
+        m.links[l].spring = Spring::Hardening {
+            alpha: ac,
+            d_ref: 0.010,
+            preload: pc,
+        };
+        m.add_site("trunk", d);
+        m
+    };
+    let (fs, f) = (1000.0, 4.0);
+    let n = (fs * 10.0) as usize;
+    let u: Vec<f64> = (0..n)
+        .map(|k| 1e-3 * (2.0 * PI * f * k as f64 / fs).sin())
+        .collect();
+    // |T| = √(k² + (cω)²) / √((k − mω²)² + (cω)²).
+    let w = 2.0 * PI * f;
+    let want = |k: f64| {
+        1e-3 * (k * k + (c * w).powi(2)).sqrt()
+            / ((k - mass * w * w).powi(2) + (c * w).powi(2)).sqrt()
+    };
+    let loaded = one_dof(mass * biodyn::model::effects::G);
+    let r = simulate(&loaded, fs, &u).unwrap();
+    let (amp, _) = sine_fit(r.site("trunk").unwrap(), fs, f, n / 2);
+    assert!(
+        ((amp - want(k_t)) / want(k_t)).abs() < 1e-4,
+        "preloaded: {amp} vs {}",
+        want(k_t)
+    );
+    // The operating point itself: tangent k_t, load carried.
+    let load = mass * biodyn::model::effects::G;
+    let foam = biodyn::model::Foam::at_operating_point(k_t, alpha, 0.010, load);
+    let u0 = foam.d0 / 0.010;
+    assert!((foam.k_f * (1.0 + 3.0 * alpha * u0 * u0) / k_t - 1.0).abs() < 1e-12);
+    assert!((foam.k_f * foam.d0 * (1.0 + alpha * u0 * u0) / load - 1.0).abs() < 1e-12);
+    assert!(
+        3.0 * alpha * u0 * u0 > 10.0,
+        "a strongly hardened operating point"
+    );
+    let symmetric = simulate(&one_dof(0.0), fs, &u).unwrap();
+    let (amp0, _) = sine_fit(symmetric.site("trunk").unwrap(), fs, f, n / 2);
+    assert!(
+        ((amp0 - want(k_t)) / want(k_t)).abs() < 1e-4,
+        "no preload: k_f = k_t at d = 0, {amp0} vs {}",
+        want(k_t)
+    );
+}
+
+/// The symmetric hardening law (no preload) is odd in the deflection, so the
+/// response to a sign-flipped input is the sign-flipped response; the
+/// preloaded one is stiffer in compression than in extension, so it is not.
+#[test]
+fn preloaded_foam_breaks_the_symmetry_of_the_response() {
+    let fs = 1000.0;
+    let pulse: Vec<f64> = (0..1500)
+        .map(|k| {
+            let t = k as f64 / fs;
+            7.0 * (2.0 * PI * 4.0 * t).sin() * (-(t - 0.3).powi(2) / 0.004).exp()
+        })
+        .collect();
+    let flipped: Vec<f64> = pulse.iter().map(|v| -v).collect();
+    let odd_part = |m: &Model| {
+        let a = simulate(m, fs, &pulse).unwrap();
+        let b = simulate(m, fs, &flipped).unwrap();
+        let (a, b) = (a.site("trunk").unwrap(), b.site("trunk").unwrap());
+        let peak = a.iter().fold(0.0f64, |p, v| p.max(v.abs()));
+        a.iter()
+            .zip(b)
+            .fold(0.0f64, |p, (x, y)| p.max((x + y).abs()))
+            / peak
+    };
+    let mut m = augment(&bump_2dof_for_mass(80.0), Effect::SeatNonlinearity).unwrap();
+    let preloaded = odd_part(&m);
+    m.set_param("seat_load_n", 0.0).unwrap();
+    let symmetric = odd_part(&m);
+    assert!(symmetric < 1e-12, "symmetric law: {symmetric:e}");
+    assert!(preloaded > 0.05, "preloaded law: {preloaded}");
+}

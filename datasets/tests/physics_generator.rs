@@ -427,3 +427,28 @@ fn output_passes_the_contract_checker() {
         Err(e) => eprintln!("skipped the contract checker: cannot run python3 ({e})"),
     }
 }
+
+/// The library's `seat-nonlinearity` (hardening foam about the static
+/// compression under the trunk and head, `k1` its tangent there) against
+/// the generator's preloaded foam with the same law and parameters, on a
+/// 10 mm seat pulse that swings the foam far into its nonlinearity: they
+/// agree to the integrators' and the input hold's tolerance. The symmetric
+/// law (the library's before: no preload) misses by a tenth of the peak.
+#[test]
+fn library_preloaded_seat_foam_agrees_with_the_generator() {
+    for alpha in [1.0, 4.0] {
+        let occ = occupant(&[Effect::SeatNonlinearity], &[("seat_alpha", alpha)]);
+        let mut lib = augment(&library_2dof(48_000.0), LibEffect::SeatNonlinearity).unwrap();
+        lib.set_param("seat_alpha", alpha).unwrap();
+        let load = lib.param("seat_load_n").unwrap();
+        assert!((load / occ.seat_load_n() - 1.0).abs() < 1e-12);
+        let d = against_library(&occ, &lib, 0.010, 2000.0);
+        assert!(
+            d < 1e-3,
+            "α {alpha}: library vs generator {d:e} of the peak"
+        );
+        lib.set_param("seat_load_n", 0.0).unwrap();
+        let symmetric = against_library(&occ, &lib, 0.010, 2000.0);
+        assert!(symmetric > 0.1, "α {alpha}: symmetric law {symmetric}");
+    }
+}

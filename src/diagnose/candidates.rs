@@ -115,6 +115,49 @@ pub fn grid_points(axes: &[Axis]) -> Vec<Vec<f64>> {
     })
 }
 
+/// The grid indices (one per axis) of point `i` of [`grid_points`].
+fn grid_indices(axes: &[Axis], mut i: usize) -> Vec<usize> {
+    let mut out = vec![0; axes.len()];
+    for (o, a) in out.iter_mut().zip(axes).rev() {
+        let n = a.grid.len().max(1);
+        *o = i % n;
+        i /= n;
+    }
+    out
+}
+
+/// Up to `n` polish starts from grid points ranked best first, each given
+/// as (base start, point index in [`grid_points`]): the best point, then
+/// every next point that is more than one grid step, along some axis,
+/// from each start already taken from the same base start (a point from
+/// the other base start is always apart) — so that the starts lie in
+/// different basins rather than around one optimum; when fewer such points
+/// exist, the best of the rest fill up to `n`. Returns positions in `ranked`.
+pub fn spread_starts(axes: &[Axis], ranked: &[(usize, usize)], n: usize) -> Vec<usize> {
+    let idx: Vec<Vec<usize>> = ranked.iter().map(|&(_, i)| grid_indices(axes, i)).collect();
+    let apart = |a: usize, b: usize| {
+        ranked[a].0 != ranked[b].0 || idx[a].iter().zip(&idx[b]).any(|(x, y)| x.abs_diff(*y) > 1)
+    };
+    let mut taken: Vec<usize> = Vec::new();
+    for c in 0..ranked.len() {
+        if taken.len() == n {
+            break;
+        }
+        if taken.iter().all(|&t| apart(t, c)) {
+            taken.push(c);
+        }
+    }
+    for c in 0..ranked.len() {
+        if taken.len() >= n {
+            break;
+        }
+        if !taken.contains(&c) {
+            taken.push(c);
+        }
+    }
+    taken
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -138,5 +181,30 @@ mod tests {
             let n: usize = ax.iter().map(|a| a.grid.len()).product();
             assert_eq!(grid_points(&ax).len(), n);
         }
+    }
+
+    #[test]
+    fn spread_starts_skip_the_neighbours_of_a_start() {
+        let ax = vec![
+            axis("a", 0.1, 100.0, &[1.0, 2.0, 4.0, 8.0]),
+            axis("b", 0.1, 100.0, &[1.0, 2.0, 4.0]),
+        ];
+        // Points of base start 0, best first: (0,0), its neighbour (1,1),
+        // (3,0) two steps away along `a`, then (0,2) two steps along `b`;
+        // one point of base start 1 at (0,1).
+        let at = |i: usize, j: usize| i * 3 + j;
+        let ranked = vec![
+            (0, at(0, 0)),
+            (0, at(1, 1)),
+            (1, at(0, 1)),
+            (0, at(3, 0)),
+            (0, at(0, 2)),
+        ];
+        assert_eq!(grid_indices(&ax, at(3, 2)), vec![3, 2]);
+        assert_eq!(spread_starts(&ax, &ranked, 3), vec![0, 2, 3]);
+        assert_eq!(spread_starts(&ax, &ranked, 4), vec![0, 2, 3, 4]);
+        // Fewer apart points than asked: the best of the rest fill up.
+        assert_eq!(spread_starts(&ax, &ranked, 5), vec![0, 2, 3, 4, 1]);
+        assert_eq!(spread_starts(&ax, &ranked, 1), vec![0]);
     }
 }

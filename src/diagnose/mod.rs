@@ -228,10 +228,13 @@ fn polish_job(
 }
 
 /// Polishes per subject of a candidate simulated by a recurrence: from the
-/// best grid points, since the fit is multimodal (the reflex delay, the
-/// spine mode against the base modes) and these polishes are cheap; RK4
-/// candidates polish the best point only.
+/// best grid points lying apart ([`candidates::spread_starts`]), since the
+/// fit is multimodal (the reflex delay, the spine mode against the base
+/// modes) and these polishes are cheap.
 const POLISH_STARTS: usize = 8;
+
+/// Polishes per subject of a candidate simulated by RK4 (about 100× dearer).
+const NONLINEAR_POLISH_STARTS: usize = 2;
 
 /// What every stage shares: the data, the base model, the scored channels
 /// and the fits' objective.
@@ -601,15 +604,16 @@ fn candidate_polishes(
     let mut k = 0;
     for p in planned {
         for (sub, axes) in d.subjects.iter().zip(&p.axes) {
-            let mut ranked: Vec<(f64, Vec<f64>)> = Vec::new();
+            // (objective, base start, point index) of every grid point.
+            let mut ranked: Vec<(f64, usize, usize)> = Vec::new();
             for j in [k, k + 1] {
-                let (scores, points) = (&grid[j], &grid_jobs[j].points);
-                *evaluations += scores.len() as u64;
-                for (sc, pt) in scores.iter().zip(points) {
-                    let mut start = starts[j].clone();
-                    start.extend(pt.iter().copied());
-                    ranked.push((sc.objective, start));
-                }
+                *evaluations += grid[j].len() as u64;
+                ranked.extend(
+                    grid[j]
+                        .iter()
+                        .enumerate()
+                        .map(|(i, sc)| (sc.objective, j, i)),
+                );
             }
             // Best first; the sort is stable, so ties keep the plan's order.
             ranked.sort_by(|a, b| b.0.total_cmp(&a.0));
@@ -633,10 +637,15 @@ fn candidate_polishes(
             let (iters, n_starts) = if fast {
                 (s.opts.linear_polish_iters, POLISH_STARTS)
             } else {
-                (s.opts.nonlinear_polish_iters, 1)
+                (s.opts.nonlinear_polish_iters, NONLINEAR_POLISH_STARTS)
             };
-            groups.push(n_starts.min(ranked.len()));
-            for (_, start) in ranked.into_iter().take(n_starts) {
+            let order: Vec<(usize, usize)> = ranked.iter().map(|&(_, j, i)| (j, i)).collect();
+            let chosen = candidates::spread_starts(axes, &order, n_starts);
+            groups.push(chosen.len());
+            for c in chosen {
+                let (_, j, i) = ranked[c];
+                let mut start = starts[j].clone();
+                start.extend(grid_jobs[j].points[i].iter().copied());
                 jobs.push(polish_job(
                     p.spec.clone(),
                     sub.fit,

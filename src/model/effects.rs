@@ -160,8 +160,14 @@ fn supported_mass(m: &Model) -> f64 {
 ///   per EFFECTS.md) on the seat link; a new upper-torso dof (the rest)
 ///   carries the trunk sensor and the neck; spine `k_spine` = 60 kN/m,
 ///   `c_spine` = 700 N·s/m (a second trunk mode near 8 Hz).
-/// - `seat-nonlinearity`: the seat spring hardens, `seat_alpha` = 1.0 with
-///   d_ref = [`SEAT_D_REF_M`].
+/// - `seat-nonlinearity`: the seat spring becomes hardening foam about its
+///   static compression ([`Spring::Hardening`]), `seat_alpha` = 1.0 with
+///   d_ref = [`SEAT_D_REF_M`]; the seat link's `k` stays the tangent
+///   stiffness at the operating point (so α changes the asymmetry, not the
+///   small-amplitude response); the load `seat_load_n` (fixed) is the weight
+///   of every translational mass of the base (the bump chain's trunk and
+///   head: the whole upper body rests on the seat, as in the independent
+///   generator's default `seat_load_share` = 1).
 /// - `muscle-reflex`: a delayed force between head and trunk,
 ///   `reflex_gain` = 5 kN/m, `reflex_velocity_gain` = 150 N·s/m,
 ///   `reflex_delay_s` = 0.040 s.
@@ -222,9 +228,11 @@ pub fn augment(base: &Model, effect: Effect) -> Result<Model, ModelError> {
         }
         Effect::SeatNonlinearity => {
             let alpha = m.add_param("seat_alpha", 1.0, "1", true);
+            let preload = m.add_param("seat_load_n", supported_mass(base) * G, "N", false);
             m.links[a.seat_link].spring = Spring::Hardening {
                 alpha,
                 d_ref: SEAT_D_REF_M,
+                preload,
             };
         }
         Effect::MuscleReflex => {

@@ -88,13 +88,24 @@ pub enum Node {
 pub enum Spring {
     /// `f = k·d + c·ḋ`.
     Linear,
-    /// Hardening with compression and extension (cushion foam, soft tissue):
-    /// `f = k·d·(1 + α·(d/d_ref)²) + c·ḋ` (EFFECTS.md `seat-nonlinearity`).
+    /// Hardening foam working about the static compression under the load
+    /// it carries (cushion foam, soft tissue; EFFECTS.md `seat-nonlinearity`):
+    /// the foam law `F(D) = k_f·D·(1 + α·(D/d_ref)²)` in the total
+    /// compression `D = d₀ − d`, with `d₀` the static compression that
+    /// carries `preload` (`F(d₀) = preload`). The link's `k` is the tangent
+    /// stiffness at that operating point, `k = k_f·(1 + 3α·(d₀/d_ref)²)`
+    /// (what a linear fit sees), and the dynamic force is
+    /// `f = F(d₀) − F(d₀ − d) + c·ḋ = k_f·d·(1 + α·(3d₀² − 3d₀·d + d²)/d_ref²) + c·ḋ`:
+    /// compression (d < 0) stiffer than extension. With zero preload it
+    /// hardens symmetrically, `f = k·d·(1 + α·(d/d_ref)²) + c·ḋ`; with α = 0
+    /// it is linear. See [`Foam`].
     Hardening {
         /// α, dimensionless.
         alpha: Coef,
         /// Reference deflection, m (fixed by the model).
         d_ref: f64,
+        /// Static compressive force carried by the link, N (the weight above it).
+        preload: Coef,
     },
     /// Unilateral contact that cannot pull: the total (static + dynamic)
     /// force stays compressive, so the dynamic force is capped at the static
@@ -156,4 +167,74 @@ pub struct Site {
     pub name: String,
     /// (degree of freedom, weight) pairs.
     pub terms: Vec<(usize, Coef)>,
+}
+
+/// The hardening foam of [`Spring::Hardening`] at its operating point: the
+/// foam coefficient and static compression that give tangent stiffness
+/// `tangent` under the load `preload`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Foam {
+    /// Linear coefficient `k_f` of the foam law, N/m.
+    pub k_f: f64,
+    /// Hardening α.
+    pub alpha: f64,
+    /// Reference deflection, m.
+    pub d_ref: f64,
+    /// Static compression `d₀`, m.
+    pub d0: f64,
+}
+
+impl Foam {
+    /// The foam with tangent stiffness `tangent` (> 0) at the compression
+    /// that carries `preload` (≥ 0), for `alpha` ≥ 0.
+    ///
+    /// With `u = d₀/d_ref` and `r = preload/(tangent·d_ref)` the two
+    /// conditions `k_f·d₀·(1 + αu²) = preload` and `k_f·(1 + 3αu²) = tangent`
+    /// leave the cubic `αu³ − 3αr·u² + u − r = 0`. Its left side over
+    /// `1 + 3αu²` is increasing in `u`, so it has one real root; with
+    /// `u = r + t` it is the depressed cubic `t³ + p·t + q = 0`,
+    /// `p = 1/α − 3r²`, `q = −2r³`, solved by the hyperbolic form of
+    /// Cardano's formula (stable for either sign of `p`), then one Newton
+    /// step. Hand-written: a closed form of a few lines.
+    pub fn at_operating_point(tangent: f64, alpha: f64, d_ref: f64, preload: f64) -> Foam {
+        let r = preload / (tangent * d_ref);
+        let u = if alpha <= 0.0 || r <= 0.0 {
+            r.max(0.0)
+        } else {
+            let p = 1.0 / alpha - 3.0 * r * r;
+            let q = -2.0 * r * r * r;
+            let t = if p > 0.0 {
+                let s = (p / 3.0).sqrt();
+                -2.0 * s * ((1.5 * q / (p * s)).asinh() / 3.0).sinh()
+            } else if p < 0.0 {
+                let s = (-p / 3.0).sqrt();
+                2.0 * s * ((-1.5 * q / (-p * s)).acosh() / 3.0).cosh()
+            } else {
+                (-q).cbrt()
+            };
+            let u = r + t;
+            let g = alpha * u * u * u - 3.0 * alpha * r * u * u + u - r;
+            let dg = 3.0 * alpha * u * u - 6.0 * alpha * r * u + 1.0;
+            if dg != 0.0 {
+                u - g / dg
+            } else {
+                u
+            }
+        };
+        Foam {
+            k_f: tangent / (1.0 + 3.0 * alpha * u * u),
+            alpha,
+            d_ref,
+            d0: u * d_ref,
+        }
+    }
+
+    /// The dynamic spring force at link deflection `d` (extension positive):
+    /// `F(d₀) − F(d₀ − d)`, expanded so that small `d` loses no digits.
+    #[inline]
+    pub fn force(&self, d: f64) -> f64 {
+        let d0 = self.d0;
+        let s = (3.0 * d0 * d0 - 3.0 * d0 * d + d * d) / (self.d_ref * self.d_ref);
+        self.k_f * d * (1.0 + self.alpha * s)
+    }
 }

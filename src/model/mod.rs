@@ -21,7 +21,7 @@ mod matrices;
 pub mod modes;
 
 pub use element::{
-    Coef, DelayedFeedback, Dof, DofKind, Link, MassCoupling, Node, Param, Site, Spring,
+    Coef, DelayedFeedback, Dof, DofKind, Foam, Link, MassCoupling, Node, Param, Site, Spring,
 };
 pub use matrices::{Matrices, SiteResponse, StateSpace};
 pub use modes::{Mode, Modes, TransmissibilityPeak};

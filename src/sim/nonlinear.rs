@@ -9,7 +9,7 @@
 
 use super::ode::{OdeSystem, Rk4};
 use super::SimError;
-use crate::model::{Model, Node, Spring};
+use crate::model::{Foam, Model, Node, Spring};
 use nalgebra::DMatrix;
 
 /// A link with its coefficients evaluated.
@@ -25,7 +25,7 @@ struct LinkEval {
 #[derive(Clone, Copy, Debug)]
 enum Law {
     Linear,
-    Hardening { alpha: f64, d_ref: f64 },
+    Hardening(Foam),
     Contact { preload: f64 },
 }
 
@@ -73,10 +73,7 @@ impl Equations {
             let dd = v[l.b] - va;
             let force = match l.law {
                 Law::Linear => l.k * d + l.c * dd,
-                Law::Hardening { alpha, d_ref } => {
-                    let r = d / d_ref;
-                    l.k * d * (1.0 + alpha * r * r) + l.c * dd
-                }
+                Law::Hardening(foam) => foam.force(d) + l.c * dd,
                 Law::Contact { preload } => (l.k * d + l.c * dd).min(preload),
             };
             f[l.b] -= force;
@@ -152,13 +149,20 @@ impl OdeSystem for Equations {
     }
 }
 
-fn law(spring: Spring, values: &[f64]) -> Law {
+/// The evaluated force law of a spring whose link stiffness is `k`.
+fn law(spring: Spring, k: f64, values: &[f64]) -> Law {
     match spring {
         Spring::Linear => Law::Linear,
-        Spring::Hardening { alpha, d_ref } => Law::Hardening {
-            alpha: alpha.eval(values),
+        Spring::Hardening {
+            alpha,
             d_ref,
-        },
+            preload,
+        } => Law::Hardening(Foam::at_operating_point(
+            k,
+            alpha.eval(values),
+            d_ref,
+            preload.eval(values),
+        )),
         Spring::Contact { preload } => Law::Contact {
             preload: preload.eval(values),
         },
@@ -197,7 +201,7 @@ pub fn simulate(
             b: l.b,
             k: l.k.eval(values),
             c: l.c.eval(values),
-            law: law(l.spring, values),
+            law: law(l.spring, l.k.eval(values), values),
         })
         .collect();
     let feedbacks = model

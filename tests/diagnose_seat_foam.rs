@@ -1,0 +1,88 @@
+//! Regression guard for issue #13's miss: on the independent generator's
+//! `seat-nonlinearity` campaigns (foam hardening in the total compression,
+//! so asymmetric about the static load) the diagnosis named `muscle-reflex`
+//! while the seat candidate, hardening symmetrically about the dynamic
+//! equilibrium, closed nothing. A quick campaign (6 subjects, the two
+//! candidates that competed) must now have the seat candidate close the
+//! larger part of the gap, and more than the reflex.
+
+use serde_json::Value;
+use std::process::Command;
+
+fn cargo_run(package: &str, args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO"))
+        .args(["run", "--release", "-q", "-p", package, "--"])
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("cargo runs")
+}
+
+fn closed(report: &Value, effect: &str) -> f64 {
+    report["candidates"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["effect"] == effect)
+        .and_then(|c| c["gap_closed_fraction"].as_f64())
+        .unwrap_or_else(|| panic!("no candidate {effect}"))
+}
+
+#[test]
+fn preloaded_seat_foam_is_not_taken_for_a_muscle_reflex() {
+    let dir = std::env::temp_dir().join(format!("biodyn-seat-foam-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (data, key, out) = (
+        dir.join("foam"),
+        dir.join("foam.key.json"),
+        dir.join("foam.report.json"),
+    );
+    let g = cargo_run(
+        "datasets",
+        &[
+            "generate",
+            "bump40",
+            "--physics",
+            "independent",
+            "--effect",
+            "seat-nonlinearity",
+            "--seed",
+            "3",
+            "--subjects",
+            "6",
+            "--key",
+            key.to_str().unwrap(),
+            "--out",
+            data.to_str().unwrap(),
+        ],
+    );
+    assert!(g.status.success(), "{}", String::from_utf8_lossy(&g.stderr));
+    let d = cargo_run(
+        "coordinator",
+        &[
+            "diagnose",
+            "--dataset",
+            data.to_str().unwrap(),
+            "--candidates",
+            "seat-nonlinearity,muscle-reflex",
+            "--null-splits",
+            "100",
+            "--workers",
+            "2",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    );
+    assert!(d.status.success(), "{}", String::from_utf8_lossy(&d.stderr));
+    let report: Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    let (seat, reflex) = (
+        closed(&report, "seat-nonlinearity"),
+        closed(&report, "muscle-reflex"),
+    );
+    std::fs::remove_dir_all(&dir).ok();
+    assert!(
+        seat > 0.5 && seat > reflex,
+        "seat-nonlinearity closes {seat:.3} of the gap, muscle-reflex {reflex:.3} (verdict {})",
+        report["verdict"]
+    );
+}
