@@ -118,11 +118,20 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
 
 /// The reference of an answer key (`wbv-key/1`): its first effect and every
 /// subject's true values; `None` for a key without an effect (`none`).
+/// The library's seat stiffness `k1` is the tangent at the static operating
+/// point (`Spring::Hardening`); a key that states the foam's own coefficient
+/// as `k1` and the tangent as `k1_tangent` (the independent generator) gives
+/// the tangent.
 fn read_key(path: &Path) -> anyhow::Result<Option<Reference>> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("cannot read key {}", path.display()))?;
     let key = Key::from_json(&text).with_context(|| format!("key {}", path.display()))?;
-    Ok(key
-        .truth()
-        .map(|(effect, subjects)| Reference { effect, subjects }))
+    Ok(key.truth().map(|(effect, mut subjects)| {
+        for values in subjects.values_mut() {
+            if let Some(&tangent) = values.get("k1_tangent") {
+                values.insert("k1".to_string(), tangent);
+            }
+        }
+        Reference { effect, subjects }
+    }))
 }

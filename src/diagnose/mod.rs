@@ -233,8 +233,13 @@ fn polish_job(
 /// modes) and these polishes are cheap.
 const POLISH_STARTS: usize = 8;
 
-/// Polishes per subject of a candidate simulated by RK4 (about 100× dearer).
-const NONLINEAR_POLISH_STARTS: usize = 2;
+/// Polishes per subject of a candidate simulated by RK4 (about 30× dearer):
+/// one. A second start from a grid point lying apart was measured to move
+/// neither seat candidate's shrink (independent generator, seed 1, 15
+/// subjects: seat-separation 0.983 both ways, the truth's refit 0.993) for
+/// twice their polishes' time, which the 40 s budget of a 15-subject
+/// diagnosis does not hold.
+const NONLINEAR_POLISH_STARTS: usize = 1;
 
 /// What every stage shares: the data, the base model, the scored channels
 /// and the fits' objective.
