@@ -32,6 +32,11 @@ const Z_BONF: [f64; 8] = [
     3.2272184259631627,
 ];
 
+/// Share of the above-floor gap an effect must close to be named (the
+/// verdict rule, `verdict.rs`; here so that the report can state it without
+/// importing the verdict).
+pub const NAME_MIN_CLOSED: f64 = 0.5;
+
 /// Critical value of the held-out likelihood-ratio statistic of a candidate
 /// with `k` extra parameters (clamped to 1..=6).
 pub fn lr_critical(k: usize) -> f64 {

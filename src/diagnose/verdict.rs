@@ -15,12 +15,9 @@ use super::analysis::{AmplitudeDrift, BandCoherence, Gap};
 use super::candidates;
 use super::design::Design;
 use super::report::{place, Candidate, ChannelShrink, Remaining, Uncertain, Verdict};
-use super::stats;
+use super::stats::{self, NAME_MIN_CLOSED};
 use crate::model::effects::Effect;
 use std::collections::BTreeMap;
-
-/// Share of the above-floor gap an effect must close to be named.
-pub const NAME_MIN_CLOSED: f64 = 0.5;
 
 /// The held-out likelihood-ratio test of a candidate against the base model.
 #[derive(Clone, Copy, Debug, PartialEq)]
