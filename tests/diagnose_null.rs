@@ -5,23 +5,15 @@
 //! family-wise α = 0.01 promises.
 //!
 //! Long (one diagnosis per seed): `cargo test --release --test
-//! diagnose_null -- --ignored --nocapture`, its own step of `.ci/run`.
+//! diagnose_null -- --ignored --nocapture`, run by hand (not yet a CI step).
 //! `BIODYN_FALSE_ALARM_SEEDS` (default 20) and `BIODYN_FALSE_ALARM_SUBJECTS`
 //! (default 15) size it.
 
+mod diagnose_support;
+
+use diagnose_support::cargo_run;
 use serde_json::Value;
 use std::path::Path;
-use std::process::Command;
-
-/// Runs a workspace binary in release mode through cargo.
-fn cargo_run(package: &str, args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO"))
-        .args(["run", "--release", "-q", "-p", package, "--"])
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("cargo runs")
-}
 
 fn env_usize(name: &str, default: usize) -> usize {
     std::env::var(name)
@@ -98,7 +90,7 @@ fn binomial_allowance_matches_a_hand_count() {
 }
 
 #[test]
-#[ignore = "long: one diagnosis per seed; its own step of .ci/run"]
+#[ignore = "long: one diagnosis per seed; run by hand"]
 fn false_alarm_rate_on_independent_none_campaigns() {
     let seeds = env_usize("BIODYN_FALSE_ALARM_SEEDS", 20);
     let subjects = env_usize("BIODYN_FALSE_ALARM_SUBJECTS", 15);

@@ -6,17 +6,10 @@
 //! candidates that competed) must now have the seat candidate close the
 //! larger part of the gap, and more than the reflex.
 
-use serde_json::Value;
-use std::process::Command;
+mod diagnose_support;
 
-fn cargo_run(package: &str, args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO"))
-        .args(["run", "--release", "-q", "-p", package, "--"])
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("cargo runs")
-}
+use diagnose_support::cargo_run;
+use serde_json::Value;
 
 fn closed(report: &Value, effect: &str) -> f64 {
     report["candidates"]

@@ -8,14 +8,16 @@
 //! - `quick_confusion` (the test command): seed 1, 4 subjects, each
 //!   catalogue entry once from the library-model generator, and the
 //!   independent occupant physics' `none` and `trunk-flexibility`;
-//! - `full_confusion_table` (ignored; its own `.ci/run` step, `cargo test
+//! - `full_confusion_table` (ignored, run by hand: `cargo test
 //!   --release --test diagnose_withheld -- --ignored --nocapture`): seeds
 //!   1–3 and the strength variants of the library-model generator, and
 //!   seeds 1–3 of every entry from the independent physics.
 
+mod diagnose_support;
+
+use diagnose_support::cargo_run;
 use serde_json::Value;
 use std::path::Path;
-use std::process::Command;
 
 const EFFECTS: [&str; 6] = [
     "none",
@@ -25,17 +27,6 @@ const EFFECTS: [&str; 6] = [
     "head-rotation",
     "seat-separation",
 ];
-
-/// Runs a workspace binary in release mode through cargo (a test of the
-/// root package has no `CARGO_BIN_EXE_` for other packages' binaries).
-fn cargo_run(package: &str, args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO"))
-        .args(["run", "--release", "-q", "-p", package, "--"])
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("cargo runs")
-}
 
 /// The generators' occupant physics: the library's models, or the
 /// generator's own (`datasets generate --physics independent`).
@@ -363,7 +354,7 @@ fn quick_confusion() {
 /// library-model generator, and every catalogue entry at its default
 /// strength from the independent physics (4 subjects).
 #[test]
-#[ignore = "long (about 15 minutes on 2 cores): its own step of .ci/run"]
+#[ignore = "long (estimated 15 minutes on 2 cores, never run through cargo test): run by hand"]
 fn full_confusion_table() {
     let mut cases = Vec::new();
     for effect in EFFECTS {
