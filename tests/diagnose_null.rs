@@ -11,7 +11,7 @@
 
 mod diagnose_support;
 
-use diagnose_support::cargo_run;
+use diagnose_support::{cargo_run, generate_independent};
 use serde_json::Value;
 use std::path::Path;
 
@@ -31,25 +31,7 @@ fn diagnose_none(dir: &Path, seed: usize, subjects: usize) -> Value {
     let data = dir.join(format!("none-{seed}"));
     let key = dir.join(format!("none-{seed}.key.json"));
     let out = dir.join(format!("none-{seed}.json"));
-    let (seed, subjects) = (seed.to_string(), subjects.to_string());
-    let g = cargo_run(
-        "datasets",
-        &[
-            "generate",
-            "bump40",
-            "--physics",
-            "independent",
-            "--seed",
-            &seed,
-            "--subjects",
-            &subjects,
-            "--key",
-            key.to_str().unwrap(),
-            "--out",
-            data.to_str().unwrap(),
-        ],
-    );
-    assert!(g.status.success(), "{}", String::from_utf8_lossy(&g.stderr));
+    generate_independent(&data, &key, None, seed as u64, subjects);
     let d = cargo_run(
         "coordinator",
         &[

@@ -8,7 +8,7 @@
 
 mod diagnose_support;
 
-use diagnose_support::cargo_run;
+use diagnose_support::{cargo_run, generate_independent};
 use serde_json::Value;
 
 fn closed(report: &Value, effect: &str) -> f64 {
@@ -30,26 +30,7 @@ fn preloaded_seat_foam_is_not_taken_for_a_muscle_reflex() {
         dir.join("foam.key.json"),
         dir.join("foam.report.json"),
     );
-    let g = cargo_run(
-        "datasets",
-        &[
-            "generate",
-            "bump40",
-            "--physics",
-            "independent",
-            "--effect",
-            "seat-nonlinearity",
-            "--seed",
-            "3",
-            "--subjects",
-            "6",
-            "--key",
-            key.to_str().unwrap(),
-            "--out",
-            data.to_str().unwrap(),
-        ],
-    );
-    assert!(g.status.success(), "{}", String::from_utf8_lossy(&g.stderr));
+    generate_independent(&data, &key, Some("seat-nonlinearity"), 3, 6);
     let d = cargo_run(
         "coordinator",
         &[
