@@ -8,58 +8,13 @@ mod dataset_support;
 mod ipc_support;
 #[path = "armax_support/vibration.rs"]
 mod vibration;
+#[path = "armax_support/vibration_set.rs"]
+mod vibration_set;
 
-use biodyn::dataset::{write, Dataset, Excitation, Trial, WriteOptions};
-use dataset_support::manifest;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
 use serde_json::Value;
-use std::path::Path;
 use std::process::Command;
-use vibration::{road_like, truth, FS_HZ};
-
-const SECONDS: f64 = 60.0;
-
-/// Three subjects' single 60 s rides: `excitation.kind` `other` (random vibration), no event.
-fn write_dataset(dir: &Path) {
-    let mut rng = ChaCha8Rng::seed_from_u64(12);
-    let normal = Normal::new(0.0, 1.0).unwrap();
-    let len = (SECONDS * FS_HZ) as usize;
-    let mut m = manifest(&["seat", "head"], FS_HZ, 3, 1);
-    m.excitation = Excitation {
-        kind: "other".to_string(),
-        fields: serde_json::json!({"description": "random vertical vibration, road-like spectrum"})
-            .as_object()
-            .unwrap()
-            .clone(),
-    };
-    let model = truth();
-    let trials = m
-        .trials
-        .iter()
-        .map(|e| {
-            let u = road_like(&mut rng, len);
-            let noise: Vec<f64> = (0..len).map(|_| 0.05 * normal.sample(&mut rng)).collect();
-            let y = model.simulate_with_noise(&u, &noise).unwrap();
-            Trial {
-                subject: e.subject.clone(),
-                trial: e.trial,
-                t0_s: 0.0,
-                channels: vec![u, y],
-            }
-        })
-        .collect();
-    write(
-        dir,
-        &Dataset {
-            manifest: m,
-            trials,
-        },
-        &WriteOptions::default(),
-    )
-    .unwrap();
-}
+use vibration::truth;
+use vibration_set::write_dataset;
 
 fn numbers(v: &Value) -> Vec<f64> {
     v.as_array()
@@ -72,7 +27,7 @@ fn numbers(v: &Value) -> Vec<f64> {
 #[test]
 fn bic_search_on_random_vibration_recovers_the_true_orders_and_coefficients() {
     let dir = tempfile::tempdir().unwrap();
-    write_dataset(dir.path());
+    write_dataset(dir.path()).unwrap();
     let report = dir.path().join("search.json");
     let bin = ipc_support::build_binaries().join("coordinator");
     let started = std::time::Instant::now();

@@ -37,9 +37,14 @@ use std::cell::RefCell;
 /// well-damped body mode has decayed to under 1 % within a second).
 pub const WARMUP_S: f64 = 1.0;
 
-/// A step that lowers the cost by less than this share ends the search
-/// (the scores then agree to far more digits than they are reported with).
-const REL_TOL: f64 = 1e-9;
+/// A step that lowers the cost by less than this share ends the search:
+/// the NRMSDs then move by under 5·10⁻⁷ of themselves a step, far below
+/// the three digits they are reported with and the 1 % the fit tests
+/// allow. On a road30 set the starts reach this within 6–17 steps and
+/// then only crawl along the k2–k3 valley, each step paid for with a
+/// rejected one (issue 12's timing: 1e-9 kept every start going for up to
+/// the 40 steps allowed, for a cost 7·10⁻⁷ lower).
+const REL_TOL: f64 = 1e-6;
 
 /// Relative forward-difference step in log-parameter space.
 const FD_STEP: f64 = 1e-6;
@@ -469,10 +474,20 @@ fn fold8(acc: &[f64; 8]) -> f64 {
 }
 
 /// `Σ f(xᵢ)` in eight interleaved partial sums (as [`Sums`]).
+// Whole chunks of eight then the rest: the same order as `acc[k % 8]`,
+// in a layout that vectorises (the modulo kept every sum scalar).
+#[allow(clippy::needless_range_loop)]
+#[inline(always)]
 fn sum8(x: &[f64], f: impl Fn(f64) -> f64) -> f64 {
     let mut acc = [0.0; 8];
-    for (k, v) in x.iter().enumerate() {
-        acc[k % 8] += f(*v);
+    let mut chunks = x.chunks_exact(8);
+    for c in &mut chunks {
+        for l in 0..8 {
+            acc[l] += f(c[l]);
+        }
+    }
+    for (a, v) in acc.iter_mut().zip(chunks.remainder()) {
+        *a += f(*v);
     }
     fold8(&acc)
 }

@@ -156,6 +156,10 @@ impl<const N: usize, const L: usize> Kernel<N, L> {
             }
         }
         let mut y = vec![[0.0; L]; self.cy.len()];
+        // Two state buffers whose roles swap each sample: a `next` made
+        // per sample was zeroed by a `memset` call every time.
+        let mut spare = [[0.0; L]; N];
+        let (mut w, mut next) = (&mut w, &mut spare);
         for (k, &u) in input.iter().enumerate() {
             for c in 0..self.cy.len() {
                 let (cy, d) = (&self.cy[c], &self.d[c]);
@@ -175,7 +179,6 @@ impl<const N: usize, const L: usize> Kernel<N, L> {
                     out[l][c][k] = y[c][l];
                 }
             }
-            let mut next = [[0.0; L]; N];
             for i in 0..N {
                 let mut acc = [0.0; L];
                 for l in 0..L {
@@ -188,7 +191,7 @@ impl<const N: usize, const L: usize> Kernel<N, L> {
                 }
                 next[i] = acc;
             }
-            w = next;
+            std::mem::swap(&mut w, &mut next);
         }
     }
 }
