@@ -3,15 +3,15 @@
 `least_squares` (trf, 2-point finite differences) over `lfilter` of each
 seat-to-segment transfer function, all trials in one residual vector, from
 the published values: the job `coordinator fit --dataset R --model
-boileau-rakheja-4dof --criterion rmsd` does with its multi-start
-Levenberg-Marquardt (issue 12's speed comparison).
+boileau-rakheja-4dof` does with its multi-start Levenberg-Marquardt
+(issue 12's speed comparison; `--criterion` as the CLI's, default pcc).
 
 Preprocessing as biodyn's continuous mode: 2nd-order 15 Hz zero-phase
 Butterworth (filtfilt, padlen 3 * (order + 1)), 2 / 15 s cut at each end,
 record mean removed; the first second of each trial left out of the
 residuals.
 
-    python3 benches/python/road_fit_scipy.py /tmp/road30 [--starts N]
+    python3 benches/python/road_fit_scipy.py /tmp/road30 [--starts N] [--criterion pcc|rmsd]
 
 Prints the fitted parameters, the cost and the wall time.
 """
@@ -86,7 +86,16 @@ def transfer(p, masses, fs):
     return out
 
 
-def residuals(logp, masses, fs, trials, skip):
+def standardised(x):
+    x = x - x.mean()
+    n = np.sqrt(x @ x)
+    return x / n if n > 0 else x
+
+
+def residuals(logp, masses, fs, trials, skip, criterion):
+    """biodyn's residual vector (src/fit/lm.rs): `rmsd` (s - m) / |m|,
+    `pcc` the difference of the standardised series (square sum 2 - 2 PCC),
+    each channel weighted 1, the sum a mean over trials."""
     p = dict(zip(FREE, np.exp(logp)))
     filters = transfer(p, masses, fs)
     res = []
@@ -95,7 +104,10 @@ def residuals(logp, masses, fs, trials, skip):
         for (num, den), name in zip(filters, OUT):
             s = signal.lfilter(num, den, tr["seat"])[skip:]
             m = tr[name][skip:]
-            res.append((s - m) / np.sqrt(m @ m) / np.sqrt(3 * nt))
+            if criterion == "rmsd":
+                res.append((s - m) / np.sqrt(m @ m) / np.sqrt(3 * nt))
+            else:
+                res.append((standardised(s) - standardised(m)) / np.sqrt(2 * 3 * nt))
     return np.concatenate(res)
 
 
@@ -103,6 +115,8 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("dataset")
     ap.add_argument("--starts", type=int, default=1)
+    ap.add_argument("--criterion", choices=["pcc", "rmsd"], default="pcc",
+                    help="as coordinator fit's --criterion (default pcc, the CLI's)")
     args = ap.parse_args()
     fs, masses, trials = load(args.dataset)
     skip = int(round(fs))
@@ -113,7 +127,8 @@ def main():
     best = None
     for s in range(args.starts):
         start = x0 if s == 0 else rng.uniform(lo, hi)
-        r = least_squares(residuals, start, bounds=(lo, hi), args=(masses, fs, trials, skip),
+        r = least_squares(residuals, start, bounds=(lo, hi),
+                          args=(masses, fs, trials, skip, args.criterion),
                           method="trf", x_scale=1.0)
         if best is None or r.cost < best.cost:
             best = r
@@ -123,6 +138,7 @@ def main():
         "cost": 2 * best.cost,
         "evaluations": int(best.nfev),
         "starts": args.starts,
+        "criterion": args.criterion,
         "wall_s": wall,
     }, indent=1))
 
