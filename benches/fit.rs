@@ -1,14 +1,16 @@
 //! Speed of the fit's inner loop: one model evaluation (discretise,
 //! simulate, score), a work item of 1024 grid points (on the default rayon
 //! pool and on one thread: the whole evaluation per core), the lane kernel
-//! alone and the discretisation alone.
+//! alone and the discretisation alone. The one-thread item and the kernel
+//! are timed twice: with the best kernel build the CPU has (AVX-512 or
+//! AVX2, `sim::batch`) and with the portable one forced (`_portable`).
 
 use biodyn::fit::{
     GridJob, ModelSpec, Objective, TargetKind, TargetMeta, TargetSeries, TargetStore,
 };
 use biodyn::model::anthropometry::winter_segments;
 use biodyn::model::library::bump_2dof_for_mass;
-use biodyn::sim::batch::score_batch;
+use biodyn::sim::batch::{force_portable_kernel, score_batch};
 use biodyn::sim::{simulate, Discrete};
 use biodyn::work::Item;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
@@ -90,9 +92,14 @@ fn bench(c: &mut Criterion) {
         .unwrap();
     let job = grid_job(1024);
     g.throughput(Throughput::Elements((1024 * N) as u64));
-    g.bench_function("grid_item_1_thread_1024_sets_4000_samples", |b| {
-        b.iter(|| one.install(|| black_box(&job).evaluate(&view).unwrap()))
-    });
+    for (portable, suffix) in [(false, ""), (true, "_portable")] {
+        force_portable_kernel(portable);
+        g.bench_function(
+            format!("grid_item_1_thread_1024_sets_4000_samples{suffix}"),
+            |b| b.iter(|| one.install(|| black_box(&job).evaluate(&view).unwrap())),
+        );
+    }
+    force_portable_kernel(false);
     let m = bump_2dof_for_mass(80.0);
     let systems: Vec<Discrete> = points(1024)
         .iter()
@@ -107,9 +114,13 @@ fn bench(c: &mut Criterion) {
     let input = view.input(0).unwrap();
     let targets = [view.output(0, 0).unwrap(), view.output(0, 1).unwrap()];
     g.throughput(Throughput::Elements((1024 * N) as u64));
-    g.bench_function("kernel_only_1024_sets_4000_samples", |b| {
-        b.iter(|| score_batch(black_box(&systems), input, &[0, 1], &targets))
-    });
+    for (portable, suffix) in [(false, ""), (true, "_portable")] {
+        force_portable_kernel(portable);
+        g.bench_function(format!("kernel_only_1024_sets_4000_samples{suffix}"), |b| {
+            b.iter(|| score_batch(black_box(&systems), input, &[0, 1], &targets))
+        });
+    }
+    force_portable_kernel(false);
     g.throughput(Throughput::Elements(1));
     g.bench_function("discretise_2dof", |b| {
         let v = m.values();

@@ -10,17 +10,17 @@
 //! order — so a caller never matches a result kind, and a result of the
 //! wrong kind or count is refused here, once.
 //!
-//! On the wire an item travels as `{"<KIND>": item}` and its output as
-//! `{"<KIND>": output}` (serde_json with exact float round trip); the
-//! worker side decodes any kind with [`crate::jobs::handle`].
+//! On the wire an item travels as its kind's tag followed by the item, and
+//! its output as the tag followed by the output ([`encode_tagged`]:
+//! postcard, binary, every `f64` as its 8 bytes, so exact and without
+//! decimal formatting or parsing); the worker side decodes any kind with
+//! [`crate::jobs::handle`].
 
 use crate::targets::TargetView;
 use rayon::prelude::*;
 use serde::de::DeserializeOwned;
-use serde::ser::SerializeMap;
-use serde::{Serialize, Serializer};
+use serde::Serialize;
 use std::any::Any;
-use std::collections::BTreeMap;
 use std::error::Error as StdError;
 
 /// An error of any item kind, or of a backend, kept with its source.
@@ -86,9 +86,9 @@ pub enum WorkError {
         kind: &'static str,
         /// `encode the item`, `decode the answer`, …
         what: &'static str,
-        /// The serde error.
+        /// The codec's error.
         #[source]
-        source: serde_json::Error,
+        source: postcard::Error,
     },
     /// The backend failed (a worker, the transport, a cancellation: its
     /// own error is the source).
@@ -118,14 +118,23 @@ pub trait Batch: Sync {
     fn evaluate(&self, i: usize, view: &TargetView) -> Result<Box<dyn Any + Send>, WorkError>;
 }
 
-/// A value tagged with its kind: `{"<kind>": value}`.
-pub(crate) struct Tagged<'a, T>(pub &'static str, pub &'a T);
+/// The wire form of `value` of kind `kind`: the tag, then the value
+/// (postcard).
+pub fn encode_tagged<T: Serialize>(kind: &str, value: &T) -> Result<Vec<u8>, postcard::Error> {
+    postcard::to_allocvec(&(kind, value))
+}
 
-impl<T: Serialize> Serialize for Tagged<'_, T> {
-    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let mut map = s.serialize_map(Some(1))?;
-        map.serialize_entry(self.0, self.1)?;
-        map.end()
+/// Splits a message of [`encode_tagged`] into its tag and the value's bytes.
+pub fn split_tagged(bytes: &[u8]) -> Result<(&str, &[u8]), postcard::Error> {
+    postcard::take_from_bytes(bytes)
+}
+
+/// Decodes the value's bytes of [`split_tagged`]; bytes left over are an
+/// error.
+pub fn decode_value<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, postcard::Error> {
+    match postcard::take_from_bytes(bytes)? {
+        (value, []) => Ok(value),
+        _ => Err(postcard::Error::DeserializeBadEncoding),
     }
 }
 
@@ -142,7 +151,7 @@ impl<I: Item> Batch for Items<'_, I> {
     }
 
     fn encode(&self, i: usize) -> Result<Vec<u8>, WorkError> {
-        serde_json::to_vec(&Tagged(I::KIND, &self.0[i])).map_err(|source| WorkError::Codec {
+        encode_tagged(I::KIND, &self.0[i]).map_err(|source| WorkError::Codec {
             index: i,
             kind: I::KIND,
             what: "encode the item",
@@ -156,13 +165,12 @@ impl<I: Item> Batch for Items<'_, I> {
             kind: I::KIND,
             detail,
         };
-        let mut tagged: BTreeMap<String, I::Output> =
-            serde_json::from_slice(bytes).map_err(|e| kind_error(e.to_string()))?;
-        match (tagged.remove(I::KIND), tagged.keys().next()) {
-            (Some(output), None) => Ok(Box::new(output)),
-            (_, Some(other)) => Err(kind_error(format!("it is tagged `{other}`"))),
-            (None, None) => Err(kind_error("it is empty".into())),
+        let (tag, value) = split_tagged(bytes).map_err(|e| kind_error(e.to_string()))?;
+        if tag != I::KIND {
+            return Err(kind_error(format!("it is tagged `{tag}`")));
         }
+        let output: I::Output = decode_value(value).map_err(|e| kind_error(e.to_string()))?;
+        Ok(Box::new(output))
     }
 
     fn evaluate(&self, i: usize, view: &TargetView) -> Result<Box<dyn Any + Send>, WorkError> {

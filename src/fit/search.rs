@@ -121,16 +121,18 @@ fn product(axes: &[Vec<f64>]) -> Vec<Vec<f64>> {
     })
 }
 
-/// Keeps the `n` best distinct points; ties go to the earlier point, so
-/// the choice does not depend on evaluation order.
-fn best_n(mut ranked: Ranked, n: usize) -> Ranked {
+/// Keeps the `n` best distinct points of `(objective, point)` candidates;
+/// ties go to the smaller point, so the choice does not depend on
+/// evaluation order. The candidates borrow their points: only the kept
+/// ones are copied.
+fn best_n<'a>(mut ranked: Vec<(f64, &'a [f64])>, n: usize) -> Ranked {
     ranked.sort_by(|a, b| {
         b.0.total_cmp(&a.0)
-            .then_with(|| a.1.partial_cmp(&b.1).unwrap_or(std::cmp::Ordering::Equal))
+            .then_with(|| a.1.partial_cmp(b.1).unwrap_or(std::cmp::Ordering::Equal))
     });
     ranked.dedup_by(|a, b| a.1 == b.1);
     ranked.truncate(n);
-    ranked
+    ranked.into_iter().map(|(o, p)| (o, p.to_vec())).collect()
 }
 
 /// What to fit: a model, its free parameters with their defaults (the
@@ -398,19 +400,21 @@ fn search(
                 pts.dedup();
                 pts
             };
-            for block in points.chunks(opts.block.max(1)) {
+            // The points move into their jobs, a block at a time.
+            let mut points = points.into_iter().peekable();
+            while points.peek().is_some() {
                 jobs.push(GridJob {
                     model: model.clone(),
                     target: t,
                     free: free.to_vec(),
-                    points: block.to_vec(),
+                    points: points.by_ref().take(opts.block.max(1)).collect(),
                     objective: objective.clone(),
                 });
                 owner.push(ti);
             }
         }
         let results = work::run(exec, &jobs)?;
-        let mut ranked: Vec<Ranked> = vec![Vec::new(); targets.len()];
+        let mut ranked: Vec<Vec<(f64, &[f64])>> = vec![Vec::new(); targets.len()];
         for ((scores, &ti), job) in results.iter().zip(&owner).zip(&jobs) {
             evaluations[ti] += scores.len() as u64;
             total += scores.len() as u64;
@@ -418,14 +422,19 @@ fn search(
                 scores
                     .iter()
                     .zip(&job.points)
-                    .map(|(s, q)| (s.objective, q.clone())),
+                    .map(|(s, q)| (s.objective, q.as_slice())),
             );
         }
         // Survivors are re-ranked together with the new level's points.
-        for (ti, mut r) in ranked.into_iter().enumerate() {
-            r.extend(survivors[ti].iter().cloned());
-            survivors[ti] = best_n(r, opts.survivors);
-        }
+        let kept: Vec<Ranked> = ranked
+            .into_iter()
+            .zip(&survivors)
+            .map(|(mut r, old)| {
+                r.extend(old.iter().map(|(o, q)| (*o, q.as_slice())));
+                best_n(r, opts.survivors)
+            })
+            .collect();
+        survivors = kept;
         progress(&Progress {
             stage: format!("{label}grid level {}/{}", level + 1, opts.levels),
             jobs: jobs.len(),

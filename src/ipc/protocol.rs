@@ -10,7 +10,7 @@ use std::io::{self, Read, Write};
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Version of the work and store protocol; bump it on any change of meaning.
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;
 
 /// Header of a worker → coordinator request.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]

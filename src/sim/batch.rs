@@ -23,6 +23,7 @@
 
 use super::Discrete;
 use crate::metrics::SimSums;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
@@ -116,14 +117,27 @@ fn channels<const N: usize, const C: usize>(
     sums[..chunk.len()].iter().map(|s| s.to_vec()).collect()
 }
 
-/// The kernel built for the best instruction set the CPU has.
+/// Set by [`force_portable_kernel`].
+static PORTABLE: AtomicBool = AtomicBool::new(false);
+
+/// Runs the portable lane kernel (compiled for the target's baseline)
+/// instead of the best build the CPU has (`true`), or the best again
+/// (`false`), for the whole process: so that a bench times both builds on
+/// one machine, on the same work. The bits are the same either way.
+#[doc(hidden)]
+pub fn force_portable_kernel(on: bool) {
+    PORTABLE.store(on, Ordering::Relaxed);
+}
+
+/// The kernel built for the best instruction set the CPU has (unless
+/// [`force_portable_kernel`]).
 fn run_best<const N: usize, const C: usize>(
     k: &Kernel<N, C>,
     input: &[f64],
     targets: &[&[f64]; C],
 ) -> [[SimSums; C]; LANES] {
     #[cfg(target_arch = "x86_64")]
-    {
+    if !PORTABLE.load(Ordering::Relaxed) {
         if std::arch::is_x86_feature_detected!("avx512f")
             && std::arch::is_x86_feature_detected!("fma")
         {
@@ -319,6 +333,22 @@ mod tests {
                 assert_eq!(g, &scalar(d, &input, &rows, &targets), "{}", model.name);
             }
         }
+    }
+
+    /// The portable kernel, forced as the benches force it, gives the
+    /// default path's bits (on this CPU's best build).
+    #[test]
+    fn forced_portable_kernel_gives_the_same_bits() {
+        let input: Vec<f64> = (0..300).map(|k| ((k as f64) * 0.05).sin()).collect();
+        let target: Vec<f64> = input.iter().map(|v| v * 0.5 - 0.2).collect();
+        let model = bump_2dof_for_mass(80.0);
+        let sys = systems(&model, LANES);
+        let t = [target.as_slice(), target.as_slice()];
+        let best = score_batch(&sys, &input, &[0, 1], &t);
+        force_portable_kernel(true);
+        let portable = score_batch(&sys, &input, &[0, 1], &t);
+        force_portable_kernel(false);
+        assert_eq!(portable, best);
     }
 
     /// Every kernel build this CPU can run, on one chunk.

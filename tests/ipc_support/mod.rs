@@ -129,7 +129,7 @@ pub fn job(k: u64, points: usize) -> Vec<u8> {
         points,
         objective: Objective::pcc(&["trunk", "head"]),
     });
-    serde_json::to_vec(&job).expect("jobs serialise")
+    job.encode().expect("jobs serialise")
 }
 
 /// The result of `job`, computed in this process: the reference the
