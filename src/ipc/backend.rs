@@ -1,5 +1,5 @@
-//! The batch [`Backend`] on a worker [`Pool`]: items go out as JSON work
-//! items in the envelope of [`crate::work`] and come back as JSON results,
+//! The batch [`Backend`] on a worker [`Pool`]: items go out in the
+//! envelope of [`crate::work`] (binary) and their results come back in it,
 //! in item order.
 
 use super::Pool;
