@@ -3,7 +3,8 @@
 //! pool and on one thread: the whole evaluation per core), the lane kernel
 //! alone and the discretisation alone. The one-thread item and the kernel
 //! are timed twice: with the best kernel build the CPU has (AVX-512 or
-//! AVX2, `sim::batch`) and with the portable one forced (`_portable`).
+//! AVX2, `sim::batch`) and with the portable one forced (`_portable`); the
+//! kernel also in the thread's CPU time (`kernel_only_thread_cpu`).
 
 use biodyn::fit::{
     GridJob, ModelSpec, Objective, TargetKind, TargetMeta, TargetSeries, TargetStore,
@@ -15,6 +16,7 @@ use biodyn::sim::{simulate, Discrete};
 use biodyn::work::Item;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use std::hint::black_box;
+use std::time::Duration;
 
 const FS: f64 = 1000.0;
 const N: usize = 4000;
@@ -72,6 +74,19 @@ fn grid_job(n: usize) -> GridJob {
     }
 }
 
+/// CPU time of the calling thread so far (`CLOCK_THREAD_CPUTIME_ID`; std
+/// has no thread clock).
+fn thread_cpu() -> Duration {
+    let mut t = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `t` is a valid, writable timespec for the call.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) };
+    assert_eq!(rc, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID)");
+    Duration::new(t.tv_sec as u64, t.tv_nsec as u32)
+}
+
 fn bench(c: &mut Criterion) {
     let store = store();
     let view = store.view();
@@ -119,6 +134,20 @@ fn bench(c: &mut Criterion) {
         g.bench_function(format!("kernel_only_1024_sets_4000_samples{suffix}"), |b| {
             b.iter(|| score_batch(black_box(&systems), input, &[0, 1], &targets))
         });
+        // The same, timed in this thread's CPU time: on a loaded machine
+        // the wall time counts the other processes' turns too.
+        g.bench_function(
+            format!("kernel_only_thread_cpu_1024_sets_4000_samples{suffix}"),
+            |b| {
+                b.iter_custom(|iters| {
+                    let start = thread_cpu();
+                    for _ in 0..iters {
+                        black_box(score_batch(black_box(&systems), input, &[0, 1], &targets));
+                    }
+                    thread_cpu() - start
+                })
+            },
+        );
     }
     force_portable_kernel(false);
     g.throughput(Throughput::Elements(1));
