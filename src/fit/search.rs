@@ -125,7 +125,7 @@ fn product(axes: &[Vec<f64>]) -> Vec<Vec<f64>> {
 /// ties go to the smaller point, so the choice does not depend on
 /// evaluation order. The candidates borrow their points: only the kept
 /// ones are copied.
-fn best_n<'a>(mut ranked: Vec<(f64, &'a [f64])>, n: usize) -> Ranked {
+fn best_n(mut ranked: Vec<(f64, &[f64])>, n: usize) -> Ranked {
     ranked.sort_by(|a, b| {
         b.0.total_cmp(&a.0)
             .then_with(|| a.1.partial_cmp(b.1).unwrap_or(std::cmp::Ordering::Equal))
