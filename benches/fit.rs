@@ -1,18 +1,22 @@
 //! Speed of the fit's inner loop: one model evaluation (discretise,
 //! simulate, score), a work item of 1024 grid points (on the default rayon
 //! pool and on one thread: the whole evaluation per core), the lane kernel
-//! alone and the discretisation alone.
+//! alone and the discretisation alone. The one-thread item and the kernel
+//! are timed twice: with the best kernel build the CPU has (AVX-512 or
+//! AVX2, `sim::batch`) and with the portable one forced (`_portable`); the
+//! kernel also in the thread's CPU time (`kernel_only_thread_cpu`).
 
 use biodyn::fit::{
     GridJob, ModelSpec, Objective, TargetKind, TargetMeta, TargetSeries, TargetStore,
 };
 use biodyn::model::anthropometry::winter_segments;
 use biodyn::model::library::bump_2dof_for_mass;
-use biodyn::sim::batch::score_batch;
+use biodyn::sim::batch::{force_portable_kernel, score_batch};
 use biodyn::sim::{simulate, Discrete};
 use biodyn::work::Item;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use std::hint::black_box;
+use std::time::Duration;
 
 const FS: f64 = 1000.0;
 const N: usize = 4000;
@@ -70,6 +74,19 @@ fn grid_job(n: usize) -> GridJob {
     }
 }
 
+/// CPU time of the calling thread so far (`CLOCK_THREAD_CPUTIME_ID`; std
+/// has no thread clock).
+fn thread_cpu() -> Duration {
+    let mut t = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `t` is a valid, writable timespec for the call.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) };
+    assert_eq!(rc, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID)");
+    Duration::new(t.tv_sec as u64, t.tv_nsec as u32)
+}
+
 fn bench(c: &mut Criterion) {
     let store = store();
     let view = store.view();
@@ -90,9 +107,14 @@ fn bench(c: &mut Criterion) {
         .unwrap();
     let job = grid_job(1024);
     g.throughput(Throughput::Elements((1024 * N) as u64));
-    g.bench_function("grid_item_1_thread_1024_sets_4000_samples", |b| {
-        b.iter(|| one.install(|| black_box(&job).evaluate(&view).unwrap()))
-    });
+    for (portable, suffix) in [(false, ""), (true, "_portable")] {
+        force_portable_kernel(portable);
+        g.bench_function(
+            format!("grid_item_1_thread_1024_sets_4000_samples{suffix}"),
+            |b| b.iter(|| one.install(|| black_box(&job).evaluate(&view).unwrap())),
+        );
+    }
+    force_portable_kernel(false);
     let m = bump_2dof_for_mass(80.0);
     let systems: Vec<Discrete> = points(1024)
         .iter()
@@ -107,9 +129,27 @@ fn bench(c: &mut Criterion) {
     let input = view.input(0).unwrap();
     let targets = [view.output(0, 0).unwrap(), view.output(0, 1).unwrap()];
     g.throughput(Throughput::Elements((1024 * N) as u64));
-    g.bench_function("kernel_only_1024_sets_4000_samples", |b| {
-        b.iter(|| score_batch(black_box(&systems), input, &[0, 1], &targets))
-    });
+    for (portable, suffix) in [(false, ""), (true, "_portable")] {
+        force_portable_kernel(portable);
+        g.bench_function(format!("kernel_only_1024_sets_4000_samples{suffix}"), |b| {
+            b.iter(|| score_batch(black_box(&systems), input, &[0, 1], &targets))
+        });
+        // The same, timed in this thread's CPU time: on a loaded machine
+        // the wall time counts the other processes' turns too.
+        g.bench_function(
+            format!("kernel_only_thread_cpu_1024_sets_4000_samples{suffix}"),
+            |b| {
+                b.iter_custom(|iters| {
+                    let start = thread_cpu();
+                    for _ in 0..iters {
+                        black_box(score_batch(black_box(&systems), input, &[0, 1], &targets));
+                    }
+                    thread_cpu() - start
+                })
+            },
+        );
+    }
+    force_portable_kernel(false);
     g.throughput(Throughput::Elements(1));
     g.bench_function("discretise_2dof", |b| {
         let v = m.values();
