@@ -9,7 +9,7 @@ use biodyn::ipc::PoolBackend;
 use biodyn::key::Key;
 use biodyn::model::effects::Effect;
 use biodyn::plots::diagnosis as plots;
-use biodyn::preprocess::{preprocess, PreprocessOptions};
+use biodyn::preprocess::{preprocess, Align, Mode, PreprocessOptions};
 use clap::Args;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -47,6 +47,11 @@ pub struct DiagnoseArgs {
     /// missing): residual_map.svg, spectra.svg, timeseries.svg.
     #[arg(long)]
     pub plots: Option<PathBuf>,
+    /// Trials: `onset` (align on the event and average: the transient
+    /// diagnosis), `none` (each trial's whole record: held out by runs) or
+    /// `auto` (from the manifest and the data).
+    #[arg(long, default_value = "auto")]
+    pub align: Align,
     /// Overwrite `--out` and the plot files if they exist.
     #[arg(long)]
     pub force: bool,
@@ -59,8 +64,14 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
     let started = std::time::Instant::now();
     let ds =
         dataset::read(&dir).with_context(|| format!("cannot load dataset {}", dir.display()))?;
-    let pre = preprocess(&ds, &PreprocessOptions::default())
-        .with_context(|| format!("cannot preprocess {}", dir.display()))?;
+    let pre = preprocess(
+        &ds,
+        &PreprocessOptions {
+            align: args.align,
+            ..PreprocessOptions::default()
+        },
+    )
+    .with_context(|| format!("cannot preprocess {}", dir.display()))?;
     let mut opts = DiagnoseOptions {
         model: args.model.clone(),
         null_splits: args.null_splits,
@@ -80,6 +91,9 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
         Some(p) => read_key(p)?,
         None => None,
     };
+    if pre.mode.mode == Mode::Continuous {
+        return run_continuous(args, &dir, &ds, &pre, &opts, started);
+    }
     let mut design = diagnose::design(&ds, &pre, opts.null_splits)
         .with_context(|| format!("cannot diagnose {}", dir.display()))?;
     let mut pool = start_pool(&design.store, args.workers)?;
@@ -104,6 +118,52 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
     }
     if let Some(dir) = &args.plots {
         outputs.svgs(dir, plots::render(&report)?);
+    }
+    outputs.write(args.force)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The diagnosis of continuous records (held out by runs): the JSON report
+/// and the table; no plots (they show onset-aligned averages).
+fn run_continuous(
+    args: &DiagnoseArgs,
+    dir: &Path,
+    ds: &dataset::Dataset,
+    pre: &biodyn::preprocess::Preprocessed,
+    opts: &DiagnoseOptions,
+    started: std::time::Instant,
+) -> anyhow::Result<ExitCode> {
+    if args.plots.is_some() {
+        usage!(
+            "--plots: the diagnosis plots show onset-aligned averages; these records are \
+             continuous ({}); drop --plots, or pass --align onset for a transient set",
+            pre.mode.reason
+        );
+    }
+    if args.reference_key.is_some() {
+        usage!("--reference-key: not supported on continuous records (held out by runs)");
+    }
+    let design = diagnose::continuous::continuous_design(ds, pre, opts.null_splits)
+        .with_context(|| format!("cannot diagnose {}", dir.display()))?;
+    let mut pool = start_pool(&design.store, args.workers)?;
+    let progress = Progress::new();
+    let report = {
+        let mut exec = PoolBackend {
+            pool: &mut pool,
+            progress: &|done, total| progress.items(done, total),
+        };
+        diagnose::continuous::diagnose_continuous(&design, &mut exec, opts, &mut |stage| {
+            progress.note(stage)
+        })
+    };
+    progress.finish();
+    drop(pool);
+    let report = report.with_context(|| format!("diagnosis of {} failed", dir.display()))?;
+    print!("{}", report.to_table());
+    eprintln!("diagnosis took {:.2} s", started.elapsed().as_secs_f64());
+    let mut outputs = Outputs::default();
+    if let Some(out) = &args.out {
+        outputs.report(out, serde_json::to_string_pretty(&report)? + "\n");
     }
     outputs.write(args.force)?;
     Ok(ExitCode::SUCCESS)

@@ -418,7 +418,7 @@ impl<'a> Pool<'a> {
 
 /// `A⁺ b` for a symmetric positive semi-definite `A`: directions the
 /// fit half cannot resolve (eigenvalues below 1e-10 of the largest) do not move.
-fn solve_psd(a: DMatrix<f64>, b: &DVector<f64>) -> DVector<f64> {
+pub(super) fn solve_psd(a: DMatrix<f64>, b: &DVector<f64>) -> DVector<f64> {
     let eig = a.symmetric_eigen();
     let top = eig.eigenvalues.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     let mut x = DVector::zeros(b.len());

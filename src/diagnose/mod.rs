@@ -28,6 +28,7 @@
 
 pub mod analysis;
 pub mod candidates;
+pub mod continuous;
 pub mod design;
 mod plot_data;
 mod report;
@@ -295,7 +296,7 @@ pub fn diagnose(
     progress: &mut dyn FnMut(&str),
 ) -> Result<Diagnosis, DiagnoseError> {
     let store = d.store.clone();
-    let setup = setup(d, store.view(), opts)?;
+    let setup = setup(&d.channels, d.subjects[0].fit, store.view(), opts)?;
     let mut evaluations = 0u64;
 
     // 1. The base model on every fit half; its per-trial residuals give the
@@ -424,23 +425,26 @@ pub fn diagnose(
 
 /// The scored channels (those the base model has a site for), the RMSD
 /// objective over them and the base model's free parameters.
+/// `channels`: the design's output channels; `first`: a target to build
+/// the model for.
 fn setup<'a>(
-    d: &Design,
+    channels: &[String],
+    first: usize,
     view: TargetView<'a>,
     opts: &'a DiagnoseOptions,
 ) -> Result<Setup<'a>, DiagnoseError> {
     let spec = ModelSpec::named(&opts.model);
-    let base = spec.build(&view, d.subjects[0].fit)?;
-    let scored: Vec<usize> = (0..d.channels.len())
-        .filter(|&c| base.site_index(&d.channels[c]).is_ok())
+    let base = spec.build(&view, first)?;
+    let scored: Vec<usize> = (0..channels.len())
+        .filter(|&c| base.site_index(&channels[c]).is_ok())
         .collect();
     if scored.is_empty() {
         return Err(DiagnoseError::Design(format!(
             "model `{}` has no site among the channels {:?}",
-            opts.model, d.channels
+            opts.model, channels
         )));
     }
-    let sites: Vec<String> = scored.iter().map(|&c| d.channels[c].clone()).collect();
+    let sites: Vec<String> = scored.iter().map(|&c| channels[c].clone()).collect();
     let objective = Objective {
         criterion: Criterion::Rmsd,
         weights: sites.iter().map(|c| (c.clone(), 1.0)).collect(),
@@ -552,29 +556,10 @@ fn null_sensitivities(
 ) -> Result<Vec<Sensitivity>, DiagnoseError> {
     let mut out = Vec::with_capacity(d.subjects.len());
     for (sub, opt) in d.subjects.iter().zip(base_opt) {
-        let mut halves = [Vec::new(), Vec::new()];
-        for (h, target) in halves.iter_mut().zip([sub.fit, sub.test]) {
-            for p in 0..opt.len() {
-                let at = |sign: f64| {
-                    let mut v = opt.clone();
-                    v[p] *= (sign * SENSITIVITY_STEP).exp();
-                    predict(&s.view, &s.spec, target, &s.free, &v, &s.sites)
-                };
-                let (up, down) = (at(1.0)?, at(-1.0)?);
-                h.push(
-                    up.iter()
-                        .zip(&down)
-                        .map(|(u, w)| {
-                            u.iter()
-                                .zip(w)
-                                .map(|(a, b)| (a - b) / (2.0 * SENSITIVITY_STEP))
-                                .collect()
-                        })
-                        .collect(),
-                );
-            }
-        }
-        let [fit, test] = halves;
+        let (fit, test) = (
+            log_sensitivities(s, sub.fit, opt)?,
+            log_sensitivities(s, sub.test, opt)?,
+        );
         let fit_energy = s
             .scored
             .iter()
@@ -587,6 +572,37 @@ fn null_sensitivities(
         });
     }
     Ok(out)
+}
+
+/// `∂ prediction / ∂ ln θ_p` of the base model on `target` at `opt`,
+/// `[p][k][sample]` (k: position among the scored channels), by central
+/// differences.
+fn log_sensitivities(
+    s: &Setup,
+    target: usize,
+    opt: &[f64],
+) -> Result<Vec<Vec<Vec<f64>>>, DiagnoseError> {
+    let mut h = Vec::with_capacity(opt.len());
+    for p in 0..opt.len() {
+        let at = |sign: f64| {
+            let mut v = opt.to_vec();
+            v[p] *= (sign * SENSITIVITY_STEP).exp();
+            predict(&s.view, &s.spec, target, &s.free, &v, &s.sites)
+        };
+        let (up, down) = (at(1.0)?, at(-1.0)?);
+        h.push(
+            up.iter()
+                .zip(&down)
+                .map(|(u, w)| {
+                    u.iter()
+                        .zip(w)
+                        .map(|(a, b)| (a - b) / (2.0 * SENSITIVITY_STEP))
+                        .collect()
+                })
+                .collect(),
+        );
+    }
+    Ok(h)
 }
 
 /// Stage 2: the base model refitted on every trial from its subject's
