@@ -435,7 +435,9 @@ pub fn diagnose_continuous(
 
     // The base gap.
     let measured = measured_test(&s, d, skip)?;
-    let base_gap = gap(&s, d, &s.spec, &s.free, &base_opt, &measured, &floor, &null, skip)?;
+    let base_gap = gap(
+        &s, d, &s.spec, &s.free, &base_opt, &measured, &floor, &null, skip,
+    )?;
 
     // Candidates.
     let mut candidates = Vec::new();

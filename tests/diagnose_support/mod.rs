@@ -25,8 +25,22 @@ pub fn generate_independent(
     seed: u64,
     subjects: usize,
 ) {
+    generate_independent_campaign("bump40", data, key, effect, seed, subjects);
+}
+
+/// [`generate_independent`] for any campaign the independent physics
+/// drives (`bump40`, `road30`).
+#[allow(dead_code)] // not every test file generates other campaigns
+pub fn generate_independent_campaign(
+    campaign: &str,
+    data: &Path,
+    key: &Path,
+    effect: Option<&str>,
+    seed: u64,
+    subjects: usize,
+) {
     let (seed, subjects) = (seed.to_string(), subjects.to_string());
-    let mut args = vec!["generate", "bump40", "--physics", "independent"];
+    let mut args = vec!["generate", campaign, "--physics", "independent"];
     if let Some(e) = effect {
         args.extend(["--effect", e]);
     }
