@@ -4,12 +4,14 @@
 use crate::shared::{check_outputs, default_dataset, start_pool, usage, Outputs, Progress};
 use anyhow::Context;
 use biodyn::dataset;
-use biodyn::diagnose::{self, DiagnoseOptions, Reference};
+use biodyn::diagnose::{self, DiagnoseError, DiagnoseOptions, Reference};
+use biodyn::fit::TargetStore;
 use biodyn::ipc::PoolBackend;
 use biodyn::key::Key;
 use biodyn::model::effects::Effect;
 use biodyn::plots::diagnosis as plots;
 use biodyn::preprocess::{preprocess, Align, Mode, PreprocessOptions};
+use biodyn::work::Backend;
 use clap::Args;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -96,20 +98,10 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
     }
     let mut design = diagnose::design(&ds, &pre, opts.null_splits)
         .with_context(|| format!("cannot diagnose {}", dir.display()))?;
-    let mut pool = start_pool(&design.store, args.workers)?;
-    let progress = Progress::new();
-    let report = {
-        let mut exec = PoolBackend {
-            pool: &mut pool,
-            progress: &|done, total| progress.items(done, total),
-        };
-        diagnose::diagnose(&mut design, &mut exec, &opts, &mut |stage| {
-            progress.note(stage)
-        })
-    };
-    progress.finish();
-    drop(pool);
-    let report = report.with_context(|| format!("diagnosis of {} failed", dir.display()))?;
+    let store = design.store.clone();
+    let report = on_pool(&store, args.workers, &dir, |exec, progress| {
+        diagnose::diagnose(&mut design, exec, &opts, progress)
+    })?;
     print!("{}", report.to_table());
     eprintln!("diagnosis took {:.2} s", started.elapsed().as_secs_f64());
     let mut outputs = Outputs::default();
@@ -121,6 +113,28 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
     }
     outputs.write(args.force)?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// Runs `run` on a worker pool for `store` (`workers` processes), its
+/// stages and items shown on stderr; errors name the dataset `dir`.
+fn on_pool<T>(
+    store: &TargetStore,
+    workers: Option<usize>,
+    dir: &Path,
+    run: impl FnOnce(&mut dyn Backend, &mut dyn FnMut(&str)) -> Result<T, DiagnoseError>,
+) -> anyhow::Result<T> {
+    let mut pool = start_pool(store, workers)?;
+    let progress = Progress::new();
+    let report = {
+        let mut exec = PoolBackend {
+            pool: &mut pool,
+            progress: &|done, total| progress.items(done, total),
+        };
+        run(&mut exec, &mut |stage| progress.note(stage))
+    };
+    progress.finish();
+    drop(pool);
+    report.with_context(|| format!("diagnosis of {} failed", dir.display()))
 }
 
 /// The diagnosis of continuous records (held out by runs): the JSON report
@@ -145,20 +159,9 @@ fn run_continuous(
     }
     let design = diagnose::continuous::continuous_design(ds, pre, opts.null_splits)
         .with_context(|| format!("cannot diagnose {}", dir.display()))?;
-    let mut pool = start_pool(&design.store, args.workers)?;
-    let progress = Progress::new();
-    let report = {
-        let mut exec = PoolBackend {
-            pool: &mut pool,
-            progress: &|done, total| progress.items(done, total),
-        };
-        diagnose::continuous::diagnose_continuous(&design, &mut exec, opts, &mut |stage| {
-            progress.note(stage)
-        })
-    };
-    progress.finish();
-    drop(pool);
-    let report = report.with_context(|| format!("diagnosis of {} failed", dir.display()))?;
+    let report = on_pool(&design.store, args.workers, dir, |exec, progress| {
+        diagnose::continuous::diagnose_continuous(&design, exec, opts, progress)
+    })?;
     print!("{}", report.to_table());
     eprintln!("diagnosis took {:.2} s", started.elapsed().as_secs_f64());
     let mut outputs = Outputs::default();
