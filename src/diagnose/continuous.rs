@@ -67,6 +67,9 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
+/// Schema of the continuous diagnosis report.
+pub const SCHEMA: &str = "biodyn-diagnosis-continuous/1";
+
 /// One road of a subject: its fit and test runs (target ids).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct RoadRuns {
@@ -267,6 +270,8 @@ pub struct NotFitted {
 /// The diagnosis of a continuous set.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ContinuousDiagnosis {
+    /// Always [`SCHEMA`].
+    pub schema: &'static str,
     /// Dataset name.
     pub dataset: String,
     /// Base model.
@@ -293,6 +298,8 @@ pub struct ContinuousDiagnosis {
     pub not_fitted: Vec<NotFitted>,
     /// `none`, `unexplained` or the effect's name.
     pub verdict: String,
+    /// Why, with the numbers.
+    pub verdict_reason: String,
     /// The verdict's rule.
     pub verdict_rule: String,
     /// Trial simulations spent.
@@ -539,7 +546,23 @@ pub fn diagnose_continuous(
             _ => Verdict::Unexplained,
         }
     };
+    let qs = base_gap
+        .iter()
+        .map(|(c, g)| format!("{c} Q {:.2} vs {:.2}", g.q, g.q_critical))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let verdict_reason = match (verdict, candidates.first()) {
+        (Verdict::None, _) => format!("no channel's gap exceeds its critical value ({qs})"),
+        (_, Some(c)) => format!(
+            "a gap above the floor ({qs}); {} closes {:.0} % of it",
+            c.effect,
+            100.0 * c.closed
+        ),
+        (_, None) => format!("a gap above the floor ({qs}); no candidate was fitted"),
+    };
     Ok(ContinuousDiagnosis {
+        schema: SCHEMA,
+        verdict_reason,
         dataset: s.view.index.dataset.clone(),
         model: opts.model.clone(),
         preprocessing: d.preprocessing.clone(),
@@ -867,7 +890,7 @@ impl ContinuousDiagnosis {
         for n in &self.not_fitted {
             let _ = writeln!(out, "{}: not fitted ({})", n.effect, n.reason);
         }
-        let _ = writeln!(out, "verdict: {}", self.verdict);
+        let _ = writeln!(out, "verdict: {} ({})", self.verdict, self.verdict_reason);
         out
     }
 }
