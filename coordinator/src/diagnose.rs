@@ -102,17 +102,25 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
     let report = on_pool(&store, args.workers, &dir, |exec, progress| {
         diagnose::diagnose(&mut design, exec, &opts, progress)
     })?;
-    print!("{}", report.to_table());
-    eprintln!("diagnosis took {:.2} s", started.elapsed().as_secs_f64());
-    let mut outputs = Outputs::default();
-    if let Some(out) = &args.out {
-        outputs.report(out, serde_json::to_string_pretty(&report)? + "\n");
-    }
+    let json = serde_json::to_string_pretty(&report)?;
+    let mut outputs = printed(args, &report.to_table(), json, started);
     if let Some(dir) = &args.plots {
         outputs.svgs(dir, plots::render(&report)?);
     }
     outputs.write(args.force)?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// Prints the report's `table` and the time since `started`; the outputs
+/// to write: the JSON report `json` for `--out`.
+fn printed(args: &DiagnoseArgs, table: &str, json: String, started: std::time::Instant) -> Outputs {
+    print!("{table}");
+    eprintln!("diagnosis took {:.2} s", started.elapsed().as_secs_f64());
+    let mut outputs = Outputs::default();
+    if let Some(out) = &args.out {
+        outputs.report(out, json + "\n");
+    }
+    outputs
 }
 
 /// Runs `run` on a worker pool for `store` (`workers` processes), its
@@ -162,13 +170,8 @@ fn run_continuous(
     let report = on_pool(&design.store, args.workers, dir, |exec, progress| {
         diagnose::continuous::diagnose_continuous(&design, exec, opts, progress)
     })?;
-    print!("{}", report.to_table());
-    eprintln!("diagnosis took {:.2} s", started.elapsed().as_secs_f64());
-    let mut outputs = Outputs::default();
-    if let Some(out) = &args.out {
-        outputs.report(out, serde_json::to_string_pretty(&report)? + "\n");
-    }
-    outputs.write(args.force)?;
+    let json = serde_json::to_string_pretty(&report)?;
+    printed(args, &report.to_table(), json, started).write(args.force)?;
     Ok(ExitCode::SUCCESS)
 }
 
