@@ -109,6 +109,17 @@ impl<'a> TrialSet<'a> {
         let mut free_idx = Vec::new();
         for (i, &t) in targets.iter().enumerate() {
             let model = spec.build(view, t)?;
+            // The recurrence below is the exact discretisation of a linear
+            // model; a nonlinear spring or a delayed feedback would be
+            // silently replaced by its small-deflection linear part.
+            if !model.is_linear() {
+                return Err(FitError::Plan(format!(
+                    "model `{}` has a nonlinear spring or a delayed feedback; the trial-by-trial \
+                     fit of continuous records simulates linear models only (fit a linear \
+                     model, or onset-align a transient set: --align onset)",
+                    model.name
+                )));
+            }
             if i == 0 {
                 free_idx = free
                     .iter()
@@ -730,5 +741,53 @@ mod tests {
         assert_eq!(h[2], vec![0.75, 1.0 / 9.0]);
         assert_eq!(h[3], vec![0.125, 4.0 / 9.0]);
         assert_eq!(halton(1, 18)[0][17], 1.0 / 61.0);
+    }
+
+    /// A model with a hardening seat is refused with a message, not fitted
+    /// as its small-deflection linear part.
+    #[test]
+    fn nonlinear_models_are_refused_not_linearised() {
+        use crate::model::effects::Effect;
+        use crate::targets::{TargetKind, TargetMeta, TargetSeries, TargetStore};
+        use std::collections::BTreeMap;
+        let (fs, n) = (200.0, 1000);
+        let wave: Vec<f64> = (0..n).map(|k| (0.1 * k as f64).sin()).collect();
+        let channels = vec!["trunk".to_string(), "head".to_string()];
+        let mut store = TargetStore::new("t", fs, 0.0, "seat", channels.clone());
+        store
+            .push(TargetSeries {
+                meta: TargetMeta {
+                    id: "S01".into(),
+                    kind: TargetKind::Subject,
+                    subject: Some("S01".into()),
+                    trials: 1,
+                    mass_kg: 70.0,
+                    given_segments_kg: BTreeMap::new(),
+                    segments_kg: BTreeMap::new(),
+                    peak_input: 1.0,
+                    len: 0,
+                    offset: 0,
+                },
+                input: wave.clone(),
+                outputs: vec![wave.clone(), wave],
+                se: vec![vec![0.0; n]; 2],
+            })
+            .unwrap();
+        let view = store.view();
+        let objective = Objective {
+            criterion: Criterion::Rmsd,
+            weights: channels.iter().map(|c| (c.clone(), 1.0)).collect(),
+        };
+        let linear = ModelSpec::named("bump-2dof");
+        let free = vec!["k1".to_string()];
+        assert!(TrialSet::new(&linear, &view, &[0], &free, &objective).is_ok());
+        let hardening = ModelSpec {
+            effects: vec![Effect::SeatNonlinearity],
+            ..linear
+        };
+        let err = TrialSet::new(&hardening, &view, &[0], &free, &objective)
+            .err()
+            .expect("a nonlinear model must be refused");
+        assert!(err.to_string().contains("linear models only"), "{err}");
     }
 }
