@@ -69,7 +69,7 @@ impl SimSums {
     /// `mul_add` is exactly rounded everywhere (in software where the CPU
     /// lacks FMA), so kernel and slice scores agree to the bit on any
     /// machine.
-    #[inline]
+    #[inline(always)]
     pub fn push(&mut self, s: f64, m: f64) {
         let e = m - s;
         self.n += 1;
@@ -81,7 +81,30 @@ impl SimSums {
 
     /// Sums of `simulated` against `measured` in sample order, over the
     /// shorter of the two (the slice functions check the lengths first).
+    ///
+    /// An FMA build of the loop is chosen at run time where the CPU has it
+    /// (the same bits: `mul_add` is exactly rounded either way; without it
+    /// every product was a call into the software `fma`, 13 % of a
+    /// diagnosis' time).
     pub fn of(simulated: &[f64], measured: &[f64]) -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("fma") {
+                // SAFETY: the CPU supports FMA, checked just above.
+                return unsafe { Self::of_fma(simulated, measured) };
+            }
+        }
+        Self::of_impl(simulated, measured)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "fma")]
+    unsafe fn of_fma(simulated: &[f64], measured: &[f64]) -> Self {
+        Self::of_impl(simulated, measured)
+    }
+
+    #[inline(always)]
+    fn of_impl(simulated: &[f64], measured: &[f64]) -> Self {
         let mut acc = SimSums::default();
         for (&s, &m) in simulated.iter().zip(measured) {
             acc.push(s, m);

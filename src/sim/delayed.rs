@@ -28,6 +28,10 @@ const MIN_SUBSTEPS: usize = 2;
 /// (other than zero, which is folded into A exactly) is left to RK4.
 const MAX_SUBSTEPS: usize = 64;
 
+/// Most states of a model run here (the recurrence is built for each even
+/// dimension up to it); larger models are left to RK4.
+const MAX_DIM: usize = 16;
+
 /// A linear model with delayed feedback, discretised for one sample
 /// period; matrices flat and row-major for the loop.
 struct Delayed {
@@ -64,7 +68,8 @@ struct Feedback {
 
 /// Simulates `model` (linear springs, delayed feedback) with `values` from
 /// rest on `input` sampled at `fs_hz`; returns `accel[site][sample]`, or
-/// `None` when a delay is too short for the sub-steps (then RK4 is used).
+/// `None` when a delay is too short for the sub-steps or the model has more
+/// than [`MAX_DIM`] states (then RK4 is used).
 pub(super) fn simulate(
     model: &Model,
     values: &[f64],
@@ -86,6 +91,9 @@ impl Delayed {
             .try_inverse()
             .ok_or_else(|| SimError::SingularMass(model.name.clone()))?;
         let n = mats.dofs();
+        if 2 * n > MAX_DIM {
+            return Ok(None);
+        }
         let (mut a, mut cy) = (ss.a, ss.cy);
         let mut delayed = Vec::new();
         for fb in &model.feedbacks {
@@ -163,7 +171,9 @@ impl Delayed {
         if pos <= 0.0 {
             return 0.0;
         }
-        let i = pos.floor() as usize;
+        // `pos > 0`: truncation is the floor (`f64::floor` is a libm call
+        // without SSE4.1, 1 % of a diagnosis).
+        let i = pos as usize;
         let th = pos - i as f64;
         if th == 0.0 {
             return z[i];
@@ -177,19 +187,55 @@ impl Delayed {
         h00 * z[i] + h10 * zd[i] + h01 * z[i + 1] + h11 * zd[i + 1]
     }
 
+    /// Runs the recurrence from rest on `input`: on stack arrays of the
+    /// state dimension (a type parameter, so the compiler unrolls the
+    /// products; 2–3× faster than the run-time dimension), the same
+    /// operations in the same order for every dimension.
     fn run(&self, input: &[f64]) -> Vec<Vec<f64>> {
+        match self.dim {
+            2 => self.run_fixed::<2>(input),
+            4 => self.run_fixed::<4>(input),
+            6 => self.run_fixed::<6>(input),
+            8 => self.run_fixed::<8>(input),
+            10 => self.run_fixed::<10>(input),
+            12 => self.run_fixed::<12>(input),
+            14 => self.run_fixed::<14>(input),
+            _ => self.run_fixed::<16>(input),
+        }
+    }
+
+    fn run_fixed<const D: usize>(&self, input: &[f64]) -> Vec<Vec<f64>> {
         let (dim, r, nf) = (self.dim, self.sub, self.feedback.len());
+        assert_eq!(dim, D, "Delayed::new keeps the dimension at most {MAX_DIM}");
+        let arr = |v: &[f64]| -> [f64; D] { std::array::from_fn(|i| v[i]) };
+        let rows = |m: &[f64], n: usize| -> Vec<[f64; D]> {
+            (0..n).map(|i| arr(&m[i * D..(i + 1) * D])).collect()
+        };
+        let phi = rows(&self.phi, D);
+        let cy = rows(&self.cy, self.sites);
+        let (in0, in1) = (arr(self.input.0.as_slice()), arr(self.input.1.as_slice()));
+        let fb: Vec<([f64; D], [f64; D], [f64; D], [f64; D])> = self
+            .feedback
+            .iter()
+            .map(|f| {
+                (
+                    arr(f.l.as_slice()),
+                    arr(&f.rate),
+                    arr(f.g0.as_slice()),
+                    arr(f.g1.as_slice()),
+                )
+            })
+            .collect();
         let frac = 1.0 / r as f64;
         let steps = input.len() * r;
         let mut z: Vec<Vec<f64>> = (0..nf).map(|_| Vec::with_capacity(steps + 1)).collect();
         let mut zd = z.clone();
-        let (phi, cy) = (&self.phi, &self.cy);
         let mut out = vec![vec![0.0; input.len()]; self.sites];
-        let mut x = vec![0.0; dim];
-        let mut next = vec![0.0; dim];
+        let mut x = [0.0; D];
         let mut g = vec![0.0; nf];
         let mut g_next = vec![0.0; nf];
-        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| p * q).sum::<f64>();
+        let dot = |a: &[f64; D], b: &[f64; D]| a.iter().zip(b).map(|(p, q)| p * q).sum::<f64>();
+        let dot_g = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| p * q).sum::<f64>();
         for (k, &u0) in input.iter().enumerate() {
             let u1 = input.get(k + 1).copied().unwrap_or(u0);
             for s in 0..r {
@@ -198,7 +244,7 @@ impl Delayed {
                 let uj1 = u0 + (u1 - u0) * ((s + 1) as f64 * frac);
                 if s == 0 {
                     for (site, o) in out.iter_mut().enumerate() {
-                        o[k] = dot(&cy[site * dim..(site + 1) * dim], &x)
+                        o[k] = dot(&cy[site], &x)
                             + self
                                 .feedback
                                 .iter()
@@ -207,22 +253,19 @@ impl Delayed {
                                 .sum::<f64>();
                     }
                 }
-                for (i, f) in self.feedback.iter().enumerate() {
-                    z[i].push(dot(f.l.as_slice(), &x));
-                    zd[i].push(dot(&f.rate, &x) + f.rate_u * uj + dot(&f.rate_g, &g));
+                for (i, (f, (l, rate, _, _))) in self.feedback.iter().zip(&fb).enumerate() {
+                    z[i].push(dot(l, &x));
+                    zd[i].push(dot(rate, &x) + f.rate_u * uj + dot_g(&f.rate_g, &g));
                     g_next[i] = Self::delayed(f, j + 1, &z[i], &zd[i]);
                 }
-                for (row, nx) in next.iter_mut().enumerate() {
-                    *nx = dot(&phi[row * dim..(row + 1) * dim], &x)
-                        + self.input.0[row] * uj
-                        + self.input.1[row] * uj1;
-                }
-                for ((f, g0), g1) in self.feedback.iter().zip(&g).zip(&g_next) {
+                let mut next: [f64; D] =
+                    std::array::from_fn(|row| dot(&phi[row], &x) + in0[row] * uj + in1[row] * uj1);
+                for ((_, _, f0, f1), (g0, g1)) in fb.iter().zip(g.iter().zip(&g_next)) {
                     for (row, nx) in next.iter_mut().enumerate() {
-                        *nx += f.g0[row] * g0 + f.g1[row] * g1;
+                        *nx += f0[row] * g0 + f1[row] * g1;
                     }
                 }
-                std::mem::swap(&mut x, &mut next);
+                x = next;
                 std::mem::swap(&mut g, &mut g_next);
             }
         }
