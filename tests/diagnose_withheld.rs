@@ -359,7 +359,7 @@ fn quick_confusion() {
 /// library-model generator, and every catalogue entry at its default
 /// strength from the independent physics (4 subjects).
 #[test]
-#[ignore = "long (estimated 15 minutes on 2 cores, never run through cargo test): run by hand"]
+#[ignore = "long (54 campaigns, about 12 CPU min: 11-14 CPU s per 4-subject diagnosis); run by hand, not a CI step: independent head-rotation is named muscle-reflex (README)"]
 fn full_confusion_table() {
     let mut cases = Vec::new();
     for effect in EFFECTS {
