@@ -214,7 +214,7 @@ impl Delayed {
         let phi = rows(&self.phi, D);
         let cy = rows(&self.cy, self.sites);
         let (in0, in1) = (arr(self.input.0.as_slice()), arr(self.input.1.as_slice()));
-        let fb: Vec<([f64; D], [f64; D], [f64; D], [f64; D])> = self
+        let fb: Vec<_> = self
             .feedback
             .iter()
             .map(|f| {
