@@ -248,12 +248,13 @@ fn polish_job(
 const POLISH_STARTS: usize = 8;
 
 /// Polishes per subject of a candidate simulated by RK4 (about 30× dearer):
-/// one. A second start from a grid point lying apart was measured to move
-/// neither seat candidate's shrink (independent generator, seed 1, 15
-/// subjects: seat-separation 0.983 both ways, the truth's refit 0.993) for
-/// twice their polishes' time, which the 40 s budget of a 15-subject
-/// diagnosis does not hold.
-const NONLINEAR_POLISH_STARTS: usize = 1;
+/// two, from grid points lying apart. One start missed the truth's optimum
+/// on the library-model seat-separation campaign of the quick table (seed
+/// 1, 4 subjects, `seat_preload_n=250`: 0.896 of the gap closed, the
+/// truth's refit 1.001; two starts 0.977), measured 2026-12-17; two cost
+/// 58 CPU s on the bundled 15-subject campaign against 41 s with one
+/// (after the recurrence and FMA speed-ups; 68 s before them).
+const NONLINEAR_POLISH_STARTS: usize = 2;
 
 /// What every stage shares: the data, the base model, the scored channels
 /// and the fits' objective.
