@@ -84,7 +84,7 @@ impl SimSums {
     ///
     /// An FMA build of the loop is chosen at run time where the CPU has it
     /// (the same bits: `mul_add` is exactly rounded either way; without it
-    /// every product was a call into the software `fma`, 13 % of a
+    /// every product is a call into the library's `fma`, 13 % of a
     /// diagnosis' time).
     pub fn of(simulated: &[f64], measured: &[f64]) -> Self {
         #[cfg(target_arch = "x86_64")]
