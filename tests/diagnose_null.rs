@@ -5,7 +5,7 @@
 //! family-wise α = 0.01 promises.
 //!
 //! Long (one diagnosis per seed): `cargo test --release --test
-//! diagnose_null -- --ignored --nocapture`, run by hand (not yet a CI step).
+//! diagnose_null -- --ignored --nocapture`, a step of its own in `.ci/run`.
 //! `BIODYN_FALSE_ALARM_SEEDS` (default 20) and `BIODYN_FALSE_ALARM_SUBJECTS`
 //! (default 15) size it.
 
@@ -72,7 +72,7 @@ fn binomial_allowance_matches_a_hand_count() {
 }
 
 #[test]
-#[ignore = "long: one diagnosis per seed; run by hand"]
+#[ignore = "long (about 5 min on 2 cores): its own .ci/run step, `-- --ignored`"]
 fn false_alarm_rate_on_independent_none_campaigns() {
     let seeds = env_usize("BIODYN_FALSE_ALARM_SEEDS", 20);
     let subjects = env_usize("BIODYN_FALSE_ALARM_SUBJECTS", 15);

@@ -45,6 +45,7 @@ fn verdict_of(dir: &Path, effect: Option<&str>) -> Value {
 }
 
 #[test]
+#[ignore = "heavy (2-4 min on 2 cores): its own .ci/run step, `-- --ignored`"]
 fn road_rides_none_and_trunk_flexibility() {
     let dir = tempfile::tempdir().unwrap();
     let none = verdict_of(dir.path(), None);

@@ -22,6 +22,7 @@ fn closed(report: &Value, effect: &str) -> f64 {
 }
 
 #[test]
+#[ignore = "heavy (2-4 min on 2 cores): its own .ci/run step, `-- --ignored`"]
 fn preloaded_seat_foam_is_not_taken_for_a_muscle_reflex() {
     let dir = std::env::temp_dir().join(format!("biodyn-seat-foam-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
