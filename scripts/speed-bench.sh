@@ -7,7 +7,8 @@
 #   2. the criterion bench `datasets/benches/road_fit.rs` on the same files
 #      (one start, and the CLI's default starts, in process);
 #   3. `benches/python/road_fit_scipy.py`, the same fit the scipy way (one
-#      start from the published values; target: biodyn >= 20x faster);
+#      start from the published values, then the CLI's 8 starts: the same
+#      job; target: biodyn >= 20x faster);
 #   4. `coordinator armax` order search (480 candidates) on the 3 × 60 s at
 #      62.5 Hz random-vibration set of tests/armax_continuous.rs, written by
 #      `examples/armax_vibration_set.rs` (target < 5 s wall).
@@ -65,25 +66,35 @@ while read -r line; do
     echo "road fit criterion bench: $line"
 done <"$tmp/bench.lines"
 
-# 3. The scipy way, one start.
-/usr/bin/time -f "%e %U" -o "$tmp/scipy.time" python3 benches/python/road_fit_scipy.py \
-    "$tmp/road30" >"$tmp/scipy.json" 2>"$tmp/scipy.err" || { cat "$tmp/scipy.err" >&2; exit 1; }
-read -r swall suser <"$tmp/scipy.time"
-python3 - "$tmp/scipy.json" "$tmp/bench.lines" "$swall" "$suser" <<'EOF'
+# 3. The scipy way: one start, then the CLI's default 8 starts (the same
+#    job as the CLI fit and the bench's default starts).
+cli_wall="$wall"
+for starts in 1 8; do
+    /usr/bin/time -f "%e %U" -o "$tmp/scipy$starts.time" python3 benches/python/road_fit_scipy.py \
+        "$tmp/road30" --starts "$starts" >"$tmp/scipy$starts.json" 2>"$tmp/scipy.err" \
+        || { cat "$tmp/scipy.err" >&2; exit 1; }
+    read -r swall suser <"$tmp/scipy$starts.time"
+    python3 - "$tmp/scipy$starts.json" "$tmp/bench.lines" "$swall" "$suser" "$cli_wall" <<'EOF'
 import json, re, sys
 
 r = json.load(open(sys.argv[1]))
 unit = {"s": 1.0, "ms": 1e-3, "µs": 1e-6, "us": 1e-6, "ns": 1e-9}
-one = None
+bench = {}
 for line in open(sys.argv[2]):
-    m = re.match(r"road_fit/\S+one_start (\S+) (\S+)", line)
+    m = re.match(r"road_fit/\S+_(one_start|default_starts) (\S+) (\S+)", line)
     if m:
-        one = float(m.group(1)) * unit[m.group(2)]
-ratio = f", {r['wall_s'] / one:.0f}x the bench's one start ({one:.2f} s)" if one else ""
-print(f"road fit scipy (one start, {r['criterion']}): fit {r['wall_s']:.1f} s wall "
+        bench[m.group(1)] = float(m.group(2)) * unit[m.group(3)]
+case = "one_start" if r["starts"] == 1 else "default_starts"
+ratio = ""
+if case in bench:
+    ratio = f", {r['wall_s'] / bench[case]:.1f}x the bench's {case} ({bench[case]:.2f} s)"
+if r["starts"] != 1:
+    ratio += f", {r['wall_s'] / float(sys.argv[5]):.1f}x the CLI fit's wall ({sys.argv[5]} s)"
+print(f"road fit scipy ({r['starts']} start(s), {r['criterion']}): fit {r['wall_s']:.1f} s wall "
       f"({sys.argv[3]} s wall, {sys.argv[4]} s user with loading), cost {r['cost']:.6e}, "
-      f"{r['evaluations']} evaluations{ratio}")
+      f"{r['evaluations']} evaluations of the best start{ratio}")
 EOF
+done
 
 # 4. The ARMAX order search.
 /usr/bin/time -f "%e %U %S" -o "$tmp/armax.time" "$bin/coordinator" armax --dataset "$tmp/vibration" \
