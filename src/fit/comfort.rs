@@ -133,15 +133,15 @@ pub fn summarise(
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
     use crate::targets::{TargetKind, TargetMeta, TargetSeries, TargetStore};
 
     const FS: f64 = 500.0;
 
     /// One target of `seconds` with a 4 Hz seat input and trunk/head outputs
-    /// of gain 1.5 and 2.
-    fn store(seconds: f64) -> TargetStore {
+    /// of gain 1.5 and 2 (also the trial-by-trial fit's test target).
+    pub(in crate::fit) fn store(seconds: f64) -> TargetStore {
         let n = (seconds * FS) as usize;
         let sine = |a: f64| -> Vec<f64> {
             (0..n)

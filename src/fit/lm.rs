@@ -748,35 +748,16 @@ mod tests {
     #[test]
     fn nonlinear_models_are_refused_not_linearised() {
         use crate::model::effects::Effect;
-        use crate::targets::{TargetKind, TargetMeta, TargetSeries, TargetStore};
-        use std::collections::BTreeMap;
-        let (fs, n) = (200.0, 1000);
-        let wave: Vec<f64> = (0..n).map(|k| (0.1 * k as f64).sin()).collect();
-        let channels = vec!["trunk".to_string(), "head".to_string()];
-        let mut store = TargetStore::new("t", fs, 0.0, "seat", channels.clone());
-        store
-            .push(TargetSeries {
-                meta: TargetMeta {
-                    id: "S01".into(),
-                    kind: TargetKind::Subject,
-                    subject: Some("S01".into()),
-                    trials: 1,
-                    mass_kg: 70.0,
-                    given_segments_kg: BTreeMap::new(),
-                    segments_kg: BTreeMap::new(),
-                    peak_input: 1.0,
-                    len: 0,
-                    offset: 0,
-                },
-                input: wave.clone(),
-                outputs: vec![wave.clone(), wave],
-                se: vec![vec![0.0; n]; 2],
-            })
-            .unwrap();
+        let store = crate::fit::comfort::tests::store(2.0);
         let view = store.view();
         let objective = Objective {
             criterion: Criterion::Rmsd,
-            weights: channels.iter().map(|c| (c.clone(), 1.0)).collect(),
+            weights: view
+                .index
+                .channels
+                .iter()
+                .map(|c| (c.clone(), 1.0))
+                .collect(),
         };
         let linear = ModelSpec::named("bump-2dof");
         let free = vec!["k1".to_string()];
