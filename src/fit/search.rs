@@ -106,19 +106,21 @@ fn axis(lo: f64, hi: f64, p: usize) -> Vec<f64> {
         .collect()
 }
 
-/// Every combination of the axes, the last axis fastest.
+/// Every combination of the axes, the last axis fastest. Each point is
+/// allocated once at its final size (a fold of clones and pushes made
+/// two or three allocations per point).
 fn product(axes: &[Vec<f64>]) -> Vec<Vec<f64>> {
-    axes.iter().fold(vec![Vec::new()], |acc, ax| {
-        acc.iter()
-            .flat_map(|p| {
-                ax.iter().map(move |&v| {
-                    let mut q = p.clone();
-                    q.push(v);
-                    q
-                })
-            })
-            .collect()
-    })
+    let total: usize = axes.iter().map(Vec::len).product();
+    let mut points = Vec::with_capacity(total);
+    for mut k in 0..total {
+        let mut q = vec![0.0; axes.len()];
+        for (x, ax) in q.iter_mut().zip(axes).rev() {
+            *x = ax[k % ax.len()];
+            k /= ax.len();
+        }
+        points.push(q);
+    }
+    points
 }
 
 /// Keeps the `n` best distinct points of `(objective, point)` candidates;
@@ -508,4 +510,23 @@ fn search(
         evaluations: total,
     });
     Ok(fits)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::product;
+
+    /// The grid's points: every combination, the last axis fastest, axes
+    /// of different lengths (deduplicated refinement axes).
+    #[test]
+    fn product_orders_the_last_axis_fastest() {
+        let axes = vec![vec![1.0, 2.0], vec![10.0], vec![5.0, 6.0, 7.0]];
+        let expected: Vec<Vec<f64>> = [1.0, 2.0]
+            .iter()
+            .flat_map(|&a| [5.0, 6.0, 7.0].map(|c| vec![a, 10.0, c]))
+            .collect();
+        assert_eq!(product(&axes), expected);
+        assert_eq!(product(&[]), vec![Vec::<f64>::new()]);
+        assert!(product(&[vec![1.0], vec![]]).is_empty());
+    }
 }

@@ -273,41 +273,74 @@ impl Discrete {
     }
 
     /// The recurrence on stack arrays for the small models (several times
-    /// faster than indexing the dynamic matrices).
+    /// faster than indexing the dynamic matrices). Index loops, no folds:
+    /// closures are not inlined into the FMA build, where every `mul_add`
+    /// of theirs was a call of the library's `fma`.
+    #[allow(clippy::needless_range_loop)]
     #[inline(always)]
     fn run_fixed<const N: usize>(&self, input: &[f64], out: &mut [Vec<f64>]) {
-        let phi: [[f64; N]; N] = std::array::from_fn(|i| std::array::from_fn(|j| self.phi[(i, j)]));
-        let h: [f64; N] = std::array::from_fn(|i| self.h[i]);
-        let cy: Vec<[f64; N]> = (0..self.cy.nrows())
-            .map(|s| std::array::from_fn(|j| self.cy[(s, j)]))
-            .collect();
+        let mut phi = [[0.0; N]; N];
+        let mut h = [0.0; N];
+        for i in 0..N {
+            for j in 0..N {
+                phi[i][j] = self.phi[(i, j)];
+            }
+            h[i] = self.h[i];
+        }
+        let mut cy = vec![[0.0; N]; self.cy.nrows()];
+        for (s, c) in cy.iter_mut().enumerate() {
+            for j in 0..N {
+                c[j] = self.cy[(s, j)];
+            }
+        }
         let u0 = input.first().copied().unwrap_or(0.0);
-        let mut w: [f64; N] = std::array::from_fn(|i| -(self.g1[i] * u0));
+        let mut w = [0.0; N];
+        for i in 0..N {
+            w[i] = -(self.g1[i] * u0);
+        }
+        let mut next = [0.0; N];
         for (k, &u) in input.iter().enumerate() {
             for ((o, c), &d) in out.iter_mut().zip(&cy).zip(self.d.iter()) {
-                o[k] = (0..N).fold(d * u, |y, j| c[j].mul_add(w[j], y));
+                let mut y = d * u;
+                for j in 0..N {
+                    y = c[j].mul_add(w[j], y);
+                }
+                o[k] = y;
             }
-            w = std::array::from_fn(|i| {
-                (0..N).fold(h[i] * u, |acc, j| phi[i][j].mul_add(w[j], acc))
-            });
+            for i in 0..N {
+                let mut acc = h[i] * u;
+                for j in 0..N {
+                    acc = phi[i][j].mul_add(w[j], acc);
+                }
+                next[i] = acc;
+            }
+            w = next;
         }
     }
 
+    /// The recurrence on the dynamic matrices (models beyond 4 DOF), in
+    /// index loops like [`Self::run_fixed`] and inlined into the FMA build
+    /// like it.
+    #[inline(always)]
     fn run_dynamic(&self, input: &[f64], out: &mut [Vec<f64>]) {
+        let n = self.states();
         let u0 = input.first().copied().unwrap_or(0.0);
         let mut w: Vec<f64> = self.g1.iter().map(|g| -(g * u0)).collect();
-        let mut next = vec![0.0; w.len()];
+        let mut next = vec![0.0; n];
         for (k, &u) in input.iter().enumerate() {
             for (s, o) in out.iter_mut().enumerate() {
-                o[k] = w
-                    .iter()
-                    .enumerate()
-                    .fold(self.d[s] * u, |y, (j, wj)| self.cy[(s, j)].mul_add(*wj, y));
+                let mut y = self.d[s] * u;
+                for (j, &wj) in w.iter().enumerate() {
+                    y = self.cy[(s, j)].mul_add(wj, y);
+                }
+                o[k] = y;
             }
             for (i, wi) in next.iter_mut().enumerate() {
-                *wi = w.iter().enumerate().fold(self.h[i] * u, |acc, (j, wj)| {
-                    self.phi[(i, j)].mul_add(*wj, acc)
-                });
+                let mut acc = self.h[i] * u;
+                for (j, &wj) in w.iter().enumerate() {
+                    acc = self.phi[(i, j)].mul_add(wj, acc);
+                }
+                *wi = acc;
             }
             std::mem::swap(&mut w, &mut next);
         }
