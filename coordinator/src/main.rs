@@ -20,6 +20,14 @@ mod transmissibility;
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+/// The allocator of every process of a run (the coordinator, and the
+/// publisher and workers it re-executes it as): mimalloc instead of
+/// glibc's malloc, whose free of every large simulation buffer of a polish
+/// step consolidated its bins (allocation and freeing were ≈ 7 % of a
+/// campaign's CPU samples; README, "Where the CPU goes").
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// Exit code of a usage error (clap's own and [`shared::Usage`]).
 const USAGE: u8 = 2;
 /// Exit code of a campaign whose items all ran but some failed.
