@@ -126,15 +126,25 @@ fn product(axes: &[Vec<f64>]) -> Vec<Vec<f64>> {
 /// Keeps the `n` best distinct points of `(objective, point)` candidates;
 /// ties go to the smaller point, so the choice does not depend on
 /// evaluation order. The candidates borrow their points: only the kept
-/// ones are copied.
-fn best_n(mut ranked: Vec<(f64, &[f64])>, n: usize) -> Ranked {
-    ranked.sort_by(|a, b| {
+/// ones are copied. A selection into the `n` kept (a point always has the
+/// same objective, so a repeat ranks next to its first): sorting every
+/// candidate of a level to keep three was ≈ 1 % of a campaign's CPU.
+fn best_n(ranked: Vec<(f64, &[f64])>, n: usize) -> Ranked {
+    let order = |a: &(f64, &[f64]), b: &(f64, &[f64])| {
         b.0.total_cmp(&a.0)
             .then_with(|| a.1.partial_cmp(b.1).unwrap_or(std::cmp::Ordering::Equal))
-    });
-    ranked.dedup_by(|a, b| a.1 == b.1);
-    ranked.truncate(n);
-    ranked.into_iter().map(|(o, p)| (o, p.to_vec())).collect()
+    };
+    let mut kept: Vec<(f64, &[f64])> = Vec::with_capacity(n + 1);
+    for c in ranked {
+        // After every kept candidate that ranks before or with `c`.
+        let at = kept.partition_point(|k| order(k, &c).is_le());
+        if at >= n || (at > 0 && kept[at - 1].1 == c.1) {
+            continue;
+        }
+        kept.insert(at, c);
+        kept.truncate(n);
+    }
+    kept.into_iter().map(|(o, p)| (o, p.to_vec())).collect()
 }
 
 /// What to fit: a model, its free parameters with their defaults (the
@@ -514,7 +524,36 @@ fn search(
 
 #[cfg(test)]
 mod tests {
-    use super::product;
+    use super::{best_n, product};
+
+    /// The survivors: the best objectives first, ties to the smaller point,
+    /// a point seen twice (a survivor re-ranked with the next level's
+    /// points) kept once, as a sort and a dedup of every candidate did.
+    #[test]
+    fn best_n_keeps_the_best_distinct_points_in_rank_order() {
+        let (a, b, c, d) = ([1.0, 2.0], [1.0, 3.0], [0.5, 9.0], [2.0, 0.1]);
+        let ranked: Vec<(f64, &[f64])> = vec![
+            (0.5, &a),
+            (0.9, &b),
+            (0.9, &c),
+            (0.5, &a),
+            (0.7, &d),
+            (0.9, &b),
+            (0.1, &[3.0, 3.0]),
+        ];
+        let expect = |v: &[(f64, &[f64])]| -> Vec<(f64, Vec<f64>)> {
+            v.iter().map(|(o, p)| (*o, p.to_vec())).collect()
+        };
+        assert_eq!(
+            best_n(ranked.clone(), 3),
+            expect(&[(0.9, &c), (0.9, &b), (0.7, &d)])
+        );
+        assert_eq!(
+            best_n(ranked.clone(), 5),
+            expect(&[(0.9, &c), (0.9, &b), (0.7, &d), (0.5, &a), (0.1, &[3.0, 3.0])])
+        );
+        assert_eq!(best_n(ranked, 1), expect(&[(0.9, &c)]));
+    }
 
     /// The grid's points: every combination, the last axis fastest, axes
     /// of different lengths (deduplicated refinement axes).
