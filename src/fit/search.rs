@@ -550,7 +550,13 @@ mod tests {
         );
         assert_eq!(
             best_n(ranked.clone(), 5),
-            expect(&[(0.9, &c), (0.9, &b), (0.7, &d), (0.5, &a), (0.1, &[3.0, 3.0])])
+            expect(&[
+                (0.9, &c),
+                (0.9, &b),
+                (0.7, &d),
+                (0.5, &a),
+                (0.1, &[3.0, 3.0])
+            ])
         );
         assert_eq!(best_n(ranked, 1), expect(&[(0.9, &c)]));
     }

@@ -14,6 +14,10 @@ use biodyn::ipc::run::stdin_closed;
 use biodyn::ipc::{RunSpec, PROTOCOL_VERSION};
 use clap::Parser;
 
+/// mimalloc, as in the `coordinator` binary (its `ALLOCATOR`, and why).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// Exit code of a worker the coordinator refused.
 const REFUSED: u8 = 3;
 
