@@ -476,3 +476,31 @@ fn preloaded_foam_breaks_the_symmetry_of_the_response() {
     assert!(symmetric < 1e-12, "symmetric law: {symmetric:e}");
     assert!(preloaded > 0.05, "preloaded law: {preloaded}");
 }
+
+/// The exact discretisation refuses a nonlinear model, naming the element,
+/// instead of silently simulating its small-deflection linear part; the
+/// linear effects are still discretised.
+#[test]
+fn discretisation_refuses_nonlinear_models_not_linearises_them() {
+    let base = bump_2dof_for_mass(80.0);
+    for (effect, element) in [
+        (Effect::SeatNonlinearity, "link seat–"),
+        (Effect::SeatSeparation, "contact that cannot pull"),
+        (Effect::MuscleReflex, "delayed feedback on "),
+    ] {
+        let m = augment(&base, effect).unwrap();
+        let err = Discrete::new(&m, &m.values(), 1e-3).expect_err(effect.name());
+        let msg = err.to_string();
+        assert!(
+            msg.contains(&m.name) && msg.contains(element) && msg.contains("linear models only"),
+            "{}: {msg}",
+            effect.name()
+        );
+        // The integrators that handle the element still simulate it.
+        simulate(&m, 1000.0, &[0.0, 1.0, 0.0, -1.0]).unwrap();
+    }
+    for effect in [Effect::TrunkFlexibility, Effect::HeadRotation] {
+        let m = augment(&base, effect).unwrap();
+        Discrete::new(&m, &m.values(), 1e-3).expect(effect.name());
+    }
+}

@@ -109,14 +109,14 @@ impl<'a> TrialSet<'a> {
         let mut free_idx = Vec::new();
         for (i, &t) in targets.iter().enumerate() {
             let model = spec.build(view, t)?;
-            // The recurrence below is the exact discretisation of a linear
-            // model; a nonlinear spring or a delayed feedback would be
-            // silently replaced by its small-deflection linear part.
-            if !model.is_linear() {
+            // The recurrence below is the exact discretisation, which
+            // refuses nonlinear models (`Discrete::new`); refused here too,
+            // before any work, with the fit's own way out.
+            if let Some(element) = model.nonlinear_element() {
                 return Err(FitError::Plan(format!(
-                    "model `{}` has a nonlinear spring or a delayed feedback; the trial-by-trial \
-                     fit of continuous records simulates linear models only (fit a linear \
-                     model, or onset-align a transient set: --align onset)",
+                    "model `{}` is nonlinear ({element}); the trial-by-trial fit of continuous \
+                     records simulates linear models only (fit a linear model, or onset-align \
+                     a transient set: --align onset)",
                     model.name
                 )));
             }
@@ -769,6 +769,10 @@ mod tests {
         let err = TrialSet::new(&hardening, &view, &[0], &free, &objective)
             .err()
             .expect("a nonlinear model must be refused");
-        assert!(err.to_string().contains("linear models only"), "{err}");
+        let msg = err.to_string();
+        assert!(
+            msg.contains("linear models only") && msg.contains("hardening spring"),
+            "{msg}"
+        );
     }
 }

@@ -242,6 +242,33 @@ impl Model {
         self.feedbacks.is_empty() && self.has_linear_links()
     }
 
+    /// The first element that makes the model nonlinear, described for an
+    /// error message (`link seat–pelvis: hardening spring`, `delayed
+    /// feedback on head`), or `None` when the model [is linear](Self::is_linear).
+    pub fn nonlinear_element(&self) -> Option<String> {
+        let node = |n: &Node| match n {
+            Node::Seat => "seat",
+            Node::Dof(i) => self.dofs[*i].name.as_str(),
+        };
+        let link = self.links.iter().find_map(|l| {
+            let law = match l.spring {
+                Spring::Linear => return None,
+                Spring::Hardening { .. } => "hardening spring",
+                Spring::Contact { .. } => "contact that cannot pull",
+            };
+            Some(format!(
+                "link {}–{}: {law}",
+                node(&l.a),
+                self.dofs[l.b].name
+            ))
+        });
+        link.or_else(|| {
+            self.feedbacks
+                .first()
+                .map(|f| format!("delayed feedback on {}", self.dofs[f.on].name))
+        })
+    }
+
     /// Whether every spring is linear (delayed feedbacks allowed): then the
     /// model is simulated by a recurrence, not by RK4 (`crate::sim`).
     pub fn has_linear_links(&self) -> bool {

@@ -211,9 +211,16 @@ pub struct Discrete {
 }
 
 impl Discrete {
-    /// Discretises `model` with parameter vector `values` for period `dt` s.
-    /// Nonlinear elements are taken at their small-deflection values.
+    /// Discretises the linear `model` with parameter vector `values` for
+    /// period `dt` s. Errors: a nonlinear model ([`SimError::Nonlinear`]:
+    /// discretising it would silently linearise it), a singular mass matrix.
     pub fn new(model: &Model, values: &[f64], dt: f64) -> Result<Self, SimError> {
+        if let Some(element) = model.nonlinear_element() {
+            return Err(SimError::Nonlinear {
+                model: model.name.clone(),
+                element,
+            });
+        }
         let ss = super::matrices(model, values)?
             .state_space()
             .ok_or_else(|| SimError::SingularMass(model.name.clone()))?;

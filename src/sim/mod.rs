@@ -32,6 +32,19 @@ pub enum SimError {
     /// The mass matrix is singular.
     #[error("model `{0}`: the mass matrix is singular")]
     SingularMass(String),
+    /// A nonlinear model handed to the exact discretisation, which holds
+    /// linear models only (it would silently linearise the element).
+    #[error(
+        "model `{model}` is nonlinear ({element}); the exact discretisation holds linear models \
+         only and would replace it by its small-deflection linear part (simulate it with \
+         sim::simulate, which integrates nonlinear models, or use a linear model)"
+    )]
+    Nonlinear {
+        /// The model's name.
+        model: String,
+        /// The first nonlinear element ([`Model::nonlinear_element`]).
+        element: String,
+    },
     /// Sample rate not positive and finite.
     #[error("sample rate must be > 0 Hz, got {0}")]
     BadRate(f64),
