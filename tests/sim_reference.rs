@@ -489,7 +489,9 @@ fn discretisation_refuses_nonlinear_models_not_linearises_them() {
         (Effect::MuscleReflex, "delayed feedback on "),
     ] {
         let m = augment(&base, effect).unwrap();
-        let err = Discrete::new(&m, &m.values(), 1e-3).expect_err(effect.name());
+        let Err(err) = Discrete::new(&m, &m.values(), 1e-3) else {
+            panic!("{}: a nonlinear model was discretised", effect.name());
+        };
         let msg = err.to_string();
         assert!(
             msg.contains(&m.name) && msg.contains(element) && msg.contains("linear models only"),
@@ -501,6 +503,8 @@ fn discretisation_refuses_nonlinear_models_not_linearises_them() {
     }
     for effect in [Effect::TrunkFlexibility, Effect::HeadRotation] {
         let m = augment(&base, effect).unwrap();
-        Discrete::new(&m, &m.values(), 1e-3).expect(effect.name());
+        if let Err(e) = Discrete::new(&m, &m.values(), 1e-3) {
+            panic!("{}: {e}", effect.name());
+        }
     }
 }
