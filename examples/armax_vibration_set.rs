@@ -6,6 +6,8 @@
 
 #[path = "../tests/dataset_support/mod.rs"]
 mod dataset_support;
+#[path = "../tests/armax_support/simulated_set.rs"]
+mod simulated_set;
 #[path = "../tests/armax_support/vibration.rs"]
 mod vibration;
 #[path = "../tests/armax_support/vibration_set.rs"]

@@ -4,14 +4,15 @@
 
 mod dataset_support;
 mod ipc_support;
+#[path = "armax_support/simulated_set.rs"]
+mod simulated_set;
 
 use biodyn::armax::ArmaxModel;
-use biodyn::dataset::{write, Dataset, Trial, WriteOptions};
+use biodyn::dataset::{write, WriteOptions};
 use dataset_support::manifest;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use serde_json::Value;
+use simulated_set::simulated_set;
 use std::path::Path;
 use std::process::{Command, Output};
 
@@ -31,32 +32,14 @@ fn truth() -> ArmaxModel {
 /// `trials` trials of `len` samples: 1 s of rest (tiny sensor noise) then a white seat input,
 /// head = the truth's response plus small innovations.
 fn write_dataset(dir: &Path, channels: &[&str], trials: u32, len: usize) {
-    let mut rng = ChaCha8Rng::seed_from_u64(3);
     let normal = Normal::new(0.0, 1.0).unwrap();
     let rest = FS_HZ as usize;
-    let model = truth();
     let m = manifest(channels, FS_HZ, 1, trials);
-    let trials = m
-        .trials
-        .iter()
-        .map(|e| {
-            let u: Vec<f64> = (0..len)
-                .map(|n| normal.sample(&mut rng) * if n < rest { 1e-4 } else { 1.0 })
-                .collect();
-            let noise: Vec<f64> = (0..len).map(|_| 0.01 * normal.sample(&mut rng)).collect();
-            let y = model.simulate_with_noise(&u, &noise).unwrap();
-            Trial {
-                subject: e.subject.clone(),
-                trial: e.trial,
-                t0_s: 0.0,
-                channels: vec![u, y],
-            }
-        })
-        .collect();
-    let ds = Dataset {
-        manifest: m,
-        trials,
-    };
+    let ds = simulated_set(m, &truth(), 3, 0.01, |rng| {
+        (0..len)
+            .map(|n| normal.sample(rng) * if n < rest { 1e-4 } else { 1.0 })
+            .collect()
+    });
     write(dir, &ds, &WriteOptions::default()).unwrap();
 }
 

@@ -6,6 +6,8 @@
 
 mod dataset_support;
 mod ipc_support;
+#[path = "armax_support/simulated_set.rs"]
+mod simulated_set;
 #[path = "armax_support/vibration.rs"]
 mod vibration;
 #[path = "armax_support/vibration_set.rs"]
