@@ -29,17 +29,7 @@ fn rides() -> (PathBuf, Option<tempfile::TempDir>) {
     if let Some(dir) = std::env::var_os("ROAD_FIT_DATASET") {
         return (PathBuf::from(dir), None);
     }
-    let gen = generate(
-        CampaignKind::Road30,
-        &Options {
-            seed: 0,
-            effects: Vec::new(),
-            params: Vec::new(),
-            noise_free: false,
-            subjects: None,
-        },
-    )
-    .unwrap();
+    let gen = generate(CampaignKind::Road30, &Options::base(0)).unwrap();
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("road30");
     datasets::output::write(&gen, &dir, &tmp.path().join("road30.key.json"), false).unwrap();

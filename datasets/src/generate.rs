@@ -34,6 +34,21 @@ pub struct Options {
     pub subjects: Option<usize>,
 }
 
+impl Options {
+    /// The base campaign of `seed`, as `datasets generate --seed SEED` makes
+    /// it: no effect, the population means unchanged, the sensor chain on,
+    /// every subject.
+    pub fn base(seed: u64) -> Self {
+        Options {
+            seed,
+            effects: Vec::new(),
+            params: Vec::new(),
+            noise_free: false,
+            subjects: None,
+        }
+    }
+}
+
 /// A generation error.
 #[derive(Debug, thiserror::Error)]
 pub enum GenerateError {
@@ -242,15 +257,6 @@ pub fn bundled() -> Vec<(CampaignKind, Options)> {
                 subjects: None,
             },
         ),
-        (
-            CampaignKind::Sth62,
-            Options {
-                seed: 0,
-                effects: Vec::new(),
-                params: Vec::new(),
-                noise_free: false,
-                subjects: None,
-            },
-        ),
+        (CampaignKind::Sth62, Options::base(0)),
     ]
 }

@@ -27,17 +27,7 @@ fn mean_rmsd(scores: &[biodyn::fit::PointScore], channels: usize) -> Vec<f64> {
 /// Fits `model` to campaign `kind` (seed 0) and checks the Done-when rule;
 /// returns how many parameters the report calls determined.
 fn recovers(model: &str, kind: CampaignKind, trials_expected: usize) -> usize {
-    let gen = generate(
-        kind,
-        &Options {
-            seed: 0,
-            effects: Vec::new(),
-            params: Vec::new(),
-            noise_free: false,
-            subjects: None,
-        },
-    )
-    .unwrap();
+    let gen = generate(kind, &Options::base(0)).unwrap();
     let ds = &gen.dataset;
     let pre = preprocess(ds, &PreprocessOptions::default()).unwrap();
     assert_eq!(pre.mode.mode, Mode::Continuous, "{}", pre.mode.reason);

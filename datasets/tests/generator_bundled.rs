@@ -68,13 +68,7 @@ fn bump40_key_holds_the_truth_and_the_dataset_does_not() {
 
 #[test]
 fn same_seed_same_data_other_seed_other_data() {
-    let opts = |seed| Options {
-        seed,
-        effects: Vec::new(),
-        params: Vec::new(),
-        noise_free: false,
-        subjects: None,
-    };
+    let opts = Options::base;
     let a = generate(CampaignKind::Sth62, &opts(5)).unwrap();
     let b = generate(CampaignKind::Sth62, &opts(5)).unwrap();
     let c = generate(CampaignKind::Sth62, &opts(6)).unwrap();
