@@ -7,11 +7,13 @@
 #
 #   scripts/campaign-overhead.sh COORDINATOR [N] [ROUNDS] [W] [SUBJECTS]
 #
-# N (default 4) copies of a SUBJECTS-subject (default 40) bump40 set (`datasets generate`, the
+# N (default 4) copies of the first SUBJECTS (default: all 15) subjects of bump40 (`datasets generate`, the
 # `datasets` binary next to COORDINATOR; trial files hard-linked), model
 # bump-2dof, fit options `levels 1, points 3, polish-iters 0, widen-rounds
 # 0`, W workers (default 2). Prints one line a round (bare s, campaign s,
-# overhead s per item), then the medians.
+# overhead s per item; and, from the campaign's journal, its time outside
+# the items' processes per item: start-up, dataset hashes, journal,
+# summary), then the medians.
 set -euo pipefail
 
 if [[ $# -lt 1 || $# -gt 5 ]]; then
@@ -22,7 +24,7 @@ bin="$(realpath "$1")"
 n="${2:-4}"
 rounds="${3:-3}"
 workers="${4:-2}"
-subjects="${5:-40}"
+subjects="${5:-15}"
 for v in "$n" "$rounds" "$workers" "$subjects"; do
     if ! [[ "$v" =~ ^[1-9][0-9]*$ ]]; then
         echo "$0: N, ROUNDS, W and SUBJECTS must be positive integers, got '$v'" >&2
@@ -56,6 +58,7 @@ EOF
 now() { date +%s.%N; }
 bare=()
 camp=()
+outside=()
 for r in $(seq 1 "$rounds"); do
     t0="$(now)"
     for i in $(seq 1 "$n"); do
@@ -74,11 +77,18 @@ for r in $(seq 1 "$rounds"); do
     c="$(echo "$t2 - $t1" | bc -l)"
     bare+=("$b")
     camp+=("$c")
-    printf 'round %d: %d items, bare %.2f s, campaign %.2f s, overhead %.3f s per item\n' \
-        "$r" "$n" "$b" "$c" "$(echo "($c - $b) / $n" | bc -l)"
+    # Journal lines are `CHECKSUM JSON`; a done item's `seconds` is its process's time.
+    items="$(python3 -c '
+import json, sys
+print(sum(e["seconds"] for e in (json.loads(l.split(" ", 1)[1]) for l in open(sys.argv[1]))
+          if e["status"] == "done"))' "$tmp/campaign/journal.log")"
+    o="$(echo "($c - $items) / $n" | bc -l)"
+    outside+=("$o")
+    printf 'round %d: %d items, bare %.2f s, campaign %.2f s, overhead %.3f s per item (outside the items: %.3f s)\n' \
+        "$r" "$n" "$b" "$c" "$(echo "($c - $b) / $n" | bc -l)" "$o"
 done
 median() { printf '%s\n' "$@" | sort -g | awk '{v[NR] = $1} END {print (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2}'; }
 mb="$(median "${bare[@]}")"
 mc="$(median "${camp[@]}")"
-printf 'median: bare %.2f s, campaign %.2f s, overhead %.3f s per item (%d items, %d workers)\n' \
-    "$mb" "$mc" "$(echo "($mc - $mb) / $n" | bc -l)" "$n" "$workers"
+printf 'median: bare %.2f s, campaign %.2f s, overhead %.3f s per item (outside the items: %.3f s; %d items, %d workers)\n' \
+    "$mb" "$mc" "$(echo "($mc - $mb) / $n" | bc -l)" "$(median "${outside[@]}")" "$n" "$workers"

@@ -17,7 +17,7 @@ use std::path::Path;
 use std::process::{Command, ExitCode, Stdio};
 use std::str::FromStr;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::{mpsc, Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// What became of one item's process.
@@ -83,21 +83,21 @@ fn run_child(
             }
         })
     };
+    let exited = wait_unreaped(child.id());
     let mut signalled = false;
-    let status = loop {
-        if let Some(s) = child.try_wait()? {
-            break s;
-        }
+    while let Err(mpsc::RecvTimeoutError::Timeout) = exited.recv_timeout(Duration::from_millis(50))
+    {
         if let Some(l) = latest.lock().unwrap_or_else(|p| p.into_inner()).take() {
             progress.line(&l);
         }
         if cancel.load(Ordering::Relaxed) && !signalled {
-            // SAFETY: signals our own child, which we have not reaped.
+            // SAFETY: signals our own child, which we have not reaped
+            // (`wait_unreaped` leaves it a zombie until `child.wait()`).
             unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
             signalled = true;
         }
-        std::thread::sleep(Duration::from_millis(50));
-    };
+    }
+    let status = child.wait()?;
     let _ = reader.join();
     if cancel.load(Ordering::Relaxed) {
         return Ok(Ran::Interrupted);
@@ -111,6 +111,34 @@ fn run_child(
         .take()
         .unwrap_or_else(|| format!("the analysis exited with {status}"));
     Ok(Ran::Failed(err))
+}
+
+/// A channel that receives once child `pid` has exited, at once: a thread
+/// waits for the exit with `waitid(WNOWAIT)`, which leaves the child
+/// unreaped (its pid cannot be reused while the caller may still signal
+/// it). Polling `try_wait` every 50 ms instead left ≈ 25 ms idle per item.
+fn wait_unreaped(pid: u32) -> mpsc::Receiver<()> {
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        loop {
+            // SAFETY: `info` is a valid siginfo_t for waitid to fill.
+            let mut info: libc::siginfo_t = unsafe { std::mem::zeroed() };
+            let r = unsafe {
+                libc::waitid(
+                    libc::P_PID,
+                    pid as libc::id_t,
+                    &mut info,
+                    libc::WEXITED | libc::WNOWAIT,
+                )
+            };
+            if r == 0 || std::io::Error::last_os_error().kind() != std::io::ErrorKind::Interrupted {
+                break;
+            }
+        }
+        // Any other error also ends the wait: `child.wait()` then blocks.
+        let _ = tx.send(());
+    });
+    rx
 }
 
 pub(super) fn run_items(args: &RunArgs) -> anyhow::Result<ExitCode> {
