@@ -7,13 +7,14 @@
 #
 #   scripts/campaign-overhead.sh COORDINATOR [N] [ROUNDS] [W] [SUBJECTS]
 #
-# N (default 4) copies of the first SUBJECTS (default: all 15) subjects of bump40 (`datasets generate`, the
-# `datasets` binary next to COORDINATOR; trial files hard-linked), model
-# bump-2dof, fit options `levels 1, points 3, polish-iters 0, widen-rounds
-# 0`, W workers (default 2). Prints one line a round (bare s, campaign s,
-# overhead s per item; and, from the campaign's journal, its time outside
-# the items' processes per item: start-up, dataset hashes, journal,
-# summary), then the medians.
+# N (default 4) copies of the first SUBJECTS (default: all 15) subjects of
+# bump40 (`datasets generate`, the `datasets` binary next to COORDINATOR;
+# trial files hard-linked), model bump-2dof, fit options `levels 1, points
+# 3, polish-iters 0, widen-rounds 0`, W workers (default 2). Prints one line
+# a round: bare s, campaign s, overhead s per item, and the campaign's time
+# outside its items' clocks per item (wall minus the journal's `seconds` of
+# the done items: start-up, dataset hashes, report and journal writes,
+# summary); then the medians over the rounds.
 set -euo pipefail
 
 if [[ $# -lt 1 || $# -gt 5 ]]; then
@@ -59,6 +60,7 @@ now() { date +%s.%N; }
 bare=()
 camp=()
 outside=()
+over=()
 for r in $(seq 1 "$rounds"); do
     t0="$(now)"
     for i in $(seq 1 "$n"); do
@@ -83,12 +85,14 @@ import json, sys
 print(sum(e["seconds"] for e in (json.loads(l.split(" ", 1)[1]) for l in open(sys.argv[1]))
           if e["status"] == "done"))' "$tmp/campaign/journal.log")"
     o="$(echo "($c - $items) / $n" | bc -l)"
+    d="$(echo "($c - $b) / $n" | bc -l)"
     outside+=("$o")
+    over+=("$d")
     printf 'round %d: %d items, bare %.2f s, campaign %.2f s, overhead %.3f s per item (outside the items: %.3f s)\n' \
-        "$r" "$n" "$b" "$c" "$(echo "($c - $b) / $n" | bc -l)" "$o"
+        "$r" "$n" "$b" "$c" "$d" "$o"
 done
 median() { printf '%s\n' "$@" | sort -g | awk '{v[NR] = $1} END {print (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2}'; }
-mb="$(median "${bare[@]}")"
-mc="$(median "${camp[@]}")"
-printf 'median: bare %.2f s, campaign %.2f s, overhead %.3f s per item (outside the items: %.3f s; %d items, %d workers)\n' \
-    "$mb" "$mc" "$(echo "($mc - $mb) / $n" | bc -l)" "$(median "${outside[@]}")" "$n" "$workers"
+# The median of the rounds' own differences: a round pairs its bare and campaign runs.
+printf 'median of %d rounds: bare %.2f s, campaign %.2f s, overhead %.3f s per item (outside the items: %.3f s; %d items, %d workers)\n' \
+    "$rounds" "$(median "${bare[@]}")" "$(median "${camp[@]}")" "$(median "${over[@]}")" \
+    "$(median "${outside[@]}")" "$n" "$workers"
