@@ -5,6 +5,13 @@
 //! are timed twice: with the best kernel build the CPU has (AVX-512 or
 //! AVX2, `sim::batch`) and with the portable one forced (`_portable`); the
 //! kernel also in the thread's CPU time (`kernel_only_thread_cpu`).
+//!
+//! `cargo bench --bench fit -- --cycles [REPEATS]` runs no criterion bench
+//! but prints the kernel's cycles per sample and set for both builds: the
+//! minimum over many repeats of its thread CPU time, times the core clock
+//! measured in the same run (a chain of dependent adds, as
+//! `scripts/core-clock.c`), against the FMA-throughput bound. Both are
+//! thread CPU times, so the figure means something on a loaded machine.
 
 use biodyn::fit::{
     GridJob, ModelSpec, Objective, TargetKind, TargetMeta, TargetSeries, TargetStore,
@@ -14,7 +21,7 @@ use biodyn::model::library::bump_2dof_for_mass;
 use biodyn::sim::batch::{force_portable_kernel, score_batch};
 use biodyn::sim::{simulate, Discrete};
 use biodyn::work::Item;
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use criterion::{criterion_group, BenchmarkId, Criterion, Throughput};
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -87,6 +94,96 @@ fn thread_cpu() -> Duration {
     Duration::new(t.tv_sec as u64, t.tv_nsec as u32)
 }
 
+/// The bump model discretised at each of `n` grid points.
+fn systems(n: usize) -> Vec<Discrete> {
+    let m = bump_2dof_for_mass(80.0);
+    points(n)
+        .iter()
+        .map(|p| {
+            let mut v = m.values();
+            for (name, x) in ["k1", "c1", "k2", "c2"].iter().zip(p) {
+                v[m.param_index(name).unwrap()] = *x;
+            }
+            Discrete::new(&m, &v, 1.0 / FS).unwrap()
+        })
+        .collect()
+}
+
+/// The core clock in GHz under the current load: twenty million dependent integer
+/// adds (one cycle each) timed in the thread's CPU time.
+fn core_clock_ghz() -> f64 {
+    const ROUNDS: u64 = 2_000_000;
+    let start = thread_cpu();
+    let mut x = 0u64;
+    for _ in 0..ROUNDS {
+        // SAFETY: register arithmetic only. Ten dependent adds per round;
+        // the loop's counter runs beside them.
+        unsafe {
+            std::arch::asm!(
+                "add {0}, 1", "add {0}, 1", "add {0}, 1", "add {0}, 1", "add {0}, 1",
+                "add {0}, 1", "add {0}, 1", "add {0}, 1", "add {0}, 1", "add {0}, 1",
+                inout(reg) x,
+                options(nomem, nostack),
+            );
+        }
+    }
+    let s = (thread_cpu() - start).as_secs_f64();
+    assert_eq!(black_box(x), 10 * ROUNDS);
+    (10 * ROUNDS) as f64 / s / 1e9
+}
+
+/// Cycles per sample and set of the lane kernel on the 1024-set item, for
+/// the best build and the portable one: `repeats` runs of each (a tenth
+/// for the portable, at least 3), each beside a clock measurement; the
+/// minimum time times the highest clock seen (a measured clock can only
+/// be low, by preemption inside its thread CPU time, so this errs high).
+fn cycles(repeats: usize) {
+    let store = store();
+    let view = store.view();
+    let systems = systems(1024);
+    let input = view.input(0).unwrap();
+    let targets = [view.output(0, 0).unwrap(), view.output(0, 1).unwrap()];
+    let per = (systems.len() * input.len()) as f64;
+    // The 2-DOF evaluation's fused multiply–adds and products per sample
+    // and set (2 outputs: 2 × (1 + 4), 4 states: 4 × (1 + 4), 3 per
+    // output's sums), on two 4-wide units: 2 × 4 per cycle.
+    let bound = 36.0 / 8.0;
+    println!(
+        "load average: {}",
+        std::fs::read_to_string("/proc/loadavg")
+            .unwrap_or_default()
+            .trim()
+    );
+    for (portable, name) in [(false, "best build"), (true, "portable")] {
+        force_portable_kernel(portable);
+        let n = if portable {
+            (repeats / 10).max(3)
+        } else {
+            repeats
+        };
+        let mut times = Vec::with_capacity(n);
+        let mut clock = core_clock_ghz();
+        for _ in 0..n {
+            let start = thread_cpu();
+            black_box(score_batch(black_box(&systems), input, &[0, 1], &targets));
+            times.push((thread_cpu() - start).as_secs_f64());
+            clock = clock.max(core_clock_ghz());
+        }
+        times.sort_by(f64::total_cmp);
+        let (min, median) = (times[0], times[n / 2]);
+        let c = min * clock * 1e9 / per;
+        println!(
+            "{name}: min {:.3} ms (median {:.3} ms) of {n} runs = {:.3} ns per sample and set; \
+             clock {clock:.3} GHz; {c:.2} cycles ({:+.1} % against the bound {bound} cycles)",
+            min * 1e3,
+            median * 1e3,
+            min * 1e9 / per,
+            100.0 * (c / bound - 1.0),
+        );
+    }
+    force_portable_kernel(false);
+}
+
 fn bench(c: &mut Criterion) {
     let store = store();
     let view = store.view();
@@ -116,16 +213,7 @@ fn bench(c: &mut Criterion) {
     }
     force_portable_kernel(false);
     let m = bump_2dof_for_mass(80.0);
-    let systems: Vec<Discrete> = points(1024)
-        .iter()
-        .map(|p| {
-            let mut v = m.values();
-            for (name, x) in ["k1", "c1", "k2", "c2"].iter().zip(p) {
-                v[m.param_index(name).unwrap()] = *x;
-            }
-            Discrete::new(&m, &v, 1.0 / FS).unwrap()
-        })
-        .collect();
+    let systems = systems(1024);
     let input = view.input(0).unwrap();
     let targets = [view.output(0, 0).unwrap(), view.output(0, 1).unwrap()];
     g.throughput(Throughput::Elements((1024 * N) as u64));
@@ -159,4 +247,14 @@ fn bench(c: &mut Criterion) {
 }
 
 criterion_group!(benches, bench);
-criterion_main!(benches);
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    if let Some(i) = args.iter().position(|a| a == "--cycles") {
+        let repeats = args.get(i + 1).and_then(|r| r.parse().ok()).unwrap_or(200);
+        cycles(repeats);
+        return;
+    }
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}
