@@ -96,12 +96,20 @@ unsafe fn recur<const N: usize, const C: usize>(
     block: &[f64],
 ) {
     let mut w_ = *w;
+    // One coefficient (the last group's first feed-through) in a register:
+    // one load less per sample (the loads nearly bound this loop, module
+    // docs). The compiler holds no second one without a spill.
+    let d_last = group(&kernel.d[0], GROUPS - 1);
     for (y_k, &u) in ys.iter_mut().zip(block) {
         let k = opaque(kernel);
         let u = _mm256_set1_pd(u);
         for g in 0..GROUPS {
             for c in 0..C {
-                let mut y = _mm256_mul_pd(group(&k.d[c], g), u);
+                let d = match (c, g) {
+                    (0, g) if g == GROUPS - 1 => d_last,
+                    _ => group(&k.d[c], g),
+                };
+                let mut y = _mm256_mul_pd(d, u);
                 for j in 0..N {
                     y = _mm256_fmadd_pd(group(&k.cy[c][j], g), w_[g][j], y);
                 }
@@ -120,17 +128,8 @@ unsafe fn recur<const N: usize, const C: usize>(
     *w = w_;
 }
 
-/// The sums of one channel and group (the operations of
-/// [`SimSums::push`]): `Σs` apart, in memory.
-#[derive(Clone, Copy)]
-struct Sums {
-    /// `Σs`.
-    sum: __m256d,
-    /// `Σs²`, `Σs·m`, `Σ(m−s)²`.
-    fma: [__m256d; 3],
-}
-
-/// The three fused sums of sample `y` against target `m`.
+/// The three fused sums of [`SimSums::push`] (`Σs²`, `Σs·m`, `Σ(m−s)²`) of
+/// output `y` against target `m`.
 #[target_feature(enable = "avx2,fma")]
 #[inline]
 fn push_fma(s: &mut [__m256d; 3], y: __m256d, m: __m256d) {
@@ -140,69 +139,136 @@ fn push_fma(s: &mut [__m256d; 3], y: __m256d, m: __m256d) {
     s[2] = _mm256_fmadd_pd(e, e, s[2]);
 }
 
-/// Pass 2 over one block: the sums of the `K` channels from `c0` on (both
-/// groups) against their targets `t` (the block's samples).
+/// Pass 2 over one block for channel `c` alone (both groups) against its
+/// target `t` (the block's samples): all sums in registers.
 #[target_feature(enable = "avx2,fma")]
 #[inline(never)]
-// Index loops over channels and groups.
-#[allow(clippy::needless_range_loop)]
-unsafe fn score<const K: usize, const C: usize>(
-    sums: &mut [[Sums; GROUPS]; C],
+fn score_one<const C: usize>(
+    sum: &mut [[__m256d; GROUPS]; C],
+    fma: &mut [[[__m256d; 3]; GROUPS]; C],
     ys: &[Outputs<C>],
-    c0: usize,
-    t: [&[f64]; K],
+    c: usize,
+    t: &[f64],
 ) {
+    let (mut s, mut f) = (sum[c], fma[c]);
+    for (y_k, &m) in ys.iter().zip(t) {
+        let m = _mm256_set1_pd(m);
+        for g in 0..GROUPS {
+            s[g] = _mm256_add_pd(s[g], y_k[c][g]);
+            push_fma(&mut f[g], y_k[c][g], m);
+        }
+    }
+    (sum[c], fma[c]) = (s, f);
+}
+
+/// Pass 2 over one block for channels `c` and `c + 1` (both groups)
+/// against their targets `t`: the twelve fused sums in registers, the four
+/// `Σs` in `sum` (memory, no register being left), advanced four samples
+/// at a time so that the store–load round trip does not bound them.
+#[target_feature(enable = "avx2,fma")]
+#[inline(never)]
+fn score_two<const C: usize>(
+    sum: &mut [[__m256d; GROUPS]; C],
+    fma: &mut [[[__m256d; 3]; GROUPS]; C],
+    ys: &[Outputs<C>],
+    c: usize,
+    t: [&[f64]; 2],
+) {
+    assert!(GROUPS == 2 && c + 1 < C, "two channels of two groups");
     assert!(
         t.iter().all(|t| t.len() == ys.len()),
         "one target per output"
     );
-    let mut acc: [[[__m256d; 3]; GROUPS]; K] =
-        std::array::from_fn(|i| std::array::from_fn(|g| sums[c0 + i][g].fma));
-    // Σs stays in `sums` (memory): volatile accesses keep the compiler
-    // from holding it in a register, of which none is left.
     let quads = ys.len() / 4;
-    for q in 0..quads {
-        let y4 = &ys[4 * q..4 * q + 4];
-        for (y_k, k) in y4.iter().zip(4 * q..) {
-            for i in 0..K {
-                // SAFETY: `k < ys.len()`, the length of every target (checked
-                // above); without bounds checks in the loop.
-                let m = _mm256_set1_pd(unsafe { *t[i].get_unchecked(k) });
-                for g in 0..GROUPS {
-                    push_fma(&mut acc[i][g], y_k[c0 + i][g], m);
-                }
-            }
-        }
-        for i in 0..K {
-            for g in 0..GROUPS {
-                let p: *mut __m256d = &mut sums[c0 + i][g].sum;
-                // SAFETY: `p` and the outputs are valid, aligned values.
-                unsafe {
-                    let mut s = std::ptr::read_volatile(p);
-                    for y_k in y4 {
-                        s = _mm256_add_pd(s, std::ptr::read_volatile(&y_k[c0 + i][g]));
-                    }
-                    std::ptr::write_volatile(p, s);
-                }
-            }
+    let (f0, f1) = fma[c..].split_at_mut(1);
+    let (f0, f1) = (&mut f0[0], &mut f1[0]);
+    if quads > 0 {
+        // Written out in assembly: the compiler's allocation of these 16
+        // registers spilled two of the sums (1 % slower overall). Per sample
+        // and channel: the target broadcast (ymm12), then per group the
+        // output (ymm13) into Σs² and Σs·m, m − s in its place, and that
+        // into Σ(m−s)², as `push_fma` does; every four samples each Σs
+        // (ymm14) from memory, plus the four outputs in sample order, and
+        // back.
+        // SAFETY: the loop reads `4 * quads` samples of `ys` (the outputs
+        // of channels `c` and `c + 1`, 32-byte aligned, at byte offsets 0,
+        // 32, 64 and 96 from channel `c`'s, since GROUPS = 2) and of each
+        // target, all in bounds (checked above), and writes only the
+        // registers named and `sum[c]`, `sum[c + 1]` (at the same offsets).
+        unsafe {
+            std::arch::asm!(
+                "2:",
+                ".irp k, 0, 1, 2, 3",
+                "vbroadcastsd ymm12, qword ptr [{t0} + 8*\\k]",
+                "vmovapd ymm13, ymmword ptr [{y} + {stride}*\\k]",
+                "vfmadd231pd ymm0, ymm13, ymm13",
+                "vfmadd231pd ymm1, ymm13, ymm12",
+                "vsubpd ymm13, ymm12, ymm13",
+                "vfmadd231pd ymm2, ymm13, ymm13",
+                "vmovapd ymm13, ymmword ptr [{y} + {stride}*\\k + 32]",
+                "vfmadd231pd ymm3, ymm13, ymm13",
+                "vfmadd231pd ymm4, ymm13, ymm12",
+                "vsubpd ymm13, ymm12, ymm13",
+                "vfmadd231pd ymm5, ymm13, ymm13",
+                "vbroadcastsd ymm12, qword ptr [{t1} + 8*\\k]",
+                "vmovapd ymm13, ymmword ptr [{y} + {stride}*\\k + 64]",
+                "vfmadd231pd ymm6, ymm13, ymm13",
+                "vfmadd231pd ymm7, ymm13, ymm12",
+                "vsubpd ymm13, ymm12, ymm13",
+                "vfmadd231pd ymm8, ymm13, ymm13",
+                "vmovapd ymm13, ymmword ptr [{y} + {stride}*\\k + 96]",
+                "vfmadd231pd ymm9, ymm13, ymm13",
+                "vfmadd231pd ymm10, ymm13, ymm12",
+                "vsubpd ymm13, ymm12, ymm13",
+                "vfmadd231pd ymm11, ymm13, ymm13",
+                ".endr",
+                ".irp p, 0, 32, 64, 96",
+                "vmovapd ymm14, ymmword ptr [{s} + \\p]",
+                "vaddpd ymm14, ymm14, ymmword ptr [{y} + \\p]",
+                "vaddpd ymm14, ymm14, ymmword ptr [{y} + {stride} + \\p]",
+                "vaddpd ymm14, ymm14, ymmword ptr [{y} + {stride}*2 + \\p]",
+                "vaddpd ymm14, ymm14, ymmword ptr [{y} + {stride}*3 + \\p]",
+                "vmovapd ymmword ptr [{s} + \\p], ymm14",
+                ".endr",
+                "add {y}, {stride4}",
+                "add {t0}, 32",
+                "add {t1}, 32",
+                "dec {n}",
+                "jnz 2b",
+                y = inout(reg) ys.as_ptr().cast::<u8>().add(64 * c) => _,
+                t0 = inout(reg) t[0].as_ptr() => _,
+                t1 = inout(reg) t[1].as_ptr() => _,
+                n = inout(reg) quads => _,
+                s = in(reg) sum[c].as_mut_ptr(),
+                stride = const 64 * C,
+                stride4 = const 256 * C,
+                inout("ymm0") f0[0][0],
+                inout("ymm1") f0[0][1],
+                inout("ymm2") f0[0][2],
+                inout("ymm3") f0[1][0],
+                inout("ymm4") f0[1][1],
+                inout("ymm5") f0[1][2],
+                inout("ymm6") f1[0][0],
+                inout("ymm7") f1[0][1],
+                inout("ymm8") f1[0][2],
+                inout("ymm9") f1[1][0],
+                inout("ymm10") f1[1][1],
+                inout("ymm11") f1[1][2],
+                out("ymm12") _,
+                out("ymm13") _,
+                out("ymm14") _,
+                options(nostack),
+            );
         }
     }
     for (y_k, k) in ys.iter().zip(0..).skip(4 * quads) {
-        for i in 0..K {
-            // SAFETY: `k < ys.len()`, the length of every target (checked
-            // above); without bounds checks in the loop.
-            let m = _mm256_set1_pd(unsafe { *t[i].get_unchecked(k) });
+        for (i, f) in [&mut *f0, &mut *f1].into_iter().enumerate() {
+            let m = _mm256_set1_pd(t[i][k]);
             for g in 0..GROUPS {
-                let y = y_k[c0 + i][g];
-                let s = &mut sums[c0 + i][g].sum;
-                *s = _mm256_add_pd(*s, y);
-                push_fma(&mut acc[i][g], y, m);
+                let y = y_k[c + i][g];
+                sum[c + i][g] = _mm256_add_pd(sum[c + i][g], y);
+                push_fma(&mut f[g], y, m);
             }
-        }
-    }
-    for i in 0..K {
-        for g in 0..GROUPS {
-            sums[c0 + i][g].fma = acc[i][g];
         }
     }
 }
@@ -230,23 +296,21 @@ impl<const N: usize, const C: usize> Kernel<N, C> {
             })
         });
         let z = _mm256_setzero_pd();
-        let mut sums = [[Sums {
-            sum: z,
-            fma: [z; 3],
-        }; GROUPS]; C];
+        let mut sum = [[z; GROUPS]; C];
+        let mut fma = [[[z; 3]; GROUPS]; C];
         let mut ys = [[[z; GROUPS]; C]; BLOCK];
         for (start, block) in (0..).step_by(BLOCK).zip(input.chunks(BLOCK)) {
             let ys = &mut ys[..block.len()];
             recur(self, &mut w, ys, block);
             let t = |c: usize| &targets[c][start..start + block.len()];
-            let mut c0 = 0;
-            while c0 < C {
-                if C - c0 >= 2 {
-                    score::<2, C>(&mut sums, ys, c0, [t(c0), t(c0 + 1)]);
-                    c0 += 2;
+            let mut c = 0;
+            while c < C {
+                if c + 1 < C {
+                    score_two(&mut sum, &mut fma, ys, c, [t(c), t(c + 1)]);
+                    c += 2;
                 } else {
-                    score::<1, C>(&mut sums, ys, c0, [t(c0)]);
-                    c0 += 1;
+                    score_one(&mut sum, &mut fma, ys, c, t(c));
+                    c += 1;
                 }
             }
         }
@@ -256,8 +320,12 @@ impl<const N: usize, const C: usize> Kernel<N, C> {
             unsafe { _mm256_storeu_pd(a.as_mut_ptr(), v) };
             a
         };
-        let sums: [[[[f64; WIDTH]; 4]; GROUPS]; C] =
-            sums.map(|groups| groups.map(|s| [s.sum, s.fma[0], s.fma[1], s.fma[2]].map(values)));
+        let sums: [[[[f64; WIDTH]; 4]; GROUPS]; C] = std::array::from_fn(|c| {
+            std::array::from_fn(|g| {
+                let f = fma[c][g];
+                [sum[c][g], f[0], f[1], f[2]].map(values)
+            })
+        });
         std::array::from_fn(|lane| {
             let (g, l) = (lane / WIDTH, lane % WIDTH);
             std::array::from_fn(|c| SimSums {
