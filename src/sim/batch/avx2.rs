@@ -14,19 +14,22 @@
 //!    — and store their outputs `y` into a small buffer (L1-resident);
 //! 2. the sums against the targets are accumulated from the buffer, two
 //!    channels at a time: the twelve `Σs²`, `Σs·m`, `Σ(m−s)²` of two
-//!    channels × two groups in registers (twelve independent chains: one
-//!    channel alone, six chains of 4-cycle FMAs, could keep the two units
-//!    only 75 % busy), and the four `Σs`, for which no register is left,
-//!    in memory, advanced four samples at a time (so that the store–load
-//!    round trip does not limit it). Each pass is a function of its own
-//!    (not inlined), so that its registers are allocated for it alone.
+//!    channels × two groups in registers (twelve independent chains; one
+//!    channel alone, six chains of 4-cycle FMAs, keeps the two units only
+//!    75 % busy), and the four `Σs`, for which no register is left, in
+//!    memory, advanced four samples at a time (so that the store–load
+//!    round trip does not bound them). A lone channel keeps all its sums
+//!    in registers. Each pass is a function of its own (not inlined), so
+//!    that its registers are allocated for it alone.
 //!
-//! Measured (`cargo bench --bench fit -- --cycles`): the passes as a
-//! whole run near 5 cycles per sample and set on Zen 3, 10 % above the
-//! 4.5 of the FMA units: the recurrence reads each of its 30 coefficient
-//! vectors per group and sample from memory (they do not fit in
-//! registers beside the states), one 256-bit load per FMA, which is
-//! about all that the two load units do in a cycle.
+//! Measured on Zen 3 by `cargo bench --bench fit -- --cycles` (the README
+//! has the figures): the recurrence alone runs at about 4.1 cycles per
+//! sample and set against the 3.75 of its FMAs (it reads 29 of its 30
+//! coefficient vectors per group and sample from memory, one 256-bit load
+//! per FMA, which is about all the load units give; the registers hold the
+//! states), the scoring at about 0.85 against 0.75. Tried and slower: the
+//! sums in the recurrence's loop (spills), a separate pass for `Σs`
+//! (latency-bound: four chains of 3-cycle adds), blocks of 32 or 128.
 //!
 //! Every accumulator sees the same operations in the same sample order as
 //! in [`Kernel::run`] and [`crate::metrics::SimSums::push`] (each a fused
@@ -34,9 +37,10 @@
 //! the bits are the same as the portable kernel's and the scalar path's
 //! (a test checks it on random parameter sets).
 //!
-//! Hand-written with `std::arch` intrinsics: the compiler's vectoriser gives
-//! neither this register use nor this schedule from portable code (a
-//! four-lane version of the portable loop ran at 15 cycles).
+//! Hand-written with `std::arch` intrinsics, the two-channel scoring loop
+//! in assembly: the compiler's vectoriser gives neither this register use
+//! nor this schedule from portable code (a four-lane version of the
+//! portable loop ran at 15 cycles).
 
 use super::{Kernel, Lane, LANES};
 use crate::metrics::SimSums;
