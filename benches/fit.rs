@@ -132,11 +132,29 @@ fn core_clock_ghz() -> f64 {
     (10 * ROUNDS) as f64 / s / 1e9
 }
 
-/// Cycles per sample and set of the lane kernel on the 1024-set item, for
-/// the best build and the portable one: `repeats` runs of each (a tenth
-/// for the portable, at least 3), each beside a clock measurement; the
-/// minimum time times the highest clock seen (a measured clock can only
-/// be low, by preemption inside its thread CPU time, so this errs high).
+/// The minimum and median thread CPU time (s) of `n` runs of `f`, and the
+/// highest core clock (GHz) measured beside them (a measured clock can only
+/// be low, by preemption inside its thread CPU time, so that the cycles
+/// from these err high).
+fn min_time(n: usize, f: impl Fn()) -> (f64, f64, f64) {
+    let mut times = Vec::with_capacity(n);
+    let mut clock = core_clock_ghz();
+    for _ in 0..n {
+        let start = thread_cpu();
+        f();
+        times.push((thread_cpu() - start).as_secs_f64());
+        clock = clock.max(core_clock_ghz());
+    }
+    times.sort_by(f64::total_cmp);
+    (times[0], times[n / 2], clock)
+}
+
+/// Cycles per sample and set of the lane kernel on the 1024-set item
+/// (`score_batch`, as `kernel_only_…`), for the best build and the
+/// portable one (`repeats` runs, a tenth for the portable, at least 3),
+/// and of the best build on one chunk of eight sets called 128 times (the
+/// same work, the sets' coefficients in cache: the kernel without the
+/// gathering of 1024 sets from memory).
 fn cycles(repeats: usize) {
     let store = store();
     let view = store.view();
@@ -154,23 +172,28 @@ fn cycles(repeats: usize) {
             .unwrap_or_default()
             .trim()
     );
-    for (portable, name) in [(false, "best build"), (true, "portable")] {
-        force_portable_kernel(portable);
-        let n = if portable {
-            (repeats / 10).max(3)
-        } else {
-            repeats
-        };
-        let mut times = Vec::with_capacity(n);
-        let mut clock = core_clock_ghz();
-        for _ in 0..n {
-            let start = thread_cpu();
-            black_box(score_batch(black_box(&systems), input, &[0, 1], &targets));
-            times.push((thread_cpu() - start).as_secs_f64());
-            clock = clock.max(core_clock_ghz());
+    let chunk = &systems[..8];
+    let one_chunk = || {
+        for _ in 0..systems.len() / chunk.len() {
+            black_box(score_batch(black_box(chunk), input, &[0, 1], &targets));
         }
-        times.sort_by(f64::total_cmp);
-        let (min, median) = (times[0], times[n / 2]);
+    };
+    let all = || {
+        black_box(score_batch(black_box(&systems), input, &[0, 1], &targets));
+    };
+    let cases: [(&str, bool, usize, &dyn Fn()); 3] = [
+        ("best build, 1024 sets", false, repeats, &all),
+        (
+            "best build, one chunk of 8 sets × 128",
+            false,
+            repeats,
+            &one_chunk,
+        ),
+        ("portable, 1024 sets", true, (repeats / 10).max(3), &all),
+    ];
+    for (name, portable, n, f) in cases {
+        force_portable_kernel(portable);
+        let (min, median, clock) = min_time(n, f);
         let c = min * clock * 1e9 / per;
         println!(
             "{name}: min {:.3} ms (median {:.3} ms) of {n} runs = {:.3} ns per sample and set; \

@@ -16,9 +16,9 @@
 //!    channels at a time: the twelve `Σs²`, `Σs·m`, `Σ(m−s)²` of two
 //!    channels × two groups in registers (twelve independent chains; one
 //!    channel alone, six chains of 4-cycle FMAs, keeps the two units only
-//!    75 % busy), and the four `Σs`, for which no register is left, in
-//!    memory, advanced four samples at a time (so that the store–load
-//!    round trip does not bound them). A lone channel keeps all its sums
+//!    75 % busy) and one `Σs`, and the other three `Σs`, for which no
+//!    register is left, in memory, advanced four samples at a time (so
+//!    that the store–load round trip does not bound them). A lone channel keeps all its sums
 //!    in registers. Each pass is a function of its own (not inlined), so
 //!    that its registers are allocated for it alone.
 //!
@@ -166,9 +166,10 @@ fn score_one<const C: usize>(
 }
 
 /// Pass 2 over one block for channels `c` and `c + 1` (both groups)
-/// against their targets `t`: the twelve fused sums in registers, the four
-/// `Σs` in `sum` (memory, no register being left), advanced four samples
-/// at a time so that the store–load round trip does not bound them.
+/// against their targets `t`: the twelve fused sums and one `Σs` in
+/// registers, the other three `Σs` in `sum` (memory, no register being
+/// left), advanced four samples at a time so that the store–load round
+/// trip does not bound them.
 #[target_feature(enable = "avx2,fma")]
 #[inline(never)]
 fn score_two<const C: usize>(
@@ -191,20 +192,23 @@ fn score_two<const C: usize>(
         // registers spilled two of the sums (1 % slower overall). Per sample
         // and channel: the target broadcast (ymm12), then per group the
         // output (ymm13) into Σs² and Σs·m, m − s in its place, and that
-        // into Σ(m−s)², as `push_fma` does; every four samples each Σs
-        // (ymm14) from memory, plus the four outputs in sample order, and
-        // back.
+        // into Σ(m−s)², as `push_fma` does; the first Σs in the last
+        // register (ymm15), the other three in memory: every four samples
+        // each (ymm14) from memory, plus the four outputs in sample order,
+        // and back.
         // SAFETY: the loop reads `4 * quads` samples of `ys` (the outputs
         // of channels `c` and `c + 1`, 32-byte aligned, at byte offsets 0,
         // 32, 64 and 96 from channel `c`'s, since GROUPS = 2) and of each
         // target, all in bounds (checked above), and writes only the
-        // registers named and `sum[c]`, `sum[c + 1]` (at the same offsets).
+        // registers named and `sum[c]`, `sum[c + 1]` (at the same offsets;
+        // `sum[c][0]`, also in ymm15, is written back after the loop).
         unsafe {
             std::arch::asm!(
                 "2:",
                 ".irp k, 0, 1, 2, 3",
                 "vbroadcastsd ymm12, qword ptr [{t0} + 8*\\k]",
                 "vmovapd ymm13, ymmword ptr [{y} + {stride}*\\k]",
+                "vaddpd ymm15, ymm15, ymm13",
                 "vfmadd231pd ymm0, ymm13, ymm13",
                 "vfmadd231pd ymm1, ymm13, ymm12",
                 "vsubpd ymm13, ymm12, ymm13",
@@ -226,7 +230,7 @@ fn score_two<const C: usize>(
                 "vsubpd ymm13, ymm12, ymm13",
                 "vfmadd231pd ymm11, ymm13, ymm13",
                 ".endr",
-                ".irp p, 0, 32, 64, 96",
+                ".irp p, 32, 64, 96",
                 "vmovapd ymm14, ymmword ptr [{s} + \\p]",
                 "vaddpd ymm14, ymm14, ymmword ptr [{y} + \\p]",
                 "vaddpd ymm14, ymm14, ymmword ptr [{y} + {stride} + \\p]",
@@ -243,7 +247,7 @@ fn score_two<const C: usize>(
                 t0 = inout(reg) t[0].as_ptr() => _,
                 t1 = inout(reg) t[1].as_ptr() => _,
                 n = inout(reg) quads => _,
-                s = in(reg) sum[c].as_mut_ptr(),
+                s = in(reg) sum[c..].as_mut_ptr().cast::<__m256d>(),
                 stride = const 64 * C,
                 stride4 = const 256 * C,
                 inout("ymm0") f0[0][0],
@@ -261,6 +265,7 @@ fn score_two<const C: usize>(
                 out("ymm12") _,
                 out("ymm13") _,
                 out("ymm14") _,
+                inout("ymm15") sum[c][0],
                 options(nostack),
             );
         }
