@@ -185,9 +185,9 @@ fn score_two<const C: usize>(
         "one target per output"
     );
     let quads = ys.len() / 4;
-    let (f0, f1) = fma[c..].split_at_mut(1);
-    let (f0, f1) = (&mut f0[0], &mut f1[0]);
     if quads > 0 {
+        let (f0, f1) = fma[c..].split_at_mut(1);
+        let (f0, f1) = (&mut f0[0], &mut f1[0]);
         // Written out in assembly: the compiler's allocation of these 16
         // registers spilled two of the sums (1 % slower overall). Per sample
         // and channel: the target broadcast (ymm12), then per group the
@@ -270,15 +270,11 @@ fn score_two<const C: usize>(
             );
         }
     }
-    for (y_k, k) in ys.iter().zip(0..).skip(4 * quads) {
-        for (i, f) in [&mut *f0, &mut *f1].into_iter().enumerate() {
-            let m = _mm256_set1_pd(t[i][k]);
-            for g in 0..GROUPS {
-                let y = y_k[c + i][g];
-                sum[c + i][g] = _mm256_add_pd(sum[c + i][g], y);
-                push_fma(&mut f[g], y, m);
-            }
-        }
+    // The last samples (fewer than four), one channel after the other: the
+    // channels' sums are independent.
+    let rest = 4 * quads;
+    for (i, t) in t.iter().enumerate() {
+        score_one(sum, fma, &ys[rest..], c + i, &t[rest..]);
     }
 }
 
