@@ -12,8 +12,24 @@
 //! 1. both groups run the recurrence side by side — two independent
 //!    16-cycle FMA chains in flight, which hides the recurrence's latency
 //!    — and store their outputs `y` into a small buffer (L1-resident);
-//! 2. the sums against the targets are accumulated from the buffer, one
-//!    channel at a time, all in registers.
+//! 2. the sums against the targets are accumulated from the buffer, two
+//!    channels at a time: the twelve `Σs²`, `Σs·m`, `Σ(m−s)²` of two
+//!    channels × two groups in registers (twelve independent chains; one
+//!    channel alone, six chains of 4-cycle FMAs, keeps the two units only
+//!    75 % busy) and one `Σs`, and the other three `Σs`, for which no
+//!    register is left, in memory, advanced four samples at a time (so
+//!    that the store–load round trip does not bound them). A lone channel keeps all its sums
+//!    in registers. Each pass is a function of its own (not inlined), so
+//!    that its registers are allocated for it alone.
+//!
+//! Measured on Zen 3 by `cargo bench --bench fit -- --cycles` (the README
+//! has the figures): the recurrence alone runs at about 4.1 cycles per
+//! sample and set against the 3.75 of its FMAs (it reads 29 of its 30
+//! coefficient vectors per group and sample from memory, one 256-bit load
+//! per FMA, which is about all the load units give; the registers hold the
+//! states), the scoring at about 0.85 against 0.75. Tried and slower: the
+//! sums in the recurrence's loop (spills), a separate pass for `Σs`
+//! (latency-bound: four chains of 3-cycle adds), blocks of 32 or 128.
 //!
 //! Every accumulator sees the same operations in the same sample order as
 //! in [`Kernel::run`] and [`crate::metrics::SimSums::push`] (each a fused
@@ -21,9 +37,10 @@
 //! the bits are the same as the portable kernel's and the scalar path's
 //! (a test checks it on random parameter sets).
 //!
-//! Hand-written with `std::arch` intrinsics: the compiler's vectoriser gives
-//! neither this register use nor this schedule from portable code (a
-//! four-lane version of the portable loop ran at 15 cycles).
+//! Hand-written with `std::arch` intrinsics, the two-channel scoring loop
+//! in assembly: the compiler's vectoriser gives neither this register use
+//! nor this schedule from portable code (a four-lane version of the
+//! portable loop ran at 15 cycles).
 
 use super::{Kernel, Lane, LANES};
 use crate::metrics::SimSums;
@@ -67,6 +84,200 @@ fn opaque<T>(k: &T) -> &T {
     }
 }
 
+/// One sample's outputs: per channel, both groups.
+type Outputs<const C: usize> = [[__m256d; GROUPS]; C];
+
+/// Pass 1 over one block: advances the states `w` over the samples of
+/// `block` and stores each sample's outputs into `ys`.
+#[target_feature(enable = "avx2,fma")]
+#[inline(never)]
+// Index loops over groups, channels and states, as in `Kernel::run`.
+#[allow(clippy::needless_range_loop)]
+unsafe fn recur<const N: usize, const C: usize>(
+    kernel: &Kernel<N, C>,
+    w: &mut [[__m256d; N]; GROUPS],
+    ys: &mut [Outputs<C>],
+    block: &[f64],
+) {
+    let mut w_ = *w;
+    // One coefficient (the last group's first feed-through) in a register:
+    // one load less per sample (the loads nearly bound this loop, module
+    // docs). The compiler holds no second one without a spill.
+    let d_last = group(&kernel.d[0], GROUPS - 1);
+    for (y_k, &u) in ys.iter_mut().zip(block) {
+        let k = opaque(kernel);
+        let u = _mm256_set1_pd(u);
+        for g in 0..GROUPS {
+            for c in 0..C {
+                let d = match (c, g) {
+                    (0, g) if g == GROUPS - 1 => d_last,
+                    _ => group(&k.d[c], g),
+                };
+                let mut y = _mm256_mul_pd(d, u);
+                for j in 0..N {
+                    y = _mm256_fmadd_pd(group(&k.cy[c][j], g), w_[g][j], y);
+                }
+                y_k[c][g] = y;
+            }
+            let next: [__m256d; N] = std::array::from_fn(|i| unsafe {
+                let mut a = _mm256_mul_pd(group(&k.h[i], g), u);
+                for j in 0..N {
+                    a = _mm256_fmadd_pd(group(&k.phi[i][j], g), w_[g][j], a);
+                }
+                a
+            });
+            w_[g] = next;
+        }
+    }
+    *w = w_;
+}
+
+/// The three fused sums of [`SimSums::push`] (`Σs²`, `Σs·m`, `Σ(m−s)²`) of
+/// output `y` against target `m`.
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn push_fma(s: &mut [__m256d; 3], y: __m256d, m: __m256d) {
+    s[0] = _mm256_fmadd_pd(y, y, s[0]);
+    s[1] = _mm256_fmadd_pd(y, m, s[1]);
+    let e = _mm256_sub_pd(m, y);
+    s[2] = _mm256_fmadd_pd(e, e, s[2]);
+}
+
+/// Pass 2 over one block for channel `c` alone (both groups) against its
+/// target `t` (the block's samples): all sums in registers.
+#[target_feature(enable = "avx2,fma")]
+#[inline(never)]
+fn score_one<const C: usize>(
+    sum: &mut [[__m256d; GROUPS]; C],
+    fma: &mut [[[__m256d; 3]; GROUPS]; C],
+    ys: &[Outputs<C>],
+    c: usize,
+    t: &[f64],
+) {
+    let (mut s, mut f) = (sum[c], fma[c]);
+    for (y_k, &m) in ys.iter().zip(t) {
+        let m = _mm256_set1_pd(m);
+        for g in 0..GROUPS {
+            s[g] = _mm256_add_pd(s[g], y_k[c][g]);
+            push_fma(&mut f[g], y_k[c][g], m);
+        }
+    }
+    (sum[c], fma[c]) = (s, f);
+}
+
+/// Pass 2 over one block for channels `c` and `c + 1` (both groups)
+/// against their targets `t`: the twelve fused sums and one `Σs` in
+/// registers, the other three `Σs` in `sum` (memory, no register being
+/// left), advanced four samples at a time so that the store–load round
+/// trip does not bound them.
+#[target_feature(enable = "avx2,fma")]
+#[inline(never)]
+fn score_two<const C: usize>(
+    sum: &mut [[__m256d; GROUPS]; C],
+    fma: &mut [[[__m256d; 3]; GROUPS]; C],
+    ys: &[Outputs<C>],
+    c: usize,
+    t: [&[f64]; 2],
+) {
+    assert!(GROUPS == 2 && c + 1 < C, "two channels of two groups");
+    assert!(
+        t.iter().all(|t| t.len() == ys.len()),
+        "one target per output"
+    );
+    let quads = ys.len() / 4;
+    if quads > 0 {
+        let (f0, f1) = fma[c..].split_at_mut(1);
+        let (f0, f1) = (&mut f0[0], &mut f1[0]);
+        // Written out in assembly: the compiler's allocation of these 16
+        // registers spilled two of the sums (1 % slower overall). Per sample
+        // and channel: the target broadcast (ymm12), then per group the
+        // output (ymm13) into Σs² and Σs·m, m − s in its place, and that
+        // into Σ(m−s)², as `push_fma` does; the first Σs in the last
+        // register (ymm15), the other three in memory: every four samples
+        // each (ymm14) from memory, plus the four outputs in sample order,
+        // and back.
+        // SAFETY: the loop reads `4 * quads` samples of `ys` (the outputs
+        // of channels `c` and `c + 1`, 32-byte aligned, at byte offsets 0,
+        // 32, 64 and 96 from channel `c`'s, since GROUPS = 2) and of each
+        // target, all in bounds (checked above), and writes only the
+        // registers named and `sum[c]`, `sum[c + 1]` (at the same offsets;
+        // `sum[c][0]`, also in ymm15, is written back after the loop).
+        unsafe {
+            std::arch::asm!(
+                "2:",
+                ".irp k, 0, 1, 2, 3",
+                "vbroadcastsd ymm12, qword ptr [{t0} + 8*\\k]",
+                "vmovapd ymm13, ymmword ptr [{y} + {stride}*\\k]",
+                "vaddpd ymm15, ymm15, ymm13",
+                "vfmadd231pd ymm0, ymm13, ymm13",
+                "vfmadd231pd ymm1, ymm13, ymm12",
+                "vsubpd ymm13, ymm12, ymm13",
+                "vfmadd231pd ymm2, ymm13, ymm13",
+                "vmovapd ymm13, ymmword ptr [{y} + {stride}*\\k + 32]",
+                "vfmadd231pd ymm3, ymm13, ymm13",
+                "vfmadd231pd ymm4, ymm13, ymm12",
+                "vsubpd ymm13, ymm12, ymm13",
+                "vfmadd231pd ymm5, ymm13, ymm13",
+                "vbroadcastsd ymm12, qword ptr [{t1} + 8*\\k]",
+                "vmovapd ymm13, ymmword ptr [{y} + {stride}*\\k + 64]",
+                "vfmadd231pd ymm6, ymm13, ymm13",
+                "vfmadd231pd ymm7, ymm13, ymm12",
+                "vsubpd ymm13, ymm12, ymm13",
+                "vfmadd231pd ymm8, ymm13, ymm13",
+                "vmovapd ymm13, ymmword ptr [{y} + {stride}*\\k + 96]",
+                "vfmadd231pd ymm9, ymm13, ymm13",
+                "vfmadd231pd ymm10, ymm13, ymm12",
+                "vsubpd ymm13, ymm12, ymm13",
+                "vfmadd231pd ymm11, ymm13, ymm13",
+                ".endr",
+                ".irp p, 32, 64, 96",
+                "vmovapd ymm14, ymmword ptr [{s} + \\p]",
+                "vaddpd ymm14, ymm14, ymmword ptr [{y} + \\p]",
+                "vaddpd ymm14, ymm14, ymmword ptr [{y} + {stride} + \\p]",
+                "vaddpd ymm14, ymm14, ymmword ptr [{y} + {stride}*2 + \\p]",
+                "vaddpd ymm14, ymm14, ymmword ptr [{y} + {stride}*3 + \\p]",
+                "vmovapd ymmword ptr [{s} + \\p], ymm14",
+                ".endr",
+                "add {y}, {stride4}",
+                "add {t0}, 32",
+                "add {t1}, 32",
+                "dec {n}",
+                "jnz 2b",
+                y = inout(reg) ys.as_ptr().cast::<u8>().add(64 * c) => _,
+                t0 = inout(reg) t[0].as_ptr() => _,
+                t1 = inout(reg) t[1].as_ptr() => _,
+                n = inout(reg) quads => _,
+                s = in(reg) sum[c..].as_mut_ptr().cast::<__m256d>(),
+                stride = const 64 * C,
+                stride4 = const 256 * C,
+                inout("ymm0") f0[0][0],
+                inout("ymm1") f0[0][1],
+                inout("ymm2") f0[0][2],
+                inout("ymm3") f0[1][0],
+                inout("ymm4") f0[1][1],
+                inout("ymm5") f0[1][2],
+                inout("ymm6") f1[0][0],
+                inout("ymm7") f1[0][1],
+                inout("ymm8") f1[0][2],
+                inout("ymm9") f1[1][0],
+                inout("ymm10") f1[1][1],
+                inout("ymm11") f1[1][2],
+                out("ymm12") _,
+                out("ymm13") _,
+                out("ymm14") _,
+                inout("ymm15") sum[c][0],
+                options(nostack),
+            );
+        }
+    }
+    // The last samples (fewer than four), one channel after the other: the
+    // channels' sums are independent.
+    let rest = 4 * quads;
+    for (i, t) in t.iter().enumerate() {
+        score_one(sum, fma, &ys[rest..], c + i, &t[rest..]);
+    }
+}
+
 impl<const N: usize, const C: usize> Kernel<N, C> {
     /// The kernel of [`Kernel::run`] (same results, bit for bit) in AVX2
     /// registers, in blocks of two passes (module docs).
@@ -90,43 +301,21 @@ impl<const N: usize, const C: usize> Kernel<N, C> {
             })
         });
         let z = _mm256_setzero_pd();
-        // Per channel and group: Σs, Σs², Σs·m, Σ(m−s)².
-        let mut acc = [[[z; 4]; GROUPS]; C];
+        let mut sum = [[z; GROUPS]; C];
+        let mut fma = [[[z; 3]; GROUPS]; C];
         let mut ys = [[[z; GROUPS]; C]; BLOCK];
         for (start, block) in (0..).step_by(BLOCK).zip(input.chunks(BLOCK)) {
-            for (y_k, &u) in ys.iter_mut().zip(block) {
-                let k = opaque(self);
-                let u = _mm256_set1_pd(u);
-                for g in 0..GROUPS {
-                    for c in 0..C {
-                        let mut y = _mm256_mul_pd(group(&k.d[c], g), u);
-                        for j in 0..N {
-                            y = _mm256_fmadd_pd(group(&k.cy[c][j], g), w[g][j], y);
-                        }
-                        y_k[c][g] = y;
-                    }
-                    let next: [__m256d; N] = std::array::from_fn(|i| unsafe {
-                        let mut a = _mm256_mul_pd(group(&k.h[i], g), u);
-                        for j in 0..N {
-                            a = _mm256_fmadd_pd(group(&k.phi[i][j], g), w[g][j], a);
-                        }
-                        a
-                    });
-                    w[g] = next;
-                }
-            }
-            for (c, s) in acc.iter_mut().enumerate() {
-                let t = &targets[c][start..start + block.len()];
-                for (y_k, &m) in ys.iter().zip(t) {
-                    let m = _mm256_set1_pd(m);
-                    for (s, &y) in s.iter_mut().zip(&y_k[c]) {
-                        // The operations of SimSums::push.
-                        let e = _mm256_sub_pd(m, y);
-                        s[0] = _mm256_add_pd(s[0], y);
-                        s[1] = _mm256_fmadd_pd(y, y, s[1]);
-                        s[2] = _mm256_fmadd_pd(y, m, s[2]);
-                        s[3] = _mm256_fmadd_pd(e, e, s[3]);
-                    }
+            let ys = &mut ys[..block.len()];
+            recur(self, &mut w, ys, block);
+            let t = |c: usize| &targets[c][start..start + block.len()];
+            let mut c = 0;
+            while c < C {
+                if c + 1 < C {
+                    score_two(&mut sum, &mut fma, ys, c, [t(c), t(c + 1)]);
+                    c += 2;
+                } else {
+                    score_one(&mut sum, &mut fma, ys, c, t(c));
+                    c += 1;
                 }
             }
         }
@@ -136,8 +325,12 @@ impl<const N: usize, const C: usize> Kernel<N, C> {
             unsafe { _mm256_storeu_pd(a.as_mut_ptr(), v) };
             a
         };
-        let sums: [[[[f64; WIDTH]; 4]; GROUPS]; C] =
-            acc.map(|groups| groups.map(|stats| stats.map(values)));
+        let sums: [[[[f64; WIDTH]; 4]; GROUPS]; C] = std::array::from_fn(|c| {
+            std::array::from_fn(|g| {
+                let f = fma[c][g];
+                [sum[c][g], f[0], f[1], f[2]].map(values)
+            })
+        });
         std::array::from_fn(|lane| {
             let (g, l) = (lane / WIDTH, lane % WIDTH);
             std::array::from_fn(|c| SimSums {
