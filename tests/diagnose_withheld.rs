@@ -164,7 +164,7 @@ fn detectable(r: &Value) -> Option<bool> {
 ///   it: what the verdict rule asks of a named effect): the verdict names the
 ///   injected effect, its coherence signature is not flagged as missing,
 ///   and the shrink reported for it is what the truth's refit achieves
-///   (within 0.2 of the gap: two polishes from different starts).
+///   (within 0.05 of the gap, the "within 5 points").
 /// - The truth does not (too weak an effect for the trial scatter, or one
 ///   that explains less than half of the gap): no effect can be named
 ///   honestly, so the verdict must not name another one; `none`,
@@ -212,7 +212,7 @@ fn check(injected: &str, r: &Value) -> Result<(), String> {
     }
     let closed = c["gap_closed_fraction"].as_f64().unwrap_or(f64::NAN);
     // NaN on both sides: no gap above the floor to close.
-    if !((closed - truth).abs() <= 0.2 || (closed.is_nan() && truth.is_nan())) {
+    if !((closed - truth).abs() <= 0.05 || (closed.is_nan() && truth.is_nan())) {
         return Err(format!(
             "{injected} closes {closed:.2} of the gap, the truth's refit {truth:.2}"
         ));
@@ -317,6 +317,18 @@ fn model_case(effect: &'static str, params: Vec<&'static str>, seed: u64, subjec
     }
 }
 
+/// Subjects of the independent physics' cases: muscle reflexes at the
+/// default strength are at the edge of what 4 subjects resolve (the
+/// truth's own refit is not significant on seeds 1 and 3), so 8, as for
+/// the library-model generator's.
+fn independent_subjects(effect: &str) -> usize {
+    if effect == "muscle-reflex" {
+        8
+    } else {
+        4
+    }
+}
+
 fn independent_case(effect: &'static str, seed: u64, subjects: usize) -> Case {
     Case {
         physics: Physics::Independent,
@@ -352,9 +364,10 @@ fn quick_confusion() {
 
 /// The full table: over seeds 1–3, every strength variant of the
 /// library-model generator, and every catalogue entry at its default
-/// strength from the independent physics (4 subjects).
+/// strength from the independent physics (4 subjects, muscle-reflex 8:
+/// [`independent_subjects`]).
 #[test]
-#[ignore = "long (54 campaigns, about 12 CPU min: 11-21 CPU s per 4-subject diagnosis); run by hand, not a CI step: independent head-rotation is named muscle-reflex (README)"]
+#[ignore = "long (54 campaigns, about 13 CPU min: 11-21 CPU s per 4-subject diagnosis); run by hand, not a CI step: independent head-rotation is named muscle-reflex (README)"]
 fn full_confusion_table() {
     let mut cases = Vec::new();
     for effect in EFFECTS {
@@ -366,7 +379,7 @@ fn full_confusion_table() {
     }
     for effect in EFFECTS {
         for seed in 1..=3 {
-            cases.push(independent_case(effect, seed, 4));
+            cases.push(independent_case(effect, seed, independent_subjects(effect)));
         }
     }
     table(&cases, Some("head-rotation-1-4-"));

@@ -38,8 +38,8 @@ mod verdict;
 pub use design::{design, Design, Sensitivity, SubjectSplit};
 pub use plot_data::PlotData;
 pub use report::{
-    Candidate, ChannelShrink, Diagnosis, Holdout, Remaining, Tests, Uncertain, UnknownVerdict,
-    Verdict,
+    Candidate, ChannelShrink, Diagnosis, Holdout, Remaining, RunnerUp, Tests, Uncertain,
+    UnknownVerdict, Verdict,
 };
 
 use crate::fit::{
@@ -368,6 +368,10 @@ pub fn diagnose(
             .map(|r| r.0)
         })
         .transpose()?;
+    let energies_of = predictions
+        .iter()
+        .map(|(n, m)| Ok((n.clone(), subject_energies(d, &setup, m)?)))
+        .collect::<Result<BTreeMap<String, Vec<Vec<f64>>>, DiagnoseError>>()?;
     let base_parameters = across_subjects(&setup.free, &base_opt);
     let plot_data = PlotData::new(
         d,
@@ -407,7 +411,14 @@ pub fn diagnose(
             )?)
         }
     };
-    let (candidates, verdict) = verdict::judge(&base_scored.gap, ranked, pair.as_ref());
+    let energies: Vec<Vec<Vec<f64>>> = ranked
+        .iter()
+        .take(2)
+        .map(|(e, _)| energies_of[e.name()].clone())
+        .collect();
+    let runner_up = verdict::runner_up(d, &base_scored.gap, &ranked, &energies, &setup.sites);
+    let (candidates, verdict) =
+        verdict::judge(&base_scored.gap, ranked, pair.as_ref(), runner_up.as_ref());
     Ok(report::assemble(
         d,
         &opts.model,
@@ -419,9 +430,33 @@ pub fn diagnose(
         verdict,
         reference,
         pair,
+        runner_up,
         evaluations,
         plot_data,
     ))
+}
+
+/// Held-out residual energy `[subject][k]` of the test-half predictions
+/// `model[subject][k][sample]` (k: position among the scored channels).
+fn subject_energies(
+    d: &Design,
+    s: &Setup,
+    model: &[Vec<Vec<f64>>],
+) -> Result<Vec<Vec<f64>>, DiagnoseError> {
+    d.subjects
+        .iter()
+        .zip(model)
+        .map(|(sub, pred)| {
+            s.scored
+                .iter()
+                .zip(pred)
+                .map(|(&c, p)| {
+                    let m = s.view.output(sub.test, c)?;
+                    Ok(m.iter().zip(p).map(|(m, p)| (m - p) * (m - p)).sum())
+                })
+                .collect()
+        })
+        .collect()
 }
 
 /// The scored channels (those the base model has a site for), the RMSD

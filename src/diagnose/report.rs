@@ -185,6 +185,25 @@ pub struct Tests {
     pub rules: Vec<String>,
 }
 
+/// Whether the leading candidate's held-out fit can be told from the next
+/// one's: Vuong's test of two non-nested models on the subjects' held-out
+/// log-likelihood differences (without the ranking's parameter penalty).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RunnerUp {
+    /// The best-ranked candidate (the verdict, when it names one).
+    pub leader: String,
+    /// The next-ranked candidate.
+    pub effect: String,
+    /// Vuong's z: `Σ_s D_s` (half the LR difference) over `sd(D_s)·√S`,
+    /// `D_s` subject s's share of the held-out log-likelihood difference
+    /// (positive: the leader fits better).
+    pub vuong_z: f64,
+    /// Two-sided normal critical value at the family-wise α.
+    pub critical: f64,
+    /// `|vuong_z| > critical`: the held-out data tell the two apart.
+    pub distinguishable: bool,
+}
+
 /// The whole diagnosis.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Diagnosis {
@@ -221,6 +240,10 @@ pub struct Diagnosis {
     /// scored like a candidate; never the verdict.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub pair: Option<Candidate>,
+    /// When there is a gap and two or more candidates: the leader against
+    /// the runner-up ([`RunnerUp`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub runner_up: Option<RunnerUp>,
     /// Model evaluations spent on fits.
     pub evaluations: u64,
     /// Held-out series and spectra for [`crate::plots::diagnosis`] (not in the JSON).
@@ -260,6 +283,7 @@ pub(super) fn assemble(
     (verdict, verdict_reason): (Verdict, String),
     reference: Option<Candidate>,
     pair: Option<Candidate>,
+    runner_up: Option<RunnerUp>,
     evaluations: u64,
     plot_data: PlotData,
 ) -> Diagnosis {
@@ -285,7 +309,7 @@ pub(super) fn assemble(
         null_splits: d.null_splits,
         q_critical: by_channel(&|i| d.null[i].critical),
         n_eff: by_channel(&|i| d.null[i].n_eff),
-        lr_critical: (1..=3).map(|k| (k, stats::lr_critical(k))).collect(),
+        lr_critical: (1..=4).map(|k| (k, stats::lr_critical(k))).collect(),
         drift_t_critical: amplitude.t_critical,
         name_min_gap_closed: super::stats::NAME_MIN_CLOSED,
         rules: vec![
@@ -293,6 +317,7 @@ pub(super) fn assemble(
             "candidate significant: held-out LR = sum_c n_eff,c ln(E_base,c / E_cand,c) exceeds chi2(1 - alpha/5, extra parameters); n_eff,c = 2 mean(Q_null,c)^2 / var(Q_null,c)".into(),
             "rank: LR - extra parameters * ln(sum n_eff) (BIC-like)".into(),
             format!("verdict: none if no channel has a gap; else the best-ranked candidate that is significant and closes at least {:.0} % of the above-floor gap; else unexplained (with the partial candidates and what each closes)", 100.0 * super::stats::NAME_MIN_CLOSED),
+            format!("runner-up: the two best-ranked candidates are told apart when Vuong's z = sum_s D_s / (sd(D_s) sqrt(S)) (sum_s D_s = (LR_1 - LR_2) / 2, no parameter penalty) exceeds the two-sided alpha normal quantile ({:.2}) in magnitude; D_s: subject s's share of the held-out log-likelihood difference; a tie is stated in the verdict's reason and does not change the verdict", stats::z_critical(1)),
             "pair: when no single significant candidate leaves every channel at its floor, the best-ranked candidate and the next one combinable with it are fitted together and reported as `pair` (never the verdict)".into(),
             "drift: within-subject slope of ln(parameter) on ln(peak input) over per-trial refits, |t| above the two-sided alpha/parameters normal quantile".into(),
         ],
@@ -318,6 +343,7 @@ pub(super) fn assemble(
         candidates,
         reference,
         pair,
+        runner_up,
         evaluations,
         plot_data,
     }
@@ -338,6 +364,22 @@ impl Diagnosis {
         );
         let _ = writeln!(s, "verdict: {}", self.verdict);
         let _ = writeln!(s, "  {}", self.verdict_reason);
+        if let Some(r) = &self.runner_up {
+            let _ = writeln!(
+                s,
+                "  {} against runner-up {}: Vuong z = {:.2} ({} {:.2}: {})",
+                r.leader,
+                r.effect,
+                r.vuong_z,
+                if r.distinguishable { ">" } else { "<=" },
+                r.critical,
+                if r.distinguishable {
+                    "told apart"
+                } else {
+                    "not told apart"
+                }
+            );
+        }
         let _ = writeln!(s, "\nGap of the base model (held out):");
         let _ = writeln!(
             s,

@@ -14,7 +14,7 @@
 use super::analysis::{AmplitudeDrift, BandCoherence, Gap};
 use super::candidates;
 use super::design::Design;
-use super::report::{place, Candidate, ChannelShrink, Remaining, Uncertain, Verdict};
+use super::report::{place, Candidate, ChannelShrink, Remaining, RunnerUp, Uncertain, Verdict};
 use super::stats::{self, NAME_MIN_CLOSED};
 use crate::model::effects::Effect;
 use std::collections::BTreeMap;
@@ -227,6 +227,67 @@ fn pair_name(a: Effect, b: Effect) -> String {
     format!("{}+{}", a.name(), b.name())
 }
 
+/// Vuong's test of the best-ranked candidate against the next one (issue
+/// 13: say so when two candidates cannot be told apart). `ranked` as from
+/// [`rank`], `energies[i][subject][k]` candidate i's held-out residual
+/// energy per subject on scored channel `channels[k]`; `None` without a gap
+/// or with fewer than two candidates or subjects.
+///
+/// With channel c's Gaussian log-likelihood at its pooled variance
+/// `E_c / N_c` and `n_eff,c` independent samples, subject s's share of the
+/// leader-minus-runner-up log-likelihood is
+/// `D_s = Σ_c n_eff,c/2 · [ln(E_b,c / E_a,c) / S + E_b,s,c / E_b,c − E_a,s,c / E_a,c]`;
+/// `Σ_s D_s` is half the LR difference; its SE is `sd(D_s)·√S` (Vuong
+/// 1989, *Econometrica* 57). Without the ranking's parameter penalty (the
+/// Schwarz correction): two forms that predict nearly alike give a small
+/// `sd(D_s)`, and the penalty alone — a choice of the ranking, not
+/// evidence of the data — would then "tell them apart".
+pub(super) fn runner_up(
+    d: &Design,
+    gap: &Gap,
+    ranked: &[(Effect, Candidate)],
+    energies: &[Vec<Vec<f64>>],
+    channels: &[String],
+) -> Option<RunnerUp> {
+    let any_gap = gap.channels.values().any(|g| g.significant);
+    let subjects = energies.first().map_or(0, Vec::len);
+    if !any_gap || ranked.len() < 2 || subjects < 2 {
+        return None;
+    }
+    let n: Vec<f64> = channels.iter().map(|c| n_eff(d, c)).collect();
+    let share = subject_shares(&n, &energies[0], &energies[1]);
+    let (_, sd) = stats::mean_sd(&share);
+    let z = share.iter().sum::<f64>() / (sd * (subjects as f64).sqrt());
+    let critical = stats::z_critical(1);
+    Some(RunnerUp {
+        leader: ranked[0].1.effect.clone(),
+        effect: ranked[1].1.effect.clone(),
+        vuong_z: z,
+        critical,
+        distinguishable: z.abs() > critical,
+    })
+}
+
+/// Each subject's share `D_s` of the log-likelihood of `a` minus `b` (see
+/// [`runner_up`]): `a[s][k]`, `b[s][k]` the held-out residual energies of
+/// subject s on channel k, `n_eff[k]` its effective samples.
+fn subject_shares(n_eff: &[f64], a: &[Vec<f64>], b: &[Vec<f64>]) -> Vec<f64> {
+    let total = |e: &[Vec<f64>], k: usize| e.iter().map(|s| s[k]).sum::<f64>();
+    let ns = a.len() as f64;
+    (0..a.len())
+        .map(|s| {
+            n_eff
+                .iter()
+                .enumerate()
+                .map(|(k, n)| {
+                    let (ta, tb) = (total(a, k), total(b, k));
+                    0.5 * n * ((tb / ta).ln() / ns + b[s][k] / tb - a[s][k] / ta)
+                })
+                .sum()
+        })
+        .collect()
+}
+
 /// Ranks the scored candidates: by score, ties by name; sets `rank`.
 pub(super) fn rank(mut cands: Vec<(Effect, Candidate)>) -> Vec<(Effect, Candidate)> {
     cands.sort_by(|(_, a), (_, b)| b.score.total_cmp(&a.score).then(a.effect.cmp(&b.effect)));
@@ -273,12 +334,20 @@ pub(super) fn pair_wanted(
 /// `none` if no channel has a gap above its floor; else the best-ranked
 /// candidate that is significant and closes at least [`NAME_MIN_CLOSED`]
 /// of the gap; else `unexplained`, naming the partial candidates. `pair`
-/// (when fitted) is quoted in the reason. Returns the candidates best
-/// first and the verdict with its reason.
+/// (when fitted) is quoted in the reason, and so is a named effect's tie
+/// with the runner-up (`runner_up`, from [`runner_up`]). Returns the
+/// candidates best first and the verdict with its reason.
+///
+/// A tie does not change the verdict: the named effect still meets the
+/// rule (it is significant and closes the larger part of the gap), and the
+/// runner-up's fit being as good is a statement about the data (they do
+/// not separate the two forms), which the reason and `runner_up` make; an
+/// `unexplained` would hide that the gap is explained, by either form.
 pub(super) fn judge(
     gap: &Gap,
     ranked: Vec<(Effect, Candidate)>,
     pair: Option<&Candidate>,
+    runner_up: Option<&RunnerUp>,
 ) -> (Vec<Candidate>, (Verdict, String)) {
     let gap_channels: Vec<&String> = gap
         .channels
@@ -331,7 +400,7 @@ pub(super) fn judge(
             .filter(|(_, g)| g.significant)
             .map(|(n, _)| n)
             .collect();
-        let tail = if left.is_empty() {
+        let mut tail = if left.is_empty() {
             "; what remains is at the noise floor".to_string()
         } else {
             format!(
@@ -340,6 +409,12 @@ pub(super) fn judge(
                 place(&c.remaining.top_windows)
             )
         };
+        if let Some(r) = runner_up.filter(|r| !r.distinguishable && r.leader == c.effect) {
+            tail.push_str(&format!(
+                "; not told apart from {} on held-out data (Vuong z = {:.2}, |z| <= {:.2})",
+                r.effect, r.vuong_z, r.critical
+            ));
+        }
         (
             Verdict::Effect(*e),
             format!(
@@ -378,4 +453,28 @@ pub(super) fn judge(
         ranked.into_iter().map(|(_, c)| c).collect(),
         (verdict, reason),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::subject_shares;
+
+    #[test]
+    fn subject_shares_sum_to_half_the_lr_difference() {
+        // Two channels (n_eff 40 and 25), three subjects.
+        let n = [40.0, 25.0];
+        let a = vec![vec![1.0, 2.0], vec![1.5, 1.0], vec![0.5, 3.0]];
+        let b = vec![vec![2.0, 2.5], vec![1.0, 1.5], vec![2.5, 3.5]];
+        let d = subject_shares(&n, &a, &b);
+        // Pooled: LR_a − LR_b = Σ_c n_c ln(E_b,c / E_a,c).
+        let lr = 40.0 * (5.5f64 / 3.0).ln() + 25.0 * (7.5f64 / 6.0).ln();
+        assert!((d.iter().sum::<f64>() - 0.5 * lr).abs() < 1e-12);
+        // Subject 1 of channel 0 by hand: 20·(ln(5.5/3)/3 + 2/5.5 − 1/3).
+        let s0c0 = 20.0 * ((5.5f64 / 3.0).ln() / 3.0 + 2.0 / 5.5 - 1.0 / 3.0);
+        let s0c1 = 12.5 * ((7.5f64 / 6.0).ln() / 3.0 + 2.5 / 7.5 - 2.0 / 6.0);
+        assert!((d[0] - (s0c0 + s0c1)).abs() < 1e-12);
+        // Swapping the candidates negates every share.
+        let back = subject_shares(&n, &b, &a);
+        assert!(d.iter().zip(&back).all(|(x, y)| (x + y).abs() < 1e-12));
+    }
 }
