@@ -180,6 +180,7 @@ fn diagnosis() -> Diagnosis {
         candidates: vec![candidate],
         reference: None,
         pair: None,
+        runner_up: None,
         evaluations: 0,
         plot_data,
     }

@@ -381,7 +381,13 @@ pub fn diagnose(
         predictions,
     )?;
     // 5. When no single effect leaves the gap at the floor: the best pair.
-    let ranked = verdict::rank(scored);
+    let (ranked, runner_up) = verdict::settle(
+        d,
+        &base_scored.gap,
+        verdict::rank(scored),
+        &energies_of,
+        &setup.sites,
+    );
     // The first of the seconds whose combined model builds (two effects
     // may claim the same site, e.g. head-rotation and muscle-reflex).
     let pair = verdict::pair_wanted(&base_scored.gap, &ranked).and_then(|(a, seconds)| {
@@ -411,12 +417,6 @@ pub fn diagnose(
             )?)
         }
     };
-    let energies: Vec<Vec<Vec<f64>>> = ranked
-        .iter()
-        .take(2)
-        .map(|(e, _)| energies_of[e.name()].clone())
-        .collect();
-    let runner_up = verdict::runner_up(d, &base_scored.gap, &ranked, &energies, &setup.sites);
     let (candidates, verdict) =
         verdict::judge(&base_scored.gap, ranked, pair.as_ref(), runner_up.as_ref());
     Ok(report::assemble(

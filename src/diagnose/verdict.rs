@@ -268,6 +268,46 @@ pub(super) fn runner_up(
     })
 }
 
+/// The ranking settled by the held-out likelihood: when the runner-up
+/// fits the test halves significantly better than the leader ([`runner_up`]'s
+/// z below −critical), it leads — the score's parameter penalty picks the
+/// simpler of two forms the data do not tell apart, but on held-out data an
+/// extra parameter cannot buy a better fit by overfitting, so it does not
+/// overrule a significant difference. `energies` by effect name as in
+/// [`runner_up`]. Returns the ranking and the (new) leader's [`runner_up`].
+pub(super) fn settle(
+    d: &Design,
+    gap: &Gap,
+    mut ranked: Vec<(Effect, Candidate)>,
+    energies: &BTreeMap<String, Vec<Vec<f64>>>,
+    channels: &[String],
+) -> (Vec<(Effect, Candidate)>, Option<RunnerUp>) {
+    let test = |r: &[(Effect, Candidate)]| {
+        let e: Vec<Vec<Vec<f64>>> = r
+            .iter()
+            .take(2)
+            .filter_map(|(_, c)| energies.get(&c.effect).cloned())
+            .collect();
+        if e.len() < 2 {
+            return None;
+        }
+        runner_up(d, gap, r, &e, channels)
+    };
+    let first = test(&ranked);
+    if first
+        .as_ref()
+        .is_some_and(|r| r.distinguishable && r.vuong_z < 0.0)
+    {
+        ranked.swap(0, 1);
+        for (i, (_, c)) in ranked.iter_mut().enumerate() {
+            c.rank = i + 1;
+        }
+        let second = test(&ranked);
+        return (ranked, second);
+    }
+    (ranked, first)
+}
+
 /// Each subject's share `D_s` of the log-likelihood of `a` minus `b` (see
 /// [`runner_up`]): `a[s][k]`, `b[s][k]` the held-out residual energies of
 /// subject s on channel k, `n_eff[k]` its effective samples.
