@@ -6,7 +6,7 @@
 //! the grid centres) and wide — a decade or more either side — so that
 //! they do not encode what our generator injects.
 
-use crate::model::effects::{Effect, HEAD_COM_OFFSET_M, HEAD_GYRATION_M};
+use crate::model::effects::Effect;
 use crate::model::Model;
 
 /// One extra parameter of a candidate.
@@ -64,28 +64,11 @@ pub fn axes(effect: Effect, model: &Model) -> Vec<Axis> {
             ),
         ],
         // Pitch modes from below 1 Hz to ~10 Hz; levers up to a head's size.
-        // The inertia about the joint sets the coupling m·e²/I of pitch and
-        // heave (e: the fixed static moment's lever): from a 2 cm radius of
-        // gyration with the centre of mass level with the joint (coupling
-        // 0.86; the mass matrix stays positive definite) to a 0.12 m radius
-        // with it 0.25 m above the joint (0.03); the grid from the default
-        // (level, 0.34) down in steps of 2.2.
-        Effect::HeadRotation => {
-            let e = HEAD_COM_OFFSET_M;
-            let m = model.param("pitch_static_moment").unwrap_or(5.0 * e) / e;
-            let i0 = m * (HEAD_GYRATION_M * HEAD_GYRATION_M + e * e);
-            vec![
-                axis("k_pitch", 1.0, 1000.0, &[5.0, 20.0, 80.0]),
-                axis("c_pitch", 0.01, 50.0, &[0.15, 0.6, 2.4]),
-                axis("lever_arm_m", 0.005, 0.5, &[0.02, 0.08, 0.3]),
-                axis(
-                    "pitch_inertia",
-                    m * (0.02 * 0.02 + e * e),
-                    m * (0.12 * 0.12 + e * e + 0.25 * 0.25),
-                    &[i0, i0 * 2.2, i0 * 2.2 * 2.2],
-                ),
-            ]
-        }
+        Effect::HeadRotation => vec![
+            axis("k_pitch", 1.0, 1000.0, &[5.0, 20.0, 80.0]),
+            axis("c_pitch", 0.01, 50.0, &[0.15, 0.6, 2.4]),
+            axis("lever_arm_m", 0.005, 0.5, &[0.02, 0.08, 0.3]),
+        ],
         // The static compression: a fraction to a multiple of the weight.
         Effect::SeatSeparation => {
             let w = model.param("seat_preload_n").unwrap_or(500.0);
@@ -198,19 +181,6 @@ mod tests {
             let n: usize = ax.iter().map(|a| a.grid.len()).product();
             assert_eq!(grid_points(&ax).len(), n);
         }
-    }
-
-    #[test]
-    fn head_pitch_inertia_range_keeps_the_mass_matrix_positive_definite() {
-        let m = augment(&bump_2dof_for_mass(80.0), Effect::HeadRotation).unwrap();
-        let moment = m.param("pitch_static_moment").unwrap();
-        let mass = moment / HEAD_COM_OFFSET_M;
-        let ax = axes(Effect::HeadRotation, &m);
-        let inertia = ax.iter().find(|a| a.name == "pitch_inertia").unwrap();
-        // det [m, m·e; m·e, I] = m·I − (m·e)² > 0 down to the lower bound.
-        assert!(mass * inertia.lower > moment * moment);
-        // The default (centre of mass level with the joint) is a start.
-        assert_eq!(inertia.grid[0], m.param("pitch_inertia").unwrap());
     }
 
     #[test]

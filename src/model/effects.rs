@@ -66,7 +66,7 @@ impl Effect {
             Effect::TrunkFlexibility => &["k_spine", "c_spine", "trunk_split"],
             Effect::SeatNonlinearity => &["seat_alpha"],
             Effect::MuscleReflex => &["reflex_gain", "reflex_velocity_gain", "reflex_delay_s"],
-            Effect::HeadRotation => &["k_pitch", "c_pitch", "lever_arm_m", "pitch_inertia"],
+            Effect::HeadRotation => &["k_pitch", "c_pitch", "lever_arm_m"],
             Effect::SeatSeparation => &["seat_preload_n"],
         }
     }
@@ -151,14 +151,6 @@ fn supported_mass(m: &Model) -> f64 {
         .sum()
 }
 
-/// `head-rotation`: the head's radius of gyration in pitch about its
-/// centre of mass, m (the default inertia's).
-pub const HEAD_GYRATION_M: f64 = 0.07;
-
-/// `head-rotation`: the head's centre of mass forward of the neck joint,
-/// m (the static moment's lever).
-pub const HEAD_COM_OFFSET_M: f64 = 0.05;
-
 /// The base model with `effect` added; its new parameters (see
 /// [`Effect::param_names`]) start at the defaults documented here and are
 /// free unless noted.
@@ -179,19 +171,11 @@ pub const HEAD_COM_OFFSET_M: f64 = 0.05;
 /// - `muscle-reflex`: a delayed force between head and trunk,
 ///   `reflex_gain` = 5 kN/m, `reflex_velocity_gain` = 150 N·s/m,
 ///   `reflex_delay_s` = 0.040 s.
-/// - `head-rotation`: a head-pitch dof about the neck joint with
-///   `k_pitch` = 20 N·m/rad, `c_pitch` = 0.6 N·m·s/rad (a mode near 3 Hz);
-///   the head sensor reads `lever_arm_m` = 0.08 m times the pitch
-///   acceleration. The pitch couples to the head's vertical motion through
-///   its static moment `pitch_static_moment` = m·[`HEAD_COM_OFFSET_M`]
-///   (fixed: it only sets the scale of the angle) and its inertia about the
-///   joint `pitch_inertia` (fixed in the model, searched by the diagnosis),
-///   by default m·(r² + e²) with r = [`HEAD_GYRATION_M`] and e the offset:
-///   the centre of mass level with the joint. A centre of mass also above
-///   the joint (height h) adds m·h² and weakens the coupling m·e²/I; the
-///   linear pitching head has four identifiable quantities (that coupling,
-///   k/I, c/I, the lever relative to e), so the inertia is the one that
-///   frees the coupling.
+/// - `head-rotation`: a head-pitch dof about the neck joint (inertia about
+///   the joint from a 0.07 m radius of gyration and a 0.05 m centre-of-mass
+///   offset, both fixed) with `k_pitch` = 20 N·m/rad, `c_pitch` = 0.6
+///   N·m·s/rad (a mode near 3 Hz); the head sensor reads
+///   `lever_arm_m` = 0.08 m times the pitch acceleration.
 /// - `seat-separation`: the seat link becomes a contact that cannot pull;
 ///   `seat_preload_n` (fixed) = body weight on the seat.
 pub fn augment(base: &Model, effect: Effect) -> Result<Model, ModelError> {
@@ -266,7 +250,7 @@ pub fn augment(base: &Model, effect: Effect) -> Result<Model, ModelError> {
         Effect::HeadRotation => {
             let v = m.values();
             let head_mass = m.dofs[a.head].inertia.eval(&v);
-            let (gyration, offset) = (HEAD_GYRATION_M, HEAD_COM_OFFSET_M);
+            let (gyration, offset) = (0.07, 0.05);
             let k = m.add_param("k_pitch", 20.0, "N·m/rad", true);
             let c = m.add_param("c_pitch", 0.6, "N·m·s/rad", true);
             let lever = m.add_param("lever_arm_m", 0.08, "m", true);

@@ -217,15 +217,6 @@ impl Occupant {
             .map(|p| p.k_spring - self.build.m_head * G * p.com_up_m)
     }
 
-    /// The head's pitch inertia about the neck joint, kg·m²:
-    /// `m·(r² + x_cm² + z_cm²)`.
-    pub fn pitch_inertia_joint(&self) -> Option<f64> {
-        self.build.pitch.map(|p| {
-            self.build.m_head
-                * (p.gyration_m.powi(2) + p.com_forward_m.powi(2) + p.com_up_m.powi(2))
-        })
-    }
-
     /// The state at static equilibrium (seat pad at rest at height 0).
     pub fn equilibrium(&self) -> Vec<f64> {
         let mut x = vec![0.0; self.dim];

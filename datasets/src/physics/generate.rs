@@ -288,9 +288,7 @@ fn effect_key(e: Effect, specs: &[ParamSpec]) -> EffectKey {
 /// `F = k·d·(1 + α·(d/d_ref)²)` (the drawn tangent is `k1_tangent`; they
 /// are equal without `seat-nonlinearity`); `seat_preload_n` is the weight
 /// the seat carries; `k_pitch` the pitch stiffness linearised about rest
-/// (the spring less gravity's moment), the value a model without gravity needs;
-/// `pitch_inertia` the head's pitch inertia about the neck joint (with the
-/// static moment `m_head·head_com_forward_m`, the pitch's linear coupling).
+/// (the spring less gravity's moment), the value a model without gravity needs.
 fn truth(
     values: &BTreeMap<String, f64>,
     occupant: &Occupant,
@@ -309,9 +307,6 @@ fn truth(
     }
     if let Some(k) = occupant.pitch_stiffness_linear() {
         t.insert("k_pitch".into(), k);
-    }
-    if let Some(i) = occupant.pitch_inertia_joint() {
-        t.insert("pitch_inertia".into(), i);
     }
     t
 }
