@@ -38,8 +38,8 @@ mod verdict;
 pub use design::{design, Design, Sensitivity, SubjectSplit};
 pub use plot_data::PlotData;
 pub use report::{
-    Candidate, ChannelShrink, Diagnosis, Holdout, Remaining, Tests, Uncertain, UnknownVerdict,
-    Verdict,
+    Candidate, ChannelShrink, Diagnosis, Holdout, Remaining, RunnerUp, Tests, Uncertain,
+    UnknownVerdict, Verdict,
 };
 
 use crate::fit::{
@@ -368,6 +368,10 @@ pub fn diagnose(
             .map(|r| r.0)
         })
         .transpose()?;
+    let energies_of = predictions
+        .iter()
+        .map(|(n, m)| Ok((n.clone(), subject_energies(d, &setup, m)?)))
+        .collect::<Result<BTreeMap<String, Vec<Vec<f64>>>, DiagnoseError>>()?;
     let base_parameters = across_subjects(&setup.free, &base_opt);
     let plot_data = PlotData::new(
         d,
@@ -377,7 +381,13 @@ pub fn diagnose(
         predictions,
     )?;
     // 5. When no single effect leaves the gap at the floor: the best pair.
-    let ranked = verdict::rank(scored);
+    let (ranked, runner_up) = verdict::settle(
+        d,
+        &base_scored.gap,
+        verdict::rank(scored),
+        &energies_of,
+        &setup.sites,
+    );
     // The first of the seconds whose combined model builds (two effects
     // may claim the same site, e.g. head-rotation and muscle-reflex).
     let pair = verdict::pair_wanted(&base_scored.gap, &ranked).and_then(|(a, seconds)| {
@@ -407,7 +417,8 @@ pub fn diagnose(
             )?)
         }
     };
-    let (candidates, verdict) = verdict::judge(&base_scored.gap, ranked, pair.as_ref());
+    let (candidates, verdict) =
+        verdict::judge(&base_scored.gap, ranked, pair.as_ref(), runner_up.as_ref());
     Ok(report::assemble(
         d,
         &opts.model,
@@ -419,9 +430,33 @@ pub fn diagnose(
         verdict,
         reference,
         pair,
+        runner_up,
         evaluations,
         plot_data,
     ))
+}
+
+/// Held-out residual energy `[subject][k]` of the test-half predictions
+/// `model[subject][k][sample]` (k: position among the scored channels).
+fn subject_energies(
+    d: &Design,
+    s: &Setup,
+    model: &[Vec<Vec<f64>>],
+) -> Result<Vec<Vec<f64>>, DiagnoseError> {
+    d.subjects
+        .iter()
+        .zip(model)
+        .map(|(sub, pred)| {
+            s.scored
+                .iter()
+                .zip(pred)
+                .map(|(&c, p)| {
+                    let m = s.view.output(sub.test, c)?;
+                    Ok(m.iter().zip(p).map(|(m, p)| (m - p) * (m - p)).sum())
+                })
+                .collect()
+        })
+        .collect()
 }
 
 /// The scored channels (those the base model has a site for), the RMSD
