@@ -368,8 +368,12 @@ pub fn diagnose(
             .map(|r| r.0)
         })
         .transpose()?;
-    let energies_of = predictions
+    let ranked = verdict::rank(scored);
+    // The runner-up test compares the two best only (a swap keeps the two).
+    let energies_of = ranked
         .iter()
+        .take(2)
+        .filter_map(|(_, c)| predictions.get(&c.effect).map(|m| (&c.effect, m)))
         .map(|(n, m)| Ok((n.clone(), subject_energies(d, &setup, m)?)))
         .collect::<Result<BTreeMap<String, Vec<Vec<f64>>>, DiagnoseError>>()?;
     let base_parameters = across_subjects(&setup.free, &base_opt);
@@ -381,13 +385,8 @@ pub fn diagnose(
         predictions,
     )?;
     // 5. When no single effect leaves the gap at the floor: the best pair.
-    let (ranked, runner_up) = verdict::settle(
-        d,
-        &base_scored.gap,
-        verdict::rank(scored),
-        &energies_of,
-        &setup.sites,
-    );
+    let (ranked, runner_up) =
+        verdict::settle(d, &base_scored.gap, ranked, &energies_of, &setup.sites);
     // The first of the seconds whose combined model builds (two effects
     // may claim the same site, e.g. head-rotation and muscle-reflex).
     let pair = verdict::pair_wanted(&base_scored.gap, &ranked).and_then(|(a, seconds)| {

@@ -274,7 +274,7 @@ pub(super) fn runner_up(
 /// simpler of two forms the data do not tell apart, but on held-out data an
 /// extra parameter cannot buy a better fit by overfitting, so it does not
 /// overrule a significant difference. `energies` by effect name as in
-/// [`runner_up`]. Returns the ranking and the (new) leader's [`runner_up`].
+/// [`runner_up`], at least for the two best-ranked. Returns the ranking and the (new) leader's [`runner_up`].
 pub(super) fn settle(
     d: &Design,
     gap: &Gap,
