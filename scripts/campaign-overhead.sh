@@ -80,10 +80,12 @@ for r in $(seq 1 "$rounds"); do
     bare+=("$b")
     camp+=("$c")
     # Journal lines are `CHECKSUM JSON`; a done item's `seconds` is its process's time.
+    # The journal's segments: journal.log, journal.seg-000001.log, …
     items="$(python3 -c '
-import json, sys
-print(sum(e["seconds"] for e in (json.loads(l.split(" ", 1)[1]) for l in open(sys.argv[1]))
-          if e["status"] == "done"))' "$tmp/campaign/journal.log")"
+import glob, json, sys
+print(sum(e["seconds"] for f in glob.glob(sys.argv[1] + "/journal*.log")
+          for e in (json.loads(l.split(" ", 1)[1]) for l in open(f))
+          if e["status"] == "done"))' "$tmp/campaign")"
     o="$(echo "($c - $items) / $n" | bc -l)"
     d="$(echo "($c - $b) / $n" | bc -l)"
     outside+=("$o")

@@ -3,11 +3,23 @@
 //! is detected and ignored (its item is then redone).
 //!
 //! Line format: `<first 16 hex digits of SHA-256 of JSON> <JSON>`. Every
-//! append rewrites the file through a temporary file, fsync and an atomic
-//! rename, so a crash leaves the old journal or the new one.
+//! append rewrites the writer's current file through a temporary file,
+//! fsync and an atomic rename, so a crash leaves the old file or the new one.
+//!
+//! A writer's journal is a series of segments of at most [`SEGMENT_LINES`]
+//! lines each: `journal.log` (or a Slurm shard's `journal.shard-I-of-N.log`),
+//! then `journal.seg-000001.log`, `journal.seg-000002.log`, … (the shard's
+//! `journal.shard-I-of-N.seg-000001.log`, …). Once a segment is full the next
+//! entry starts the next one, so an append rewrites at most
+//! [`SEGMENT_LINES`] lines whatever the campaign's size (rewriting one file
+//! whole was quadratic: ≈ 0.6 GB written over 1 000 items, derived). Full
+//! segments are never written again: a corrupt line in one stays there, is
+//! reported at every read and its item is redone (the redone entry goes to
+//! the current segment).
 //!
 //! A campaign directory may hold several journals (one per writer: a whole
-//! run or a Slurm shard), named `journal*.log`; readers take them together.
+//! run or a Slurm shard), all named `journal*.log`; readers take every file
+//! together, in name order (a writer's segments in order).
 
 use serde::{Deserialize, Serialize};
 use std::io::{self, Write};
@@ -46,11 +58,17 @@ pub struct Entry {
     pub writer: String,
 }
 
+/// Lines per journal segment: the most lines one append rewrites.
+pub const SEGMENT_LINES: usize = 64;
+
 /// A journal file and the entries of every journal of its directory.
 #[derive(Debug)]
 pub struct Journal {
-    path: PathBuf,
-    /// This writer's lines, verbatim.
+    /// This writer's first segment (its journal's name).
+    base: PathBuf,
+    /// This writer's current segment: 0 is `base`.
+    segment: u32,
+    /// The current segment's intact lines, verbatim.
     own: Vec<String>,
     /// Entries of all the directory's journals, in read order.
     pub entries: Vec<Entry>,
@@ -91,14 +109,56 @@ fn journal_files(dir: &Path) -> io::Result<Vec<PathBuf>> {
     Ok(files)
 }
 
+/// The file of segment `k` of the journal `base` (`journal.log` →
+/// `journal.seg-000001.log` for `k` = 1; 0 is `base` itself).
+fn segment_path(base: &Path, k: u32) -> PathBuf {
+    match k {
+        0 => base.to_path_buf(),
+        k => base.with_file_name(format!("{}.seg-{k:06}.log", stem(base))),
+    }
+}
+
+/// The file name of `base` without its `.log`.
+fn stem(base: &Path) -> String {
+    let name = base
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    match name.strip_suffix(".log") {
+        Some(s) => s.to_string(),
+        None => name,
+    }
+}
+
+/// The last segment of the journal `base` among the files of its directory
+/// (0 if it has none beyond `base`).
+fn last_segment(base: &Path) -> io::Result<u32> {
+    let dir = base.parent().unwrap_or(Path::new("."));
+    let prefix = format!("{}.seg-", stem(base));
+    Ok(journal_files(dir)?
+        .iter()
+        .filter_map(|p| {
+            let name = p.file_name()?.to_str()?;
+            let digits = name.strip_prefix(&prefix)?.strip_suffix(".log")?;
+            match digits.bytes().all(|b| b.is_ascii_digit()) {
+                true => digits.parse().ok(),
+                false => None,
+            }
+        })
+        .max()
+        .unwrap_or(0))
+}
+
 impl Journal {
-    /// Opens the journal at `path` for appending, reading every journal of
-    /// its directory. A missing file is an empty journal.
+    /// Opens the journal at `path` for appending (to its last segment),
+    /// reading every journal of its directory. A missing file is an empty
+    /// journal.
     pub fn open(path: &Path) -> io::Result<Journal> {
         let dir = path.parent().unwrap_or(Path::new("."));
         let mut j = Journal::read_dir(dir)?;
-        j.path = path.to_path_buf();
-        j.own = match std::fs::read_to_string(path) {
+        j.base = path.to_path_buf();
+        j.segment = last_segment(path)?;
+        j.own = match std::fs::read_to_string(segment_path(path, j.segment)) {
             Ok(text) => text
                 .lines()
                 .filter(|l| parse_line(l).is_some())
@@ -124,23 +184,28 @@ impl Journal {
             }
         }
         Ok(Journal {
-            path: dir.join("journal.log"),
+            base: dir.join("journal.log"),
+            segment: 0,
             own: Vec::new(),
             entries,
             corrupt,
         })
     }
 
-    /// Appends `entry`: rewrites this writer's file through a temporary
-    /// file, fsync and rename (corrupt lines are dropped on the way).
+    /// Appends `entry`: rewrites this writer's current segment through a
+    /// temporary file, fsync and rename (its corrupt lines are dropped on
+    /// the way), or starts the next segment if this one is full.
     pub fn append(&mut self, entry: Entry) -> io::Result<()> {
         let json = serde_json::to_string(&entry).map_err(io::Error::other)?;
-        let mut lines = self.own.clone();
+        let (segment, mut lines) = match self.own.len() < SEGMENT_LINES {
+            true => (self.segment, self.own.clone()),
+            false => (self.segment + 1, Vec::new()),
+        };
         lines.push(format!("{} {json}", checksum(&json)));
         let mut text = lines.join("\n");
         text.push('\n');
-        write_atomic(&self.path, text.as_bytes())?;
-        self.own = lines;
+        write_atomic(&segment_path(&self.base, segment), text.as_bytes())?;
+        (self.segment, self.own) = (segment, lines);
         self.entries.push(entry);
         Ok(())
     }
@@ -224,5 +289,92 @@ mod tests {
         assert_eq!(items, ["b"]);
         assert_eq!(j.corrupt.len(), 2);
         assert!(j.done("a", "id").is_none() && j.done("b", "id").is_some());
+    }
+
+    /// Each append rewrites at most one segment of [`SEGMENT_LINES`] lines
+    /// (the whole journal was rewritten before: quadratic), a corrupt line
+    /// in a full, older segment is still detected, and a reopened journal
+    /// goes on in its last segment.
+    #[test]
+    fn journal_bytes_written_per_entry_stay_bounded() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("journal.log");
+        let mut j = Journal::open(&path).unwrap();
+        let item = |n: usize| format!("item-{n:06}");
+        let line_len = {
+            let json = serde_json::to_string(&entry(&item(0), Status::Done)).unwrap();
+            checksum(&json).len() + 1 + json.len() + 1
+        };
+        for n in 0..3 * SEGMENT_LINES {
+            j.append(entry(&item(n), Status::Done)).unwrap();
+            // What this append wrote: its segment, rewritten whole.
+            let written = std::fs::metadata(segment_path(&path, j.segment))
+                .unwrap()
+                .len();
+            assert!(
+                written as usize <= SEGMENT_LINES * line_len,
+                "entry {n}: {written} bytes rewritten"
+            );
+        }
+        let files = journal_files(dir.path()).unwrap();
+        let names: Vec<_> = files.iter().map(|f| f.file_name().unwrap()).collect();
+        assert_eq!(
+            names,
+            [
+                "journal.log",
+                "journal.seg-000001.log",
+                "journal.seg-000002.log"
+            ]
+        );
+        for f in &files {
+            let lines = std::fs::read_to_string(f).unwrap().lines().count();
+            assert_eq!(lines, SEGMENT_LINES, "{}", f.display());
+        }
+        // A flipped byte in the first (full) segment.
+        let text = std::fs::read_to_string(&path).unwrap();
+        std::fs::write(&path, text.replacen(&item(5), &item(999_999), 1)).unwrap();
+        let mut j = Journal::open(&path).unwrap();
+        assert_eq!(j.corrupt, [(path.clone(), 6)]);
+        assert!(j.done(&item(5), "id").is_none() && j.done(&item(6), "id").is_some());
+        assert_eq!(j.entries.len(), 3 * SEGMENT_LINES - 1);
+        // The redone item goes to a fourth segment; the corrupt line stays seen.
+        j.append(entry(&item(5), Status::Done)).unwrap();
+        let fourth = dir.path().join("journal.seg-000003.log");
+        assert_eq!(std::fs::read_to_string(&fourth).unwrap().lines().count(), 1);
+        let all = Journal::read_dir(dir.path()).unwrap();
+        assert_eq!(all.corrupt, [(path, 6)]);
+        assert!(all.done(&item(5), "id").is_some());
+        assert_eq!(all.entries.len(), 3 * SEGMENT_LINES);
+    }
+
+    /// Two writers in one directory (a whole run and a Slurm shard) keep
+    /// their own segments; readers take both.
+    #[test]
+    fn journal_segments_of_two_writers_stay_apart() {
+        let dir = tempfile::tempdir().unwrap();
+        let names = ["journal.log", "journal.shard-1-of-2.log"];
+        for name in names {
+            let mut j = Journal::open(&dir.path().join(name)).unwrap();
+            for n in 0..SEGMENT_LINES + 1 {
+                j.append(entry(&format!("{name}-{n}"), Status::Done))
+                    .unwrap();
+            }
+        }
+        for name in names {
+            let j = Journal::open(&dir.path().join(name)).unwrap();
+            assert_eq!((j.segment, j.own.len()), (1, 1), "{name}");
+            assert_eq!(j.entries.len(), 2 * (SEGMENT_LINES + 1));
+        }
+        let files = journal_files(dir.path()).unwrap();
+        let files: Vec<_> = files.iter().map(|f| f.file_name().unwrap()).collect();
+        assert_eq!(
+            files,
+            [
+                "journal.log",
+                "journal.seg-000001.log",
+                "journal.shard-1-of-2.log",
+                "journal.shard-1-of-2.seg-000001.log"
+            ]
+        );
     }
 }
