@@ -44,6 +44,7 @@
 
 use super::{Kernel, Lane, LANES};
 use crate::metrics::SimSums;
+use std::any::Any;
 use std::arch::x86_64::{
     __m256d, _mm256_add_pd, _mm256_fmadd_pd, _mm256_load_pd, _mm256_mul_pd, _mm256_set1_pd,
     _mm256_setzero_pd, _mm256_storeu_pd, _mm256_sub_pd, _mm256_xor_pd,
@@ -99,6 +100,22 @@ unsafe fn recur<const N: usize, const C: usize>(
     ys: &mut [Outputs<C>],
     block: &[f64],
 ) {
+    // The 2-DOF model scored on two channels (the grid's case) in
+    // assembly, three samples at a time; the last samples (fewer than
+    // three) below.
+    let done = match (kernel as &dyn Any).downcast_ref::<Kernel<4, 2>>() {
+        Some(k) => {
+            let w = (w as &mut dyn Any)
+                .downcast_mut::<[[__m256d; 4]; GROUPS]>()
+                .expect("N = 4 with the kernel's N");
+            // SAFETY: C = 2 (the kernel is a `Kernel<4, 2>`), so `ys` holds
+            // `Outputs<2>`; `block.len() <= ys.len()` (one output per sample).
+            assert!(block.len() <= ys.len(), "one output per sample");
+            unsafe { recur_4x2(k, w, ys.as_mut_ptr().cast(), block) }
+        }
+        None => 0,
+    };
+    let (ys, block) = (&mut ys[done..], &block[done..]);
     let mut w_ = *w;
     // One coefficient (the last group's first feed-through) in a register:
     // one load less per sample (the loads nearly bound this loop, module
@@ -130,6 +147,132 @@ unsafe fn recur<const N: usize, const C: usize>(
         }
     }
     *w = w_;
+}
+
+/// [`recur`] for four states and two channels (the 2-DOF model on its two
+/// sites) over the first `3 * (block.len() / 3)` samples of `block`, in
+/// assembly; returns that count. The compiler's allocation of the loop
+/// above copies the old states to spare registers and holds one
+/// coefficient; here the states of the two groups and the four new ones of
+/// the group being advanced rotate through three sets of four registers
+/// (ymm0–3, ymm4–7, ymm8–11: a group's new states go to the free set, its
+/// old set is freed; after three samples each set is back), so that no
+/// copy is made and three coefficients stay in registers (ymm12–14: the
+/// second group's feed-throughs `d` and first input term `h[0]`): 57
+/// coefficient loads per sample instead of 59. The operations and their
+/// order per value are those of the loop above.
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA; `ys` must be valid for writes of
+/// `block.len()` outputs, 32-byte aligned.
+#[target_feature(enable = "avx2,fma")]
+#[inline(never)]
+unsafe fn recur_4x2(
+    kernel: &Kernel<4, 2>,
+    w: &mut [[__m256d; 4]; GROUPS],
+    ys: *mut Outputs<2>,
+    block: &[f64],
+) -> usize {
+    let triples = block.len() / 3;
+    if triples == 0 {
+        return 0;
+    }
+    let held = [
+        group(&kernel.d[0], 1),
+        group(&kernel.d[1], 1),
+        group(&kernel.h[0], 1),
+    ];
+    let [[a0, a1, a2, a3], [b0, b1, b2, b3]] = w;
+    // SAFETY: the loop reads `3 * triples` samples of `block` and the
+    // coefficients of `kernel` (at its fields' offsets, each `Lane` 64-byte
+    // aligned, group 1 at +32), writes `3 * triples` outputs to `ys` (128
+    // bytes each: channel c, group g at 64 c + 32 g) and only the
+    // registers named.
+    unsafe {
+        std::arch::asm!(
+            // One group (`g`: byte offset 0 or 32) over one sample (outputs
+            // at `ys` + `o`): old states in `w0`–`w3`, new ones into
+            // `n0`–`n3` (first the two outputs, in `n0` and `n1`); `d0`,
+            // `d1`, `h0`: those coefficients' operands.
+            ".macro biodyn_group g, o, w0, w1, w2, w3, n0, n1, n2, n3, d0, d1, h0",
+            "vmulpd \\n0, ymm15, \\d0",
+            "vmulpd \\n1, ymm15, \\d1",
+            "vfmadd231pd \\n0, \\w0, ymmword ptr [{k} + {cy} + \\g]",
+            "vfmadd231pd \\n1, \\w0, ymmword ptr [{k} + {cy} + 256 + \\g]",
+            "vfmadd231pd \\n0, \\w1, ymmword ptr [{k} + {cy} + 64 + \\g]",
+            "vfmadd231pd \\n1, \\w1, ymmword ptr [{k} + {cy} + 320 + \\g]",
+            "vfmadd231pd \\n0, \\w2, ymmword ptr [{k} + {cy} + 128 + \\g]",
+            "vfmadd231pd \\n1, \\w2, ymmword ptr [{k} + {cy} + 384 + \\g]",
+            "vfmadd231pd \\n0, \\w3, ymmword ptr [{k} + {cy} + 192 + \\g]",
+            "vfmadd231pd \\n1, \\w3, ymmword ptr [{k} + {cy} + 448 + \\g]",
+            "vmovapd ymmword ptr [{y} + \\o + \\g], \\n0",
+            "vmovapd ymmword ptr [{y} + \\o + 64 + \\g], \\n1",
+            "vmulpd \\n0, ymm15, \\h0",
+            "vmulpd \\n1, ymm15, ymmword ptr [{k} + {h} + 64 + \\g]",
+            "vmulpd \\n2, ymm15, ymmword ptr [{k} + {h} + 128 + \\g]",
+            "vmulpd \\n3, ymm15, ymmword ptr [{k} + {h} + 192 + \\g]",
+            "vfmadd231pd \\n0, \\w0, ymmword ptr [{k} + {phi} + 0 + \\g]",
+            "vfmadd231pd \\n1, \\w0, ymmword ptr [{k} + {phi} + 256 + \\g]",
+            "vfmadd231pd \\n2, \\w0, ymmword ptr [{k} + {phi} + 512 + \\g]",
+            "vfmadd231pd \\n3, \\w0, ymmword ptr [{k} + {phi} + 768 + \\g]",
+            "vfmadd231pd \\n0, \\w1, ymmword ptr [{k} + {phi} + 64 + \\g]",
+            "vfmadd231pd \\n1, \\w1, ymmword ptr [{k} + {phi} + 320 + \\g]",
+            "vfmadd231pd \\n2, \\w1, ymmword ptr [{k} + {phi} + 576 + \\g]",
+            "vfmadd231pd \\n3, \\w1, ymmword ptr [{k} + {phi} + 832 + \\g]",
+            "vfmadd231pd \\n0, \\w2, ymmword ptr [{k} + {phi} + 128 + \\g]",
+            "vfmadd231pd \\n1, \\w2, ymmword ptr [{k} + {phi} + 384 + \\g]",
+            "vfmadd231pd \\n2, \\w2, ymmword ptr [{k} + {phi} + 640 + \\g]",
+            "vfmadd231pd \\n3, \\w2, ymmword ptr [{k} + {phi} + 896 + \\g]",
+            "vfmadd231pd \\n0, \\w3, ymmword ptr [{k} + {phi} + 192 + \\g]",
+            "vfmadd231pd \\n1, \\w3, ymmword ptr [{k} + {phi} + 448 + \\g]",
+            "vfmadd231pd \\n2, \\w3, ymmword ptr [{k} + {phi} + 704 + \\g]",
+            "vfmadd231pd \\n3, \\w3, ymmword ptr [{k} + {phi} + 960 + \\g]",
+            ".endm",
+            // One sample (`s`: 0, 1, 2 of the three): group 0 from `a` to
+            // `c`, group 1 from `b` to `a`.
+            ".macro biodyn_sample s, a0, a1, a2, a3, b0, b1, b2, b3, c0, c1, c2, c3",
+            "vbroadcastsd ymm15, qword ptr [{u} + 8 * \\s]",
+            "biodyn_group 0, 128*\\s, \\a0, \\a1, \\a2, \\a3, \\c0, \\c1, \\c2, \\c3, \"ymmword ptr [{k} + {d}]\", \"ymmword ptr [{k} + {d} + 64]\", \"ymmword ptr [{k} + {h}]\"",
+            "biodyn_group 32, 128*\\s, \\b0, \\b1, \\b2, \\b3, \\a0, \\a1, \\a2, \\a3, ymm12, ymm13, ymm14",
+            ".endm",
+            "2:",
+            "biodyn_sample 0, ymm0, ymm1, ymm2, ymm3, ymm4, ymm5, ymm6, ymm7, ymm8, ymm9, ymm10, ymm11",
+            "biodyn_sample 1, ymm8, ymm9, ymm10, ymm11, ymm0, ymm1, ymm2, ymm3, ymm4, ymm5, ymm6, ymm7",
+            "biodyn_sample 2, ymm4, ymm5, ymm6, ymm7, ymm8, ymm9, ymm10, ymm11, ymm0, ymm1, ymm2, ymm3",
+            "add {y}, 384",
+            "add {u}, 24",
+            "dec {n}",
+            "jnz 2b",
+            ".purgem biodyn_sample",
+            ".purgem biodyn_group",
+            k = in(reg) kernel as *const Kernel<4, 2>,
+            y = inout(reg) ys => _,
+            u = inout(reg) block.as_ptr() => _,
+            n = inout(reg) triples => _,
+            phi = const std::mem::offset_of!(Kernel<4, 2>, phi),
+            h = const std::mem::offset_of!(Kernel<4, 2>, h),
+            cy = const std::mem::offset_of!(Kernel<4, 2>, cy),
+            d = const std::mem::offset_of!(Kernel<4, 2>, d),
+            inout("ymm0") *a0,
+            inout("ymm1") *a1,
+            inout("ymm2") *a2,
+            inout("ymm3") *a3,
+            inout("ymm4") *b0,
+            inout("ymm5") *b1,
+            inout("ymm6") *b2,
+            inout("ymm7") *b3,
+            out("ymm8") _,
+            out("ymm9") _,
+            out("ymm10") _,
+            out("ymm11") _,
+            in("ymm12") held[0],
+            in("ymm13") held[1],
+            in("ymm14") held[2],
+            out("ymm15") _,
+            options(nostack),
+        );
+    }
+    3 * triples
 }
 
 /// The three fused sums of [`SimSums::push`] (`Σs²`, `Σs·m`, `Σ(m−s)²`) of
