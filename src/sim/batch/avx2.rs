@@ -23,13 +23,18 @@
 //!    that its registers are allocated for it alone.
 //!
 //! Measured on Zen 3 by `cargo bench --bench fit -- --cycles` (the README
-//! has the figures): the recurrence alone runs at about 4.1 cycles per
-//! sample and set against the 3.75 of its FMAs (it reads 29 of its 30
-//! coefficient vectors per group and sample from memory, one 256-bit load
-//! per FMA, which is about all the load units give; the registers hold the
-//! states), the scoring at about 0.85 against 0.75. Tried and slower: the
-//! sums in the recurrence's loop (spills), a separate pass for `Σs`
-//! (latency-bound: four chains of 3-cycle adds), blocks of 32 or 128.
+//! has the figures): with the compiler's allocation the recurrence alone
+//! ran at about 4.1 cycles per sample and set against the 3.75 of its FMAs
+//! (it read 29 of its 30 coefficient vectors per group and sample from
+//! memory, one 256-bit load per FMA, which is about all the load units
+//! give); the 2-DOF model on two channels, the grid's case, now runs it in
+//! assembly ([`recur_4x2`]: no register copies, three coefficients held,
+//! 57 loads per sample instead of 59), 2 % faster over the whole call. The
+//! scoring runs at about 0.85 against 0.75. Tried and slower: the sums in
+//! the recurrence's loop (spills), a separate pass for `Σs` (latency-bound:
+//! four chains of 3-cycle adds), blocks of 32 or 128 (and, with the
+//! assembly recurrence, of 96 or 192: no faster), the memory `Σs` advanced
+//! eight samples at a time instead of four (6 % slower).
 //!
 //! Every accumulator sees the same operations in the same sample order as
 //! in [`Kernel::run`] and [`crate::metrics::SimSums::push`] (each a fused
@@ -38,7 +43,7 @@
 //! (a test checks it on random parameter sets).
 //!
 //! Hand-written with `std::arch` intrinsics, the two-channel scoring loop
-//! in assembly: the compiler's vectoriser gives neither this register use
+//! and the 2-DOF two-channel recurrence in assembly: the compiler's vectoriser gives neither this register use
 //! nor this schedule from portable code (a four-lane version of the
 //! portable loop ran at 15 cycles).
 
