@@ -663,9 +663,8 @@ impl TargetStream {
                 &outputs,
             ))?;
         }
-        let read = |i: usize| self.spill.trial(i).map_err(Failure::from);
         for (id, trials) in &self.subjects[range] {
-            let avg = s.average(trials, &read).map_err(|e| e.at(&self.dir))?;
+            let avg = s.average::<Failure>(trials).map_err(|e| e.at(&self.dir))?;
             let meta = metas.meta(
                 id,
                 TargetKind::Subject,

@@ -18,7 +18,7 @@ pub use manifest::{
     Excitation, Manifest, Subject, TrialEntry, EXCITATION_KINDS, FORMAT, TIME_COLUMN, UNITS,
 };
 pub use read::{read, read_manifest, read_trial_at};
-pub use spill::Spill;
+pub use spill::{Spill, SpillWriter};
 pub use write::{write, WriteOptions};
 
 /// The manifest's file name inside a dataset directory.

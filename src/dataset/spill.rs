@@ -48,10 +48,7 @@ impl Spill {
         manifest: &Manifest,
         mut visit: impl FnMut(usize, &Trial),
     ) -> Result<Self, DatasetError> {
-        let file = tempfile::tempfile().map_err(|e| DatasetError::io(&name(), "create", e))?;
-        let mut out = BufWriter::new(&file);
-        let mut slots = Vec::with_capacity(manifest.trials.len());
-        let mut offset = 0u64;
+        let mut out = SpillWriter::new(manifest)?;
         let n = manifest.trials.len();
         for start in (0..n).step_by(CHUNK) {
             let end = (start + CHUNK).min(n);
@@ -62,44 +59,34 @@ impl Spill {
             for (i, t) in (start..end).zip(trials) {
                 let t = t?;
                 visit(i, &t);
-                for ch in &t.channels {
-                    for v in ch {
-                        out.write_all(&v.to_le_bytes())
-                            .map_err(|e| DatasetError::io(&name(), "write", e))?;
-                    }
-                }
-                slots.push(Slot {
-                    offset,
-                    samples: t.len(),
-                    t0_s: t.t0_s,
-                });
-                offset += (t.len() * t.channels.len() * 8) as u64;
+                out.push(&t)?;
             }
         }
-        out.flush()
-            .map_err(|e| DatasetError::io(&name(), "write", e))?;
-        drop(out);
-        Ok(Spill {
-            file,
-            slots,
-            channels: manifest.channels.len(),
-            manifest: manifest.clone(),
-        })
+        out.finish()
     }
 
     /// Trial `i` of the manifest, as read.
+    ///
+    /// Each channel is read straight into its own vector (a byte buffer
+    /// decoded into the channels was two allocations and a copy per read;
+    /// the streamed preprocessing reads every trial six times).
     pub fn trial(&self, i: usize) -> Result<Trial, DatasetError> {
         let slot = self.slots[i];
-        let mut bytes = vec![0u8; slot.samples * self.channels * 8];
-        self.file
-            .read_exact_at(&mut bytes, slot.offset)
-            .map_err(|e| DatasetError::io(&name(), "read", e))?;
-        let mut values = bytes
-            .chunks_exact(8)
-            .map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes")));
-        let channels = (0..self.channels)
-            .map(|_| values.by_ref().take(slot.samples).collect())
-            .collect();
+        let mut offset = slot.offset;
+        let mut channels = Vec::with_capacity(self.channels);
+        for _ in 0..self.channels {
+            let mut ch = vec![0.0f64; slot.samples];
+            self.file
+                .read_exact_at(bytemuck::cast_slice_mut(&mut ch), offset)
+                .map_err(|e| DatasetError::io(&name(), "read", e))?;
+            if cfg!(target_endian = "big") {
+                for v in &mut ch {
+                    *v = f64::from_bits(u64::from_le(v.to_bits()));
+                }
+            }
+            offset += (slot.samples * 8) as u64;
+            channels.push(ch);
+        }
         let entry = &self.manifest.trials[i];
         Ok(Trial {
             subject: entry.subject.clone(),
@@ -112,5 +99,66 @@ impl Spill {
     /// The dataset's manifest.
     pub fn manifest(&self) -> &Manifest {
         &self.manifest
+    }
+}
+
+/// A [`Spill`] being written: its trials pushed in manifest order (the
+/// streamed preprocessing spills the filtered trials too, so that it
+/// filters each trial once).
+pub struct SpillWriter {
+    out: BufWriter<File>,
+    slots: Vec<Slot>,
+    offset: u64,
+    manifest: Manifest,
+}
+
+impl SpillWriter {
+    /// An empty spill file for the trials of `manifest`.
+    pub fn new(manifest: &Manifest) -> Result<Self, DatasetError> {
+        let file = tempfile::tempfile().map_err(|e| DatasetError::io(&name(), "create", e))?;
+        Ok(SpillWriter {
+            out: BufWriter::new(file),
+            slots: Vec::with_capacity(manifest.trials.len()),
+            offset: 0,
+            manifest: manifest.clone(),
+        })
+    }
+
+    /// Appends `t`, the manifest's next trial (its channels as many as the
+    /// manifest's, each as long as `t.len()`).
+    pub fn push(&mut self, t: &Trial) -> Result<(), DatasetError> {
+        for ch in &t.channels {
+            write_channel(&mut self.out, ch).map_err(|e| DatasetError::io(&name(), "write", e))?;
+        }
+        self.slots.push(Slot {
+            offset: self.offset,
+            samples: t.len(),
+            t0_s: t.t0_s,
+        });
+        self.offset += (t.len() * t.channels.len() * 8) as u64;
+        Ok(())
+    }
+
+    /// The spill of the trials pushed.
+    pub fn finish(self) -> Result<Spill, DatasetError> {
+        let file = self
+            .out
+            .into_inner()
+            .map_err(|e| DatasetError::io(&name(), "write", e.into_error()))?;
+        Ok(Spill {
+            file,
+            slots: self.slots,
+            channels: self.manifest.channels.len(),
+            manifest: self.manifest,
+        })
+    }
+}
+
+/// Writes `ch`'s values little-endian, as [`Spill::trial`] reads them.
+fn write_channel(out: &mut impl Write, ch: &[f64]) -> std::io::Result<()> {
+    if cfg!(target_endian = "little") {
+        out.write_all(bytemuck::cast_slice(ch))
+    } else {
+        ch.iter().try_for_each(|v| out.write_all(&v.to_le_bytes()))
     }
 }

@@ -65,15 +65,11 @@ pub fn score_batch(
     out
 }
 
-/// One system at a time, through [`Discrete::run_into`]; the reference the
-/// lane kernel is tested against, and the path for large models.
+/// One system at a time, through [`Discrete::sums`] (the bits of
+/// [`Discrete::run_into`] scored with [`sums`]); the reference the lane
+/// kernel is tested against, and the path for large models.
 fn scalar(d: &Discrete, input: &[f64], rows: &[usize], targets: &[&[f64]]) -> Vec<SimSums> {
-    let mut out = vec![vec![0.0; input.len()]; d.cy.nrows()];
-    d.run_into(input, &mut out);
-    rows.iter()
-        .zip(targets)
-        .map(|(&r, m)| sums(&out[r], m))
-        .collect()
+    d.sums(input, rows, targets)
 }
 
 /// The sums of a simulated series `s` against the target `m`, accumulated

@@ -20,6 +20,7 @@
 //! vector operations per sample of the 2-DOF model.
 
 use super::SimError;
+use crate::metrics::SimSums;
 use crate::model::{Model, StateSpace};
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 
@@ -252,6 +253,27 @@ impl Discrete {
     /// so both give the same bits; an FMA build of the loop is chosen at run
     /// time where the CPU has it.
     pub fn run_into(&self, input: &[f64], out: &mut [Vec<f64>]) {
+        self.run_best(input, &mut History(out));
+    }
+
+    /// Runs the recurrence from rest on `input` and returns, per output row
+    /// of `rows`, the sums of that row against the matching target of
+    /// `targets`: the bits of [`SimSums::of`] on the rows [`Self::run_into`]
+    /// writes (over the shorter of input and target), without storing the
+    /// history (the polish scores one system at a time, and allocating and
+    /// zeroing its history, ≈ 100 kB, was 2 % of a campaign's CPU).
+    pub fn sums(&self, input: &[f64], rows: &[usize], targets: &[&[f64]]) -> Vec<SimSums> {
+        assert_eq!(rows.len(), targets.len(), "one target per output row");
+        let mut sink = Sums {
+            rows,
+            targets,
+            sums: vec![SimSums::default(); rows.len()],
+        };
+        self.run_best(input, &mut sink);
+        sink.sums
+    }
+
+    fn run_best<O: Outputs>(&self, input: &[f64], out: &mut O) {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("fma") {
@@ -264,17 +286,17 @@ impl Discrete {
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "fma")]
-    unsafe fn run_fma(&self, input: &[f64], out: &mut [Vec<f64>]) {
+    unsafe fn run_fma<O: Outputs>(&self, input: &[f64], out: &mut O) {
         self.run_impl(input, out)
     }
 
     #[inline(always)]
-    fn run_impl(&self, input: &[f64], out: &mut [Vec<f64>]) {
+    fn run_impl<O: Outputs>(&self, input: &[f64], out: &mut O) {
         match self.states() {
-            2 => self.run_fixed::<2>(input, out),
-            4 => self.run_fixed::<4>(input, out),
-            6 => self.run_fixed::<6>(input, out),
-            8 => self.run_fixed::<8>(input, out),
+            2 => self.run_fixed::<2, O>(input, out),
+            4 => self.run_fixed::<4, O>(input, out),
+            6 => self.run_fixed::<6, O>(input, out),
+            8 => self.run_fixed::<8, O>(input, out),
             _ => self.run_dynamic(input, out),
         }
     }
@@ -285,7 +307,7 @@ impl Discrete {
     /// of theirs was a call of the library's `fma`.
     #[allow(clippy::needless_range_loop)]
     #[inline(always)]
-    fn run_fixed<const N: usize>(&self, input: &[f64], out: &mut [Vec<f64>]) {
+    fn run_fixed<const N: usize, O: Outputs>(&self, input: &[f64], out: &mut O) {
         let mut phi = [[0.0; N]; N];
         let mut h = [0.0; N];
         for i in 0..N {
@@ -294,12 +316,12 @@ impl Discrete {
             }
             h[i] = self.h[i];
         }
-        let mut cy = vec![[0.0; N]; self.cy.nrows()];
-        for (s, c) in cy.iter_mut().enumerate() {
-            for j in 0..N {
-                c[j] = self.cy[(s, j)];
-            }
-        }
+        let cy: Vec<([f64; N], f64)> = (0..out.rows())
+            .map(|o| {
+                let s = out.row(o);
+                (std::array::from_fn(|j| self.cy[(s, j)]), self.d[s])
+            })
+            .collect();
         let u0 = input.first().copied().unwrap_or(0.0);
         let mut w = [0.0; N];
         for i in 0..N {
@@ -307,12 +329,12 @@ impl Discrete {
         }
         let mut next = [0.0; N];
         for (k, &u) in input.iter().enumerate() {
-            for ((o, c), &d) in out.iter_mut().zip(&cy).zip(self.d.iter()) {
+            for (o, (c, d)) in cy.iter().enumerate() {
                 let mut y = d * u;
                 for j in 0..N {
                     y = c[j].mul_add(w[j], y);
                 }
-                o[k] = y;
+                out.put(o, k, y);
             }
             for i in 0..N {
                 let mut acc = h[i] * u;
@@ -329,18 +351,19 @@ impl Discrete {
     /// index loops like [`Self::run_fixed`] and inlined into the FMA build
     /// like it.
     #[inline(always)]
-    fn run_dynamic(&self, input: &[f64], out: &mut [Vec<f64>]) {
+    fn run_dynamic<O: Outputs>(&self, input: &[f64], out: &mut O) {
         let n = self.states();
         let u0 = input.first().copied().unwrap_or(0.0);
         let mut w: Vec<f64> = self.g1.iter().map(|g| -(g * u0)).collect();
         let mut next = vec![0.0; n];
         for (k, &u) in input.iter().enumerate() {
-            for (s, o) in out.iter_mut().enumerate() {
+            for o in 0..out.rows() {
+                let s = out.row(o);
                 let mut y = self.d[s] * u;
                 for (j, &wj) in w.iter().enumerate() {
                     y = self.cy[(s, j)].mul_add(wj, y);
                 }
-                o[k] = y;
+                out.put(o, k, y);
             }
             for (i, wi) in next.iter_mut().enumerate() {
                 let mut acc = self.h[i] * u;
@@ -350,6 +373,61 @@ impl Discrete {
                 *wi = acc;
             }
             std::mem::swap(&mut w, &mut next);
+        }
+    }
+}
+
+/// Where the recurrence's outputs go, sample by sample: the one loop of
+/// [`Discrete`] feeds both a stored history and running sums. Its methods
+/// are inlined into the FMA build (`#[inline(always)]`), so that their
+/// `mul_add`s are instructions there.
+trait Outputs {
+    /// Output rows computed.
+    fn rows(&self) -> usize;
+    /// The model's output row (site) of the `o`-th computed row.
+    fn row(&self, o: usize) -> usize;
+    /// Takes sample `k` of the `o`-th computed row.
+    fn put(&mut self, o: usize, k: usize, y: f64);
+}
+
+/// Every site's history, `out[site][sample]`.
+struct History<'a>(&'a mut [Vec<f64>]);
+
+impl Outputs for History<'_> {
+    #[inline(always)]
+    fn rows(&self) -> usize {
+        self.0.len()
+    }
+    #[inline(always)]
+    fn row(&self, o: usize) -> usize {
+        o
+    }
+    #[inline(always)]
+    fn put(&mut self, o: usize, k: usize, y: f64) {
+        self.0[o][k] = y;
+    }
+}
+
+/// Running sums of some rows against their targets ([`Discrete::sums`]).
+struct Sums<'a> {
+    rows: &'a [usize],
+    targets: &'a [&'a [f64]],
+    sums: Vec<SimSums>,
+}
+
+impl Outputs for Sums<'_> {
+    #[inline(always)]
+    fn rows(&self) -> usize {
+        self.rows.len()
+    }
+    #[inline(always)]
+    fn row(&self, o: usize) -> usize {
+        self.rows[o]
+    }
+    #[inline(always)]
+    fn put(&mut self, o: usize, k: usize, y: f64) {
+        if let Some(&m) = self.targets[o].get(k) {
+            self.sums[o].push(y, m);
         }
     }
 }
@@ -368,6 +446,59 @@ mod tests {
             .zip(b)
             .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
             / scale
+    }
+
+    /// `Discrete::sums` (the polish's path: no stored history) gives
+    /// exactly `SimSums::of` of the rows `run_into` writes, on 1- to 4-DOF
+    /// models and on a 3-state system (the dynamic path), for any order
+    /// and subset of rows and a target shorter than the input.
+    #[test]
+    fn sums_equal_the_stored_history_scored() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut systems: Vec<Discrete> = [
+            coermann_1dof(),
+            bump_2dof_for_mass(80.0),
+            suggs_3dof(),
+            wan_schimmels_4dof(),
+        ]
+        .iter()
+        .map(|m| Discrete::new(m, &m.values(), 1e-3).unwrap())
+        .collect();
+        systems.push(Discrete {
+            phi: DMatrix::from_fn(3, 3, |i, j| if i == j { 0.9 } else { 0.05 }),
+            h: DVector::from_vec(vec![0.1, -0.2, 0.3]),
+            g1: DVector::from_vec(vec![0.01, 0.02, -0.03]),
+            cy: DMatrix::from_fn(2, 3, |i, j| (i + 2 * j) as f64 * 0.25 - 0.5),
+            d: DVector::from_vec(vec![0.4, -0.1]),
+        });
+        assert!(systems.iter().any(|d| d.states() == 3));
+        let len = 500;
+        let input: Vec<f64> = (0..len).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let targets: Vec<Vec<f64>> = (0..4)
+            .map(|c| {
+                let n = if c == 1 { len - 7 } else { len };
+                (0..n).map(|_| rng.random_range(-2.0..2.0)).collect()
+            })
+            .collect();
+        for d in &systems {
+            let sites = d.cy.nrows();
+            let mut all = vec![vec![0.0; len]; sites];
+            d.run_into(&input, &mut all);
+            let rows: Vec<usize> = (0..sites).rev().chain(0..1).collect();
+            let t: Vec<&[f64]> = targets[..rows.len().min(4)]
+                .iter()
+                .map(|t| t.as_slice())
+                .collect();
+            let rows = &rows[..t.len()];
+            let want: Vec<SimSums> = rows
+                .iter()
+                .zip(&t)
+                .map(|(&r, m)| SimSums::of(&all[r], m))
+                .collect();
+            assert_eq!(d.sums(&input, rows, &t), want, "{} states", d.states());
+            assert!(want.iter().all(|s| s.sum_sq > 0.0));
+        }
     }
 
     /// The hand-written Taylor path agrees with nalgebra's Padé exponential
