@@ -74,10 +74,16 @@ pub struct SubjectSplit {
 pub struct NullStats {
     /// `Q` of each bootstrap replicate.
     pub q: Vec<f64>,
-    /// Critical value: the `1 − α / channels` quantile of `q`.
+    /// Critical value: the `1 − α_gap / channels` quantile of `q`
+    /// ([`super::stats::GAP_ALPHA`]).
     pub critical: f64,
-    /// Effective number of independent samples, `2 mean(q)² / var(q)`
-    /// (for a scaled χ²_ν variable `m·χ²_ν/ν` it is ν).
+    /// Effective number of independent samples of the held-out residual
+    /// energy: `2 mean(E)² / var(E)` of the replicates' numerators `E =
+    /// Σ residual²` (Satterthwaite; for `E = σ²χ²_ν` it is ν). The degrees
+    /// of freedom of the likelihood-ratio test's Gaussian likelihood, which
+    /// is a function of the residual energy alone: the floor's own scatter
+    /// (the denominator of `Q`, estimated from a few trials) widens `q` but
+    /// is no part of it, and counting it would halve ν and the LR's power.
     pub n_eff: f64,
 }
 
@@ -442,6 +448,7 @@ fn bootstrap_null(pools: &[Pool], replicates: usize) -> Vec<NullStats> {
         .map_or(0, Vec::len);
     let mut rng = ChaCha8Rng::seed_from_u64(0x6469_6167);
     let mut q = vec![Vec::with_capacity(replicates); channels];
+    let mut energy = vec![Vec::with_capacity(replicates); channels];
     for _ in 0..replicates {
         let mut num = vec![0.0; channels];
         let mut den = vec![0.0; channels];
@@ -491,17 +498,23 @@ fn bootstrap_null(pools: &[Pool], replicates: usize) -> Vec<NullStats> {
         }
         for k in 0..channels {
             q[k].push(num[k] / den[k]);
+            energy[k].push(num[k]);
         }
     }
-    let level = 1.0 - super::stats::ALPHA / channels.max(1) as f64;
+    let level = 1.0 - super::stats::GAP_ALPHA / channels.max(1) as f64;
     q.into_iter()
-        .map(|q| {
-            let (mean, sd) = super::stats::mean_sd(&q);
-            NullStats {
-                critical: super::stats::quantile(&q, level),
-                n_eff: 2.0 * mean * mean / (sd * sd),
-                q,
-            }
+        .zip(&energy)
+        .map(|(q, e)| NullStats {
+            critical: super::stats::quantile(&q, level),
+            n_eff: satterthwaite(e),
+            q,
         })
         .collect()
+}
+
+/// Satterthwaite's degrees of freedom `2 mean² / var` of a positive
+/// statistic's replicates.
+fn satterthwaite(v: &[f64]) -> f64 {
+    let (mean, sd) = super::stats::mean_sd(v);
+    2.0 * mean * mean / (sd * sd)
 }

@@ -915,9 +915,15 @@ fn best_polishes(
 }
 
 /// Stage 3e: Nelder–Mead stalls in long valleys (base and extra parameters
-/// trade off); one restart from its own optimum costs little for the
-/// candidates simulated by a recurrence (linear springs, delayed feedback
-/// included) and moves them on. RK4 ones keep one pass.
+/// trade off) and its simplex shrinks there; one restart from its own
+/// optimum with a fresh simplex moves it on. Every candidate gets it, RK4
+/// ones too: the seat-separation candidate's 80 RK4 iterations over five
+/// parameters left the base damping of one subject far from the truth's
+/// refit (library-model seat-separation, seed 3, `seat_preload_n=250`, 4
+/// subjects: c2 143 ± 106 N·s/m against the truth's refit 251 ± 9, the gap
+/// closed 0.92 against 1.00; measured 2026-12-17). A restart is kept only
+/// where it scores better on the fit half (it starts at its own best, so
+/// it can only lose by a clamp at the bounds).
 fn restart_polishes(
     s: &Setup,
     exec: &mut dyn Backend,
@@ -925,11 +931,11 @@ fn restart_polishes(
     polished: &mut [Polished],
     evaluations: &mut u64,
 ) -> Result<(), DiagnoseError> {
-    let mut again = Vec::new();
-    let mut which = Vec::new();
-    for (i, (job, res)) in kept.iter().zip(polished.iter()).enumerate() {
-        if job.model.build(&s.view, job.target)?.has_linear_links() {
-            again.push(polish_job(
+    let again: Vec<PolishJob> = kept
+        .iter()
+        .zip(polished.iter())
+        .map(|(job, res)| {
+            polish_job(
                 job.model.clone(),
                 job.target,
                 job.free.clone(),
@@ -937,13 +943,14 @@ fn restart_polishes(
                 (job.lower.clone(), job.upper.clone()),
                 job.max_iters,
                 &s.objective,
-            ));
-            which.push(i);
-        }
-    }
-    for (i, r) in which.into_iter().zip(work::run(exec, &again)?) {
+            )
+        })
+        .collect();
+    for (p, r) in polished.iter_mut().zip(work::run(exec, &again)?) {
         *evaluations += r.evaluations;
-        polished[i] = r;
+        if r.score.objective >= p.score.objective {
+            *p = r;
+        }
     }
     Ok(())
 }
@@ -998,7 +1005,7 @@ struct Singles<'p> {
 /// Stage 5a: the effects `(a, b)` fitted together per subject, from `a`'s
 /// optimum (base and `a`'s extras) with `b`'s extras from `b`'s optimum;
 /// the base bounded by the union of both candidates' bounds, each extra by
-/// its own; recurrence models restarted once ([`restart_polishes`]).
+/// its own; restarted once ([`restart_polishes`]).
 /// Returns the model, the parameter names and the polishes per subject.
 fn pair_polishes(
     s: &Setup,

@@ -3,20 +3,36 @@
 //! data set: computed once with scipy by `tests/fixtures/make_diagnose_stats.py`
 //! (which prints exactly these numbers) because no pinned crate has quantile
 //! functions.
+//!
+//! Two families test the same null — the base model is right, there is no
+//! gap: the gap test (each channel's held-out `Q` against its bootstrap
+//! null) and the candidates' held-out likelihood-ratio tests (a significant
+//! candidate is evidence against the base model, directed at one form and
+//! so the more powerful where the form is right). A gap is shown when
+//! either rejects (`verdict.rs`), so each family gets half of α
+//! ([`GAP_ALPHA`], [`LR_ALPHA`]) and a correct base model is called
+//! anything but `none` with probability at most α.
 
 /// Family-wise significance level of every test of the diagnosis.
 pub const ALPHA: f64 = 0.01;
 
-/// `scipy.stats.chi2.ppf(1 - 0.01 / 5, k)` for k = 1..6: the likelihood-ratio
-/// test of a candidate with k extra parameters, Bonferroni over the five
-/// candidates of the catalogue.
-const CHI2_BONF5: [f64; 6] = [
-    9.549535706083237,
-    12.429216196844381,
-    14.795517054552388,
-    16.923758195804652,
-    18.907377379861238,
-    20.79116771723075,
+/// Level of the gap test over the channels (Bonferroni within it).
+pub const GAP_ALPHA: f64 = ALPHA / 2.0;
+
+/// Level of the candidates' likelihood-ratio tests (Bonferroni over the
+/// five candidates of the catalogue within it).
+pub const LR_ALPHA: f64 = ALPHA / 2.0;
+
+/// `scipy.stats.chi2.ppf(1 - 0.005 / 5, k)` for k = 1..6: the
+/// likelihood-ratio test of a candidate with k extra parameters at
+/// [`LR_ALPHA`], Bonferroni over the five candidates of the catalogue.
+const CHI2_LR: [f64; 6] = [
+    10.827566170662733,
+    13.815510557964274,
+    16.26623619623813,
+    18.46682695290317,
+    20.515005652432873,
+    22.457744484825323,
 ];
 
 /// `scipy.stats.norm.ppf(1 - 0.01 / (2 m))` for m = 1..8: two-sided test of
@@ -40,7 +56,7 @@ pub const NAME_MIN_CLOSED: f64 = 0.5;
 /// Critical value of the held-out likelihood-ratio statistic of a candidate
 /// with `k` extra parameters (clamped to 1..=6).
 pub fn lr_critical(k: usize) -> f64 {
-    CHI2_BONF5[k.clamp(1, CHI2_BONF5.len()) - 1]
+    CHI2_LR[k.clamp(1, CHI2_LR.len()) - 1]
 }
 
 /// Critical |t| of a drift slope tested for `m` parameters (clamped to 1..=8).
@@ -76,6 +92,17 @@ mod tests {
         // numpy.quantile([3, 1, 2, 4], 0.9) = 3.7
         assert!((quantile(&[3.0, 1.0, 2.0, 4.0], 0.9) - 3.7).abs() < 1e-12);
         assert_eq!(quantile(&[5.0], 0.99), 5.0);
+    }
+
+    #[test]
+    fn lr_critical_values_match_closed_forms() {
+        // Independent of scipy: χ²₂'s upper p quantile is −2 ln p, and χ²₁'s
+        // is the square of the normal's upper p/2 quantile
+        // (scipy.stats.norm.ppf(1 − 0.0005) = 3.2905267314919255).
+        let p = LR_ALPHA / 5.0;
+        assert!((lr_critical(2) + 2.0 * p.ln()).abs() < 1e-9);
+        assert!((lr_critical(1) - 3.2905267314919255f64.powi(2)).abs() < 1e-9);
+        assert_eq!(GAP_ALPHA + LR_ALPHA, ALPHA);
     }
 
     #[test]

@@ -2,6 +2,16 @@
 //! likelihood-ratio test against the base model, its ranking and the rule
 //! that names an effect (or `none`, or `unexplained`).
 //!
+//! A gap is shown when the gap test finds a channel's held-out residual
+//! above its floor *or* a candidate's held-out LR test is significant
+//! ([`gap_shown`]): both test the same null (the base model is right), the
+//! LR test directed at one form and so the more powerful where that form
+//! is right (e.g. a seat that lifts off on a few trials: Q 3.54 against a
+//! critical 4.00 on the head, while the seat-separation candidate's LR was
+//! 17.6 against 9.5). Each family is tested at half the family-wise α
+//! ([`stats::GAP_ALPHA`], [`stats::LR_ALPHA`]), so that a correct base model
+//! is called anything but `none` with probability at most α.
+//!
 //! The rule (issue 13, an honest verdict): an effect is named only when it
 //! explains the larger part of the above-floor gap — it closes at least
 //! [`NAME_MIN_CLOSED`] of it *and* its held-out LR test is significant.
@@ -24,7 +34,7 @@ use std::collections::BTreeMap;
 pub(super) struct LrTest {
     /// `Σ_c n_eff,c · ln(E_base,c / E_cand,c)` over the scored channels.
     pub statistic: f64,
-    /// χ²(1 − α/5, k) for `k` extra parameters ([`stats::lr_critical`]).
+    /// χ²(1 − α_LR/5, k) for `k` extra parameters ([`stats::lr_critical`]).
     pub critical: f64,
     /// `statistic > critical`.
     pub significant: bool,
@@ -249,9 +259,8 @@ pub(super) fn runner_up(
     energies: &[Vec<Vec<f64>>],
     channels: &[String],
 ) -> Option<RunnerUp> {
-    let any_gap = gap.channels.values().any(|g| g.significant);
     let subjects = energies.first().map_or(0, Vec::len);
-    if !any_gap || ranked.len() < 2 || subjects < 2 {
+    if !gap_shown(gap, ranked) || ranked.len() < 2 || subjects < 2 {
         return None;
     }
     let n: Vec<f64> = channels.iter().map(|c| n_eff(d, c)).collect();
@@ -337,6 +346,12 @@ pub(super) fn rank(mut cands: Vec<(Effect, Candidate)>) -> Vec<(Effect, Candidat
     cands
 }
 
+/// Whether the data show a gap (the module doc): some channel's held-out
+/// `Q` above its critical value, or some candidate significant.
+pub(super) fn gap_shown(gap: &Gap, ranked: &[(Effect, Candidate)]) -> bool {
+    gap.channels.values().any(|g| g.significant) || ranked.iter().any(|(_, c)| c.significant)
+}
+
 /// Whether `c` leaves no scored channel above its floor.
 fn leaves_floor(c: &Candidate) -> bool {
     c.remaining.channels.values().all(|g| !g.significant)
@@ -357,8 +372,7 @@ pub(super) fn pair_wanted(
     gap: &Gap,
     ranked: &[(Effect, Candidate)],
 ) -> Option<(Effect, Vec<Effect>)> {
-    let any_gap = gap.channels.values().any(|g| g.significant);
-    if !any_gap || ranked.iter().any(|(_, c)| c.significant && leaves_floor(c)) {
+    if !gap_shown(gap, ranked) || ranked.iter().any(|(_, c)| c.significant && leaves_floor(c)) {
         return None;
     }
     let (first, rest) = ranked.split_first()?;
@@ -371,7 +385,7 @@ pub(super) fn pair_wanted(
 }
 
 /// Applies the verdict rule to the ranked candidates (from [`rank`]):
-/// `none` if no channel has a gap above its floor; else the best-ranked
+/// `none` if no gap is shown ([`gap_shown`]); else the best-ranked
 /// candidate that is significant and closes at least [`NAME_MIN_CLOSED`]
 /// of the gap; else `unexplained`, naming the partial candidates. `pair`
 /// (when fitted) is quoted in the reason, and so is a named effect's tie
@@ -420,16 +434,35 @@ pub(super) fn judge(
     let best = ranked
         .iter()
         .find(|(_, c)| c.significant && c.gap_closed_fraction >= NAME_MIN_CLOSED);
-    let (verdict, reason) = if gap_channels.is_empty() {
+    let q_list = || {
+        gap.channels
+            .iter()
+            .map(|(n, g)| format!("{n}: Q = {:.2} <= {:.2}", g.q, g.q_critical))
+            .collect::<Vec<_>>()
+            .join("; ")
+    };
+    // Where the gap shows: the channels above their floor, or (none being)
+    // the significant candidates' LR tests.
+    let shown = if gap_channels.is_empty() {
+        let by: Vec<String> = ranked
+            .iter()
+            .filter(|(_, c)| c.significant)
+            .map(|(_, c)| closes(c))
+            .collect();
+        format!(
+            "no channel's held-out residual exceeds its noise floor alone ({}), but the held-out LR test rejects the base model: {}",
+            q_list(),
+            by.join("; ")
+        )
+    } else {
+        format!("gap above the floor on {}", names(&gap_channels))
+    };
+    let (verdict, reason) = if !gap_shown(gap, &ranked) {
         (
             Verdict::None,
             format!(
-                "no channel's held-out residual exceeds its noise floor ({})",
-                gap.channels
-                    .iter()
-                    .map(|(n, g)| format!("{n}: Q = {:.2} <= {:.2}", g.q, g.q_critical))
-                    .collect::<Vec<_>>()
-                    .join("; ")
+                "no channel's held-out residual exceeds its noise floor ({}) and no candidate is significant",
+                q_list()
             ),
         )
     } else if let Some((e, c)) = best {
@@ -458,8 +491,7 @@ pub(super) fn judge(
         (
             Verdict::Effect(*e),
             format!(
-                "gap above the floor on {}; {} closes {:.0} % of it on held-out data (LR = {:.1} > {:.1}){tail}{pair_tail}",
-                names(&gap_channels),
+                "{shown}; {} closes {:.0} % of it on held-out data (LR = {:.1} > {:.1}){tail}{pair_tail}",
                 c.effect,
                 100.0 * c.gap_closed_fraction,
                 c.lr_statistic,
@@ -476,8 +508,7 @@ pub(super) fn judge(
         (
             Verdict::Unexplained,
             format!(
-                "gap above the floor on {} at {} / {}, and no candidate both closes {:.0} % of it and is significant ({}){pair_tail}",
-                names(&gap_channels),
+                "{shown} at {} / {}, and no candidate both closes {:.0} % of it and is significant ({}){pair_tail}",
                 place(&gap.top_windows),
                 place(&gap.top_bands),
                 100.0 * NAME_MIN_CLOSED,
