@@ -26,7 +26,8 @@ fn env_usize(name: &str, default: usize) -> usize {
 }
 
 /// Generates the independent `none` campaign of `seed` and diagnoses it
-/// (one cheap candidate: `none` rests on the base model's gap alone).
+/// with every candidate: a significant candidate shows a gap as the gap
+/// test does (`verdict.rs`), so both families are part of the false alarm.
 fn diagnose_none(dir: &Path, seed: usize, subjects: usize) -> Value {
     let data = dir.join(format!("none-{seed}"));
     let key = dir.join(format!("none-{seed}.key.json"));
@@ -38,8 +39,6 @@ fn diagnose_none(dir: &Path, seed: usize, subjects: usize) -> Value {
             "diagnose",
             "--dataset",
             data.to_str().unwrap(),
-            "--candidates",
-            "trunk-flexibility",
             "--workers",
             "2",
             "--out",
@@ -79,7 +78,7 @@ fn false_alarm_rate_on_independent_none_campaigns() {
     let dir = tempfile::tempdir().unwrap();
     let mut alarms = Vec::new();
     let mut alpha = f64::NAN;
-    println!("seed | verdict | per channel Q / critical");
+    println!("seed | verdict | per channel Q / critical | best-ranked candidate");
     for seed in 1..=seeds {
         let r = diagnose_none(dir.path(), seed, subjects);
         alpha = r["tests"]["alpha"].as_f64().unwrap();
@@ -96,7 +95,18 @@ fn false_alarm_rate_on_independent_none_campaigns() {
                 )
             })
             .collect();
-        println!("{seed} | {verdict} | {}", q.join(", "));
+        let best_lr = r["candidates"]
+            .as_array()
+            .and_then(|c| c.first())
+            .map_or("-".into(), |c| {
+                format!(
+                    "{} LR {:.1} / {:.1}",
+                    c["effect"].as_str().unwrap_or("?"),
+                    c["lr_statistic"].as_f64().unwrap_or(f64::NAN),
+                    c["lr_critical"].as_f64().unwrap_or(f64::NAN)
+                )
+            });
+        println!("{seed} | {verdict} | {} | best {best_lr}", q.join(", "));
         if verdict != "none" {
             alarms.push(seed);
         }

@@ -518,3 +518,64 @@ fn satterthwaite(v: &[f64]) -> f64 {
     let (mean, sd) = super::stats::mean_sd(v);
     2.0 * mean * mean / (sd * sd)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand_distr::{ChiSquared, Distribution, StandardNormal};
+
+    #[test]
+    fn satterthwaite_recovers_the_degrees_of_freedom_of_a_scaled_chi_square() {
+        // 3·χ²₁₂: mean 36, variance 9·24 — ν = 2·36²/216 = 12.
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let chi = ChiSquared::new(12.0).unwrap();
+        let v: Vec<f64> = (0..20_000).map(|_| 3.0 * chi.sample(&mut rng)).collect();
+        let nu = satterthwaite(&v);
+        assert!((nu - 12.0).abs() < 0.5, "{nu}");
+    }
+
+    /// Regression (issue 13, the truths that lost significance): `n_eff`
+    /// is the freedom of the held-out residual energy, not that of `Q`,
+    /// whose floor from four test trials widens it. White trial deviations,
+    /// no parameter to refit: the reference is the Satterthwaite ν of the
+    /// test half's residual energy over the bootstrap's exact distribution
+    /// (every choice of four of the eight deviations for the test half,
+    /// every sign of each, equally likely), enumerated here.
+    #[test]
+    fn null_n_eff_counts_the_residual_energy_not_the_floor() {
+        let (trials, len) = (8, 60);
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let residuals: Vec<Vec<Vec<f64>>> = (0..trials)
+            .map(|_| vec![(0..len).map(|_| StandardNormal.sample(&mut rng)).collect()])
+            .collect();
+        // One parameter the predictions do not depend on: the refit stays put.
+        let sens = Sensitivity {
+            fit: vec![vec![vec![0.0; len]]],
+            test: vec![vec![vec![0.0; len]]],
+            fit_energy: vec![1.0],
+        };
+        let test: Vec<usize> = (1..trials).step_by(2).collect();
+        let pools = vec![Pool::new(&test, &residuals, &sens)];
+        let dev: Vec<&[f64]> = pools[0].dev.iter().map(|t| t[0].as_slice()).collect();
+        let mut exact = Vec::new();
+        for set in (0u32..1 << trials).filter(|m| m.count_ones() == 4) {
+            let chosen: Vec<usize> = (0..trials).filter(|i| set >> i & 1 == 1).collect();
+            for signs in 0u32..16 {
+                let mut e = vec![0.0; len];
+                for (b, &i) in chosen.iter().enumerate() {
+                    let s = if signs >> b & 1 == 1 { -0.25 } else { 0.25 };
+                    e.iter_mut().zip(dev[i]).for_each(|(a, v)| *a += s * v);
+                }
+                exact.push(dot(&e, &e));
+            }
+        }
+        let reference = satterthwaite(&exact);
+        let null = bootstrap_null(&pools, 4000);
+        let n = null[0].n_eff;
+        assert!((n / reference - 1.0).abs() < 0.1, "{n} against {reference}");
+        // Q's own spread says markedly fewer.
+        let (m, sd) = super::super::stats::mean_sd(&null[0].q);
+        let from_q = 2.0 * m * m / (sd * sd);
+        assert!(from_q < 0.85 * reference, "{from_q} against {reference}");
+    }
+}
