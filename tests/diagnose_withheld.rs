@@ -372,12 +372,28 @@ fn quick_confusion() {
     table(&cases, Some("head-rotation-1-4-"));
 }
 
+/// Regression (issue 13): library-model seat-separation, seed 3, 4
+/// subjects. At the default preload no channel's `Q` passes its critical
+/// value while the seat-separation candidate's held-out LR test is
+/// significant: the verdict was `none` (the gap test asked alone), it must
+/// name the effect (a significant candidate shows the gap). With
+/// `seat_preload_n=250` the candidate closed 0.92 where the truth's refit
+/// closes 1.00 (one RK4 polish pass); it must come within 0.05.
+#[test]
+fn seat_separation_seed_3_named_by_its_lr_test_and_at_the_truths_shrink() {
+    let cases = vec![
+        model_case("seat-separation", Vec::new(), 3, 4),
+        model_case("seat-separation", vec!["seat_preload_n=250"], 3, 4),
+    ];
+    table(&cases, None);
+}
+
 /// The full table: over seeds 1–3, every strength variant of the
 /// library-model generator, and every catalogue entry at its default
 /// strength from the independent physics (4 subjects, muscle-reflex 8:
 /// [`independent_subjects`]).
 #[test]
-#[ignore = "long (54 campaigns, about 13 CPU min: 11-21 CPU s per 4-subject diagnosis); run by hand, not a CI step: it fails on independent head-rotation (named muscle-reflex) and seat-separation seed 3 (README)"]
+#[ignore = "long (54 campaigns, about 13 CPU min: 11-21 CPU s per 4-subject diagnosis); run by hand, not a CI step: at 532a594 it failed on independent head-rotation (named muscle-reflex) and seat-separation seed 3 (since fixed, its own test; README)"]
 fn full_confusion_table() {
     let mut cases = Vec::new();
     for effect in EFFECTS {

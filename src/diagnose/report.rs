@@ -171,9 +171,10 @@ pub struct Tests {
     pub alpha: f64,
     /// Bootstrap replicates (random re-splits) of the null distribution.
     pub null_splits: usize,
-    /// Critical gap statistic per channel (1 − α/channels quantile of the null).
+    /// Critical gap statistic per channel (1 − (α/2)/channels quantile of the null).
     pub q_critical: BTreeMap<String, f64>,
-    /// Effective independent samples per channel, `2 mean(Q_null)² / var(Q_null)`.
+    /// Effective independent samples per channel: `2 mean(E)² / var(E)` of
+    /// the null replicates' held-out residual energies `E`.
     pub n_eff: BTreeMap<String, f64>,
     /// Likelihood-ratio critical values by number of extra parameters.
     pub lr_critical: BTreeMap<usize, f64>,
@@ -313,10 +314,11 @@ pub(super) fn assemble(
         drift_t_critical: amplitude.t_critical,
         name_min_gap_closed: super::stats::NAME_MIN_CLOSED,
         rules: vec![
-            "gap on a channel: Q = sum(residual^2) / sum(SE^2) of the held-out test averages exceeds the 1 - alpha/channels quantile of Q under the null made by the whole held-out procedure: a parametric bootstrap (null_splits replicates) of synthetic trials = base prediction + the subject's own trial-residual deviations (permuted, sign-flipped), the fit half refitted from the optimum (linearised step of the RMSD objective), scored on the test half against its own floor".into(),
-            "candidate significant: held-out LR = sum_c n_eff,c ln(E_base,c / E_cand,c) exceeds chi2(1 - alpha/5, extra parameters); n_eff,c = 2 mean(Q_null,c)^2 / var(Q_null,c)".into(),
+            "gap on a channel: Q = sum(residual^2) / sum(SE^2) of the held-out test averages exceeds the 1 - (alpha/2)/channels quantile of Q under the null made by the whole held-out procedure: a parametric bootstrap (null_splits replicates) of synthetic trials = base prediction + the subject's own trial-residual deviations (permuted, sign-flipped), the fit half refitted from the optimum (linearised step of the RMSD objective), scored on the test half against its own floor".into(),
+            "candidate significant: held-out LR = sum_c n_eff,c ln(E_base,c / E_cand,c) exceeds chi2(1 - (alpha/2)/5, extra parameters); n_eff,c = 2 mean(E_null,c)^2 / var(E_null,c), E_null,c the bootstrap replicates' held-out residual energy (the numerator of Q)".into(),
+            "gap shown: a channel has a gap or a candidate is significant (both test the same null, the base model being right; each family at alpha/2, so a right base model is called anything but none with probability at most alpha)".into(),
             "rank: LR - extra parameters * ln(sum n_eff) (BIC-like); the runner-up leads instead when its held-out fit is significantly better (runner-up test below, z < -critical)".into(),
-            format!("verdict: none if no channel has a gap; else the best-ranked candidate that is significant and closes at least {:.0} % of the above-floor gap; else unexplained (with the partial candidates and what each closes)", 100.0 * super::stats::NAME_MIN_CLOSED),
+            format!("verdict: none if no gap is shown; else the best-ranked candidate that is significant and closes at least {:.0} % of the above-floor gap; else unexplained (with the partial candidates and what each closes)", 100.0 * super::stats::NAME_MIN_CLOSED),
             format!("runner-up: the two best-ranked candidates are told apart when Vuong's z = sum_s D_s / (sd(D_s) sqrt(S)) (sum_s D_s = (LR_1 - LR_2) / 2, no parameter penalty) exceeds the two-sided alpha normal quantile ({:.2}) in magnitude; D_s: subject s's share of the held-out log-likelihood difference; a tie is stated in the verdict's reason and does not change the verdict", stats::z_critical(1)),
             "pair: when no single significant candidate leaves every channel at its floor, the best-ranked candidate and the next one combinable with it are fitted together and reported as `pair` (never the verdict)".into(),
             "drift: within-subject slope of ln(parameter) on ln(peak input) over per-trial refits, |t| above the two-sided alpha/parameters normal quantile".into(),
