@@ -71,7 +71,7 @@ fn binomial_allowance_matches_a_hand_count() {
 }
 
 #[test]
-#[ignore = "long (about 5 min on 2 cores): its own .ci/run step, `-- --ignored`"]
+#[ignore = "long (every candidate: about 64 CPU s per 15-subject diagnosis, some 12 min on 2 idle cores, estimated): its own .ci/run step, `-- --ignored`"]
 fn false_alarm_rate_on_independent_none_campaigns() {
     let seeds = env_usize("BIODYN_FALSE_ALARM_SEEDS", 20);
     let subjects = env_usize("BIODYN_FALSE_ALARM_SUBJECTS", 15);
