@@ -63,11 +63,17 @@ pub fn axes(effect: Effect, model: &Model) -> Vec<Axis> {
                 &[0.01, 0.014, 0.02, 0.028, 0.04, 0.056, 0.08, 0.113, 0.16],
             ),
         ],
-        // Pitch modes from below 1 Hz to ~10 Hz; levers up to a head's size.
+        // Pitch modes from below 1 Hz to ~10 Hz; levers up to a head's
+        // size. The centre of mass and the sensor height vary between
+        // people and mountings: searched within a head's size from the
+        // defaults (one grid value each; the polish moves them).
         Effect::HeadRotation => vec![
             axis("k_pitch", 1.0, 1000.0, &[5.0, 20.0, 80.0]),
             axis("c_pitch", 0.01, 50.0, &[0.15, 0.6, 2.4]),
             axis("lever_arm_m", 0.005, 0.5, &[0.02, 0.08, 0.3]),
+            axis("head_com_forward_m", 0.002, 0.15, &[0.05]),
+            axis("head_com_up_m", 0.002, 0.25, &[0.05]),
+            axis("head_sensor_up_m", 0.01, 0.3, &[0.1]),
         ],
         // The static compression: a fraction to a multiple of the weight.
         Effect::SeatSeparation => {
@@ -79,6 +85,18 @@ pub fn axes(effect: Effect, model: &Model) -> Vec<Axis> {
                 &[0.35 * w, 0.6 * w, w, 1.7 * w, 3.0 * w],
             )]
         }
+    }
+}
+
+/// Parameters set while the candidate is searched (its grid and first
+/// polishes) when a cheaper form of it exists: `head-rotation` is searched
+/// linearised about rest (a recurrence, ~30–100× cheaper than RK4), then
+/// finished by one polish of its large-angle equations from the best
+/// (`crate::diagnose`), which is what is scored.
+pub fn search_form(effect: Effect) -> &'static [(&'static str, f64)] {
+    match effect {
+        Effect::HeadRotation => &[("head_large_angle", 0.0)],
+        _ => &[],
     }
 }
 

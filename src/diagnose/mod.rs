@@ -327,8 +327,9 @@ pub fn diagnose(
         None => None,
         Some(r) => Some(reference_polishes(&setup, d, r, &mut jobs, &mut groups)?),
     };
-    let (kept, mut polished) = best_polishes(exec, jobs, &groups, &mut evaluations)?;
+    let (mut kept, mut polished) = best_polishes(exec, jobs, &groups, &mut evaluations)?;
     restart_polishes(&setup, exec, &kept, &mut polished, &mut evaluations)?;
+    finish_polishes(&setup, exec, &mut kept, &mut polished, &mut evaluations)?;
     let singles = Singles {
         planned: &planned,
         jobs: &kept,
@@ -709,9 +710,12 @@ fn candidate_grids(
                 .map(|n| Ok(m.params[m.param_index(n)?].value))
                 .collect::<Result<Vec<f64>, crate::model::ModelError>>()?;
             for start in [opt.clone(), published] {
+                let mut set: Vec<(String, f64)> =
+                    s.free.iter().cloned().zip(start.iter().copied()).collect();
+                set.extend(search_set(e));
                 jobs.push(GridJob {
                     model: ModelSpec {
-                        set: s.free.iter().cloned().zip(start.iter().copied()).collect(),
+                        set,
                         ..cspec.clone()
                     },
                     target: sub.fit,
@@ -791,7 +795,11 @@ fn candidate_polishes(
             hi.extend(axes.iter().map(|a| a.upper));
             let mut names = s.free.clone();
             names.extend(axes.iter().map(|a| a.name.to_string()));
-            let fast = p.spec.build(&s.view, sub.fit)?.has_linear_links();
+            let search = ModelSpec {
+                set: search_set(p.effect),
+                ..p.spec.clone()
+            };
+            let fast = search.build(&s.view, sub.fit)?.simulated_by_recurrence();
             let (iters, n_starts) = if fast {
                 (s.opts.linear_polish_iters, POLISH_STARTS)
             } else {
@@ -805,7 +813,7 @@ fn candidate_polishes(
                 let mut start = starts[j].clone();
                 start.extend(grid_jobs[j].points[i].iter().copied());
                 jobs.push(polish_job(
-                    p.spec.clone(),
+                    search.clone(),
                     sub.fit,
                     names.clone(),
                     start,
@@ -822,7 +830,8 @@ fn candidate_polishes(
 
 /// Stage 3c (validation only): the reference's effect polished from the
 /// true values, bounded like a candidate (the base a span either side, the
-/// extras by their axes, widened to hold the truth); appends one group of
+/// extras by their axes, widened to hold the truth; an extra the key lacks
+/// starts at the model's default); appends one group of
 /// one polish per subject. Returns the effect, its model and its
 /// parameter names.
 fn reference_polishes(
@@ -848,16 +857,20 @@ fn reference_polishes(
             ))
         };
         let truth = r.subjects.get(&sub.id).ok_or_else(|| missing("values"))?;
+        let m = rspec.build(&s.view, sub.fit)?;
+        // An effect parameter the key does not hold (a generator that
+        // keeps the head's geometry fixed) starts at the model's default.
         let start = names
             .iter()
-            .map(|n| {
+            .enumerate()
+            .map(|(i, n)| {
                 truth
                     .get(n)
                     .copied()
+                    .or_else(|| (i >= free.len()).then(|| m.param(n)).flatten())
                     .ok_or_else(|| missing(&format!("`{n}`")))
             })
             .collect::<Result<Vec<f64>, _>>()?;
-        let m = rspec.build(&s.view, sub.fit)?;
         let (mut lo, mut hi) = span_bounds(s, &start[..free.len()]);
         for (a, v) in candidates::axes(r.effect, &m)
             .iter()
@@ -866,7 +879,7 @@ fn reference_polishes(
             lo.push(a.lower.min(*v));
             hi.push(a.upper.max(*v));
         }
-        let iters = if m.has_linear_links() {
+        let iters = if m.simulated_by_recurrence() {
             s.opts.linear_polish_iters
         } else {
             s.opts.nonlinear_polish_iters
@@ -928,7 +941,7 @@ fn restart_polishes(
     let mut again = Vec::new();
     let mut which = Vec::new();
     for (i, (job, res)) in kept.iter().zip(polished.iter()).enumerate() {
-        if job.model.build(&s.view, job.target)?.has_linear_links() {
+        if job.model.build(&s.view, job.target)?.simulated_by_recurrence() {
             again.push(polish_job(
                 job.model.clone(),
                 job.target,
@@ -944,6 +957,67 @@ fn restart_polishes(
     for (i, r) in which.into_iter().zip(work::run(exec, &again)?) {
         *evaluations += r.evaluations;
         polished[i] = r;
+    }
+    Ok(())
+}
+
+/// A candidate's search form ([`candidates::search_form`]) as `set` entries.
+fn search_set(e: Effect) -> Vec<(String, f64)> {
+    candidates::search_form(e)
+        .iter()
+        .map(|&(n, v)| (n.to_string(), v))
+        .collect()
+}
+
+/// Stage 3f: candidates searched in a cheaper form (a head linearised
+/// about rest) polished once more in their full form (the large-angle
+/// head, RK4) from their best, within the same bounds; the full form's
+/// job and result replace the search form's.
+fn finish_polishes(
+    s: &Setup,
+    exec: &mut dyn Backend,
+    kept: &mut [PolishJob],
+    polished: &mut [Polished],
+    evaluations: &mut u64,
+) -> Result<(), DiagnoseError> {
+    let mut again = Vec::new();
+    let mut which = Vec::new();
+    for (i, (job, res)) in kept.iter().zip(polished.iter()).enumerate() {
+        let form: Vec<&str> = job
+            .model
+            .effects
+            .iter()
+            .flat_map(|&e| candidates::search_form(e).iter().map(|&(n, _)| n))
+            .collect();
+        if !job.model.set.iter().any(|(n, _)| form.contains(&n.as_str())) {
+            continue;
+        }
+        let full = ModelSpec {
+            set: job
+                .model
+                .set
+                .iter()
+                .filter(|(n, _)| !form.contains(&n.as_str()))
+                .cloned()
+                .collect(),
+            ..job.model.clone()
+        };
+        again.push(polish_job(
+            full,
+            job.target,
+            job.free.clone(),
+            res.best.clone(),
+            (job.lower.clone(), job.upper.clone()),
+            s.opts.nonlinear_polish_iters,
+            &s.objective,
+        ));
+        which.push(i);
+    }
+    let results = work::run(exec, &again)?;
+    for ((i, r), job) in which.into_iter().zip(results).zip(again) {
+        *evaluations += r.evaluations;
+        polished[i] = r;
+        kept[i] = job;
     }
     Ok(())
 }
@@ -1044,7 +1118,7 @@ fn pair_polishes(
             v.extend_from_slice(&y[nf..]);
             v
         };
-        let iters = if spec.build(&s.view, sub.fit)?.has_linear_links() {
+        let iters = if spec.build(&s.view, sub.fit)?.simulated_by_recurrence() {
             s.opts.linear_polish_iters
         } else {
             s.opts.nonlinear_polish_iters

@@ -6,7 +6,7 @@
 //! freedom joined by a link (the bump study's chain, or any model with
 //! those sites), and a link from the seat.
 
-use super::{Coef, DelayedFeedback, DofKind, MassCoupling, Model, ModelError, Node, Spring};
+use super::{Coef, DelayedFeedback, DofKind, Model, ModelError, Node, RigidHead, Spring};
 use std::fmt;
 use std::str::FromStr;
 
@@ -16,6 +16,12 @@ pub const G: f64 = 9.80665;
 /// Reference deflection of the hardening seat spring, m: F = k·d·(1 + α·(d/d_ref)²).
 /// 10 mm is the order of the dynamic cushion compression at a speed bump.
 pub const SEAT_D_REF_M: f64 = 0.010;
+
+/// Radius of gyration of the head in pitch about its centre of mass, m
+/// (fixed: in the linearised head it trades off with the centre of mass
+/// height, which the large-angle terms resolve). 0.07 m is the order of an
+/// adult head's (a 6.5 kg head with about 0.03 kg·m² about its centre).
+pub const HEAD_GYRATION_M: f64 = 0.07;
 
 /// An effect of the catalogue, by canonical name.
 #[derive(
@@ -66,7 +72,14 @@ impl Effect {
             Effect::TrunkFlexibility => &["k_spine", "c_spine", "trunk_split"],
             Effect::SeatNonlinearity => &["seat_alpha"],
             Effect::MuscleReflex => &["reflex_gain", "reflex_velocity_gain", "reflex_delay_s"],
-            Effect::HeadRotation => &["k_pitch", "c_pitch", "lever_arm_m"],
+            Effect::HeadRotation => &[
+                "k_pitch",
+                "c_pitch",
+                "lever_arm_m",
+                "head_com_forward_m",
+                "head_com_up_m",
+                "head_sensor_up_m",
+            ],
             Effect::SeatSeparation => &["seat_preload_n"],
         }
     }
@@ -171,11 +184,16 @@ fn supported_mass(m: &Model) -> f64 {
 /// - `muscle-reflex`: a delayed force between head and trunk,
 ///   `reflex_gain` = 5 kN/m, `reflex_velocity_gain` = 150 N·s/m,
 ///   `reflex_delay_s` = 0.040 s.
-/// - `head-rotation`: a head-pitch dof about the neck joint (inertia about
-///   the joint from a 0.07 m radius of gyration and a 0.05 m centre-of-mass
-///   offset, both fixed) with `k_pitch` = 20 N·m/rad, `c_pitch` = 0.6
-///   N·m·s/rad (a mode near 3 Hz); the head sensor reads
-///   `lever_arm_m` = 0.08 m times the pitch acceleration.
+/// - `head-rotation`: the head becomes a rigid body pitching on the neck
+///   joint ([`RigidHead`], large-angle equations, `head_large_angle` = 1
+///   fixed; 0 gives the form linearised about rest): pitch stiffness
+///   linearised about rest `k_pitch` = 20 N·m/rad, `c_pitch` = 0.6
+///   N·m·s/rad (a mode near 3 Hz), the centre of mass
+///   `head_com_forward_m` = 0.05 m forward of and `head_com_up_m` = 0.05 m
+///   above the joint (free: they differ between people), gyration
+///   [`HEAD_GYRATION_M`] about it (fixed); the head sensor
+///   `lever_arm_m` = 0.08 m forward of and `head_sensor_up_m` = 0.10 m
+///   above the joint, reading specific force along its pitched axis.
 /// - `seat-separation`: the seat link becomes a contact that cannot pull;
 ///   `seat_preload_n` (fixed) = body weight on the seat.
 pub fn augment(base: &Model, effect: Effect) -> Result<Model, ModelError> {
@@ -248,31 +266,36 @@ pub fn augment(base: &Model, effect: Effect) -> Result<Model, ModelError> {
             });
         }
         Effect::HeadRotation => {
-            let v = m.values();
-            let head_mass = m.dofs[a.head].inertia.eval(&v);
-            let (gyration, offset) = (0.07, 0.05);
+            let mass = m.dofs[a.head].inertia;
+            let head_mass = mass.eval(&m.values());
             let k = m.add_param("k_pitch", 20.0, "N·m/rad", true);
             let c = m.add_param("c_pitch", 0.6, "N·m·s/rad", true);
             let lever = m.add_param("lever_arm_m", 0.08, "m", true);
+            let com_forward = m.add_param("head_com_forward_m", 0.05, "m", true);
+            let com_up = m.add_param("head_com_up_m", 0.05, "m", true);
+            let sensor_up = m.add_param("head_sensor_up_m", 0.10, "m", true);
             let inertia = m.add_param(
-                "pitch_inertia",
-                head_mass * (gyration * gyration + offset * offset),
+                "head_inertia_cm_kgm2",
+                head_mass * HEAD_GYRATION_M * HEAD_GYRATION_M,
                 "kg·m²",
                 false,
             );
-            let moment = m.add_param("pitch_static_moment", head_mass * offset, "kg·m", false);
+            let large_angle = m.add_param("head_large_angle", 1.0, "1", false);
             let pitch = m.add_dof("head_pitch", DofKind::Rotation, inertia);
-            m.couplings.push(MassCoupling {
-                a: a.head,
-                b: pitch,
-                value: moment,
-            });
             m.add_link(Node::Seat, pitch, k, c);
-            for s in &mut m.sites {
-                if s.name == "head" {
-                    s.terms.push((pitch, lever));
-                }
-            }
+            let site = base.site_index("head")?;
+            m.sites[site].terms.push((pitch, lever));
+            m.heads.push(RigidHead {
+                joint: a.head,
+                pitch,
+                site,
+                mass,
+                com_forward,
+                com_up,
+                sensor_forward: lever,
+                sensor_up,
+                large_angle,
+            });
         }
         Effect::SeatSeparation => {
             let preload = m.add_param("seat_preload_n", supported_mass(base) * G, "N", false);
@@ -308,10 +331,7 @@ mod tests {
             for name in e.param_names() {
                 assert!(m.param(name).is_some(), "{e}: {name}");
             }
-            assert_eq!(
-                m.is_linear(),
-                matches!(e, Effect::TrunkFlexibility | Effect::HeadRotation)
-            );
+            assert_eq!(m.is_linear(), e == Effect::TrunkFlexibility);
         }
     }
 

@@ -238,3 +238,49 @@ impl Foam {
         self.k_f * d * (1.0 + self.alpha * s)
     }
 }
+
+/// A rigid head pitching on the neck joint (EFFECTS.md `head-rotation`),
+/// its centre of mass and its sensor offset from the joint. Pitch `φ` is
+/// positive backward (chin up), so that a point forward of the joint rises.
+///
+/// In the rest posture the centre of mass lies `com_forward` forward and
+/// `com_up` above the joint; at pitch `φ` it is at `X = e_f·cos φ − e_u·sin φ`
+/// forward and `U = e_u·cos φ + e_f·sin φ` up. With head mass `m`, the joint
+/// height `z` and the pitch dof's own inertia `J` (about the centre of mass),
+/// Lagrange's equations of the joint sliding vertically are
+///
+/// - `m·z̈ + m·X·φ̈ = F_z + m·U·φ̇²` (centripetal term),
+/// - `m·X·z̈ + (J + m·(e_f² + e_u²))·φ̈ = T − m·g·(X − e_f + e_u·φ)`,
+///
+/// where `F_z` is the dynamic neck force and `T = −k·φ − c·φ̇` the pitch
+/// link's torque with `k` the stiffness linearised about rest (the spring
+/// less gravity's moment `m·g·e_u`; the spring's free angle holds the head
+/// at `φ = 0` against gravity). The sensor `sensor_forward` forward and
+/// `sensor_up` above the joint reads the specific force along its own
+/// pitched axis less the static `g`:
+/// `−a_x·sin φ + (a_z + g)·cos φ − g`, with `a_x`, `a_z` its absolute
+/// accelerations. Linearised about rest this is the mass coupling `m·e_f`,
+/// the inertia about the joint and the site term `sensor_forward·φ̈`
+/// (what [`Matrices`](super::Matrices) holds); with `large_angle` = 1 the
+/// simulation keeps the full terms (`crate::sim`, RK4).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RigidHead {
+    /// The neck joint's vertical translation (the head dof).
+    pub joint: usize,
+    /// The pitch rotation dof.
+    pub pitch: usize,
+    /// The head sensor's site (index in the model's sites).
+    pub site: usize,
+    /// Head mass, kg.
+    pub mass: Coef,
+    /// Centre of mass forward of the joint at rest, m.
+    pub com_forward: Coef,
+    /// Centre of mass above the joint at rest, m.
+    pub com_up: Coef,
+    /// Sensor forward of the joint at rest, m (the lever of the site term).
+    pub sensor_forward: Coef,
+    /// Sensor above the joint at rest, m.
+    pub sensor_up: Coef,
+    /// 1: the large-angle equations; 0: linearised about rest.
+    pub large_angle: Coef,
+}

@@ -38,6 +38,18 @@ impl Matrices {
             m[(cpl.a, cpl.b)] += v;
             m[(cpl.b, cpl.a)] += v;
         }
+        // Each rigid head linearised about rest: its static moment couples
+        // joint and pitch, its offset adds to the inertia about the joint.
+        for h in &model.heads {
+            let (mass, ef, eu) = (
+                h.mass.eval(values),
+                h.com_forward.eval(values),
+                h.com_up.eval(values),
+            );
+            m[(h.joint, h.pitch)] += mass * ef;
+            m[(h.pitch, h.joint)] += mass * ef;
+            m[(h.pitch, h.pitch)] += mass * (ef * ef + eu * eu);
+        }
         let mut k = DMatrix::zeros(n, n);
         let mut c = DMatrix::zeros(n, n);
         for l in &model.links {
@@ -99,7 +111,8 @@ impl Matrices {
     /// The derivative of every matrix with respect to parameter `index` at
     /// `values`. Each entry is linear in any one parameter (a sum of
     /// parameters, or of products of two different ones for mass shares), so
-    /// the difference quotient over a finite step is exact up to rounding.
+    /// the difference quotient over a finite step is exact up to rounding
+    /// (but for a rigid head's offsets, which enter its inertia squared).
     pub fn derivative(model: &Model, values: &[f64], index: usize) -> Result<Self, ModelError> {
         let here = Matrices::new(model, values)?;
         let step = values[index].abs().max(1.0);

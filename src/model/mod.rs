@@ -21,7 +21,8 @@ mod matrices;
 pub mod modes;
 
 pub use element::{
-    Coef, DelayedFeedback, Dof, DofKind, Foam, Link, MassCoupling, Node, Param, Site, Spring,
+    Coef, DelayedFeedback, Dof, DofKind, Foam, Link, MassCoupling, Node, Param, RigidHead, Site,
+    Spring,
 };
 pub use matrices::{Matrices, SiteResponse, StateSpace};
 pub use modes::{Mode, Modes, TransmissibilityPeak};
@@ -105,6 +106,8 @@ pub struct Model {
     pub links: Vec<Link>,
     /// Delayed feedback forces (active muscles).
     pub feedbacks: Vec<DelayedFeedback>,
+    /// Rigid heads pitching on their neck joint (their large-angle terms).
+    pub heads: Vec<RigidHead>,
     /// Body sites: which combination of degree-of-freedom accelerations a
     /// sensor there reads.
     pub sites: Vec<Site>,
@@ -121,6 +124,7 @@ impl Model {
             couplings: Vec::new(),
             links: Vec::new(),
             feedbacks: Vec::new(),
+            heads: Vec::new(),
             sites: Vec::new(),
         }
     }
@@ -239,7 +243,21 @@ impl Model {
     /// Whether every element is linear (then the model has an exact
     /// state-space discretisation).
     pub fn is_linear(&self) -> bool {
-        self.feedbacks.is_empty() && self.has_linear_links()
+        self.feedbacks.is_empty() && self.has_linear_links() && !self.has_large_angles()
+    }
+
+    /// Whether a [`RigidHead`] keeps its large-angle terms (then the model
+    /// is simulated by RK4).
+    pub fn has_large_angles(&self) -> bool {
+        let v = self.values();
+        self.heads.iter().any(|h| h.large_angle.eval(&v) != 0.0)
+    }
+
+    /// Whether the model is simulated by a recurrence (linear springs,
+    /// delayed feedbacks allowed, no large-angle head), not by RK4
+    /// (`crate::sim`).
+    pub fn simulated_by_recurrence(&self) -> bool {
+        self.has_linear_links() && !self.has_large_angles()
     }
 
     /// The first element that makes the model nonlinear, described for an
@@ -267,10 +285,17 @@ impl Model {
                 .first()
                 .map(|f| format!("delayed feedback on {}", self.dofs[f.on].name))
         })
+        .or_else(|| {
+            self.has_large_angles().then(|| {
+                format!(
+                    "rigid head on {}: large-angle pitch",
+                    self.heads.first().map_or("?", |h| self.dofs[h.joint].name.as_str())
+                )
+            })
+        })
     }
 
-    /// Whether every spring is linear (delayed feedbacks allowed): then the
-    /// model is simulated by a recurrence, not by RK4 (`crate::sim`).
+    /// Whether every spring is linear (delayed feedbacks and heads aside).
     pub fn has_linear_links(&self) -> bool {
         self.links.iter().all(|l| l.spring == Spring::Linear)
     }
@@ -307,6 +332,13 @@ impl Model {
                     if values[i] < 0.0 {
                         return Err(bad(i, "expected a stiffness or damping >= 0"));
                     }
+                }
+            }
+        }
+        for h in &self.heads {
+            if let Coef::Param(i) = h.large_angle {
+                if values[i] != 0.0 && values[i] != 1.0 {
+                    return Err(bad(i, "expected 0 (linearised) or 1 (large angles)"));
                 }
             }
         }

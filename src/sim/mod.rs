@@ -4,7 +4,7 @@
 //!   state-space form for the sample rate ([`Discrete`]), then a recurrence.
 //! - Linear springs with delayed feedback: the same recurrence on sub-steps
 //!   with the delayed force as a second held input (`delayed`).
-//! - Nonlinear springs: fixed-step fourth-order Runge–Kutta at an oversampled
+//! - Nonlinear springs and large-angle heads: fixed-step fourth-order Runge–Kutta at an oversampled
 //!   rate ([`nonlinear`]), on the same piecewise-linear input.
 //!
 //! Both treat the sampled input as piecewise linear between samples
@@ -105,7 +105,7 @@ pub fn simulate_with(
         d.run_into(seat_accel, &mut out);
         out
     } else if let Some(out) = model
-        .has_linear_links()
+        .simulated_by_recurrence()
         .then(|| delayed::simulate(model, values, fs_hz, seat_accel))
         .transpose()?
         .flatten()

@@ -1,6 +1,10 @@
 //! Nonlinear occupant models (hardening and contact springs, delayed
-//! feedback) integrated with fixed-step RK4 at `oversample` steps per input
-//! sample.
+//! feedback, rigid heads at large pitch angles) integrated with fixed-step
+//! RK4 at `oversample` steps per input sample.
+//!
+//! A rigid head ([`crate::model::RigidHead`]) makes the mass matrix depend
+//! on the pitch, so it is solved at every evaluation (a few dofs), and its
+//! sensor's site reads the head's own formula instead of `W`.
 //!
 //! The delayed feedback needs the state at `t − τ`: every step's state and
 //! derivative are kept and interpolated by cubic Hermite polynomials, whose
@@ -9,6 +13,7 @@
 
 use super::ode::{OdeSystem, Rk4};
 use super::SimError;
+use crate::model::effects::G;
 use crate::model::{Foam, Model, Node, Spring};
 use nalgebra::DMatrix;
 
@@ -38,12 +43,49 @@ struct FeedbackEval {
     delay: f64,
 }
 
+/// A rigid head with its coefficients evaluated (see [`crate::model::RigidHead`]).
+#[derive(Clone, Copy, Debug)]
+struct HeadEval {
+    joint: usize,
+    pitch: usize,
+    site: usize,
+    mass: f64,
+    com_forward: f64,
+    com_up: f64,
+    sensor_forward: f64,
+    sensor_up: f64,
+}
+
+impl HeadEval {
+    /// A point `forward`, `up` of the joint at rest, at pitch `phi`: its
+    /// offsets forward and up.
+    fn rotated(phi: f64, forward: f64, up: f64) -> (f64, f64) {
+        let (sn, cs) = phi.sin_cos();
+        (forward * cs - up * sn, up * cs + forward * sn)
+    }
+
+    /// The head sensor's reading (specific force along its pitched axis
+    /// less the static g) from the state `x` (n dofs) and the absolute
+    /// accelerations `acc`.
+    fn reading(&self, n: usize, x: &[f64], acc: &[f64]) -> f64 {
+        let (phi, om, al) = (x[self.pitch], x[n + self.pitch], acc[self.pitch]);
+        let (xs, us) = Self::rotated(phi, self.sensor_forward, self.sensor_up);
+        let a_fore = -us * al - xs * om * om;
+        let a_up = acc[self.joint] + xs * al - us * om * om;
+        let (sn, cs) = phi.sin_cos();
+        -a_fore * sn + (a_up + G) * cs - G
+    }
+}
+
 /// The equations of motion of a model in relative coordinates, state
 /// `[y; ẏ]`, with the seat acceleration linear over the current sample
 /// interval.
 struct Equations {
     n: usize,
+    /// The mass matrix linearised about rest and its inverse.
+    m0: DMatrix<f64>,
     minv: DMatrix<f64>,
+    heads: Vec<HeadEval>,
     base: Vec<f64>,
     w: DMatrix<f64>,
     links: Vec<LinkEval>,
@@ -86,6 +128,39 @@ impl Equations {
             let force = fb.gain * dy + fb.velocity_gain * dv;
             f[fb.on] -= force;
             f[fb.reference] += force;
+        }
+        // The heads' terms beyond the linearised ones: centripetal force
+        // on the joint, gravity's moment past its linear part.
+        for hd in &self.heads {
+            let (phi, om) = (y[hd.pitch], v[hd.pitch]);
+            let (xc, uc) = HeadEval::rotated(phi, hd.com_forward, hd.com_up);
+            f[hd.joint] += hd.mass * uc * om * om;
+            f[hd.pitch] -= hd.mass * G * (xc - hd.com_forward + hd.com_up * phi);
+        }
+    }
+
+    /// Absolute accelerations `M(y)⁻¹·F` (translations absolute, rotations
+    /// as they are) for state `x` and forces `f`: the heads' couplings at
+    /// their current pitch.
+    fn accelerations(&self, x: &[f64], f: &[f64], acc: &mut [f64]) {
+        let n = self.n;
+        if self.heads.is_empty() {
+            for (i, a) in acc.iter_mut().enumerate() {
+                *a = (0..n).map(|j| self.minv[(i, j)] * f[j]).sum();
+            }
+            return;
+        }
+        let mut m = self.m0.clone();
+        for hd in &self.heads {
+            let (xc, _) = HeadEval::rotated(x[hd.pitch], hd.com_forward, hd.com_up);
+            let d = hd.mass * (xc - hd.com_forward);
+            m[(hd.joint, hd.pitch)] += d;
+            m[(hd.pitch, hd.joint)] += d;
+        }
+        let rhs = nalgebra::DVector::from_column_slice(f);
+        match m.lu().solve(&rhs) {
+            Some(a) => acc.copy_from_slice(a.as_slice()),
+            None => acc.iter_mut().for_each(|a| *a = f64::NAN),
         }
     }
 
@@ -142,9 +217,9 @@ impl OdeSystem for Equations {
         self.forces(t, x, &mut f);
         let u = self.input(t);
         dx[..n].copy_from_slice(&x[n..]);
+        self.accelerations(x, &f, &mut dx[n..]);
         for i in 0..n {
-            let acc: f64 = (0..n).map(|j| self.minv[(i, j)] * f[j]).sum();
-            dx[n + i] = acc - self.base[i] * u;
+            dx[n + i] -= self.base[i] * u;
         }
     }
 }
@@ -215,10 +290,27 @@ pub fn simulate(
             delay: fb.delay_s.eval(values),
         })
         .collect();
+    let heads = model
+        .heads
+        .iter()
+        .map(|h| HeadEval {
+            joint: h.joint,
+            pitch: h.pitch,
+            site: h.site,
+            mass: h.mass.eval(values),
+            com_forward: h.com_forward.eval(values),
+            com_up: h.com_up.eval(values),
+            sensor_forward: h.sensor_forward.eval(values),
+            sensor_up: h.sensor_up.eval(values),
+        })
+        .filter(|_| model.has_large_angles())
+        .collect();
     let keep_history = !model.feedbacks.is_empty();
     let mut eq = Equations {
         n,
+        m0: mats.m.clone(),
         minv,
+        heads,
         base: mats.base.iter().copied().collect(),
         w: mats.w.clone(),
         links,
@@ -236,15 +328,17 @@ pub fn simulate(
     let mut x = vec![0.0; dim];
     let mut rk = Rk4::new(dim);
     let mut f = vec![0.0; n];
+    let mut acc = vec![0.0; n];
     let mut out = vec![vec![0.0; input.len()]; model.sites.len()];
     for (k, &u) in input.iter().enumerate() {
         let t = k as f64 * period;
         eq.forces(t, &x, &mut f);
-        let acc: Vec<f64> = (0..n)
-            .map(|i| (0..n).map(|j| eq.minv[(i, j)] * f[j]).sum())
-            .collect();
+        eq.accelerations(&x, &f, &mut acc);
         for (s, o) in out.iter_mut().enumerate() {
             o[k] = (0..n).map(|i| eq.w[(s, i)] * acc[i]).sum();
+        }
+        for hd in &eq.heads {
+            out[hd.site][k] = hd.reading(n, &x, &acc);
         }
         eq.u0 = u;
         eq.u1 = input.get(k + 1).copied().unwrap_or(u);
