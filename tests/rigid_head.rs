@@ -106,7 +106,10 @@ fn large_angle_head_matches_an_independent_lagrangian_reference() {
     let (lin_head, _) = library(&f, 0.0);
     let e_lin = relative_rms(&lin_head, &head_ref);
     println!("relative RMS: head {e_head:.1e}, trunk {e_trunk:.1e}, linearised head {e_lin:.1e}");
-    assert!(e_lin > 20.0 * e_head, "linearised {e_lin}, large-angle {e_head}");
+    assert!(
+        e_lin > 20.0 * e_head,
+        "linearised {e_lin}, large-angle {e_head}"
+    );
 }
 
 #[test]

@@ -487,6 +487,7 @@ fn discretisation_refuses_nonlinear_models_not_linearises_them() {
         (Effect::SeatNonlinearity, "link seat–"),
         (Effect::SeatSeparation, "contact that cannot pull"),
         (Effect::MuscleReflex, "delayed feedback on "),
+        (Effect::HeadRotation, "rigid head on head: large-angle pitch"),
     ] {
         let m = augment(&base, effect).unwrap();
         let Err(err) = Discrete::new(&m, &m.values(), 1e-3) else {
@@ -501,10 +502,14 @@ fn discretisation_refuses_nonlinear_models_not_linearises_them() {
         // The integrators that handle the element still simulate it.
         simulate(&m, 1000.0, &[0.0, 1.0, 0.0, -1.0]).unwrap();
     }
-    for effect in [Effect::TrunkFlexibility, Effect::HeadRotation] {
-        let m = augment(&base, effect).unwrap();
+    let mut linearised_head = augment(&base, Effect::HeadRotation).unwrap();
+    linearised_head.set_param("head_large_angle", 0.0).unwrap();
+    for m in [
+        augment(&base, Effect::TrunkFlexibility).unwrap(),
+        linearised_head,
+    ] {
         if let Err(e) = Discrete::new(&m, &m.values(), 1e-3) {
-            panic!("{}: {e}", effect.name());
+            panic!("{}: {e}", m.name);
         }
     }
 }

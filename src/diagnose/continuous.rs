@@ -450,10 +450,13 @@ pub fn diagnose_continuous(
     let mut candidates = Vec::new();
     let mut not_fitted = Vec::new();
     for &e in &opts.candidates {
+        // A candidate with a cheaper search form (the head linearised
+        // about rest) is fitted in it: the trial-by-trial fit needs a
+        // linear recurrence.
         let spec = crate::fit::ModelSpec {
             name: opts.model.clone(),
             effects: vec![e],
-            set: Vec::new(),
+            set: super::search_set(e),
         };
         let m = match spec.build(&s.view, d.subjects[0].runs[0]) {
             Ok(m) => m,

@@ -941,7 +941,11 @@ fn restart_polishes(
     let mut again = Vec::new();
     let mut which = Vec::new();
     for (i, (job, res)) in kept.iter().zip(polished.iter()).enumerate() {
-        if job.model.build(&s.view, job.target)?.simulated_by_recurrence() {
+        if job
+            .model
+            .build(&s.view, job.target)?
+            .simulated_by_recurrence()
+        {
             again.push(polish_job(
                 job.model.clone(),
                 job.target,
@@ -989,7 +993,12 @@ fn finish_polishes(
             .iter()
             .flat_map(|&e| candidates::search_form(e).iter().map(|&(n, _)| n))
             .collect();
-        if !job.model.set.iter().any(|(n, _)| form.contains(&n.as_str())) {
+        if !job
+            .model
+            .set
+            .iter()
+            .any(|(n, _)| form.contains(&n.as_str()))
+        {
             continue;
         }
         let full = ModelSpec {

@@ -289,7 +289,9 @@ impl Model {
             self.has_large_angles().then(|| {
                 format!(
                     "rigid head on {}: large-angle pitch",
-                    self.heads.first().map_or("?", |h| self.dofs[h.joint].name.as_str())
+                    self.heads
+                        .first()
+                        .map_or("?", |h| self.dofs[h.joint].name.as_str())
                 )
             })
         })
