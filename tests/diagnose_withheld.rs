@@ -377,7 +377,7 @@ fn quick_confusion() {
 /// strength from the independent physics (4 subjects, muscle-reflex 8:
 /// [`independent_subjects`]).
 #[test]
-#[ignore = "long (54 campaigns, about 13 CPU min: 11-21 CPU s per 4-subject diagnosis); run by hand, not a CI step: it fails on independent head-rotation (named muscle-reflex) and seat-separation seed 3 (README)"]
+#[ignore = "long (54 campaigns, about 25 CPU min: 33 CPU s per 4-subject diagnosis with the reference, loaded machine); run by hand, not a CI step: it failed on library-model seat-separation seed 3 (README); independent head-rotation seeds 1-3 named since the rigid head, measured case by case"]
 fn full_confusion_table() {
     let mut cases = Vec::new();
     for effect in EFFECTS {
