@@ -487,7 +487,10 @@ fn discretisation_refuses_nonlinear_models_not_linearises_them() {
         (Effect::SeatNonlinearity, "link seat–"),
         (Effect::SeatSeparation, "contact that cannot pull"),
         (Effect::MuscleReflex, "delayed feedback on "),
-        (Effect::HeadRotation, "rigid head on head: large-angle pitch"),
+        (
+            Effect::HeadRotation,
+            "rigid head on head: large-angle pitch",
+        ),
     ] {
         let m = augment(&base, effect).unwrap();
         let Err(err) = Discrete::new(&m, &m.values(), 1e-3) else {

@@ -3,8 +3,9 @@
 //! RK4 at `oversample` steps per input sample.
 //!
 //! A rigid head ([`crate::model::RigidHead`]) makes the mass matrix depend
-//! on the pitch, so it is solved at every evaluation (a few dofs), and its
-//! sensor's site reads the head's own formula instead of `W`.
+//! on the pitch (a rank-two change of the rest posture's, inverted by the
+//! Woodbury identity), and its sensor's site reads the head's own formula
+//! instead of `W`.
 //!
 //! The delayed feedback needs the state at `t − τ`: every step's state and
 //! derivative are kept and interpolated by cubic Hermite polynomials, whose
@@ -82,8 +83,7 @@ impl HeadEval {
 /// interval.
 struct Equations {
     n: usize,
-    /// The mass matrix linearised about rest and its inverse.
-    m0: DMatrix<f64>,
+    /// The inverse of the mass matrix linearised about rest.
     minv: DMatrix<f64>,
     heads: Vec<HeadEval>,
     base: Vec<f64>,
@@ -140,27 +140,37 @@ impl Equations {
     }
 
     /// Absolute accelerations `M(y)⁻¹·F` (translations absolute, rotations
-    /// as they are) for state `x` and forces `f`: the heads' couplings at
-    /// their current pitch.
+    /// as they are) for state `x` and forces `f`: each head's coupling at
+    /// its current pitch. `M(y) = M₀ + d·(e_j·e_pᵀ + e_p·e_jᵀ)` for a head
+    /// on joint `j` with pitch `p` and `d = m·(X(φ) − e_f)`, so the
+    /// Woodbury identity with `U = [e_j, e_p]`, `C = d·[[0, 1], [1, 0]]`,
+    /// `M⁻¹ = M₀⁻¹ − M₀⁻¹·U·C·(I + Uᵀ·M₀⁻¹·U·C)⁻¹·Uᵀ·M₀⁻¹`, corrects
+    /// `M₀⁻¹·F` by a 2 × 2 solve (no factorisation per evaluation; heads
+    /// are corrected one after another, exact for one head).
     fn accelerations(&self, x: &[f64], f: &[f64], acc: &mut [f64]) {
         let n = self.n;
-        if self.heads.is_empty() {
-            for (i, a) in acc.iter_mut().enumerate() {
-                *a = (0..n).map(|j| self.minv[(i, j)] * f[j]).sum();
-            }
-            return;
+        for (i, a) in acc.iter_mut().enumerate() {
+            *a = (0..n).map(|j| self.minv[(i, j)] * f[j]).sum();
         }
-        let mut m = self.m0.clone();
         for hd in &self.heads {
             let (xc, _) = HeadEval::rotated(x[hd.pitch], hd.com_forward, hd.com_up);
             let d = hd.mass * (xc - hd.com_forward);
-            m[(hd.joint, hd.pitch)] += d;
-            m[(hd.pitch, hd.joint)] += d;
-        }
-        let rhs = nalgebra::DVector::from_column_slice(f);
-        match m.lu().solve(&rhs) {
-            Some(a) => acc.copy_from_slice(a.as_slice()),
-            None => acc.iter_mut().for_each(|a| *a = f64::NAN),
+            let (j, p) = (hd.joint, hd.pitch);
+            let (bjj, bjp, bpj, bpp) = (
+                self.minv[(j, j)],
+                self.minv[(j, p)],
+                self.minv[(p, j)],
+                self.minv[(p, p)],
+            );
+            // S = I + B·C with B = Uᵀ·M₀⁻¹·U; w = C·S⁻¹·(Uᵀ·a).
+            let (s00, s01, s10, s11) = (1.0 + d * bjp, d * bjj, d * bpp, 1.0 + d * bpj);
+            let det = s00 * s11 - s01 * s10;
+            let (yj, yp) = (acc[j], acc[p]);
+            let (zj, zp) = ((s11 * yj - s01 * yp) / det, (s00 * yp - s10 * yj) / det);
+            let (wj, wp) = (d * zp, d * zj);
+            for (i, a) in acc.iter_mut().enumerate() {
+                *a -= self.minv[(i, j)] * wj + self.minv[(i, p)] * wp;
+            }
         }
     }
 
@@ -308,7 +318,6 @@ pub fn simulate(
     let keep_history = !model.feedbacks.is_empty();
     let mut eq = Equations {
         n,
-        m0: mats.m.clone(),
         minv,
         heads,
         base: mats.base.iter().copied().collect(),
