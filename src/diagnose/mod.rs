@@ -328,7 +328,7 @@ pub fn diagnose(
         Some(r) => Some(reference_polishes(&setup, d, r, &mut jobs, &mut groups)?),
     };
     let (mut kept, mut polished) = best_polishes(exec, jobs, &groups, &mut evaluations)?;
-    restart_polishes(&setup, exec, &kept, &mut polished, &mut evaluations)?;
+    restart_polishes(&setup, exec, &mut kept, &mut polished, &mut evaluations)?;
     finish_polishes(&setup, exec, &mut kept, &mut polished, &mut evaluations)?;
     let singles = Singles {
         planned: &planned,
@@ -934,35 +934,17 @@ fn best_polishes(
 fn restart_polishes(
     s: &Setup,
     exec: &mut dyn Backend,
-    kept: &[PolishJob],
+    kept: &mut [PolishJob],
     polished: &mut [Polished],
     evaluations: &mut u64,
 ) -> Result<(), DiagnoseError> {
-    let mut again = Vec::new();
-    let mut which = Vec::new();
-    for (i, (job, res)) in kept.iter().zip(polished.iter()).enumerate() {
-        if job
+    repolish(s, exec, kept, polished, evaluations, |job| {
+        Ok(job
             .model
             .build(&s.view, job.target)?
             .simulated_by_recurrence()
-        {
-            again.push(polish_job(
-                job.model.clone(),
-                job.target,
-                job.free.clone(),
-                res.best.clone(),
-                (job.lower.clone(), job.upper.clone()),
-                job.max_iters,
-                &s.objective,
-            ));
-            which.push(i);
-        }
-    }
-    for (i, r) in which.into_iter().zip(work::run(exec, &again)?) {
-        *evaluations += r.evaluations;
-        polished[i] = r;
-    }
-    Ok(())
+            .then(|| (job.model.clone(), job.max_iters)))
+    })
 }
 
 /// A candidate's search form ([`candidates::search_form`]) as `set` entries.
@@ -984,43 +966,60 @@ fn finish_polishes(
     polished: &mut [Polished],
     evaluations: &mut u64,
 ) -> Result<(), DiagnoseError> {
-    let mut again = Vec::new();
-    let mut which = Vec::new();
-    for (i, (job, res)) in kept.iter().zip(polished.iter()).enumerate() {
+    repolish(s, exec, kept, polished, evaluations, |job| {
         let form: Vec<&str> = job
             .model
             .effects
             .iter()
             .flat_map(|&e| candidates::search_form(e).iter().map(|&(n, _)| n))
             .collect();
-        if !job
+        let searched = job
             .model
             .set
             .iter()
-            .any(|(n, _)| form.contains(&n.as_str()))
-        {
-            continue;
+            .any(|(n, _)| form.contains(&n.as_str()));
+        Ok(searched.then(|| {
+            let full = ModelSpec {
+                set: job
+                    .model
+                    .set
+                    .iter()
+                    .filter(|(n, _)| !form.contains(&n.as_str()))
+                    .cloned()
+                    .collect(),
+                ..job.model.clone()
+            };
+            (full, s.opts.nonlinear_polish_iters)
+        }))
+    })
+}
+
+/// Polishes again, from its own optimum and within the same bounds, every
+/// kept job that `next` gives a model and an iteration budget for; the new
+/// job and result replace the old.
+fn repolish(
+    s: &Setup,
+    exec: &mut dyn Backend,
+    kept: &mut [PolishJob],
+    polished: &mut [Polished],
+    evaluations: &mut u64,
+    next: impl Fn(&PolishJob) -> Result<Option<(ModelSpec, u64)>, DiagnoseError>,
+) -> Result<(), DiagnoseError> {
+    let mut again = Vec::new();
+    let mut which = Vec::new();
+    for (i, (job, res)) in kept.iter().zip(polished.iter()).enumerate() {
+        if let Some((model, iters)) = next(job)? {
+            again.push(polish_job(
+                model,
+                job.target,
+                job.free.clone(),
+                res.best.clone(),
+                (job.lower.clone(), job.upper.clone()),
+                iters,
+                &s.objective,
+            ));
+            which.push(i);
         }
-        let full = ModelSpec {
-            set: job
-                .model
-                .set
-                .iter()
-                .filter(|(n, _)| !form.contains(&n.as_str()))
-                .cloned()
-                .collect(),
-            ..job.model.clone()
-        };
-        again.push(polish_job(
-            full,
-            job.target,
-            job.free.clone(),
-            res.best.clone(),
-            (job.lower.clone(), job.upper.clone()),
-            s.opts.nonlinear_polish_iters,
-            &s.objective,
-        ));
-        which.push(i);
     }
     let results = work::run(exec, &again)?;
     for ((i, r), job) in which.into_iter().zip(results).zip(again) {
@@ -1147,7 +1146,7 @@ fn pair_polishes(
     }
     let mut polished = work::run(exec, &jobs)?;
     *evaluations += polished.iter().map(|p| p.evaluations).sum::<u64>();
-    restart_polishes(s, exec, &jobs, &mut polished, evaluations)?;
+    restart_polishes(s, exec, &mut jobs, &mut polished, evaluations)?;
     Ok((spec, names, polished))
 }
 
