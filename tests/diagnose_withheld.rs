@@ -393,7 +393,7 @@ fn seat_separation_seed_3_named_by_its_lr_test_and_at_the_truths_shrink() {
 /// strength from the independent physics (4 subjects, muscle-reflex 8:
 /// [`independent_subjects`]).
 #[test]
-#[ignore = "long (54 campaigns, about 13 CPU min: 11-21 CPU s per 4-subject diagnosis); run by hand, not a CI step: at 532a594 it failed on independent head-rotation (named muscle-reflex) and seat-separation seed 3 (since fixed, its own test; README)"]
+#[ignore = "long (54 campaigns, about 25 CPU min: 33 CPU s per 4-subject diagnosis with the reference, loaded machine); run by hand, not a CI step (README)"]
 fn full_confusion_table() {
     let mut cases = Vec::new();
     for effect in EFFECTS {
