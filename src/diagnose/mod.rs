@@ -1035,7 +1035,6 @@ fn repolish(
             kept[i] = job;
         }
     }
-    }
     Ok(())
 }
 
