@@ -114,6 +114,14 @@ impl<'a> Scorer<'a> {
 
     /// The full parameter vector for a point of the free parameters.
     pub fn values_for(&self, point: &[f64]) -> Result<Vec<f64>, FitError> {
+        let mut v = self.base.clone();
+        self.fill_values(point, &mut v)?;
+        Ok(v)
+    }
+
+    /// Writes `point` into the free entries of `values`, a copy of the
+    /// model's values (the grid reuses one vector per block of points).
+    fn fill_values(&self, point: &[f64], values: &mut [f64]) -> Result<(), FitError> {
         if point.len() != self.free.len() {
             return Err(FitError::Plan(format!(
                 "a point has {} values for {} free parameters",
@@ -121,11 +129,10 @@ impl<'a> Scorer<'a> {
                 self.free.len()
             )));
         }
-        let mut v = self.base.clone();
         for (&i, &x) in self.free.iter().zip(point) {
-            v[i] = x;
+            values[i] = x;
         }
-        Ok(v)
+        Ok(())
     }
 
     /// Scores from the sums. A simulation that does not move (a constant
@@ -175,14 +182,12 @@ impl<'a> Scorer<'a> {
             .par_chunks(LANES)
             .map(|chunk| {
                 if self.model.is_linear() {
+                    let mut values = self.base.clone();
                     let systems = chunk
                         .iter()
                         .map(|p| {
-                            Ok(Discrete::new(
-                                self.model,
-                                &self.values_for(p)?,
-                                1.0 / self.fs,
-                            )?)
+                            self.fill_values(p, &mut values)?;
+                            Ok(Discrete::new(self.model, &values, 1.0 / self.fs)?)
                         })
                         .collect::<Result<Vec<_>, FitError>>()?;
                     score_batch(&systems, self.input, &self.rows, &self.targets)

@@ -21,14 +21,18 @@
 
 use super::SimError;
 use crate::metrics::SimSums;
-use crate::model::{Model, StateSpace};
-use nalgebra::{DMatrix, DVector, SMatrix, SVector};
+use crate::model::{Matrices, Model, StateSpace};
+use nalgebra::{DMatrix, DVector, Dyn, SMatrix, SVector};
 
 /// The FOH terms `(Φ, Γa, Γb)` of `ẋ = A x + B u` for period `dt`.
 fn foh(a: &DMatrix<f64>, b: &DVector<f64>, dt: f64) -> (DMatrix<f64>, DVector<f64>, DVector<f64>) {
     macro_rules! fixed {
         ($n:literal) => {{
-            let (p, ga, gb) = foh_taylor::<$n>(a, b, dt);
+            let (p, ga, gb) = foh_taylor::<$n>(
+                &SMatrix::from_iterator(a.iter().copied()),
+                &SVector::from_iterator(b.iter().copied()),
+                dt,
+            );
             (
                 DMatrix::from_iterator($n, $n, p.iter().copied()),
                 DVector::from_iterator($n, ga.iter().copied()),
@@ -99,8 +103,8 @@ pub(super) fn foh_pade(
 /// holds it to nalgebra's result within 1e-13 relative over the grid's
 /// ranges.
 fn foh_taylor<const N: usize>(
-    a: &DMatrix<f64>,
-    b: &DVector<f64>,
+    a: &SMatrix<f64, N, N>,
+    b: &SVector<f64, N>,
     dt: f64,
 ) -> (SMatrix<f64, N, N>, SVector<f64, N>, SVector<f64, N>) {
     let mut a = SMatrix::<f64, N, N>::from_iterator(a.iter().map(|v| v * dt));
@@ -195,6 +199,46 @@ fn balance<const N: usize>(a: &mut SMatrix<f64, N, N>) -> [f64; N] {
     d
 }
 
+/// [`Discrete::new`] of an `N`-DOF model (`S = 2N` states, up to 4 DOF) on
+/// the stack: the steps of [`Matrices::state_space`] and
+/// [`Discrete::from_state_space`], the same nalgebra operations on the same
+/// shapes, so the same bits (nalgebra multiplies static and dynamic
+/// matrices with one code below its `matrixmultiply` threshold of more than
+/// 5 rows and columns, and inverts up to 4 × 4 in closed form for both).
+/// Hand-written for the grid, which discretises every point: the heap
+/// matrices of those two steps, ≈ 15 a point, made most of the
+/// allocation's 7.7 % of a 150-subject fit's CPU. `None` when M is
+/// singular.
+fn small<const N: usize, const S: usize>(mats: &Matrices, dt: f64) -> Option<Discrete> {
+    debug_assert_eq!((mats.dofs(), S), (N, 2 * N));
+    let fixed = |m: &DMatrix<f64>| SMatrix::<f64, N, N>::from_iterator(m.iter().copied());
+    let minv = fixed(&mats.m).try_inverse()?;
+    let mk = -(minv * fixed(&mats.k));
+    let mc = -(minv * fixed(&mats.c));
+    let mut a = SMatrix::<f64, S, S>::zeros();
+    a.fixed_view_mut::<N, N>(0, N).fill_with_identity();
+    a.fixed_view_mut::<N, N>(N, 0).copy_from(&mk);
+    a.fixed_view_mut::<N, N>(N, N).copy_from(&mc);
+    let mut b = SVector::<f64, S>::zeros();
+    for i in 0..N {
+        b[N + i] = -mats.base[i];
+    }
+    let mut acc = SMatrix::<f64, N, S>::zeros();
+    acc.fixed_view_mut::<N, N>(0, 0).copy_from(&mk);
+    acc.fixed_view_mut::<N, N>(0, N).copy_from(&mc);
+    let sites = mats.w.nrows();
+    let cy = (&mats.w * acc).reshape_generic(Dyn(sites), Dyn(S));
+    let (phi, ga, gb) = foh_taylor::<S>(&a, &b, dt);
+    let h = phi * gb + (ga - gb);
+    Some(Discrete {
+        d: &cy * gb,
+        phi: DMatrix::from_column_slice(S, S, phi.as_slice()),
+        h: DVector::from_column_slice(h.as_slice()),
+        g1: DVector::from_column_slice(gb.as_slice()),
+        cy,
+    })
+}
+
 /// A linear model discretised for one sample period, in the shifted state
 /// `w[k] = x[k] − Γb u[k]` (module docs).
 #[derive(Clone, Debug, PartialEq)]
@@ -222,10 +266,15 @@ impl Discrete {
                 element,
             });
         }
-        let ss = super::matrices(model, values)?
-            .state_space()
-            .ok_or_else(|| SimError::SingularMass(model.name.clone()))?;
-        Ok(Self::from_state_space(&ss, dt))
+        let mats = super::matrices(model, values)?;
+        let small = match mats.dofs() {
+            1 => small::<1, 2>(&mats, dt),
+            2 => small::<2, 4>(&mats, dt),
+            3 => small::<3, 6>(&mats, dt),
+            4 => small::<4, 8>(&mats, dt),
+            _ => mats.state_space().map(|ss| Self::from_state_space(&ss, dt)),
+        };
+        small.ok_or_else(|| SimError::SingularMass(model.name.clone()))
     }
 
     /// Discretises a continuous state-space model for period `dt` s.
