@@ -550,6 +550,38 @@ mod tests {
         }
     }
 
+    /// The stack path of `Discrete::new` (up to 4 DOF) gives exactly the
+    /// bits of the heap path through `Matrices::state_space` and
+    /// `Discrete::from_state_space`, over the grid's range of parameters.
+    #[test]
+    fn small_models_discretise_to_the_bits_of_the_state_space_path() {
+        for model in [
+            coermann_1dof(),
+            bump_2dof_for_mass(80.0),
+            suggs_3dof(),
+            wan_schimmels_4dof(),
+        ] {
+            for f in [0.25, 1.0, 4.0] {
+                let v: Vec<f64> = model
+                    .params
+                    .iter()
+                    .map(|p| if p.free { p.value * f } else { p.value })
+                    .collect();
+                let ss = crate::sim::matrices(&model, &v)
+                    .unwrap()
+                    .state_space()
+                    .unwrap();
+                let heap = Discrete::from_state_space(&ss, 1e-3);
+                assert_eq!(
+                    Discrete::new(&model, &v, 1e-3).unwrap(),
+                    heap,
+                    "{} f {f}",
+                    model.name
+                );
+            }
+        }
+    }
+
     /// The hand-written Taylor path agrees with nalgebra's Padé exponential
     /// of the block matrix over parameters scaled 1/4..4 (the grid's range)
     /// and sample rates from 62.5 Hz to 2 kHz, for 1 to 4 DOF. (Against a
