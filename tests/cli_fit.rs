@@ -131,7 +131,12 @@ fn a_worker_killed_mid_run_changes_nothing_in_the_report() {
         .unwrap()
         .success());
     let out = tmp.path().join("killed.json");
-    let mut child = coordinator(&data, 2, &out, &fine).spawn().unwrap();
+    // The coordinator's stderr goes to a file: a failure says why.
+    let log = tmp.path().join("killed.stderr");
+    let mut child = coordinator(&data, 2, &out, &fine)
+        .stderr(std::fs::File::create(&log).unwrap())
+        .spawn()
+        .unwrap();
     // Wait until both workers (and the publisher) are up, then kill one.
     let mut victim = None;
     for _ in 0..500 {
@@ -150,7 +155,8 @@ fn a_worker_killed_mid_run_changes_nothing_in_the_report() {
         wait_with_timeout(&mut child, Duration::from_secs(300)).expect("coordinator finished");
     assert!(
         status.success(),
-        "the run did not survive the killed worker"
+        "the run did not survive the killed worker (pid {victim}): {status}; coordinator stderr:\n{}",
+        std::fs::read_to_string(&log).unwrap_or_default()
     );
     assert_eq!(
         std::fs::read(&out).unwrap(),

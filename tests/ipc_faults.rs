@@ -210,6 +210,45 @@ fn worker_that_never_comes_up_is_reported_after_the_startup_timeout() {
     );
 }
 
+/// `cli_fit`'s killed-worker test failed under load ("worker pid …
+/// exited with signal: 9 (SIGKILL) before it was ready"): a worker killed
+/// before the pool had every hello failed the start, although one killed a
+/// moment later, in a run, is replaced. Now it is replaced at start too,
+/// and the results are those of an undisturbed pool.
+#[test]
+fn worker_killed_while_the_pool_starts_is_replaced() {
+    let first =
+        std::env::temp_dir().join(format!("biodyn_ipc_killed_at_start_{}", std::process::id()));
+    let _ = std::fs::remove_dir(&first);
+    // The first worker started SIGKILLs itself before its hello.
+    let script = format!(
+        "if mkdir {} 2>/dev/null; then kill -KILL $$; fi\nexec {} \"$@\"",
+        first.display(),
+        build_binaries().join("worker").display()
+    );
+    let store = store(4_000);
+    let items: Vec<Vec<u8>> = (0..6).map(|k| job(k, 40)).collect();
+    let want: Vec<Vec<u8>> = items.iter().map(|j| expected(j, &store)).collect();
+    let mut opts = options(2);
+    opts.worker = fake_worker("killed_at_start", &script);
+    let events = recorded_events(&mut opts);
+    let mut pool = Pool::start(opts, store).unwrap();
+    std::fs::remove_dir(&first).unwrap();
+    let seen = events.lock().unwrap().clone();
+    let killed = seen.iter().find_map(|e| match e {
+        PoolEvent::WorkerExited { pid, status } if status.contains("signal: 9") => Some(*pid),
+        _ => None,
+    });
+    let killed = killed.unwrap_or_else(|| panic!("no worker was killed: {seen:?}"));
+    assert!(
+        seen.iter()
+            .any(|e| matches!(e, PoolEvent::WorkerReplaced { pid, .. } if *pid == killed)),
+        "{seen:?}"
+    );
+    assert_eq!(pool.worker_pids().len(), 3);
+    assert_eq!(pool.run(items, &|_, _| {}).unwrap(), want);
+}
+
 #[test]
 fn worker_that_exits_at_once_is_reported_with_its_status() {
     let mut opts = options(2);

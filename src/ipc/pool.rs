@@ -13,8 +13,9 @@
 //! ([`PoolOptions::restarts`]): a new publisher gets the same store (the
 //! pool keeps it), so workers that join later read the same targets; the
 //! running workers keep the store they mapped and their items. A new
-//! worker takes the place of a dead one; the dead one's item goes back to
-//! the queue. Either way the results, keyed by item, are unchanged.
+//! worker takes the place of a dead one, also of one killed while the pool
+//! starts; the dead one's item goes back to the queue. Either way the
+//! results, keyed by item, are unchanged.
 
 use std::collections::VecDeque;
 use std::fmt;
@@ -261,8 +262,10 @@ pub enum PoolError {
         /// How many publishers had been started in place of dead ones.
         restarts: usize,
     },
-    /// A worker exited before it said hello.
-    #[error("worker pid {pid} exited with {status} before it was ready")]
+    /// A worker exited while the pool started, with no restart left.
+    #[error(
+        "worker pid {pid} exited with {status} before the pool was ready, with no restart left"
+    )]
     WorkerExited {
         /// Worker pid.
         pid: u32,
@@ -584,33 +587,31 @@ impl Pool {
         }
     }
 
-    /// Waits until every spawned worker has said hello.
+    /// Waits until every living worker has said hello. One that dies
+    /// meanwhile (killed before or after its hello) is replaced as during a
+    /// run, and its replacement gets the whole startup timeout.
     fn await_hellos(&mut self) -> Result<(), PoolError> {
-        let start = Instant::now();
         loop {
             self.check_cancel()?;
             self.serve(None)?;
-            for worker in &mut self.workers {
-                if let Some(status) = worker.poll() {
-                    return Err(PoolError::WorkerExited {
-                        pid: worker.child.id(),
-                        status,
-                    });
-                }
-            }
             self.reap_children(None)?;
-            let missing: Vec<u32> = self
+            let missing: Vec<&Proc> = self
                 .workers
                 .iter()
-                .map(Proc::pid)
-                .filter(|pid| !self.peers.iter().any(|p| p.pid == *pid && !p.refused))
+                .filter(|w| w.exited.is_none())
+                .filter(|w| !self.peers.iter().any(|p| p.pid == w.pid() && !p.refused))
                 .collect();
             if missing.is_empty() {
                 return Ok(());
             }
-            if start.elapsed() > self.options.startup_timeout {
+            let late: Vec<u32> = missing
+                .iter()
+                .filter(|w| w.started.elapsed() > self.options.startup_timeout)
+                .map(|w| w.pid())
+                .collect();
+            if !late.is_empty() {
                 return Err(PoolError::StartupTimeout {
-                    missing,
+                    missing: late,
                     waited: self.options.startup_timeout,
                 });
             }
@@ -782,9 +783,11 @@ impl Pool {
         Ok(())
     }
 
-    /// Notices exited children: a dead publisher is restarted; a dead
-    /// worker's item goes back to the queue and, during a run, a new worker
-    /// takes its place (both within [`PoolOptions::restarts`]).
+    /// Notices exited children: a dead publisher is restarted; a new
+    /// worker takes a dead one's place and, during a run, its item goes
+    /// back to the queue (both within [`PoolOptions::restarts`]). Without
+    /// a restart left, a dead worker fails the pool's start; a run goes on
+    /// with the others.
     fn reap_children(&mut self, round: Option<&mut Round>) -> Result<(), PoolError> {
         if let Some(status) = self.publisher.poll() {
             self.restart_publisher(status)?;
@@ -796,13 +799,15 @@ impl Pool {
                 let pid = worker.pid();
                 // A refused worker's exit is expected; any other is a loss.
                 let refused = self.peers.iter().any(|p| p.pid == pid && p.refused);
-                if !refused {
-                    let status = worker.exited.map_or(String::new(), |s| s.to_string());
+                if let (false, Some(status)) = (refused, worker.exited) {
                     emit(
                         &self.options.events,
-                        PoolEvent::WorkerExited { pid, status },
+                        PoolEvent::WorkerExited {
+                            pid,
+                            status: status.to_string(),
+                        },
                     );
-                    lost.push(pid);
+                    lost.push((pid, status));
                 }
                 for peer in self.peers.iter_mut().filter(|p| p.pid == pid) {
                     peer.refused = true;
@@ -810,12 +815,14 @@ impl Pool {
                 }
             }
         }
-        if let Some(round) = round {
-            for pid in lost {
-                if self.restarted.workers < self.options.restarts {
-                    self.replace_worker(pid)?;
-                }
+        for (pid, status) in lost {
+            if self.restarted.workers < self.options.restarts {
+                self.replace_worker(pid)?;
+            } else if round.is_none() {
+                return Err(PoolError::WorkerExited { pid, status });
             }
+        }
+        if let Some(round) = round {
             requeue_lost(&mut self.peers, round);
             // A worker that was started but has not said hello yet counts.
             let starting = self
