@@ -217,8 +217,7 @@ fn worker_that_never_comes_up_is_reported_after_the_startup_timeout() {
 /// and the results are those of an undisturbed pool.
 #[test]
 fn worker_killed_while_the_pool_starts_is_replaced() {
-    let first =
-        std::env::temp_dir().join(format!("biodyn_ipc_killed_at_start_{}", std::process::id()));
+    let first = std::env::temp_dir().join(format!("biodyn_ipc_first_start_{}", std::process::id()));
     let _ = std::fs::remove_dir(&first);
     // The first worker started SIGKILLs itself before its hello.
     let script = format!(
