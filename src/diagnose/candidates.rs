@@ -100,6 +100,27 @@ pub fn search_form(effect: Effect) -> &'static [(&'static str, f64)] {
     }
 }
 
+/// The axes of `effect` its search form ([`search_form`]) holds at the
+/// model's default, freed only in the full form's polish: the head
+/// sensor's height changes the linearised head's reading only at second
+/// order in the pitch, so the search would wander along it.
+pub fn held_in_search(effect: Effect) -> &'static [&'static str] {
+    match effect {
+        Effect::HeadRotation => &["head_sensor_up_m"],
+        _ => &[],
+    }
+}
+
+/// The axes of `effect` searched in its search form: [`axes`] less those
+/// [`held_in_search`].
+pub fn search_axes(effect: Effect, model: &Model) -> Vec<Axis> {
+    let held = held_in_search(effect);
+    axes(effect, model)
+        .into_iter()
+        .filter(|a| !held.contains(&a.name))
+        .collect()
+}
+
 /// The channels EFFECTS.md says the effect shows on (`None`: every channel).
 pub fn expected_channels(effect: Effect) -> Option<&'static [&'static str]> {
     match effect {
@@ -199,6 +220,49 @@ mod tests {
             let n: usize = ax.iter().map(|a| a.grid.len()).product();
             assert_eq!(grid_points(&ax).len(), n);
         }
+    }
+
+    #[test]
+    fn the_axes_held_in_search_do_not_change_the_search_form() {
+        let base = bump_2dof_for_mass(80.0);
+        let fs = 200.0;
+        // A 4 Hz bump of 3 m/s² over a second of rest.
+        let u: Vec<f64> = (0..400)
+            .map(|n| {
+                let t = n as f64 / fs;
+                if t < 0.25 {
+                    3.0 * (std::f64::consts::TAU * 4.0 * t).sin()
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let mut held_any = false;
+        for e in Effect::CANDIDATES {
+            let m = augment(&base, e).unwrap();
+            let searched: Vec<&str> = search_axes(e, &m).iter().map(|a| a.name).collect();
+            for a in axes(e, &m) {
+                let held = held_in_search(e).contains(&a.name);
+                assert_eq!(held, !searched.contains(&a.name), "{e}: {}", a.name);
+                if !held {
+                    continue;
+                }
+                held_any = true;
+                let head = |form: &[(&str, f64)], v: f64| {
+                    let mut m = m.clone();
+                    for &(n, x) in form {
+                        m.set_param(n, x).unwrap();
+                    }
+                    m.set_param(a.name, v).unwrap();
+                    crate::sim::simulate(&m, fs, &u).unwrap().accel
+                };
+                let form = search_form(e);
+                assert_eq!(head(form, a.lower), head(form, a.upper), "{e}: {}", a.name);
+                // In the full form it matters (the test can fail).
+                assert_ne!(head(&[], a.lower), head(&[], a.upper), "{e}: {}", a.name);
+            }
+        }
+        assert!(held_any);
     }
 
     #[test]

@@ -274,7 +274,8 @@ struct Setup<'a> {
     defaults: Vec<f64>,
 }
 
-/// A candidate effect, its model and its grid axes per subject.
+/// A candidate effect, its model and its searched axes per subject
+/// ([`candidates::search_axes`]).
 struct Planned {
     effect: Effect,
     spec: ModelSpec,
@@ -340,9 +341,9 @@ pub fn diagnose(
     let mut polished = polished.into_iter();
     let mut scored = Vec::new();
     let mut predictions = BTreeMap::new();
-    for p in &planned {
-        let mut names = setup.free.clone();
-        names.extend(p.axes[0].iter().map(|a| a.name.to_string()));
+    for (g, p) in planned.iter().enumerate() {
+        // The kept jobs' own names: the full form frees axes the search held.
+        let names = kept[g * d.subjects.len()].free.clone();
         let (c, model) = score_fitted(
             &setup,
             d,
@@ -703,7 +704,7 @@ fn candidate_grids(
         let mut axes_of = Vec::new();
         for (sub, opt) in d.subjects.iter().zip(base_opt) {
             let m = cspec.build(&s.view, sub.fit)?;
-            let axes = candidates::axes(e, &m);
+            let axes = candidates::search_axes(e, &m);
             let published = s
                 .free
                 .iter()
@@ -945,7 +946,11 @@ fn restart_polishes(
     evaluations: &mut u64,
 ) -> Result<(), DiagnoseError> {
     repolish(s, exec, kept, polished, evaluations, true, |job| {
-        Ok(Some((job.model.clone(), job.max_iters)))
+        Ok(Some(Again {
+            model: job.model.clone(),
+            max_iters: job.max_iters,
+            freed: Vec::new(),
+        }))
     })
 }
 
@@ -959,9 +964,11 @@ fn search_set(e: Effect) -> Vec<(String, f64)> {
 
 /// Stage 3f: candidates searched in a cheaper form (a head linearised
 /// about rest) polished once more in their full form (the large-angle
-/// head, RK4) from their best, within the same bounds; the full form's
-/// job and result replace the search form's (their scores are of
-/// different models, so they are not compared).
+/// head, RK4) from their best, within the same bounds, the axes the search
+/// held ([`candidates::held_in_search`]) freed from the model's defaults
+/// within their axes' bounds; the full form's job and result replace the
+/// search form's (their scores are of different models, so they are not
+/// compared).
 fn finish_polishes(
     s: &Setup,
     exec: &mut dyn Backend,
@@ -981,26 +988,52 @@ fn finish_polishes(
             .set
             .iter()
             .any(|(n, _)| form.contains(&n.as_str()));
-        Ok(searched.then(|| {
-            let full = ModelSpec {
-                set: job
-                    .model
-                    .set
-                    .iter()
-                    .filter(|(n, _)| !form.contains(&n.as_str()))
-                    .cloned()
-                    .collect(),
-                ..job.model.clone()
-            };
-            (full, s.opts.nonlinear_polish_iters)
+        if !searched {
+            return Ok(None);
+        }
+        let full = ModelSpec {
+            set: job
+                .model
+                .set
+                .iter()
+                .filter(|(n, _)| !form.contains(&n.as_str()))
+                .cloned()
+                .collect(),
+            ..job.model.clone()
+        };
+        let m = full.build(&s.view, job.target)?;
+        let mut freed = Vec::new();
+        for &e in &job.model.effects {
+            let held = candidates::held_in_search(e);
+            for a in candidates::axes(e, &m) {
+                if held.contains(&a.name) {
+                    let v = m.params[m.param_index(a.name)?].value;
+                    freed.push((a, v));
+                }
+            }
+        }
+        Ok(Some(Again {
+            model: full,
+            max_iters: s.opts.nonlinear_polish_iters,
+            freed,
         }))
     })
 }
 
+/// How [`repolish`] polishes a kept job again.
+struct Again {
+    /// The model polished.
+    model: ModelSpec,
+    /// Its iteration budget.
+    max_iters: u64,
+    /// Parameters freed besides the job's own, each with its start.
+    freed: Vec<(candidates::Axis, f64)>,
+}
+
 /// Polishes again, from its own optimum and within the same bounds, every
-/// kept job that `next` gives a model and an iteration budget for; the new
-/// job and result replace the old — with `only_better`, only where the new
-/// result scores at least as well on the fit half.
+/// kept job that `next` gives an [`Again`] for (its freed parameters
+/// appended); the new job and result replace the old — with `only_better`,
+/// only where the new result scores at least as well on the fit half.
 #[allow(clippy::too_many_arguments)]
 fn repolish(
     s: &Setup,
@@ -1009,19 +1042,27 @@ fn repolish(
     polished: &mut [Polished],
     evaluations: &mut u64,
     only_better: bool,
-    next: impl Fn(&PolishJob) -> Result<Option<(ModelSpec, u64)>, DiagnoseError>,
+    next: impl Fn(&PolishJob) -> Result<Option<Again>, DiagnoseError>,
 ) -> Result<(), DiagnoseError> {
     let mut again = Vec::new();
     let mut which = Vec::new();
     for (i, (job, res)) in kept.iter().zip(polished.iter()).enumerate() {
-        if let Some((model, iters)) = next(job)? {
+        if let Some(a) = next(job)? {
+            let (mut free, mut start) = (job.free.clone(), res.best.clone());
+            let (mut lower, mut upper) = (job.lower.clone(), job.upper.clone());
+            for (axis, v) in a.freed {
+                free.push(axis.name.to_string());
+                start.push(v);
+                lower.push(axis.lower);
+                upper.push(axis.upper);
+            }
             again.push(polish_job(
-                model,
+                a.model,
                 job.target,
-                job.free.clone(),
-                res.best.clone(),
-                (job.lower.clone(), job.upper.clone()),
-                iters,
+                free,
+                start,
+                (lower, upper),
+                a.max_iters,
                 &s.objective,
             ));
             which.push(i);

@@ -82,8 +82,16 @@ impl Response {
     }
 }
 
-/// Oversampling factor of the nonlinear integrator used by [`simulate`].
+/// Oversampling factor of the nonlinear integrator used by [`simulate`]
+/// for models with hardening or contact springs or delayed feedbacks.
 pub const DEFAULT_OVERSAMPLE: usize = 8;
+
+/// Oversampling factor used by [`simulate`] for models whose only
+/// nonlinearity is a large-angle head ([`crate::model::RigidHead`]): their
+/// equations are smooth, so RK4's step needs only resolve the modes
+/// (`tests/rigid_head.rs` holds it to the scipy reference); a quarter of
+/// [`DEFAULT_OVERSAMPLE`]'s cost.
+pub const SMOOTH_OVERSAMPLE: usize = 2;
 
 /// Simulates `model` (with its current parameter values) from rest, driven
 /// by the seat acceleration `seat_accel` sampled at `fs_hz`.
@@ -112,7 +120,13 @@ pub fn simulate_with(
     {
         out
     } else {
-        nonlinear::simulate(model, values, fs_hz, seat_accel, DEFAULT_OVERSAMPLE)?
+        let smooth = model.has_linear_links() && model.feedbacks.is_empty();
+        let oversample = if smooth {
+            SMOOTH_OVERSAMPLE
+        } else {
+            DEFAULT_OVERSAMPLE
+        };
+        nonlinear::simulate(model, values, fs_hz, seat_accel, oversample)?
     };
     if let Some(sample) = first_non_finite(&accel) {
         return Err(SimError::Diverged {
