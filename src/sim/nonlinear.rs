@@ -12,11 +12,10 @@
 //! O(h⁴) error keeps the method fourth order. Before the start the
 //! occupant is at rest.
 
-use super::ode::{OdeSystem, Rk4};
+use super::ode::{OdeSystem, Rk4, Rk4Fixed};
 use super::SimError;
 use crate::model::effects::G;
 use crate::model::{Foam, Model, Node, Spring};
-use nalgebra::DMatrix;
 
 /// A link with its coefficients evaluated.
 #[derive(Clone, Copy, Debug)]
@@ -83,11 +82,12 @@ impl HeadEval {
 /// interval.
 struct Equations {
     n: usize,
-    /// The inverse of the mass matrix linearised about rest.
-    minv: DMatrix<f64>,
+    /// The inverse of the mass matrix linearised about rest, row-major.
+    minv: Vec<f64>,
     heads: Vec<HeadEval>,
     base: Vec<f64>,
-    w: DMatrix<f64>,
+    /// The site matrix `W`, row-major (a row per site).
+    w: Vec<f64>,
     links: Vec<LinkEval>,
     feedbacks: Vec<FeedbackEval>,
     /// Input at the ends of the current sample interval and its start time.
@@ -104,9 +104,22 @@ struct Equations {
 }
 
 impl Equations {
+    /// The number of dofs: `N` when known at compile time (the fast path
+    /// for small models: every loop over the dofs unrolls), else `n`.
+    #[inline(always)]
+    fn dofs<const N: usize>(&self) -> usize {
+        if N == 0 {
+            self.n
+        } else {
+            N
+        }
+    }
+
     /// Internal forces F(y, ẏ) at time `t` (the delayed terms read the history).
-    fn forces(&self, t: f64, x: &[f64], f: &mut [f64]) {
-        let n = self.n;
+    #[inline(always)]
+    fn forces<const N: usize>(&self, t: f64, x: &[f64], f: &mut [f64]) {
+        let n = self.dofs::<N>();
+        let (x, f) = (&x[..2 * n], &mut f[..n]);
         f.iter_mut().for_each(|v| *v = 0.0);
         let (y, v) = x.split_at(n);
         for l in &self.links {
@@ -124,7 +137,7 @@ impl Equations {
             }
         }
         for fb in &self.feedbacks {
-            let (dy, dv) = self.delayed_relative(t - fb.delay, fb.on, fb.reference, x);
+            let (dy, dv) = self.delayed_relative::<N>(t - fb.delay, fb.on, fb.reference, x);
             let force = fb.gain * dy + fb.velocity_gain * dv;
             f[fb.on] -= force;
             f[fb.reference] += force;
@@ -147,20 +160,22 @@ impl Equations {
     /// `M⁻¹ = M₀⁻¹ − M₀⁻¹·U·C·(I + Uᵀ·M₀⁻¹·U·C)⁻¹·Uᵀ·M₀⁻¹`, corrects
     /// `M₀⁻¹·F` by a 2 × 2 solve (no factorisation per evaluation; heads
     /// are corrected one after another, exact for one head).
-    fn accelerations(&self, x: &[f64], f: &[f64], acc: &mut [f64]) {
-        let n = self.n;
+    #[inline(always)]
+    fn accelerations<const N: usize>(&self, x: &[f64], f: &[f64], acc: &mut [f64]) {
+        let n = self.dofs::<N>();
+        let (minv, f, acc) = (&self.minv[..n * n], &f[..n], &mut acc[..n]);
         for (i, a) in acc.iter_mut().enumerate() {
-            *a = (0..n).map(|j| self.minv[(i, j)] * f[j]).sum();
+            *a = (0..n).map(|j| minv[i * n + j] * f[j]).sum();
         }
         for hd in &self.heads {
             let (xc, _) = HeadEval::rotated(x[hd.pitch], hd.com_forward, hd.com_up);
             let d = hd.mass * (xc - hd.com_forward);
             let (j, p) = (hd.joint, hd.pitch);
             let (bjj, bjp, bpj, bpp) = (
-                self.minv[(j, j)],
-                self.minv[(j, p)],
-                self.minv[(p, j)],
-                self.minv[(p, p)],
+                minv[j * n + j],
+                minv[j * n + p],
+                minv[p * n + j],
+                minv[p * n + p],
             );
             // S = I + B·C with B = Uᵀ·M₀⁻¹·U; w = C·S⁻¹·(Uᵀ·a).
             let (s00, s01, s10, s11) = (1.0 + d * bjp, d * bjj, d * bpp, 1.0 + d * bpj);
@@ -169,7 +184,7 @@ impl Equations {
             let (zj, zp) = ((s11 * yj - s01 * yp) / det, (s00 * yp - s10 * yj) / det);
             let (wj, wp) = (d * zp, d * zj);
             for (i, a) in acc.iter_mut().enumerate() {
-                *a -= self.minv[(i, j)] * wj + self.minv[(i, p)] * wp;
+                *a -= minv[i * n + j] * wj + minv[i * n + p] * wp;
             }
         }
     }
@@ -177,8 +192,14 @@ impl Equations {
     /// Relative displacement and velocity of `on` against `reference` at time
     /// `s` from the history (zero before the start; the newest stored state,
     /// or `x` itself when nothing is stored yet, for `s` past it).
-    fn delayed_relative(&self, s: f64, on: usize, reference: usize, x: &[f64]) -> (f64, f64) {
-        let n = self.n;
+    fn delayed_relative<const N: usize>(
+        &self,
+        s: f64,
+        on: usize,
+        reference: usize,
+        x: &[f64],
+    ) -> (f64, f64) {
+        let n = self.dofs::<N>();
         let dim = 2 * n;
         let stored = self.hist_x.len() / dim;
         let rel = |st: &[f64]| (st[on] - st[reference], st[n + on] - st[n + reference]);
@@ -214,23 +235,66 @@ impl Equations {
         let th = (t - self.t0) / self.period;
         self.u0 + (self.u1 - self.u0) * th
     }
-}
 
-impl OdeSystem for Equations {
-    fn dim(&self) -> usize {
-        2 * self.n
-    }
-
-    fn rhs(&self, t: f64, x: &[f64], dx: &mut [f64]) {
-        let n = self.n;
-        let mut f = self.scratch.borrow_mut();
-        self.forces(t, x, &mut f);
+    /// The right-hand side `ẋ` with the forces' work space `f`.
+    #[inline(always)]
+    fn rhs_with<const N: usize>(&self, t: f64, x: &[f64], dx: &mut [f64], f: &mut [f64]) {
+        let n = self.dofs::<N>();
+        let (x, dx, base) = (&x[..2 * n], &mut dx[..2 * n], &self.base[..n]);
+        self.forces::<N>(t, x, f);
         let u = self.input(t);
         dx[..n].copy_from_slice(&x[n..]);
-        self.accelerations(x, &f, &mut dx[n..]);
+        self.accelerations::<N>(x, f, &mut dx[n..]);
         for i in 0..n {
-            dx[n + i] -= self.base[i] * u;
+            dx[n + i] -= base[i] * u;
         }
+    }
+}
+
+/// The equations seen as an ODE with `N` dofs (`N` = 0: as many as the
+/// model has, the generic path).
+struct Dofs<'a, const N: usize>(&'a Equations);
+
+impl<const N: usize> OdeSystem for Dofs<'_, N> {
+    fn dim(&self) -> usize {
+        2 * self.0.dofs::<N>()
+    }
+
+    #[inline(always)]
+    fn rhs(&self, t: f64, x: &[f64], dx: &mut [f64]) {
+        if N == 0 {
+            let mut f = self.0.scratch.borrow_mut();
+            self.0.rhs_with::<N>(t, x, dx, &mut f);
+        } else {
+            let mut f = [0.0; N];
+            self.0.rhs_with::<N>(t, x, dx, &mut f);
+        }
+    }
+}
+
+/// A fixed-step RK4 stepper: [`Rk4`] (any dimension) or [`Rk4Fixed`].
+trait Stepper {
+    fn step<S: OdeSystem>(&mut self, sys: &S, t: f64, h: f64, x: &mut [f64]);
+    fn start_derivative(&self) -> &[f64];
+}
+
+impl Stepper for Rk4 {
+    fn step<S: OdeSystem>(&mut self, sys: &S, t: f64, h: f64, x: &mut [f64]) {
+        Rk4::step(self, sys, t, h, x);
+    }
+    fn start_derivative(&self) -> &[f64] {
+        Rk4::start_derivative(self)
+    }
+}
+
+impl<const D: usize> Stepper for Rk4Fixed<D> {
+    #[inline(always)]
+    fn step<S: OdeSystem>(&mut self, sys: &S, t: f64, h: f64, x: &mut [f64]) {
+        let x: &mut [f64; D] = x.try_into().expect("the state has the stepper's dimension");
+        Rk4Fixed::step(self, sys, t, h, x);
+    }
+    fn start_derivative(&self) -> &[f64] {
+        Rk4Fixed::start_derivative(self)
     }
 }
 
@@ -264,13 +328,29 @@ pub fn simulate(
     input: &[f64],
     oversample: usize,
 ) -> Result<Vec<Vec<f64>>, SimError> {
+    simulate_on(model, values, fs_hz, input, oversample, true)
+}
+
+/// [`simulate`], on the fixed-size fast path for models of 1–4 dofs when
+/// `fixed`, else on the generic path (the same numbers to the bit).
+fn simulate_on(
+    model: &Model,
+    values: &[f64],
+    fs_hz: f64,
+    input: &[f64],
+    oversample: usize,
+    fixed: bool,
+) -> Result<Vec<Vec<f64>>, SimError> {
     super::check_input(fs_hz, input)?;
     let mats = super::matrices(model, values)?;
     let minv = mats
         .m
         .clone()
         .try_inverse()
-        .ok_or_else(|| SimError::SingularMass(model.name.clone()))?;
+        .ok_or_else(|| SimError::SingularMass(model.name.clone()))?
+        .transpose()
+        .as_slice()
+        .to_vec();
     let n = mats.dofs();
     let period = 1.0 / fs_hz;
     let oversample = oversample.max(1);
@@ -315,13 +395,12 @@ pub fn simulate(
         })
         .filter(|_| model.has_large_angles())
         .collect();
-    let keep_history = !model.feedbacks.is_empty();
     let mut eq = Equations {
         n,
         minv,
         heads,
         base: mats.base.iter().copied().collect(),
-        w: mats.w.clone(),
+        w: mats.w.transpose().as_slice().to_vec(),
         links,
         feedbacks,
         u0: 0.0,
@@ -333,47 +412,127 @@ pub fn simulate(
         h,
         scratch: std::cell::RefCell::new(vec![0.0; n]),
     };
-    let dim = 2 * n;
-    let mut x = vec![0.0; dim];
-    let mut rk = Rk4::new(dim);
-    let mut f = vec![0.0; n];
-    let mut acc = vec![0.0; n];
-    let mut out = vec![vec![0.0; input.len()]; model.sites.len()];
-    for (k, &u) in input.iter().enumerate() {
-        let t = k as f64 * period;
-        eq.forces(t, &x, &mut f);
-        eq.accelerations(&x, &f, &mut acc);
-        for (s, o) in out.iter_mut().enumerate() {
-            o[k] = (0..n).map(|i| eq.w[(s, i)] * acc[i]).sum();
-        }
-        for hd in &eq.heads {
-            out[hd.site][k] = hd.reading(n, &x, &acc);
-        }
-        eq.u0 = u;
-        eq.u1 = input.get(k + 1).copied().unwrap_or(u);
-        eq.t0 = t;
-        for i in 0..oversample {
-            let ti = t + i as f64 * h;
-            rk.step(&eq, ti, h, &mut x);
-            if keep_history {
-                // History holds the state at every step start, beginning
-                // with the rest state at t = 0.
-                if eq.hist_x.is_empty() {
-                    eq.hist_x.extend(std::iter::repeat_n(0.0, dim));
-                    eq.hist_dx.extend_from_slice(rk.start_derivative());
+    let run = Run {
+        model,
+        input,
+        oversample,
+    };
+    match (fixed, n) {
+        (true, 1) => run.on::<1, _>(&mut eq, &mut Rk4Fixed::<2>::default()),
+        (true, 2) => run.on::<2, _>(&mut eq, &mut Rk4Fixed::<4>::default()),
+        (true, 3) => run.on::<3, _>(&mut eq, &mut Rk4Fixed::<6>::default()),
+        (true, 4) => run.on::<4, _>(&mut eq, &mut Rk4Fixed::<8>::default()),
+        _ => run.on::<0, _>(&mut eq, &mut Rk4::new(2 * n)),
+    }
+}
+
+/// What one simulation integrates.
+struct Run<'a> {
+    model: &'a Model,
+    input: &'a [f64],
+    oversample: usize,
+}
+
+impl Run<'_> {
+    /// Integrates `eq` (with `N` dofs, 0: any) from rest by `rk`.
+    fn on<const N: usize, R: Stepper>(
+        &self,
+        eq: &mut Equations,
+        rk: &mut R,
+    ) -> Result<Vec<Vec<f64>>, SimError> {
+        let (model, input, oversample) = (self.model, self.input, self.oversample);
+        let (n, period, h) = (eq.dofs::<N>(), eq.period, eq.h);
+        let keep_history = !model.feedbacks.is_empty();
+        let dim = 2 * n;
+        let sites = model.sites.len();
+        let mut x = vec![0.0; dim];
+        let mut f = vec![0.0; n];
+        let mut acc = vec![0.0; n];
+        let mut dx = vec![0.0; dim];
+        let mut out = vec![vec![0.0; input.len()]; sites];
+        for (k, &u) in input.iter().enumerate() {
+            let t = k as f64 * period;
+            eq.forces::<N>(t, &x, &mut f);
+            eq.accelerations::<N>(&x, &f, &mut acc);
+            let w = &eq.w[..sites * n];
+            for (s, o) in out.iter_mut().enumerate() {
+                o[k] = (0..n).map(|i| w[s * n + i] * acc[i]).sum();
+            }
+            for hd in &eq.heads {
+                out[hd.site][k] = hd.reading(n, &x, &acc);
+            }
+            eq.u0 = u;
+            eq.u1 = input.get(k + 1).copied().unwrap_or(u);
+            eq.t0 = t;
+            for i in 0..oversample {
+                let ti = t + i as f64 * h;
+                rk.step(&Dofs::<N>(eq), ti, h, &mut x);
+                if keep_history {
+                    // History holds the state at every step start, beginning
+                    // with the rest state at t = 0.
+                    if eq.hist_x.is_empty() {
+                        eq.hist_x.extend(std::iter::repeat_n(0.0, dim));
+                        eq.hist_dx.extend_from_slice(rk.start_derivative());
+                    }
+                    eq.hist_x.extend_from_slice(&x);
+                    Dofs::<N>(eq).rhs(ti + h, &x, &mut dx);
+                    eq.hist_dx.extend_from_slice(&dx);
                 }
-                eq.hist_x.extend_from_slice(&x);
-                let mut dx = vec![0.0; dim];
-                eq.rhs(ti + h, &x, &mut dx);
-                eq.hist_dx.extend_from_slice(&dx);
+            }
+            if x.iter().any(|v| !v.is_finite()) {
+                return Err(SimError::Diverged {
+                    model: model.name.clone(),
+                    sample: k,
+                });
             }
         }
-        if x.iter().any(|v| !v.is_finite()) {
-            return Err(SimError::Diverged {
-                model: model.name.clone(),
-                sample: k,
-            });
-        }
+        Ok(out)
     }
-    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::effects::{augment, Effect};
+    use crate::model::library::bump_2dof_for_mass;
+
+    /// The fixed-size fast path must give the generic path's numbers to the
+    /// bit, for every nonlinear element (hardening and contact springs,
+    /// delayed feedback, a rigid head, a third dof); every model here has
+    /// 1–4 dofs, so `simulate` takes the fast path for it.
+    #[test]
+    fn fixed_size_path_gives_the_generic_paths_numbers_to_the_bit() {
+        let fs = 500.0;
+        let u: Vec<f64> = (0..400)
+            .map(|k| {
+                let t = k as f64 / fs;
+                12.0 * (2.0 * std::f64::consts::PI * 4.0 * t).sin()
+                    * (-(t - 0.3).powi(2) / 0.01).exp()
+            })
+            .collect();
+        let effects = [
+            Effect::SeatNonlinearity,
+            Effect::SeatSeparation,
+            Effect::MuscleReflex,
+            Effect::HeadRotation,
+            Effect::TrunkFlexibility,
+        ];
+        let mut dofs = Vec::new();
+        for effect in effects {
+            let mut m = augment(&bump_2dof_for_mass(80.0), effect).unwrap();
+            if effect == Effect::SeatNonlinearity {
+                m.set_param("seat_alpha", 30.0).unwrap();
+            }
+            let v = m.values();
+            let fast = simulate_on(&m, &v, fs, &u, 8, true).unwrap();
+            let generic = simulate_on(&m, &v, fs, &u, 8, false).unwrap();
+            let peak = generic.iter().flatten().fold(0.0f64, |a, x| a.max(x.abs()));
+            assert!(peak > 1.0, "{effect}: the input must excite the model");
+            for (a, b) in fast.iter().flatten().zip(generic.iter().flatten()) {
+                assert_eq!(a.to_bits(), b.to_bits(), "{effect}: {a} vs {b}");
+            }
+            dofs.push(super::super::matrices(&m, &v).unwrap().dofs());
+        }
+        assert!(dofs.iter().all(|&n| (1..=4).contains(&n)), "dofs {dofs:?}");
+    }
 }

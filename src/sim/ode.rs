@@ -35,28 +35,82 @@ impl Rk4 {
     /// Advances `x` from `t` to `t + h`.
     pub fn step<S: OdeSystem + ?Sized>(&mut self, sys: &S, t: f64, h: f64, x: &mut [f64]) {
         let [k1, k2, k3, k4] = &mut self.k;
-        let tmp = &mut self.tmp;
-        sys.rhs(t, x, k1);
-        for i in 0..x.len() {
-            tmp[i] = x[i] + 0.5 * h * k1[i];
-        }
-        sys.rhs(t + 0.5 * h, tmp, k2);
-        for i in 0..x.len() {
-            tmp[i] = x[i] + 0.5 * h * k2[i];
-        }
-        sys.rhs(t + 0.5 * h, tmp, k3);
-        for i in 0..x.len() {
-            tmp[i] = x[i] + h * k3[i];
-        }
-        sys.rhs(t + h, tmp, k4);
-        for i in 0..x.len() {
-            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-        }
+        step_with(sys, t, h, x, [k1, k2, k3, k4], &mut self.tmp);
     }
 
     /// `f(t, x)` at the start of the last step.
     pub fn start_derivative(&self) -> &[f64] {
         &self.k[0]
+    }
+}
+
+/// [`Rk4`] with its work space on the stack for systems of dimension `D`
+/// known at compile time (the small occupant models: the loops unroll and
+/// the stages stay in registers). The same arithmetic in the same order as
+/// [`Rk4`], so the same numbers to the bit.
+#[derive(Clone, Debug)]
+pub struct Rk4Fixed<const D: usize> {
+    k: [[f64; D]; 4],
+    tmp: [f64; D],
+}
+
+impl<const D: usize> Default for Rk4Fixed<D> {
+    fn default() -> Self {
+        Rk4Fixed {
+            k: [[0.0; D]; 4],
+            tmp: [0.0; D],
+        }
+    }
+}
+
+impl<const D: usize> Rk4Fixed<D> {
+    /// Advances `x` (of length `D`) from `t` to `t + h`.
+    pub fn step<S: OdeSystem + ?Sized>(&mut self, sys: &S, t: f64, h: f64, x: &mut [f64; D]) {
+        let [k1, k2, k3, k4] = &mut self.k;
+        step_with(sys, t, h, x, [k1, k2, k3, k4], &mut self.tmp);
+    }
+
+    /// `f(t, x)` at the start of the last step.
+    pub fn start_derivative(&self) -> &[f64] {
+        &self.k[0]
+    }
+}
+
+/// One RK4 step with the stage derivatives `k` and the stage state `tmp`
+/// (each as long as `x`); inlined so that fixed-size callers unroll it.
+#[inline(always)]
+fn step_with<S: OdeSystem + ?Sized>(
+    sys: &S,
+    t: f64,
+    h: f64,
+    x: &mut [f64],
+    k: [&mut [f64]; 4],
+    tmp: &mut [f64],
+) {
+    let [k1, k2, k3, k4] = k;
+    let d = x.len();
+    let (k1, k2, k3, k4, tmp) = (
+        &mut k1[..d],
+        &mut k2[..d],
+        &mut k3[..d],
+        &mut k4[..d],
+        &mut tmp[..d],
+    );
+    sys.rhs(t, x, k1);
+    for i in 0..d {
+        tmp[i] = x[i] + 0.5 * h * k1[i];
+    }
+    sys.rhs(t + 0.5 * h, tmp, k2);
+    for i in 0..d {
+        tmp[i] = x[i] + 0.5 * h * k2[i];
+    }
+    sys.rhs(t + 0.5 * h, tmp, k3);
+    for i in 0..d {
+        tmp[i] = x[i] + h * k3[i];
+    }
+    sys.rhs(t + h, tmp, k4);
+    for i in 0..d {
+        x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
     }
 }
 
