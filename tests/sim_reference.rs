@@ -264,6 +264,46 @@ fn delayed_feedback_recurrence_matches_rk4() {
     }
 }
 
+/// Relative RMS difference of `a` from `reference` (its RMS the scale).
+fn relative_rms(a: &[Vec<f64>], reference: &[Vec<f64>]) -> f64 {
+    let n = reference.iter().map(Vec::len).sum::<usize>() as f64;
+    let ms = |f: &dyn Fn(usize, usize) -> f64| {
+        let mut s = 0.0;
+        for (i, r) in reference.iter().enumerate() {
+            for k in 0..r.len() {
+                s += f(i, k).powi(2);
+            }
+        }
+        (s / n).sqrt()
+    };
+    ms(&|i, k| a[i][k] - reference[i][k]) / ms(&|i, k| reference[i][k])
+}
+
+/// The RK4 steps `simulate` takes per sample (`sim::oversample_for`)
+/// against 256 on the bump pulse, at the rates a lab records: the smooth
+/// hardening foam (α = 30, the candidate's upper end) within 1e-5 of the
+/// response's RMS, the contact spring lifting off (preloads 250 and 150 N)
+/// within 1.5e-4 — a noise floor is some 1e-2 of it. One step per sample
+/// fails both at 200 Hz (7.1e-5 and 3.7e-4, measured 2026-12-17).
+#[test]
+fn the_rk4_steps_per_sample_resolve_the_foam_and_the_contact() {
+    let cases = [
+        (Effect::SeatNonlinearity, "seat_alpha", 30.0, 1e-5),
+        (Effect::SeatSeparation, "seat_preload_n", 250.0, 1.5e-4),
+        (Effect::SeatSeparation, "seat_preload_n", 150.0, 1.5e-4),
+    ];
+    for fs in [200.0, 500.0, 1000.0] {
+        let u = pulse(fs, (fs * 1.5) as usize);
+        for (effect, name, value, bound) in cases {
+            let mut m = augment(&bump_2dof_for_mass(80.0), effect).unwrap();
+            m.set_param(name, value).unwrap();
+            let reference = nonlinear::simulate(&m, &m.values(), fs, &u, 256).unwrap();
+            let e = relative_rms(&simulate(&m, fs, &u).unwrap().accel, &reference);
+            assert!(e < bound, "{effect} {name}={value} at {fs} Hz: {e:e}");
+        }
+    }
+}
+
 #[test]
 fn contact_lifts_off_only_when_the_seat_would_pull() {
     let fs = 1000.0;

@@ -230,12 +230,41 @@ impl Foam {
     }
 
     /// The dynamic spring force at link deflection `d` (extension positive):
-    /// `F(d₀) − F(d₀ − d)`, expanded so that small `d` loses no digits.
+    /// `F(d₀) − F(d₀ − d)`; see [`Foam::cubic`].
+    pub fn force(&self, d: f64) -> f64 {
+        self.cubic().force(d)
+    }
+
+    /// [`Foam::force`] as the cubic `d·(a₀ + a₁·d + a₂·d²)` in the deflection,
+    /// expanded about `d₀` so that small `d` loses no digits: `a₀ = k_f·(1 +
+    /// 3α·d₀²/d_ref²)` (the tangent), `a₁ = −3·k_f·α·d₀/d_ref²`, `a₂ =
+    /// k_f·α/d_ref²`. Its coefficients are computed once per parameter set,
+    /// so a simulation step divides by nothing.
+    pub fn cubic(&self) -> FoamCubic {
+        let a2 = self.k_f * self.alpha / (self.d_ref * self.d_ref);
+        FoamCubic {
+            a: [
+                self.k_f + 3.0 * a2 * self.d0 * self.d0,
+                -3.0 * a2 * self.d0,
+                a2,
+            ],
+        }
+    }
+}
+
+/// A [`Foam`]'s dynamic force as a cubic in the deflection ([`Foam::cubic`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FoamCubic {
+    /// `a₀, a₁, a₂` of `d·(a₀ + a₁·d + a₂·d²)`.
+    pub a: [f64; 3],
+}
+
+impl FoamCubic {
+    /// The force at deflection `d`.
     #[inline]
     pub fn force(&self, d: f64) -> f64 {
-        let d0 = self.d0;
-        let s = (3.0 * d0 * d0 - 3.0 * d0 * d + d * d) / (self.d_ref * self.d_ref);
-        self.k_f * d * (1.0 + self.alpha * s)
+        let [a0, a1, a2] = self.a;
+        d * (a0 + d * (a1 + d * a2))
     }
 }
 

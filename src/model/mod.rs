@@ -21,8 +21,8 @@ mod matrices;
 pub mod modes;
 
 pub use element::{
-    Coef, DelayedFeedback, Dof, DofKind, Foam, Link, MassCoupling, Node, Param, RigidHead, Site,
-    Spring,
+    Coef, DelayedFeedback, Dof, DofKind, Foam, FoamCubic, Link, MassCoupling, Node, Param,
+    RigidHead, Site, Spring,
 };
 pub use matrices::{Matrices, SiteResponse, StateSpace};
 pub use modes::{Mode, Modes, TransmissibilityPeak};
@@ -295,6 +295,13 @@ impl Model {
                 )
             })
         })
+    }
+
+    /// Whether some spring is a contact (it can lift off).
+    pub fn has_contact_links(&self) -> bool {
+        self.links
+            .iter()
+            .any(|l| matches!(l.spring, Spring::Contact { .. }))
     }
 
     /// Whether every spring is linear (delayed feedbacks and heads aside).

@@ -83,15 +83,36 @@ impl Response {
 }
 
 /// Oversampling factor of the nonlinear integrator used by [`simulate`]
-/// for models with hardening or contact springs or delayed feedbacks.
+/// for models with delayed feedbacks integrated by RK4 (the history's
+/// Hermite interpolation between steps).
 pub const DEFAULT_OVERSAMPLE: usize = 8;
 
-/// Oversampling factor used by [`simulate`] for models whose only
-/// nonlinearity is a large-angle head ([`crate::model::RigidHead`]): their
-/// equations are smooth, so RK4's step needs only resolve the modes
-/// (`tests/rigid_head.rs` holds it to the scipy reference); a quarter of
-/// [`DEFAULT_OVERSAMPLE`]'s cost.
+/// Oversampling factor used by [`simulate`] for models whose nonlinear
+/// elements are all smooth: hardening foams and large-angle heads
+/// ([`crate::model::RigidHead`]). RK4's step needs only resolve the modes:
+/// against 256 steps per sample, the hardening foam (α = 30) is off by
+/// 6.5e-9 of the response's RMS at 1 kHz and 4.2e-6 at 200 Hz
+/// (`tests/sim_reference.rs`, the rigid head in `tests/rigid_head.rs`).
 pub const SMOOTH_OVERSAMPLE: usize = 2;
+
+/// Oversampling factor used by [`simulate`] for models with contact
+/// springs (seat separation): the force's kink at lift-off makes RK4
+/// second order there; against 256 steps per sample the error is 1.1e-6
+/// to 1.7e-6 of the response's RMS at 1 kHz and below 8.6e-5 at 200 Hz,
+/// far below a measurement's noise (`tests/sim_reference.rs`).
+pub const CONTACT_OVERSAMPLE: usize = 4;
+
+/// The RK4 steps per sample [`simulate`] takes for a model it does not
+/// simulate by a recurrence.
+pub fn oversample_for(model: &Model) -> usize {
+    if !model.feedbacks.is_empty() {
+        DEFAULT_OVERSAMPLE
+    } else if model.has_contact_links() {
+        CONTACT_OVERSAMPLE
+    } else {
+        SMOOTH_OVERSAMPLE
+    }
+}
 
 /// Simulates `model` (with its current parameter values) from rest, driven
 /// by the seat acceleration `seat_accel` sampled at `fs_hz`.
@@ -120,13 +141,7 @@ pub fn simulate_with(
     {
         out
     } else {
-        let smooth = model.has_linear_links() && model.feedbacks.is_empty();
-        let oversample = if smooth {
-            SMOOTH_OVERSAMPLE
-        } else {
-            DEFAULT_OVERSAMPLE
-        };
-        nonlinear::simulate(model, values, fs_hz, seat_accel, oversample)?
+        nonlinear::simulate(model, values, fs_hz, seat_accel, oversample_for(model))?
     };
     if let Some(sample) = first_non_finite(&accel) {
         return Err(SimError::Diverged {

@@ -15,7 +15,7 @@
 use super::ode::{OdeSystem, Rk4, Rk4Fixed};
 use super::SimError;
 use crate::model::effects::G;
-use crate::model::{Foam, Model, Node, Spring};
+use crate::model::{Foam, FoamCubic, Model, Node, Spring};
 
 /// A link with its coefficients evaluated.
 #[derive(Clone, Copy, Debug)]
@@ -30,7 +30,7 @@ struct LinkEval {
 #[derive(Clone, Copy, Debug)]
 enum Law {
     Linear,
-    Hardening(Foam),
+    Hardening(FoamCubic),
     Contact { preload: f64 },
 }
 
@@ -306,12 +306,9 @@ fn law(spring: Spring, k: f64, values: &[f64]) -> Law {
             alpha,
             d_ref,
             preload,
-        } => Law::Hardening(Foam::at_operating_point(
-            k,
-            alpha.eval(values),
-            d_ref,
-            preload.eval(values),
-        )),
+        } => Law::Hardening(
+            Foam::at_operating_point(k, alpha.eval(values), d_ref, preload.eval(values)).cubic(),
+        ),
         Spring::Contact { preload } => Law::Contact {
             preload: preload.eval(values),
         },
