@@ -1,7 +1,8 @@
 //! Mass, damping and stiffness matrices and the state-space form of a model.
 
 use super::{Model, ModelError, Node};
-use nalgebra::{Complex, DMatrix, DVector};
+use nalgebra::{Complex, DMatrix, DVector, SMatrix, SVector};
+use std::ops::IndexMut;
 
 /// Complex seat-to-site transmissibility, one entry per body site.
 pub type SiteResponse = DVector<Complex<f64>>;
@@ -24,59 +25,113 @@ pub struct Matrices {
     pub w: DMatrix<f64>,
 }
 
+/// [`Matrices`] of a model with `N` degrees of freedom, M, C, K and the
+/// base vector held on the stack ([`Matrices::fixed`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FixedMatrices<const N: usize> {
+    /// Mass matrix M.
+    pub m: SMatrix<f64, N, N>,
+    /// Damping matrix C.
+    pub c: SMatrix<f64, N, N>,
+    /// Stiffness matrix K.
+    pub k: SMatrix<f64, N, N>,
+    /// 1 for translations, 0 for rotations.
+    pub base: SVector<f64, N>,
+    /// Site weights W (sites × N).
+    pub w: DMatrix<f64>,
+}
+
+/// A degree of freedom's entry of the base vector: translations move with
+/// the seat, rotations do not.
+fn base_entry(d: &super::Dof) -> f64 {
+    match d.kind {
+        super::DofKind::Translation => 1.0,
+        super::DofKind::Rotation => 0.0,
+    }
+}
+
+/// Adds the model's entries for `values` into zeroed `[M, C, K]` and W,
+/// whether they live on the heap ([`Matrices::new`]) or on the stack
+/// ([`Matrices::fixed`]).
+fn assemble<M, W>(model: &Model, values: &[f64], [m, c, k]: [&mut M; 3], w: &mut W)
+where
+    M: IndexMut<(usize, usize), Output = f64>,
+    W: IndexMut<(usize, usize), Output = f64>,
+{
+    for (i, d) in model.dofs.iter().enumerate() {
+        m[(i, i)] = d.inertia.eval(values);
+    }
+    for cpl in &model.couplings {
+        let v = cpl.value.eval(values);
+        m[(cpl.a, cpl.b)] += v;
+        m[(cpl.b, cpl.a)] += v;
+    }
+    // Each rigid head linearised about rest: its static moment couples
+    // joint and pitch, its offset adds to the inertia about the joint.
+    for h in &model.heads {
+        let (mass, ef, eu) = (
+            h.mass.eval(values),
+            h.com_forward.eval(values),
+            h.com_up.eval(values),
+        );
+        m[(h.joint, h.pitch)] += mass * ef;
+        m[(h.pitch, h.joint)] += mass * ef;
+        m[(h.pitch, h.pitch)] += mass * (ef * ef + eu * eu);
+    }
+    for l in &model.links {
+        for (mat, coef) in [(&mut *k, l.k), (&mut *c, l.c)] {
+            let v = coef.eval(values);
+            mat[(l.b, l.b)] += v;
+            if let Node::Dof(a) = l.a {
+                mat[(a, a)] += v;
+                mat[(a, l.b)] -= v;
+                mat[(l.b, a)] -= v;
+            }
+        }
+    }
+    for (s, site) in model.sites.iter().enumerate() {
+        for &(dof, coef) in &site.terms {
+            w[(s, dof)] += coef.eval(values);
+        }
+    }
+}
+
 impl Matrices {
     /// Builds the matrices of `model` for the parameter vector `values`.
     pub fn new(model: &Model, values: &[f64]) -> Result<Self, ModelError> {
         model.check_values(values)?;
         let n = model.dofs.len();
-        let mut m = DMatrix::zeros(n, n);
-        for (i, d) in model.dofs.iter().enumerate() {
-            m[(i, i)] = d.inertia.eval(values);
-        }
-        for cpl in &model.couplings {
-            let v = cpl.value.eval(values);
-            m[(cpl.a, cpl.b)] += v;
-            m[(cpl.b, cpl.a)] += v;
-        }
-        // Each rigid head linearised about rest: its static moment couples
-        // joint and pitch, its offset adds to the inertia about the joint.
-        for h in &model.heads {
-            let (mass, ef, eu) = (
-                h.mass.eval(values),
-                h.com_forward.eval(values),
-                h.com_up.eval(values),
-            );
-            m[(h.joint, h.pitch)] += mass * ef;
-            m[(h.pitch, h.joint)] += mass * ef;
-            m[(h.pitch, h.pitch)] += mass * (ef * ef + eu * eu);
-        }
-        let mut k = DMatrix::zeros(n, n);
-        let mut c = DMatrix::zeros(n, n);
-        for l in &model.links {
-            for (mat, coef) in [(&mut k, l.k), (&mut c, l.c)] {
-                let v = coef.eval(values);
-                mat[(l.b, l.b)] += v;
-                if let Node::Dof(a) = l.a {
-                    mat[(a, a)] += v;
-                    mat[(a, l.b)] -= v;
-                    mat[(l.b, a)] -= v;
-                }
-            }
-        }
-        let base = DVector::from_iterator(
-            n,
-            model.dofs.iter().map(|d| match d.kind {
-                super::DofKind::Translation => 1.0,
-                super::DofKind::Rotation => 0.0,
-            }),
+        let (mut m, mut c, mut k) = (
+            DMatrix::zeros(n, n),
+            DMatrix::zeros(n, n),
+            DMatrix::zeros(n, n),
         );
         let mut w = DMatrix::zeros(model.sites.len(), n);
-        for (s, site) in model.sites.iter().enumerate() {
-            for &(dof, coef) in &site.terms {
-                w[(s, dof)] += coef.eval(values);
-            }
-        }
+        assemble(model, values, [&mut m, &mut c, &mut k], &mut w);
+        let base = DVector::from_iterator(n, model.dofs.iter().map(base_entry));
         Ok(Matrices { m, c, k, base, w })
+    }
+
+    /// [`Matrices::new`] for a model of exactly `N` degrees of freedom, with
+    /// M, C, K and the base vector on the stack: the grid builds the matrices
+    /// once per point, and `new`'s five heap matrices (allocated zeroed,
+    /// then freed) were ≈ 3 % of a 150-subject campaign's CPU. Same entries,
+    /// summed in the same order, so the same bits.
+    pub fn fixed<const N: usize>(
+        model: &Model,
+        values: &[f64],
+    ) -> Result<FixedMatrices<N>, ModelError> {
+        model.check_values(values)?;
+        assert_eq!(
+            model.dofs.len(),
+            N,
+            "Matrices::fixed for a model of another size"
+        );
+        let (mut m, mut c, mut k) = (SMatrix::zeros(), SMatrix::zeros(), SMatrix::zeros());
+        let mut w = DMatrix::zeros(model.sites.len(), N);
+        assemble(model, values, [&mut m, &mut c, &mut k], &mut w);
+        let base = SVector::from_iterator(model.dofs.iter().map(base_entry));
+        Ok(FixedMatrices { m, c, k, base, w })
     }
 
     /// Number of degrees of freedom.

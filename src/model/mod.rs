@@ -24,7 +24,7 @@ pub use element::{
     Coef, DelayedFeedback, Dof, DofKind, Foam, Link, MassCoupling, Node, Param, RigidHead, Site,
     Spring,
 };
-pub use matrices::{Matrices, SiteResponse, StateSpace};
+pub use matrices::{FixedMatrices, Matrices, SiteResponse, StateSpace};
 pub use modes::{Mode, Modes, TransmissibilityPeak};
 
 use thiserror::Error;

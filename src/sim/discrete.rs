@@ -21,7 +21,7 @@
 
 use super::SimError;
 use crate::metrics::SimSums;
-use crate::model::{Matrices, Model, StateSpace};
+use crate::model::{FixedMatrices, Matrices, Model, StateSpace};
 use nalgebra::{DMatrix, DVector, Dyn, SMatrix, SVector};
 
 /// The FOH terms `(Φ, Γa, Γb)` of `ẋ = A x + B u` for period `dt`.
@@ -209,12 +209,11 @@ fn balance<const N: usize>(a: &mut SMatrix<f64, N, N>) -> [f64; N] {
 /// matrices of those two steps, ≈ 15 a point, made most of the
 /// allocation's 7.7 % of a 150-subject fit's CPU. `None` when M is
 /// singular.
-fn small<const N: usize, const S: usize>(mats: &Matrices, dt: f64) -> Option<Discrete> {
-    debug_assert_eq!((mats.dofs(), S), (N, 2 * N));
-    let fixed = |m: &DMatrix<f64>| SMatrix::<f64, N, N>::from_iterator(m.iter().copied());
-    let minv = fixed(&mats.m).try_inverse()?;
-    let mk = -(minv * fixed(&mats.k));
-    let mc = -(minv * fixed(&mats.c));
+fn small<const N: usize, const S: usize>(mats: &FixedMatrices<N>, dt: f64) -> Option<Discrete> {
+    debug_assert_eq!(S, 2 * N);
+    let minv = mats.m.try_inverse()?;
+    let mk = -(minv * mats.k);
+    let mc = -(minv * mats.c);
     let mut a = SMatrix::<f64, S, S>::zeros();
     a.fixed_view_mut::<N, N>(0, N).fill_with_identity();
     a.fixed_view_mut::<N, N>(N, 0).copy_from(&mk);
@@ -266,13 +265,14 @@ impl Discrete {
                 element,
             });
         }
-        let mats = super::matrices(model, values)?;
-        let small = match mats.dofs() {
-            1 => small::<1, 2>(&mats, dt),
-            2 => small::<2, 4>(&mats, dt),
-            3 => small::<3, 6>(&mats, dt),
-            4 => small::<4, 8>(&mats, dt),
-            _ => mats.state_space().map(|ss| Self::from_state_space(&ss, dt)),
+        let small = match model.dofs.len() {
+            1 => small::<1, 2>(&Matrices::fixed(model, values)?, dt),
+            2 => small::<2, 4>(&Matrices::fixed(model, values)?, dt),
+            3 => small::<3, 6>(&Matrices::fixed(model, values)?, dt),
+            4 => small::<4, 8>(&Matrices::fixed(model, values)?, dt),
+            _ => super::matrices(model, values)?
+                .state_space()
+                .map(|ss| Self::from_state_space(&ss, dt)),
         };
         small.ok_or_else(|| SimError::SingularMass(model.name.clone()))
     }
