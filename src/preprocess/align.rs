@@ -85,13 +85,19 @@ pub fn detect_onset_filtered(x: &[f64], fs_hz: f64, opts: &OnsetOptions) -> Opti
 }
 
 /// Median of `v` (mean of the middle two for even length); reorders `v`.
-fn median_inplace(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
+/// `v` must not be empty.
+///
+/// A selection, not a sort (sorting every trial's record was ≈ 0.4 % of a
+/// 150-subject campaign's CPU): under the total order of `f64::total_cmp`
+/// the middle elements are those of the sorted `v`, bit for bit.
+pub(super) fn median_inplace(v: &mut [f64]) -> f64 {
     let n = v.len();
+    let (lower, &mut mid, _) = v.select_nth_unstable_by(n / 2, f64::total_cmp);
     if n % 2 == 1 {
-        v[n / 2]
+        mid
     } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
+        let below = lower.iter().copied().max_by(f64::total_cmp).unwrap_or(mid);
+        0.5 * (below + mid)
     }
 }
 

@@ -12,6 +12,7 @@
 //! `other`, from the data ([`single_dominant_event`]); `--align onset|none`
 //! overrides the choice.
 
+use super::align::median_inplace;
 use serde::{Deserialize, Serialize};
 
 /// What the user asked for.
@@ -87,14 +88,7 @@ pub fn single_dominant_event(x: &[f64], fs_hz: f64) -> bool {
     if x.is_empty() {
         return false;
     }
-    let mut sorted = x.to_vec();
-    sorted.sort_by(f64::total_cmp);
-    let n = sorted.len();
-    let med = if n % 2 == 1 {
-        sorted[n / 2]
-    } else {
-        0.5 * (sorted[n / 2 - 1] + sorted[n / 2])
-    };
+    let med = median_inplace(&mut x.to_vec());
     let (ipeak, peak) = x
         .iter()
         .map(|v| (v - med).abs())
