@@ -115,13 +115,20 @@ fn parse_cell(path: &Path, line: u64, column: &str, cell: &[u8]) -> Result<f64, 
             "empty cell in column `{column}`, expected a number"
         ));
     }
+    // The grammar of `str::parse::<f64>`, read from the bytes: a cell it
+    // takes is ASCII, so the text is needed only for the messages.
+    let parsed = fast_float2::parse::<f64, _>(cell);
+    if let Ok(v) = parsed {
+        if v.is_finite() {
+            return Ok(v);
+        }
+    }
     let Ok(text) = std::str::from_utf8(cell) else {
         return bad(format!(
             "column `{column}` is not UTF-8 text, expected a number"
         ));
     };
-    match text.parse::<f64>() {
-        Ok(v) if v.is_finite() => Ok(v),
+    match parsed {
         Ok(_) => bad(format!(
             "{text:?} in column `{column}`, expected a finite number (no NaN or inf)"
         )),
@@ -231,4 +238,79 @@ fn read_trial(path: &Path, manifest: &Manifest, entry: &TrialEntry) -> Result<Tr
         t0_s,
         channels,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_cell;
+    use std::path::Path;
+
+    /// `parse_cell` takes exactly the cells `str::parse::<f64>` takes (and
+    /// that are finite), with the same bits: the fast parser changed no
+    /// trial's numbers and accepts no cell the format's readers reject.
+    #[test]
+    fn parse_cell_matches_std_parse() {
+        let cells = [
+            "0",
+            "-0",
+            "+1.5",
+            "1.",
+            ".5",
+            "1e3",
+            "1E-3",
+            "-2.5e+07",
+            "0.1",
+            "0.30000000000000004",
+            "9007199254740993",
+            "1.7976931348623157e308",
+            "2.2250738585072014e-308",
+            "4.9e-324",
+            "1e-400",
+            "1e400",
+            "inf",
+            "-infinity",
+            "NaN",
+            "",
+            ".",
+            "e5",
+            "1e",
+            "1e+",
+            "--1",
+            "+-1",
+            " 1",
+            "1 ",
+            "1,5",
+            "0x10",
+            "1_000",
+            "１",
+            "1.2.3",
+            "3 ms",
+            "n/a",
+        ];
+        let mut lcg = 0x2545_f491_4f6c_dd1d_u64;
+        let random: Vec<String> = (0..2000)
+            .map(|_| {
+                lcg = lcg.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+                let v = f64::from_bits(lcg >> 1) * if lcg & 1 == 0 { 1.0 } else { -1.0 };
+                if lcg & 2 == 0 {
+                    format!("{v:e}")
+                } else {
+                    format!("{:.*}", (lcg % 19) as usize, v.min(1e30).max(-1e30))
+                }
+            })
+            .collect();
+        for cell in cells
+            .iter()
+            .copied()
+            .chain(random.iter().map(String::as_str))
+        {
+            let std = cell.parse::<f64>().ok().filter(|v| v.is_finite());
+            let ours = parse_cell(Path::new("t.csv"), 2, "head", cell.as_bytes()).ok();
+            assert_eq!(
+                ours.map(f64::to_bits),
+                std.map(f64::to_bits),
+                "cell {cell:?}"
+            );
+        }
+    }
 }
