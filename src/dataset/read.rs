@@ -295,7 +295,7 @@ mod tests {
                 if lcg & 2 == 0 {
                     format!("{v:e}")
                 } else {
-                    format!("{:.*}", (lcg % 19) as usize, v.min(1e30).max(-1e30))
+                    format!("{:.*}", (lcg % 19) as usize, v.clamp(-1e30, 1e30))
                 }
             })
             .collect();

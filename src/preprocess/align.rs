@@ -153,6 +153,33 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
 
+    /// The selection gives the sorted median's bits: odd and even lengths,
+    /// repeats, signed zeros and both signs (the onsets, biases and
+    /// dominance verdicts stay those of the sort it replaced).
+    #[test]
+    fn median_inplace_matches_the_sorted_median() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for n in 1..200 {
+            let v: Vec<f64> = (0..n)
+                .map(|_| match rng.random_range(0..4) {
+                    0 => 0.0,
+                    1 => -0.0,
+                    2 => rng.random_range(-3..3) as f64,
+                    _ => rng.random_range(-1.0..1.0),
+                })
+                .collect();
+            let mut sorted = v.clone();
+            sorted.sort_by(f64::total_cmp);
+            let want = if n % 2 == 1 {
+                sorted[n / 2]
+            } else {
+                0.5 * (sorted[n / 2 - 1] + sorted[n / 2])
+            };
+            let got = median_inplace(&mut v.clone());
+            assert_eq!(got.to_bits(), want.to_bits(), "{v:?}");
+        }
+    }
+
     /// Seeded Gaussian noise by Box–Muller (rand_distr is not a dev-dependency).
     fn gaussian(rng: &mut impl Rng) -> f64 {
         let u1: f64 = rng.random::<f64>().max(f64::MIN_POSITIVE);
