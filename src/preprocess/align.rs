@@ -85,13 +85,19 @@ pub fn detect_onset_filtered(x: &[f64], fs_hz: f64, opts: &OnsetOptions) -> Opti
 }
 
 /// Median of `v` (mean of the middle two for even length); reorders `v`.
-fn median_inplace(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
+/// `v` must not be empty.
+///
+/// A selection, not a sort (sorting every trial's record was ≈ 0.4 % of a
+/// 150-subject campaign's CPU): under the total order of `f64::total_cmp`
+/// the middle elements are those of the sorted `v`, bit for bit.
+pub(super) fn median_inplace(v: &mut [f64]) -> f64 {
     let n = v.len();
+    let (lower, &mut mid, _) = v.select_nth_unstable_by(n / 2, f64::total_cmp);
     if n % 2 == 1 {
-        v[n / 2]
+        mid
     } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
+        let below = lower.iter().copied().max_by(f64::total_cmp).unwrap_or(mid);
+        0.5 * (below + mid)
     }
 }
 
@@ -146,6 +152,33 @@ pub fn refine_by_xcorr(
 mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
+
+    /// The selection gives the sorted median's bits: odd and even lengths,
+    /// repeats, signed zeros and both signs (the onsets, biases and
+    /// dominance verdicts stay those of the sort it replaced).
+    #[test]
+    fn median_inplace_matches_the_sorted_median() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for n in 1..200 {
+            let v: Vec<f64> = (0..n)
+                .map(|_| match rng.random_range(0..4) {
+                    0 => 0.0,
+                    1 => -0.0,
+                    2 => rng.random_range(-3..3) as f64,
+                    _ => rng.random_range(-1.0..1.0),
+                })
+                .collect();
+            let mut sorted = v.clone();
+            sorted.sort_by(f64::total_cmp);
+            let want = if n % 2 == 1 {
+                sorted[n / 2]
+            } else {
+                0.5 * (sorted[n / 2 - 1] + sorted[n / 2])
+            };
+            let got = median_inplace(&mut v.clone());
+            assert_eq!(got.to_bits(), want.to_bits(), "{v:?}");
+        }
+    }
 
     /// Seeded Gaussian noise by Box–Muller (rand_distr is not a dev-dependency).
     fn gaussian(rng: &mut impl Rng) -> f64 {
