@@ -8,8 +8,8 @@
 //! - `quick_confusion` (the test command): seed 1, 4 subjects, each
 //!   catalogue entry once from the library-model generator, and the
 //!   independent occupant physics' `none` and `trunk-flexibility`;
-//! - `full_confusion_table` (ignored, run by hand: `cargo test
-//!   --release --test diagnose_withheld -- --ignored --nocapture`): seeds
+//! - `full_confusion_table` (ignored; `.ci/run` runs it as its own step:
+//!   `cargo test --release --test diagnose_withheld -- --ignored`): seeds
 //!   1–3 and the strength variants of the library-model generator, and
 //!   seeds 1–3 of every entry from the independent physics.
 
@@ -393,7 +393,7 @@ fn seat_separation_seed_3_named_by_its_lr_test_and_at_the_truths_shrink() {
 /// strength from the independent physics (4 subjects, muscle-reflex 8:
 /// [`independent_subjects`]).
 #[test]
-#[ignore = "long (54 campaigns, about 25 CPU min: 33 CPU s per 4-subject diagnosis with the reference, loaded machine); run by hand, not a CI step (README)"]
+#[ignore = "long (54 campaigns: 49 min on a loaded machine, 41 CPU min); `.ci/run` runs it as a step of its own"]
 fn full_confusion_table() {
     let mut cases = Vec::new();
     for effect in EFFECTS {
