@@ -88,6 +88,9 @@ pub enum WorkerError {
     /// The coordinator sent a malformed message.
     #[error("malformed message from the coordinator")]
     Message(#[source] ProtocolError),
+    /// The worker's thread pool could not be started.
+    #[error("cannot start the worker's thread pool")]
+    Threads(#[source] rayon::ThreadPoolBuildError),
 }
 
 /// Works on the items of run `spec` until the coordinator says done or
@@ -124,6 +127,7 @@ pub fn work(
     let mut header = WorkerHeader::new(WorkerKind::Hello, pid, 0, 0);
     header.version = options.protocol_version;
     let mut payload = Vec::new();
+    let threads = items_pool(spec.capacity)?;
     loop {
         let Some(reply) = ports.call(header, &payload, TICK, &keep_waiting)? else {
             return Ok(WorkerEnd::Stopped);
@@ -141,7 +145,7 @@ pub fn work(
             }
             CoordinatorKind::Item => {
                 let id = reply.header.item_id;
-                (header, payload) = match handle(&reply.payload, &view) {
+                (header, payload) = match threads.install(|| handle(&reply.payload, &view)) {
                     Ok(result) => (
                         WorkerHeader::new(WorkerKind::Result, pid, id, result.len()),
                         result,
@@ -160,6 +164,35 @@ pub fn work(
     }
 }
 
+/// The thread pool a worker computes its items in: [`threads_per_worker`]
+/// threads, unless `RAYON_NUM_THREADS` sets the count.
+fn items_pool(capacity: usize) -> Result<rayon::ThreadPool, WorkerError> {
+    let threads = if std::env::var_os("RAYON_NUM_THREADS").is_some() {
+        0 // rayon reads the variable
+    } else {
+        threads_per_worker(
+            std::thread::available_parallelism().map_or(1, |n| n.get()),
+            capacity,
+        )
+    };
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .thread_name(|i| format!("biodyn-worker-{i}"))
+        .build()
+        .map_err(WorkerError::Threads)
+}
+
+/// A worker's threads: the `cpus` this process may use shared among the
+/// run's `capacity` workers, at least one. On rayon's default pool every
+/// worker would start a thread per CPU: with `--workers 2` on 2 cores their
+/// 4 threads and the coordinator's took turns on the cores, and the context
+/// switches cost more than the parallelism inside an item gained (README,
+/// Scale). The results do not depend on it: an item's chunks are combined
+/// in order.
+fn threads_per_worker(cpus: usize, capacity: usize) -> usize {
+    (cpus / capacity.max(1)).max(1)
+}
+
 /// An error and its causes, `: `-separated (as `anyhow`'s `{:#}`).
 fn chain(e: &dyn std::error::Error) -> String {
     let mut text = e.to_string();
@@ -170,4 +203,18 @@ fn chain(e: &dyn std::error::Error) -> String {
         source = s.source();
     }
     text
+}
+
+#[cfg(test)]
+mod tests {
+    use super::threads_per_worker;
+
+    #[test]
+    fn workers_share_the_cpus_with_at_least_one_thread_each() {
+        assert_eq!(threads_per_worker(2, 2), 1);
+        assert_eq!(threads_per_worker(2, 1), 2);
+        assert_eq!(threads_per_worker(8, 3), 2);
+        assert_eq!(threads_per_worker(1, 4), 1);
+        assert_eq!(threads_per_worker(4, 0), 4);
+    }
 }
