@@ -24,6 +24,19 @@ fn alive(pid: u32) -> bool {
         .unwrap_or(false)
 }
 
+/// SIGKILLs `pid` and returns once it is dead (a zombie or reaped).
+fn kill_and_wait(pid: u32) {
+    signal(pid, "KILL");
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while alive(pid) {
+        assert!(
+            Instant::now() < deadline,
+            "{pid} still alive 10 s after SIGKILL"
+        );
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
 /// A worker (or publisher) command running a shell script (given the run's arguments).
 fn fake_worker(name: &str, worker_script: &str) -> ChildCommand {
     let dir = std::env::temp_dir().join(format!("biodyn_ipc_{name}_{}", std::process::id()));
@@ -101,10 +114,14 @@ fn publisher_killed_with_sigkill_mid_run_is_restarted_with_the_same_store() {
     let publisher = pool.publisher_pid();
     let worker = pool.worker_pids()[0];
     let step = Cell::new(0);
+    // Each kill waits until the process is dead, holding the pool's loop
+    // (it calls this) with at most one item per worker in flight: the pool
+    // then sees the death before it can finish the other items, however
+    // fast they are computed.
     let got = pool
         .run(items, &|done, _| {
             if done >= 3 && step.get() == 0 {
-                signal(publisher, "KILL");
+                kill_and_wait(publisher);
                 step.set(1);
             }
             let restarted = events
@@ -113,7 +130,7 @@ fn publisher_killed_with_sigkill_mid_run_is_restarted_with_the_same_store() {
                 .iter()
                 .any(|e| matches!(e, PoolEvent::PublisherRestarted { .. }));
             if restarted && step.get() == 1 {
-                signal(worker, "KILL");
+                kill_and_wait(worker);
                 step.set(2);
             }
         })
