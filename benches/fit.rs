@@ -76,7 +76,7 @@ fn grid_job(n: usize) -> GridJob {
         model: ModelSpec::named("bump-2dof"),
         target: 0,
         free: ["k1", "c1", "k2", "c2"].map(String::from).to_vec(),
-        points: points(n),
+        points: points(n).concat(),
         objective: Objective::pcc(&["trunk", "head"]),
     }
 }

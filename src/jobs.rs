@@ -5,7 +5,7 @@
 //! here, named by its [`Item::KIND`].
 
 use crate::armax::ArmaxJob;
-use crate::fit::{GridJob, LmJob, PolishJob};
+use crate::fit::{GridJob, LmJob, PolishJob, ScoreJob};
 use crate::targets::TargetView;
 use crate::work::{decode_value, encode_tagged, split_tagged, BoxError, Item};
 use serde::{Deserialize, Serialize};
@@ -15,6 +15,8 @@ use serde::{Deserialize, Serialize};
 pub enum Job {
     /// [`GridJob`].
     Grid(GridJob),
+    /// [`ScoreJob`].
+    Score(ScoreJob),
     /// [`PolishJob`].
     Polish(PolishJob),
     /// [`ArmaxJob`].
@@ -28,6 +30,7 @@ impl Job {
     pub fn encode(&self) -> Result<Vec<u8>, postcard::Error> {
         match self {
             Job::Grid(item) => encode_tagged(GridJob::KIND, item),
+            Job::Score(item) => encode_tagged(ScoreJob::KIND, item),
             Job::Polish(item) => encode_tagged(PolishJob::KIND, item),
             Job::Armax(item) => encode_tagged(ArmaxJob::KIND, item),
             Job::Lm(item) => encode_tagged(LmJob::KIND, item),
@@ -39,6 +42,7 @@ impl Job {
         let (tag, value) = split_tagged(bytes).map_err(HandleError::Decode)?;
         let job = match tag {
             GridJob::KIND => decode_value(value).map(Job::Grid),
+            ScoreJob::KIND => decode_value(value).map(Job::Score),
             PolishJob::KIND => decode_value(value).map(Job::Polish),
             ArmaxJob::KIND => decode_value(value).map(Job::Armax),
             LmJob::KIND => decode_value(value).map(Job::Lm),
@@ -77,6 +81,7 @@ fn answer<I: Item>(item: &I, view: &TargetView) -> Result<Vec<u8>, HandleError> 
 pub fn handle(job: &[u8], view: &TargetView) -> Result<Vec<u8>, HandleError> {
     match Job::decode(job)? {
         Job::Grid(item) => answer(&item, view),
+        Job::Score(item) => answer(&item, view),
         Job::Polish(item) => answer(&item, view),
         Job::Armax(item) => answer(&item, view),
         Job::Lm(item) => answer(&item, view),
@@ -97,7 +102,7 @@ mod tests {
             model: ModelSpec::named("bump-2dof"),
             target: 0,
             free: vec!["k1".into()],
-            points: vec![vec![1.0]],
+            points: vec![1.0],
             objective: Objective::pcc(&["head"]),
         };
         let polish = PolishJob {
@@ -108,6 +113,13 @@ mod tests {
             lower: vec![0.5],
             upper: vec![2.0],
             max_iters: 3,
+            objective: Objective::pcc(&["head"]),
+        };
+        let score = ScoreJob {
+            model: ModelSpec::named("bump-2dof"),
+            target: 2,
+            free: vec!["k1".into()],
+            point: vec![1.5],
             objective: Objective::pcc(&["head"]),
         };
         let armax = ArmaxJob {
@@ -126,6 +138,7 @@ mod tests {
             Job::decode(&encode_tagged(I::KIND, item).unwrap()).unwrap()
         }
         assert_eq!(wire(&grid), Job::Grid(grid.clone()));
+        assert_eq!(wire(&score), Job::Score(score));
         assert_eq!(wire(&polish), Job::Polish(polish));
         assert_eq!(wire(&armax), Job::Armax(armax));
         // And the registry's own encoding is the envelope's.
@@ -145,7 +158,7 @@ mod tests {
                 model: ModelSpec::named("bump-2dof"),
                 target: 0,
                 free: vec!["k1".into()],
-                points: vec![vec![1.0]],
+                points: vec![1.0],
                 objective: Objective::pcc(&["head"]),
             },
         )

@@ -4,9 +4,11 @@
 mod fit_support;
 
 use biodyn::fit::{
-    fit_targets, identifiability, Bound, FitOptions, TargetKind, TargetSeries, TargetStore,
+    fit_targets, identifiability, Bound, FitOptions, GridJob, ModelSpec, Objective, ScoreJob,
+    TargetKind, TargetSeries, TargetStore,
 };
-use biodyn::work::LocalBackend;
+use biodyn::model::effects::Effect;
+use biodyn::work::{self, LocalBackend};
 use fit_support::{bump_input, bump_plan, bump_response, bump_store, meta};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -103,5 +105,61 @@ fn a_truth_below_the_first_bounds_is_flagged_then_reached_by_widening() {
         let se = se.expect("identifiable");
         assert!((got - want).abs() < 4.0 * se, "{got} vs {want}: SE {se}");
         assert!(se < 0.03 * want, "SE {se} of {want}");
+    }
+}
+
+/// A grid block answers with its points' objectives only; each is the
+/// objective of the point's full scores (a [`ScoreJob`]) to the bit, for a
+/// linear model through the lane kernel (a full block of lanes and a
+/// partial one) and for a nonlinear one through the integrator. A block
+/// whose values do not make whole points is refused.
+#[test]
+fn grid_objectives_are_the_full_scores_objectives_to_the_bit() {
+    let store = store(&[(80.0, [52_000.0, 1400.0, 21_000.0, 250.0])]);
+    let view = store.view();
+    let objective = Objective::pcc(&["trunk", "head"]);
+    let points: Vec<f64> = (0..11)
+        .flat_map(|i| {
+            let f = 1.0 + 0.07 * i as f64;
+            [48_000.0 * f, 1482.0 / f, 23_000.0 * f, 238.0]
+        })
+        .collect();
+    for model in [
+        ModelSpec::named("bump-2dof"),
+        ModelSpec {
+            effects: vec![Effect::SeatNonlinearity],
+            ..ModelSpec::named("bump-2dof")
+        },
+    ] {
+        let grid = GridJob {
+            model: model.clone(),
+            target: 0,
+            free: fit_support::PARAMS.map(String::from).to_vec(),
+            points: points.clone(),
+            objective: objective.clone(),
+        };
+        let mut exec = LocalBackend { view: view.clone() };
+        let objectives = work::run(&mut exec, std::slice::from_ref(&grid)).unwrap();
+        assert_eq!(objectives[0].len(), 11);
+        let scores: Vec<ScoreJob> = (0..grid.len())
+            .map(|i| ScoreJob {
+                model: model.clone(),
+                target: 0,
+                free: grid.free.clone(),
+                point: grid.point(i).to_vec(),
+                objective: objective.clone(),
+            })
+            .collect();
+        let full = work::run(&mut exec, &scores).unwrap();
+        for (i, (o, s)) in objectives[0].iter().zip(&full).enumerate() {
+            assert_eq!(o.to_bits(), s.objective.to_bits(), "{model:?} point {i}");
+            assert_eq!(s.pcc.len(), 2);
+        }
+        let ragged = GridJob {
+            points: points[..5].to_vec(),
+            ..grid
+        };
+        let err = work::run(&mut exec, &[ragged]).unwrap_err().to_string();
+        assert!(err.contains("5 grid values"), "{err}");
     }
 }

@@ -52,7 +52,7 @@ fn shutdown_leaves_no_shared_memory_and_no_children() {
 fn megabyte_jobs_and_results_grow_the_message_segments() {
     // Far beyond the 64 KiB initial slice in both directions.
     let store = store(50);
-    let items = vec![job(1, 40_000), job(2, 3)];
+    let items = vec![job(1, 140_000), job(2, 3)];
     assert!(items[0].len() > 1 << 20, "{} bytes", items[0].len());
     let want: Vec<Vec<u8>> = items.iter().map(|j| expected(j, &store)).collect();
     assert!(want[0].len() > 1 << 20, "{} bytes", want[0].len());

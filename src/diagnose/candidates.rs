@@ -139,19 +139,21 @@ pub fn is_linear(effect: Effect) -> bool {
     )
 }
 
-/// Every combination of the axes' grids, the last fastest.
-pub fn grid_points(axes: &[Axis]) -> Vec<Vec<f64>> {
-    axes.iter().fold(vec![Vec::new()], |acc, a| {
-        acc.iter()
-            .flat_map(|p| {
-                a.grid.iter().map(move |&v| {
-                    let mut q = p.clone();
-                    q.push(v);
-                    q
-                })
-            })
-            .collect()
-    })
+/// Every combination of the axes' grids, the last fastest, one point
+/// after another (`axes.len()` values each, as a [`crate::fit::GridJob`]
+/// takes them).
+pub fn grid_points(axes: &[Axis]) -> Vec<f64> {
+    let total: usize = axes.iter().map(|a| a.grid.len()).product();
+    let mut out = Vec::with_capacity(total * axes.len());
+    for i in 0..total {
+        out.extend(
+            grid_indices(axes, i)
+                .iter()
+                .zip(axes)
+                .map(|(&k, a)| a.grid[k]),
+        );
+    }
+    out
 }
 
 /// The grid indices (one per axis) of point `i` of [`grid_points`].
@@ -218,7 +220,7 @@ mod tests {
                 assert!(v > a.lower && v < a.upper, "{e}: {}", a.name);
             }
             let n: usize = ax.iter().map(|a| a.grid.len()).product();
-            assert_eq!(grid_points(&ax).len(), n);
+            assert_eq!(grid_points(&ax).len(), n * ax.len());
         }
     }
 

@@ -678,7 +678,7 @@ fn trial_refits(
 /// The grid jobs of stage 3 with their answers and the base start of each.
 struct Grids {
     jobs: Vec<GridJob>,
-    results: Vec<Vec<crate::fit::PointScore>>,
+    results: Vec<Vec<f64>>,
     starts: Vec<Vec<f64>>,
 }
 
@@ -775,7 +775,7 @@ fn candidate_polishes(
                     grid[j]
                         .iter()
                         .enumerate()
-                        .map(|(i, sc)| (sc.objective, j, i)),
+                        .map(|(i, &objective)| (objective, j, i)),
                 );
             }
             // Best first; the sort is stable, so ties keep the plan's order.
@@ -812,7 +812,7 @@ fn candidate_polishes(
             for c in chosen {
                 let (_, j, i) = ranked[c];
                 let mut start = starts[j].clone();
-                start.extend(grid_jobs[j].points[i].iter().copied());
+                start.extend_from_slice(grid_jobs[j].point(i));
                 jobs.push(polish_job(
                     search.clone(),
                     sub.fit,

@@ -60,17 +60,53 @@ impl ModelSpec {
     }
 }
 
-/// Score every point of a block.
+/// The objective at every point of a block (a grid ranks its points by
+/// the objective alone, so the per-channel scores stay in the worker).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct GridJob {
     /// The model.
     pub model: ModelSpec,
     /// Target index in the published store.
     pub target: usize,
-    /// Names of the parameters the points give, in order.
+    /// Names of the parameters the points give, in order (at least one).
     pub free: Vec<String>,
-    /// The points (values of `free`).
-    pub points: Vec<Vec<f64>>,
+    /// The points, one after another: `free.len()` values each, in the
+    /// order of `free` (flat, so that a block is one allocation and one
+    /// sequence on the wire).
+    pub points: Vec<f64>,
+    /// What is scored.
+    pub objective: Objective,
+}
+
+impl GridJob {
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.points.len() / self.free.len().max(1)
+    }
+
+    /// Whether the block has no point.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Point `i` (values of `free`).
+    pub fn point(&self, i: usize) -> &[f64] {
+        let d = self.free.len();
+        &self.points[i * d..(i + 1) * d]
+    }
+}
+
+/// Every score (objective, PCC and RMSD per channel) at one point.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ScoreJob {
+    /// The model.
+    pub model: ModelSpec,
+    /// Target index in the published store.
+    pub target: usize,
+    /// Names of the parameters the point gives, in order.
+    pub free: Vec<String>,
+    /// The point (values of `free`).
+    pub point: Vec<f64>,
     /// What is scored.
     pub objective: Objective,
 }
@@ -103,27 +139,47 @@ fn finite(s: &PointScore) -> bool {
 
 impl Item for GridJob {
     const KIND: &'static str = "Grid";
-    /// Scores in the order of the points.
-    type Output = Vec<PointScore>;
+    /// Objectives in the order of the points.
+    type Output = Vec<f64>;
     type Error = FitError;
 
-    fn evaluate(&self, view: &TargetView) -> Result<Vec<PointScore>, FitError> {
+    fn evaluate(&self, view: &TargetView) -> Result<Vec<f64>, FitError> {
         let m = self.model.build(view, self.target)?;
         let scorer = Scorer::new(&m, view, self.target, &self.free, &self.objective)?;
-        scorer.score_points(&self.points)
+        scorer.objectives(&self.points)
     }
 
-    fn check(&self, scores: &Vec<PointScore>) -> Result<(), String> {
-        if scores.len() != self.points.len() {
+    fn check(&self, objectives: &Vec<f64>) -> Result<(), String> {
+        if objectives.len() != self.len() {
             return Err(format!(
                 "grid result has {} scores for {} points",
-                scores.len(),
-                self.points.len()
+                objectives.len(),
+                self.len()
             ));
         }
-        match scores.iter().position(|s| !finite(s)) {
+        match objectives.iter().position(|s| !s.is_finite()) {
             Some(i) => Err(format!("grid score {i} is not finite")),
             None => Ok(()),
+        }
+    }
+}
+
+impl Item for ScoreJob {
+    const KIND: &'static str = "Score";
+    type Output = PointScore;
+    type Error = FitError;
+
+    fn evaluate(&self, view: &TargetView) -> Result<PointScore, FitError> {
+        let m = self.model.build(view, self.target)?;
+        let scorer = Scorer::new(&m, view, self.target, &self.free, &self.objective)?;
+        scorer.score(&self.point)
+    }
+
+    fn check(&self, score: &PointScore) -> Result<(), String> {
+        if finite(score) {
+            Ok(())
+        } else {
+            Err("score is not finite".into())
         }
     }
 }

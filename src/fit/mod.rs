@@ -4,7 +4,7 @@
 //! subject average and for the population average.
 //!
 //! The science is transport-agnostic: the [`search`] driver (grid and
-//! polish) plans work items ([`GridJob`], [`PolishJob`]) and runs them with
+//! polish) plans work items ([`GridJob`], [`PolishJob`], [`ScoreJob`]) and runs them with
 //! [`crate::work::run`] on any batch backend — in-process
 //! ([`crate::work::LocalBackend`]) or the worker processes of the service.
 //!
@@ -34,7 +34,7 @@ pub mod trials;
 pub mod trust;
 
 pub use bounds::Bound;
-pub use job::{GridJob, ModelSpec, PolishJob};
+pub use job::{GridJob, ModelSpec, PolishJob, ScoreJob};
 pub use lm::{LmFit, LmJob};
 pub use objective::{Criterion, Objective, PointScore};
 pub use polish::{Polished, Termination};

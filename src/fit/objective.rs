@@ -174,32 +174,31 @@ impl<'a> Scorer<'a> {
         })
     }
 
-    /// Scores every point; linear models go through the lane kernel in
-    /// blocks of [`LANES`], the others one by one through [`simulate_with`], both in
-    /// parallel. Each score depends only on its point.
-    pub fn score_points(&self, points: &[Vec<f64>]) -> Result<Vec<PointScore>, FitError> {
-        let blocks: Vec<Result<Vec<PointScore>, FitError>> = points
-            .par_chunks(LANES)
+    /// The objective of every point of `points`, `dims()` values each
+    /// after another (a grid block as it travels): linear models go
+    /// through the lane kernel in blocks of [`LANES`], the others one by one
+    /// through [`simulate_with`], both in parallel. Each depends only on its
+    /// point. A point with a channel's PCC or RMSD not finite gets a NaN
+    /// objective, which the grid's check refuses.
+    pub fn objectives(&self, points: &[f64]) -> Result<Vec<f64>, FitError> {
+        let d = self.dims();
+        if d == 0 || points.len() % d != 0 {
+            return Err(FitError::Plan(format!(
+                "{} grid values do not make points of {d} free parameters",
+                points.len()
+            )));
+        }
+        let blocks: Vec<Result<Vec<f64>, FitError>> = points
+            .par_chunks(LANES * d)
             .map(|chunk| {
-                if self.model.is_linear() {
-                    let mut values = self.base.clone();
-                    let systems = chunk
-                        .iter()
-                        .map(|p| {
-                            self.fill_values(p, &mut values)?;
-                            Ok(Discrete::new(self.model, &values, 1.0 / self.fs)?)
-                        })
-                        .collect::<Result<Vec<_>, FitError>>()?;
-                    score_batch(&systems, self.input, &self.rows, &self.targets)
-                        .iter()
-                        .map(|s| self.finish(s))
-                        .collect()
-                } else {
-                    chunk.iter().map(|p| self.score_nonlinear(p)).collect()
-                }
+                self.score_chunk(chunk.chunks(d), |sums| {
+                    let s = self.finish(sums)?;
+                    let finite = s.pcc.iter().chain(&s.rmsd).all(|v| v.is_finite());
+                    Ok(if finite { s.objective } else { f64::NAN })
+                })
             })
             .collect();
-        let mut out = Vec::with_capacity(points.len());
+        let mut out = Vec::with_capacity(points.len() / d);
         for b in blocks {
             out.extend(b?);
         }
@@ -208,21 +207,47 @@ impl<'a> Scorer<'a> {
 
     /// Scores one point.
     pub fn score(&self, point: &[f64]) -> Result<PointScore, FitError> {
-        Ok(self
-            .score_points(std::slice::from_ref(&point.to_vec()))?
-            .remove(0))
+        let mut one = self.score_chunk(std::iter::once(point), |sums| self.finish(sums))?;
+        Ok(one.remove(0))
     }
 
-    fn score_nonlinear(&self, point: &[f64]) -> Result<PointScore, FitError> {
-        let v = self.values_for(point)?;
-        let out = simulate_with(self.model, &v, self.fs, self.input)?.accel;
-        let sums: Vec<SimSums> = self
-            .rows
-            .iter()
-            .zip(&self.targets)
-            .map(|(&r, m)| sums(&out[r], m))
-            .collect();
-        self.finish(&sums)
+    /// Scores up to [`LANES`] points with `each` from their sums: the lane
+    /// kernel for linear models, [`simulate_with`] for the others. Kept out
+    /// of line so that profiles name the evaluation it is (inlined, it
+    /// showed as rayon's closure).
+    #[inline(never)]
+    fn score_chunk<'p, T>(
+        &self,
+        points: impl Iterator<Item = &'p [f64]>,
+        each: impl Fn(&[SimSums]) -> Result<T, FitError>,
+    ) -> Result<Vec<T>, FitError> {
+        if self.model.is_linear() {
+            let mut values = self.base.clone();
+            let systems = points
+                .map(|p| {
+                    self.fill_values(p, &mut values)?;
+                    Ok(Discrete::new(self.model, &values, 1.0 / self.fs)?)
+                })
+                .collect::<Result<Vec<_>, FitError>>()?;
+            score_batch(&systems, self.input, &self.rows, &self.targets)
+                .iter()
+                .map(|s| each(s))
+                .collect()
+        } else {
+            points
+                .map(|p| {
+                    let v = self.values_for(p)?;
+                    let out = simulate_with(self.model, &v, self.fs, self.input)?.accel;
+                    let sums: Vec<SimSums> = self
+                        .rows
+                        .iter()
+                        .zip(&self.targets)
+                        .map(|(&r, m)| sums(&out[r], m))
+                        .collect();
+                    each(&sums)
+                })
+                .collect()
+        }
     }
 
     /// Number of free parameters.

@@ -6,7 +6,7 @@
 //! however the jobs are spread.
 
 use super::bounds::{at_bounds, widen, Bound, BoundRule};
-use super::job::{GridJob, ModelSpec, PolishJob};
+use super::job::{GridJob, ModelSpec, PolishJob, ScoreJob};
 use super::objective::{Objective, PointScore};
 use super::FitError;
 use crate::targets::{TargetKind, TargetView};
@@ -106,21 +106,19 @@ fn axis(lo: f64, hi: f64, p: usize) -> Vec<f64> {
         .collect()
 }
 
-/// Every combination of the axes, the last axis fastest. Each point is
-/// allocated once at its final size (a fold of clones and pushes made
-/// two or three allocations per point).
-fn product(axes: &[Vec<f64>]) -> Vec<Vec<f64>> {
+/// Every combination of the axes, the last axis fastest, appended to
+/// `out` one point after another (`axes.len()` values each).
+fn product(axes: &[Vec<f64>], out: &mut Vec<f64>) {
     let total: usize = axes.iter().map(Vec::len).product();
-    let mut points = Vec::with_capacity(total);
+    out.reserve(total * axes.len());
     for mut k in 0..total {
-        let mut q = vec![0.0; axes.len()];
-        for (x, ax) in q.iter_mut().zip(axes).rev() {
+        let at = out.len();
+        out.resize(at + axes.len(), 0.0);
+        for (x, ax) in out[at..].iter_mut().zip(axes).rev() {
             *x = ax[k % ax.len()];
             k /= ax.len();
         }
-        points.push(q);
     }
-    points
 }
 
 /// Keeps the `n` best distinct points of `(objective, point)` candidates;
@@ -384,15 +382,17 @@ fn search(
         let mut jobs = Vec::new();
         let mut owner = Vec::new();
         for (ti, &t) in targets.iter().enumerate() {
-            let points = if level == 0 {
-                let axes: Vec<Vec<f64>> = (0..free.len())
+            let d = free.len();
+            let mut points = Vec::new();
+            if level == 0 {
+                let axes: Vec<Vec<f64>> = (0..d)
                     .map(|i| axis(lower[ti][i], upper[ti][i], p))
                     .collect();
-                product(&axes)
+                product(&axes, &mut points);
             } else {
-                let mut pts = Vec::new();
+                let mut around = Vec::new();
                 for (_, centre) in &survivors[ti] {
-                    let axes: Vec<Vec<f64>> = (0..free.len())
+                    let axes: Vec<Vec<f64>> = (0..d)
                         .map(|i| {
                             let half = (p / 2) as f64;
                             let mut a: Vec<f64> = (0..p)
@@ -406,20 +406,21 @@ fn search(
                             a
                         })
                         .collect();
-                    pts.extend(product(&axes));
+                    product(&axes, &mut around);
                 }
-                pts.sort_by(|a, b| a.partial_cmp(b).unwrap_or(std::cmp::Ordering::Equal));
-                pts.dedup();
-                pts
-            };
-            // The points move into their jobs, a block at a time.
-            let mut points = points.into_iter().peekable();
-            while points.peek().is_some() {
+                // The survivors' neighbourhoods overlap: each point once, in order.
+                let mut rows: Vec<&[f64]> = around.chunks(d).collect();
+                rows.sort_by(|a, b| a.partial_cmp(b).unwrap_or(std::cmp::Ordering::Equal));
+                rows.dedup();
+                points.reserve(rows.len() * d);
+                rows.into_iter().for_each(|r| points.extend_from_slice(r));
+            }
+            for block in points.chunks(opts.block.max(1) * d) {
                 jobs.push(GridJob {
                     model: model.clone(),
                     target: t,
                     free: free.to_vec(),
-                    points: points.by_ref().take(opts.block.max(1)).collect(),
+                    points: block.to_vec(),
                     objective: objective.clone(),
                 });
                 owner.push(ti);
@@ -427,14 +428,14 @@ fn search(
         }
         let results = work::run(exec, &jobs)?;
         let mut ranked: Vec<Vec<(f64, &[f64])>> = vec![Vec::new(); targets.len()];
-        for ((scores, &ti), job) in results.iter().zip(&owner).zip(&jobs) {
-            evaluations[ti] += scores.len() as u64;
-            total += scores.len() as u64;
+        for ((objectives, &ti), job) in results.iter().zip(&owner).zip(&jobs) {
+            evaluations[ti] += objectives.len() as u64;
+            total += objectives.len() as u64;
             ranked[ti].extend(
-                scores
+                objectives
                     .iter()
-                    .zip(&job.points)
-                    .map(|(s, q)| (s.objective, q.as_slice())),
+                    .copied()
+                    .zip(job.points.chunks(free.len())),
             );
         }
         // Survivors are re-ranked together with the new level's points.
@@ -480,21 +481,21 @@ fn search(
             .map(|p| (p.best, p.score, p.evaluations))
             .collect()
     } else {
-        let jobs: Vec<GridJob> = targets
+        let jobs: Vec<ScoreJob> = targets
             .iter()
             .zip(&starts)
-            .map(|(&t, start)| GridJob {
+            .map(|(&t, start)| ScoreJob {
                 model: model.clone(),
                 target: t,
                 free: free.to_vec(),
-                points: vec![start.clone()],
+                point: start.clone(),
                 objective: objective.clone(),
             })
             .collect();
         work::run(exec, &jobs)?
             .into_iter()
             .zip(&starts)
-            .map(|(mut s, start)| (start.clone(), s.remove(0), 1))
+            .map(|(s, start)| (start.clone(), s, 1))
             .collect()
     };
     let mut fits = Vec::new();
@@ -562,7 +563,8 @@ mod tests {
     }
 
     /// The grid's points: every combination, the last axis fastest, axes
-    /// of different lengths (deduplicated refinement axes).
+    /// of different lengths (deduplicated refinement axes), appended after
+    /// what the buffer holds.
     #[test]
     fn product_orders_the_last_axis_fastest() {
         let axes = vec![vec![1.0, 2.0], vec![10.0], vec![5.0, 6.0, 7.0]];
@@ -570,8 +572,12 @@ mod tests {
             .iter()
             .flat_map(|&a| [5.0, 6.0, 7.0].map(|c| vec![a, 10.0, c]))
             .collect();
-        assert_eq!(product(&axes), expected);
-        assert_eq!(product(&[]), vec![Vec::<f64>::new()]);
-        assert!(product(&[vec![1.0], vec![]]).is_empty());
+        let flat = |axes: &[Vec<f64>]| {
+            let mut out = vec![-1.0];
+            product(axes, &mut out);
+            out
+        };
+        assert_eq!(flat(&axes), [vec![-1.0], expected.concat()].concat());
+        assert_eq!(flat(&[vec![1.0], vec![]]), vec![-1.0]);
     }
 }

@@ -9,8 +9,10 @@ use std::io::{self, Read, Write};
 
 use iceoryx2::prelude::ZeroCopySend;
 
-/// Version of the work and store protocol; bump it on any change of meaning.
-pub const PROTOCOL_VERSION: u32 = 2;
+/// Version of the work and store protocol; bump it on any change of meaning
+/// (3: a `Grid` item's points are flat and its answer is their objectives;
+/// the `Score` kind).
+pub const PROTOCOL_VERSION: u32 = 3;
 
 /// Header of a worker → coordinator request.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]

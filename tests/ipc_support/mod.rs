@@ -117,9 +117,9 @@ pub fn store(samples: usize) -> (Vec<u8>, Vec<f64>) {
 /// different for different `k`.
 pub fn job(k: u64, points: usize) -> Vec<u8> {
     let points = (0..points)
-        .map(|p| {
+        .flat_map(|p| {
             let s = 1.0 + 0.01 * (k as f64) + 0.001 * p as f64;
-            vec![48_000.0 * s, 1482.0 / s, 23_000.0 * s, 238.0 * s]
+            [48_000.0 * s, 1482.0 / s, 23_000.0 * s, 238.0 * s]
         })
         .collect();
     let job = Job::Grid(GridJob {
