@@ -7,7 +7,8 @@
 //! kernel also in the thread's CPU time (`kernel_only_thread_cpu`).
 //!
 //! `cargo bench --bench fit -- --cycles [REPEATS]` runs no criterion bench
-//! but prints the kernel's cycles per sample and set for both builds: the
+//! but prints the kernel's cycles per sample and set for both builds (and
+//! the whole one-thread grid item's, discretisation and scoring with it): the
 //! minimum over many repeats of its thread CPU time, times the core clock
 //! measured in the same run (a chain of dependent adds, as
 //! `scripts/core-clock.c`), against the FMA-throughput bound. Both are
@@ -154,7 +155,8 @@ fn min_time(n: usize, f: impl Fn()) -> (f64, f64, f64) {
 /// portable one (`repeats` runs, a tenth for the portable, at least 3),
 /// and of the best build on one chunk of eight sets called 128 times (the
 /// same work, the sets' coefficients in cache: the kernel without the
-/// gathering of 1024 sets from memory).
+/// gathering of 1024 sets from memory), and of the whole grid item of 1024
+/// sets on one thread (`grid_item_1_thread_…`).
 fn cycles(repeats: usize) {
     let store = store();
     let view = store.view();
@@ -181,7 +183,15 @@ fn cycles(repeats: usize) {
     let all = || {
         black_box(score_batch(black_box(&systems), input, &[0, 1], &targets));
     };
-    let cases: [(&str, bool, usize, &dyn Fn()); 3] = [
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let job = grid_job(systems.len());
+    let item = || {
+        black_box(black_box(&job).evaluate(&view).unwrap());
+    };
+    let cases: [(&str, bool, usize, &(dyn Fn() + Sync)); 4] = [
         ("best build, 1024 sets", false, repeats, &all),
         (
             "best build, one chunk of 8 sets × 128",
@@ -190,10 +200,18 @@ fn cycles(repeats: usize) {
             &one_chunk,
         ),
         ("portable, 1024 sets", true, (repeats / 10).max(3), &all),
+        (
+            "best build, the whole grid item of 1024 sets on one thread",
+            false,
+            repeats,
+            &item,
+        ),
     ];
     for (name, portable, n, f) in cases {
         force_portable_kernel(portable);
-        let (min, median, clock) = min_time(n, f);
+        // On a pool of one thread, so that the item's parallel blocks run
+        // in the thread whose CPU time is measured.
+        let (min, median, clock) = one.install(|| min_time(n, f));
         let c = min * clock * 1e9 / per;
         println!(
             "{name}: min {:.3} ms (median {:.3} ms) of {n} runs = {:.3} ns per sample and set; \
