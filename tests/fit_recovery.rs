@@ -124,6 +124,7 @@ fn grid_objectives_are_the_full_scores_objectives_to_the_bit() {
             [48_000.0 * f, 1482.0 / f, 23_000.0 * f, 238.0]
         })
         .collect();
+    let mut paths = Vec::new();
     for model in [
         ModelSpec::named("bump-2dof"),
         ModelSpec {
@@ -131,6 +132,7 @@ fn grid_objectives_are_the_full_scores_objectives_to_the_bit() {
             ..ModelSpec::named("bump-2dof")
         },
     ] {
+        paths.push(model.build(&view, 0).unwrap().is_linear());
         let grid = GridJob {
             model: model.clone(),
             target: 0,
@@ -162,4 +164,6 @@ fn grid_objectives_are_the_full_scores_objectives_to_the_bit() {
         let err = work::run(&mut exec, &[ragged]).unwrap_err().to_string();
         assert!(err.contains("5 grid values"), "{err}");
     }
+    // The lane kernel's path and the integrator's, in that order.
+    assert_eq!(paths, [true, false]);
 }
