@@ -12,6 +12,8 @@
 //! - [`comfort`]: ISO 2631-1 / BS 6841 frequency weightings, a_w, MTVV, VDV,
 //!   crest factor and the Annex C comfort bands.
 //! - [`model`]: lumped occupant models and the published model library.
+//! - [`contract`]: how a dataset's channels and segments join a model's sites
+//!   and masses, stated and checked (`--sites`, mass checks, placement hint).
 //! - [`sim`]: exact discretisation of linear models, nonlinear integration.
 //! - [`diagnose`]: the sim-to-real gap diagnosis (which unmodelled effect).
 //! - [`plots`]: SVG plots of the diagnosis and of the fit.
@@ -28,6 +30,7 @@
 pub mod armax;
 pub mod campaign;
 pub mod comfort;
+pub mod contract;
 pub mod dataset;
 pub mod diagnose;
 pub mod dsp;

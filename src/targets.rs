@@ -217,6 +217,22 @@ impl TargetStore {
         Ok(())
     }
 
+    /// Renames the output channels and every target's segment names (how
+    /// a dataset's names join a model's); the series are untouched.
+    pub fn rename(&mut self, channel: impl Fn(&str) -> String, segment: impl Fn(&str) -> String) {
+        let index = &mut self.index;
+        for c in &mut index.channels {
+            *c = channel(c);
+        }
+        let rename = |m: &BTreeMap<String, f64>| -> BTreeMap<String, f64> {
+            m.iter().map(|(k, v)| (segment(k), *v)).collect()
+        };
+        for t in &mut index.targets {
+            t.segments_kg = rename(&t.segments_kg);
+            t.given_segments_kg = rename(&t.given_segments_kg);
+        }
+    }
+
     /// The index.
     pub fn index(&self) -> &TargetIndex {
         &self.index

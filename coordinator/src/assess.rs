@@ -4,8 +4,9 @@
 //! published parameters, then with the fitted ones, side by side.
 
 use crate::fit::{setup, FitArgs};
-use crate::shared::{check_out, load_targets_with, start_pool, write_out, Progress};
+use crate::shared::{check_out, join, load_targets_with, start_pool, write_out, Progress};
 use anyhow::{bail, Context};
+use biodyn::contract::{Contract, SiteMap};
 use biodyn::fit::assess_report::{self, AssessReport};
 use biodyn::fit::assessment::{self, Assessment, SEED_002_MODELS};
 use biodyn::fit::trial_report::{self, TrialFitReport};
@@ -30,6 +31,10 @@ pub struct AssessArgs {
     /// Models, comma-separated; default: seed 002's three.
     #[arg(long, value_delimiter = ',')]
     pub model: Vec<String>,
+    /// Dataset names mapped onto the models' sites and masses,
+    /// `NAME=SITE[,…]` (as `coordinator fit --sites`).
+    #[arg(long, default_value = "")]
+    pub sites: SiteMap,
     /// Criterion fitted: `rmsd` (seed 002 eq. 1) or `pcc`.
     #[arg(long, default_value = "rmsd")]
     pub criterion: String,
@@ -115,6 +120,7 @@ pub fn fit_trials(
     args: &FitArgs,
     dir: &Path,
     store: &TargetStore,
+    contract: Contract,
     started: Instant,
 ) -> anyhow::Result<ExitCode> {
     let first = trials::subject_groups(&store.view())
@@ -130,6 +136,8 @@ pub fn fit_trials(
             starts: args.starts,
             span: args.span,
             max_iters: args.max_iters,
+            widen_rounds: args.widen_rounds,
+            limit: args.limit,
         },
     );
     let roads = roads_of(dir)?;
@@ -141,7 +149,9 @@ pub fn fit_trials(
     progress.finish();
     drop(pool);
     let fits = fits?;
-    let report: TrialFitReport = trial_report::build(&plan, &store.view(), &fits, before, &roads)?;
+    let mut report: TrialFitReport =
+        trial_report::build(&plan, &store.view(), &fits, before, &roads)?;
+    report.contract = contract;
     print!("{}", report.to_table());
     eprintln!(
         "took {:.2} s: load, preprocess and published scores {:.2} s, workers and fit {:.2} s",
@@ -189,15 +199,34 @@ pub fn run(args: &AssessArgs) -> anyhow::Result<ExitCode> {
         .first()
         .and_then(|g| g.targets.first().copied())
         .context("the dataset gave no trial")?;
+    // Each model gets the store renamed onto its own sites and masses.
     let mut plans = Vec::new();
+    let mut report = AssessReport {
+        schema: assess_report::SCHEMA,
+        dataset: store.index().dataset.clone(),
+        preprocessing: store.index().preprocessing.clone(),
+        bias: args.bias.to_string(),
+        assessments: Vec::new(),
+        fitted: BTreeMap::new(),
+        contracts: BTreeMap::new(),
+    };
     for m in &models {
         let fit_args = FitArgs {
             model: m.clone(),
             criterion: args.criterion.clone(),
             ..FitArgs::defaults()
         };
+        let mut joined = store.clone();
+        let contract = join(
+            &args.dataset,
+            &args.sites,
+            &fit_args.spec(),
+            &mut joined,
+            Some(first),
+        )?;
+        report.contracts.insert(m.clone(), contract);
         let (spec, free, defaults, objective) =
-            setup(&fit_args, &store, first).with_context(|| {
+            setup(&fit_args, &joined, first).with_context(|| {
                 format!(
                     "{}, model {m}",
                     args.dataset.join("manifest.json").display()
@@ -207,34 +236,26 @@ pub fn run(args: &AssessArgs) -> anyhow::Result<ExitCode> {
             criterion,
             ..objective
         };
-        plans.push(trial_plan(
+        let plan = trial_plan(
             (spec, free, defaults, objective),
-            &store,
+            &joined,
             MultiStartOptions {
                 starts: args.starts,
                 max_iters: args.max_iters,
                 ..MultiStartOptions::default()
             },
-        ));
-    }
-    let mut report = AssessReport {
-        schema: assess_report::SCHEMA,
-        dataset: store.index().dataset.clone(),
-        preprocessing: store.index().preprocessing.clone(),
-        bias: args.bias.to_string(),
-        assessments: Vec::new(),
-        fitted: BTreeMap::new(),
-    };
-    for p in &plans {
-        let published = Assessment::published(p, &store.view(), &roads)?;
-        report.assessments.push(published);
+        );
+        report
+            .assessments
+            .push(Assessment::published(&plan, &joined.view(), &roads)?);
+        plans.push((plan, joined));
     }
     if !args.no_fit {
-        let mut pool = start_pool(&store, args.workers)?;
         let progress = Progress::new();
-        for (i, p) in plans.iter().enumerate() {
+        for (i, (p, joined)) in plans.iter().enumerate() {
             progress.note(&format!("fitting {}", p.model.name));
-            let fits = fit_on_pool(p, &store, &mut pool, &progress, false);
+            let fits = start_pool(joined, args.workers)
+                .and_then(|mut pool| fit_on_pool(p, joined, &mut pool, &progress, false));
             let fits = match fits {
                 Ok(f) => f,
                 Err(e) => {
@@ -243,13 +264,9 @@ pub fn run(args: &AssessArgs) -> anyhow::Result<ExitCode> {
                 }
             };
             let published = report.assessments[i].clone();
-            report.add_fit(trial_report::build(
-                p,
-                &store.view(),
-                &fits,
-                published,
-                &roads,
-            )?);
+            let mut fitted = trial_report::build(p, &joined.view(), &fits, published, &roads)?;
+            fitted.contract = report.contracts[&p.model.name].clone();
+            report.add_fit(fitted);
         }
         progress.finish();
     }

@@ -1,10 +1,14 @@
 //! `coordinator diagnose`: the sim-to-real gap diagnosis of a dataset
 //! (`biodyn::diagnose`), every fit on the worker processes.
 
-use crate::shared::{check_outputs, default_dataset, start_pool, usage, Outputs, Progress};
+use crate::shared::{
+    check_outputs, contract_of, default_dataset, start_pool, usage, Outputs, Progress,
+};
 use anyhow::Context;
+use biodyn::contract::{rename_manifest, Contract, SiteMap};
 use biodyn::dataset;
 use biodyn::diagnose::{self, DiagnoseError, DiagnoseOptions, Reference};
+use biodyn::fit::ModelSpec;
 use biodyn::fit::TargetStore;
 use biodyn::ipc::PoolBackend;
 use biodyn::key::Key;
@@ -25,6 +29,10 @@ pub struct DiagnoseArgs {
     /// Base model of the library.
     #[arg(long, default_value = "bump-2dof")]
     pub model: String,
+    /// Dataset names mapped onto the model's sites and masses,
+    /// `NAME=SITE[,…]` (as `coordinator fit --sites`).
+    #[arg(long, default_value = "")]
+    pub sites: SiteMap,
     /// Candidate effects, comma-separated; default: the whole catalogue.
     #[arg(long, value_delimiter = ',')]
     pub candidates: Vec<Effect>,
@@ -64,8 +72,15 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
     check_outputs(&args.out, &args.plots, &plots::FILES, args.force)?;
     let dir = args.dataset.clone().unwrap_or_else(default_dataset);
     let started = std::time::Instant::now();
-    let ds =
+    let mut ds =
         dataset::read(&dir).with_context(|| format!("cannot load dataset {}", dir.display()))?;
+    let mut contract = contract_of(
+        &dir,
+        &ds.manifest,
+        &args.sites,
+        &ModelSpec::named(&args.model),
+    )?;
+    rename_manifest(&mut ds.manifest, &args.sites, &args.model)?;
     let pre = preprocess(
         &ds,
         &PreprocessOptions {
@@ -94,14 +109,16 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
         None => None,
     };
     if pre.mode.mode == Mode::Continuous {
-        return run_continuous(args, &dir, &ds, &pre, &opts, started);
+        contract.with_roads(&ds.manifest);
+        return run_continuous(args, &dir, &ds, &pre, &opts, contract, started);
     }
     let mut design = diagnose::design(&ds, &pre, opts.null_splits)
         .with_context(|| format!("cannot diagnose {}", dir.display()))?;
     let store = design.store.clone();
-    let report = on_pool(&store, args.workers, &dir, |exec, progress| {
+    let mut report = on_pool(&store, args.workers, &dir, |exec, progress| {
         diagnose::diagnose(&mut design, exec, &opts, progress)
     })?;
+    report.contract = contract;
     let json = serde_json::to_string_pretty(&report)?;
     let mut outputs = printed(args, &report.to_table(), json, started);
     if let Some(dir) = &args.plots {
@@ -153,6 +170,7 @@ fn run_continuous(
     ds: &dataset::Dataset,
     pre: &biodyn::preprocess::Preprocessed,
     opts: &DiagnoseOptions,
+    contract: Contract,
     started: std::time::Instant,
 ) -> anyhow::Result<ExitCode> {
     if args.plots.is_some() {
@@ -167,9 +185,10 @@ fn run_continuous(
     }
     let design = diagnose::continuous::continuous_design(ds, pre, opts.null_splits)
         .with_context(|| format!("cannot diagnose {}", dir.display()))?;
-    let report = on_pool(&design.store, args.workers, dir, |exec, progress| {
+    let mut report = on_pool(&design.store, args.workers, dir, |exec, progress| {
         diagnose::continuous::diagnose_continuous(&design, exec, opts, progress)
     })?;
+    report.contract = contract;
     let json = serde_json::to_string_pretty(&report)?;
     printed(args, &report.to_table(), json, started).write(args.force)?;
     Ok(ExitCode::SUCCESS)

@@ -3,9 +3,11 @@
 //! the bundled speed-bump campaign by default).
 
 use crate::shared::{
-    check_out, check_outputs, default_dataset, load_targets, start_pool, usage, Outputs, Progress,
+    check_out, check_outputs, default_dataset, join, load_targets, start_pool, usage, Outputs,
+    Progress,
 };
 use anyhow::{bail, Context};
+use biodyn::contract::SiteMap;
 use biodyn::fit::report::{self, FitReport};
 use biodyn::fit::{
     fit_population, Criterion, FitOptions, FitPlan, ModelSpec, MultiStartOptions, Objective,
@@ -43,6 +45,11 @@ pub struct FitArgs {
     /// Free parameters, comma-separated; default: the model's stiffness and damping.
     #[arg(long, value_delimiter = ',')]
     pub free: Vec<String>,
+    /// Dataset names mapped onto the model's sites and masses,
+    /// `NAME=SITE[,…]`: output channels (compared with that site) and
+    /// `segments_kg` keys (setting that mass); default: every name its own.
+    #[arg(long, default_value = "")]
+    pub sites: SiteMap,
     /// Channels scored, with weights: `head=1,trunk=1`; default: every model site the data has, weight 1.
     #[arg(long, value_delimiter = ',')]
     pub weights: Vec<String>,
@@ -120,12 +127,26 @@ pub struct FitArgs {
 impl FitArgs {
     /// Every option at its default (as `coordinator fit` with none given).
     pub fn defaults() -> Self {
+        Self::parse_from(["fit"])
+    }
+
+    /// These options from a command line (`args[0]` the program name).
+    pub fn parse_from(args: impl IntoIterator<Item = &'static str>) -> Self {
         #[derive(clap::Parser)]
         struct Wrapper {
             #[command(flatten)]
             fit: FitArgs,
         }
-        <Wrapper as clap::Parser>::parse_from(["fit"]).fit
+        <Wrapper as clap::Parser>::parse_from(args).fit
+    }
+
+    /// The model fitted: `--model` with `--effect`s.
+    pub fn spec(&self) -> ModelSpec {
+        ModelSpec {
+            name: self.model.clone(),
+            effects: self.effects.clone(),
+            set: Vec::new(),
+        }
     }
 }
 
@@ -138,11 +159,7 @@ pub fn setup(
     store: &TargetStore,
     target: usize,
 ) -> anyhow::Result<(ModelSpec, Vec<String>, Vec<f64>, Objective)> {
-    let spec = ModelSpec {
-        name: args.model.clone(),
-        effects: args.effects.clone(),
-        set: Vec::new(),
-    };
+    let spec = args.spec();
     let view = store.view();
     let model = spec.build(&view, target)?;
     let free: Vec<String> = if args.free.is_empty() {
@@ -284,6 +301,7 @@ fn open_stream(dir: &Path, align: Align) -> anyhow::Result<Option<TargetStream>>
 /// the others').
 pub fn fit_sharded(
     args: &FitArgs,
+    dir: &Path,
     stream: &TargetStream,
     progress: &Progress,
 ) -> anyhow::Result<(FitPlan, FitReport)> {
@@ -296,8 +314,14 @@ pub fn fit_sharded(
     let mut population = None;
     let mut model = None;
     let mut subjects = BTreeMap::new();
+    let mut contract = None;
     for (k, range) in shards.into_iter().enumerate() {
-        let store = stream.shard(range.clone(), k == 0)?;
+        let mut store = stream.shard(range.clone(), k == 0)?;
+        if k == 0 {
+            contract = Some(join(dir, &args.sites, &args.spec(), &mut store, Some(0))?);
+        } else {
+            biodyn::contract::rename_store(&mut store, &args.sites, &args.model)?;
+        }
         if k == 0 {
             let p = self::plan(args, &store)?;
             model = Some(p.model.build(&store.view(), 0)?);
@@ -345,7 +369,8 @@ pub fn fit_sharded(
         unreachable!("there is at least one shard")
     };
     let (_, population) = population.context("the dataset gave no population average")?;
-    let report = report::assemble(&plan, &model, &stream.dataset(), population, subjects)?;
+    let mut report = report::assemble(&plan, &model, &stream.dataset(), population, subjects)?;
+    report.contract = contract.unwrap_or_default();
     Ok((plan, report))
 }
 
@@ -367,7 +392,7 @@ pub fn run(args: &FitArgs) -> anyhow::Result<ExitCode> {
     let (report, plan, store) = match stream {
         Some(stream) => {
             let progress = Progress::new();
-            let report = fit_sharded(args, &stream, &progress);
+            let report = fit_sharded(args, &dir, &stream, &progress);
             progress.finish();
             let (plan, report) = report?;
             eprintln!(
@@ -379,9 +404,10 @@ pub fn run(args: &FitArgs) -> anyhow::Result<ExitCode> {
             (report, plan, None)
         }
         None => {
-            let store = load_targets(&dir, false, args.align)?;
+            let mut store = load_targets(&dir, false, args.align)?;
+            let contract = join(&dir, &args.sites, &args.spec(), &mut store, Some(0))?;
             if store.index().preprocessing.mode == Mode::Continuous {
-                return crate::assess::fit_trials(args, &dir, &store, started);
+                return crate::assess::fit_trials(args, &dir, &store, contract, started);
             }
             let plan = plan(args, &store)?;
             let loaded = started.elapsed();
@@ -399,7 +425,9 @@ pub fn run(args: &FitArgs) -> anyhow::Result<ExitCode> {
                 (up - loaded).as_secs_f64(),
                 (fitted - up).as_secs_f64()
             );
-            (report?, plan, Some(store))
+            let mut report = report?;
+            report.contract = contract;
+            (report, plan, Some(store))
         }
     };
     print!("{}", report.to_table());

@@ -4,7 +4,8 @@
 
 use crate::roles;
 use anyhow::Context;
-use biodyn::fit::TargetStore;
+use biodyn::contract::{rename_store, Contract, ContractError, SiteMap};
+use biodyn::fit::{ModelSpec, TargetStore};
 use biodyn::ipc::{ChildCommand, Pool, PoolError, PoolEvent, PoolOptions};
 use biodyn::preprocess::{Align, PreprocessOptions};
 use std::io::IsTerminal;
@@ -246,6 +247,53 @@ pub fn load_targets_with(
         eprintln!("warning: {w}");
     }
     Ok(store)
+}
+
+/// The data–model contract of dataset `dir` and model `spec`: `sites`
+/// checked against both (a bad map is a usage error naming the manifest),
+/// `store` renamed onto the model's sites and masses, and with `place` the
+/// placement hint on that target of `store` (published parameters). The
+/// warnings go to stderr too.
+pub fn join(
+    dir: &Path,
+    sites: &SiteMap,
+    spec: &ModelSpec,
+    store: &mut TargetStore,
+    place: Option<usize>,
+) -> anyhow::Result<Contract> {
+    let manifest = read_manifest(dir)?;
+    let mut contract = contract_of(dir, &manifest, sites, spec)?;
+    if store.index().preprocessing.mode == biodyn::preprocess::Mode::Continuous {
+        contract.with_roads(&manifest);
+    }
+    rename_store(store, sites, &spec.name)?;
+    if let Some(target) = place {
+        let model = spec.build(&store.view(), target)?;
+        contract.place(&model, &store.view(), target)?;
+    }
+    for w in &contract.warnings {
+        eprintln!("warning: {w}");
+    }
+    Ok(contract)
+}
+
+/// The manifest of dataset `dir`.
+pub fn read_manifest(dir: &Path) -> anyhow::Result<biodyn::dataset::Manifest> {
+    biodyn::dataset::read_manifest(dir)
+        .with_context(|| format!("cannot read {}", dir.join("manifest.json").display()))
+}
+
+/// [`Contract::new`], a bad `--sites` a usage error naming the manifest.
+pub fn contract_of(
+    dir: &Path,
+    manifest: &biodyn::dataset::Manifest,
+    sites: &SiteMap,
+    spec: &ModelSpec,
+) -> anyhow::Result<Contract> {
+    Contract::new(sites, manifest, &spec.name, &spec.effects).map_err(|e| match e {
+        ContractError::Model(_) | ContractError::Simulation(_) => anyhow::Error::from(e),
+        e => Usage(format!("{}: {e}", dir.join("manifest.json").display())).into(),
+    })
 }
 
 /// The run was interrupted (SIGINT / SIGTERM): exits 130, writes nothing.

@@ -8,6 +8,7 @@
 //! order), so a trial's data do not depend on how many others are generated.
 
 use crate::campaign::{clamped_normal, CampaignKind, TrialDrive};
+use crate::layout::Layout;
 use crate::occupant::{self, OccupantError};
 use crate::sensor::Sensor;
 use crate::vehicle::{Drive, HalfCar};
@@ -32,6 +33,8 @@ pub struct Options {
     pub noise_free: bool,
     /// Only the first this many subjects (a quick look; `None`: all).
     pub subjects: Option<usize>,
+    /// Another lab's names and road fields (default: the project's own).
+    pub layout: Layout,
 }
 
 impl Options {
@@ -45,6 +48,7 @@ impl Options {
             params: Vec::new(),
             noise_free: false,
             subjects: None,
+            layout: Layout::default(),
         }
     }
 }
@@ -91,6 +95,10 @@ pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, Generat
     let mut subject_keys = Vec::new();
     let mut trial_keys = Vec::new();
     let population = occupant::population(kind, &subjects[0], &effects, &opts.params)?;
+    let recorded: Vec<&str> = channels[1..]
+        .iter()
+        .map(|c| opts.layout.site_of(c))
+        .collect();
     for (si, subject) in subjects.iter().enumerate() {
         let mut srng = stream(opts.seed, si as u64, 0);
         let segments = occupant::segments_kg(kind, subject);
@@ -116,7 +124,7 @@ pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, Generat
             let n_sim = drive.preroll + drive.samples * kind.factor();
             let ride = Drive::new(&car, &drive.profile, drive.speed_m_s, drive.front_start_m)
                 .run(fs_sim, n_sim);
-            let body = occupant::respond(kind, &model, &params, fs_sim, &ride.seat)?;
+            let body = occupant::respond(&recorded, &model, &params, fs_sim, &ride.seat)?;
             let mut recorded = Vec::with_capacity(channels.len());
             let mut bias = BTreeMap::new();
             for (ch, accel) in channels
@@ -133,6 +141,7 @@ pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, Generat
                 subject: subject.id.clone(),
                 trial,
                 file: file.clone(),
+                road: None,
             });
             trials.push(Trial {
                 subject: subject.id.clone(),
@@ -154,7 +163,12 @@ pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, Generat
             mass_kg: subject.mass_kg,
             height_cm: subject.height_cm,
             age_years: subject.age_years,
-            segments_kg: Some(segments.clone()),
+            segments_kg: Some(
+                segments
+                    .iter()
+                    .map(|(k, v)| (opts.layout.name_of(k).to_string(), *v))
+                    .collect(),
+            ),
         });
         // The key holds the truth of every effect parameter, the fixed
         // ones (a seat preload) as the model was built with them.
@@ -171,10 +185,15 @@ pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, Generat
         });
     }
     let (exc_kind, exc_fields) = kind.excitation();
-    let fields = match exc_fields {
+    let mut fields = match exc_fields {
         Value::Object(m) => m,
         _ => Map::new(),
     };
+    let numbers: Vec<u32> = (1..=kind.trials_per_subject()).collect();
+    let roads = opts.layout.roads(&mut fields, &numbers);
+    for e in &mut entries {
+        e.road = roads.get(&e.trial).cloned();
+    }
     let manifest = Manifest {
         format: FORMAT.into(),
         name: kind.name().into(),
@@ -255,6 +274,7 @@ pub fn bundled() -> Vec<(CampaignKind, Options)> {
                 ],
                 noise_free: false,
                 subjects: None,
+                layout: Layout::default(),
             },
         ),
         (CampaignKind::Sth62, Options::base(0)),

@@ -13,6 +13,7 @@
 
 pub mod campaign;
 pub mod generate;
+pub mod layout;
 pub mod occupant;
 pub mod output;
 pub mod physics;

@@ -9,6 +9,7 @@ use anyhow::{bail, Context};
 use clap::{Parser, Subcommand};
 use datasets::campaign::CampaignKind;
 use datasets::generate::{generate, Options};
+use datasets::layout::{Layout, RoadField};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -52,6 +53,15 @@ enum Command {
         /// and road30 with seed 000's panel, channels seat, trunk, head).
         #[arg(long, value_enum, default_value_t = Physics::Model)]
         physics: Physics,
+        /// Another lab's names for the model's sites and masses,
+        /// MODEL_SITE=LAB_NAME[,…]: a channel of the lab's name records
+        /// that site, a segment of that mass carries the lab's name
+        /// (e.g. `pelvis=lower_torso,lower_torso=abdomen`); model physics only.
+        #[arg(long, default_value = "")]
+        lab_names: String,
+        /// Where a ride's manifest states each run's road.
+        #[arg(long, value_enum, default_value_t = RoadField::Ranges)]
+        roads: RoadField,
         /// Overwrite existing output.
         #[arg(long)]
         force: bool,
@@ -105,8 +115,18 @@ fn run() -> anyhow::Result<ExitCode> {
             noise_free,
             subjects,
             physics,
+            lab_names,
+            roads,
             force,
         } => {
+            let layout = Layout {
+                names: Layout::parse_names(&lab_names)
+                    .map_err(|e| anyhow::anyhow!("--lab-names {e}"))?,
+                roads,
+            };
+            if physics == Physics::Independent && layout != Layout::default() {
+                bail!("--lab-names and --roads: only with --physics model");
+            }
             let Some(kind) = CampaignKind::from_name(&campaign) else {
                 bail!("unknown campaign `{campaign}` (known: bump40, road30, sth62)");
             };
@@ -128,6 +148,7 @@ fn run() -> anyhow::Result<ExitCode> {
                 params,
                 noise_free,
                 subjects,
+                layout,
             };
             let gen = match physics {
                 Physics::Model => generate(kind, &opts).map_err(anyhow::Error::from),

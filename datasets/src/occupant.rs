@@ -190,9 +190,10 @@ pub fn population(
 
 /// Simulates the occupant with parameter values `params` on the seat
 /// acceleration `seat` (at `fs_hz`, from rest) and returns the absolute
-/// accelerations of the campaign's channels after the seat, in order.
+/// accelerations of the model sites `sites` (the campaign's channels after
+/// the seat, each at the site it is placed on), in order.
 pub fn respond(
-    kind: CampaignKind,
+    sites: &[&str],
     model: &Model,
     params: &BTreeMap<String, f64>,
     fs_hz: f64,
@@ -222,7 +223,7 @@ pub fn respond(
         }
         a
     };
-    kind.channels()[1..]
+    sites
         .iter()
         .map(|ch| {
             let site = if *ch == "upper_torso" { "trunk" } else { ch };

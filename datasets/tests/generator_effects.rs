@@ -17,6 +17,7 @@ fn run_with(effects: &[&str], params: &[(&str, f64)]) -> Generated {
         params: params.iter().map(|(n, v)| (n.to_string(), *v)).collect(),
         noise_free: true,
         subjects: Some(1),
+        ..Options::base(11)
     };
     generate(CampaignKind::Bump40, &opts).expect("generation")
 }

@@ -365,6 +365,7 @@ fn opts(effects: &[&str], subjects: usize, noise_free: bool) -> Options {
         params: Vec::new(),
         noise_free,
         subjects: Some(subjects),
+        ..Options::base(4)
     }
 }
 

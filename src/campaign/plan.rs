@@ -282,7 +282,7 @@ impl Plan {
                     file: file.to_path_buf(),
                     line,
                     message: format!(
-                        "option `{key}` of analysis `{name}`: expected a string, number, boolean or an array of them"
+                        "option `{key}` of analysis `{name}`: expected a string, number, boolean, an array of them or a table of strings"
                     ),
                 })?;
                 let Some((values, flag)) = parsed else {
@@ -466,6 +466,13 @@ fn option_values(v: &toml::Value) -> Option<Option<(Vec<String>, bool)>> {
             .map(scalar)
             .collect::<Option<Vec<_>>>()
             .map(|v| Some((v, false))),
+        // A table of strings, `sites = { lower_torso = "pelvis" }`: one
+        // `KEY=VALUE,…` value.
+        Value::Table(t) => t
+            .iter()
+            .map(|(k, v)| v.as_str().map(|v| format!("{k}={v}")))
+            .collect::<Option<Vec<_>>>()
+            .map(|pairs| Some((vec![pairs.join(",")], false))),
         other => scalar(other).map(|s| Some((vec![s], false))),
     }
 }
@@ -544,6 +551,20 @@ fn resolve_datasets(
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn a_table_of_strings_is_one_key_value_list() {
+        let v: toml::Value = toml::from_str::<toml::Table>("sites = { lower_torso = \"pelvis\" }")
+            .unwrap()["sites"]
+            .clone();
+        assert_eq!(
+            super::option_values(&v),
+            Some(Some((vec!["lower_torso=pelvis".to_string()], false)))
+        );
+        let bad: toml::Value =
+            toml::from_str::<toml::Table>("sites = { a = 1 }").unwrap()["sites"].clone();
+        assert_eq!(super::option_values(&bad), None);
+    }
+
     use super::*;
 
     fn plan(text: &str) -> Result<Plan, PlanError> {

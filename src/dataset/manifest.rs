@@ -96,6 +96,10 @@ pub struct TrialEntry {
     pub trial: u32,
     /// Relative path of the CSV file inside the dataset directory.
     pub file: String,
+    /// The road this run was on, where the manifest says so per trial (a
+    /// field the format allows; see `fit::assessment::roads`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub road: Option<String>,
 }
 
 /// Every top-level field of version 1, in the order they are written.

@@ -304,6 +304,10 @@ pub struct ContinuousDiagnosis {
     pub verdict_rule: String,
     /// Trial simulations spent.
     pub evaluations: u64,
+    /// How the data were joined to the model (sites, masses) and what
+    /// looks wrong: `data_model` and `warnings`.
+    #[serde(flatten)]
+    pub contract: crate::contract::Contract,
 }
 
 /// Welch segment of the floor: 2 s rounded up to a power of two (0.5 Hz
@@ -380,8 +384,11 @@ pub fn diagnose_continuous(
             })
             .collect(),
         objective: s.objective.clone(),
+        // The held-out design compares like with like: every fit half in the
+        // same bounds, none widened.
         options: MultiStartOptions {
             span: opts.base_fit.span,
+            widen_rounds: 0,
             ..MultiStartOptions::default()
         },
     };
@@ -616,6 +623,7 @@ pub fn diagnose_continuous(
             100.0 * stats::NAME_MIN_CLOSED
         ),
         evaluations,
+        contract: crate::contract::Contract::default(),
     })
 }
 
@@ -861,6 +869,7 @@ impl ContinuousDiagnosis {
             "diagnosis of {} (continuous: held out by runs) with {}",
             self.dataset, self.model
         );
+        out.push_str(&self.contract.to_table());
         let _ = writeln!(out, "floor: {}", self.floor.source);
         let _ = writeln!(
             out,

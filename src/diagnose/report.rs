@@ -250,6 +250,10 @@ pub struct Diagnosis {
     /// Held-out series and spectra for [`crate::plots::diagnosis`] (not in the JSON).
     #[serde(skip)]
     pub plot_data: PlotData,
+    /// How the data were joined to the model (sites, masses) and what
+    /// looks wrong: `data_model` and `warnings`.
+    #[serde(flatten)]
+    pub contract: crate::contract::Contract,
 }
 
 /// Where the cells lie, with their above-floor shares, in words.
@@ -348,6 +352,7 @@ pub(super) fn assemble(
         runner_up,
         evaluations,
         plot_data,
+        contract: crate::contract::Contract::default(),
     }
 }
 
@@ -364,6 +369,7 @@ impl Diagnosis {
             self.holdout.fit_trials,
             self.holdout.test_trials
         );
+        s.push_str(&self.contract.to_table());
         let _ = writeln!(s, "verdict: {}", self.verdict);
         let _ = writeln!(s, "  {}", self.verdict_reason);
         if let Some(r) = &self.runner_up {

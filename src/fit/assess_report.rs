@@ -26,6 +26,9 @@ pub struct AssessReport {
     pub assessments: Vec<Assessment>,
     /// Fitted parameters per model and subject.
     pub fitted: BTreeMap<String, BTreeMap<String, BTreeMap<String, f64>>>,
+    /// Per model: how the data were joined to it (sites, masses,
+    /// placement) and what looks wrong.
+    pub contracts: BTreeMap<String, crate::contract::Contract>,
 }
 
 impl AssessReport {
@@ -49,8 +52,13 @@ impl AssessReport {
 
     /// The table `coordinator assess` prints.
     pub fn to_table(&self) -> String {
+        let contracts: String = self
+            .contracts
+            .iter()
+            .map(|(model, c)| format!("{model}: {}", c.to_table()))
+            .collect();
         format!(
-            "seed 002 assessment on {} ({}: {})\n{}",
+            "seed 002 assessment on {} ({}: {})\n{contracts}{}",
             self.dataset,
             self.preprocessing.mode,
             self.preprocessing.reason,

@@ -17,33 +17,13 @@ use std::fmt::Write as _;
 pub const SEED_002_MODELS: [&str; 3] =
     ["wan-schimmels-4dof", "boileau-rakheja-4dof", "qassem-11dof"];
 
-/// The road of every trial, by target id `<subject>/<trial>`: from the
-/// manifest's `excitation.iso8608_class_by_trial` (`{"1-3": "C", …}`,
-/// ranges of trial numbers) or `excitation.road_by_trial`
-/// (`{"1": "road 1", …}`) when present, else `all` for every trial.
+/// The road of every trial, by target id `<subject>/<trial>`: each trial
+/// entry's `road` when every one has it, else the manifest's
+/// `excitation.iso8608_class_by_trial` (`{"1-3": "C", …}`, ranges of trial
+/// numbers) or `excitation.road_by_trial` (`{"1": "road 1", …}`), else
+/// `all` for every trial ([`crate::contract::roads::RoadGrouping`]).
 pub fn roads(manifest: &Manifest) -> BTreeMap<String, String> {
-    let table = ["iso8608_class_by_trial", "road_by_trial"]
-        .iter()
-        .find_map(|k| manifest.excitation.fields.get(*k))
-        .and_then(|v| v.as_object());
-    manifest
-        .trials
-        .iter()
-        .map(|t| {
-            let road = table
-                .and_then(|tab| {
-                    tab.iter().find_map(|(range, v)| {
-                        let (a, b) = range.split_once('-').unwrap_or((range, range));
-                        let (a, b) = (a.trim().parse::<u32>().ok()?, b.trim().parse::<u32>().ok()?);
-                        (a..=b)
-                            .contains(&t.trial)
-                            .then(|| v.as_str().map_or_else(|| v.to_string(), str::to_string))
-                    })
-                })
-                .unwrap_or_else(|| "all".to_string());
-            (format!("{}/{}", t.subject, t.trial), road)
-        })
-        .collect()
+    crate::contract::roads::RoadGrouping::of(manifest).by_trial
 }
 
 use crate::metrics::mean_sd;

@@ -140,6 +140,10 @@ pub struct FitReport {
     /// Per channel: ISO 2631-1 comfort measured and predicted by the fit,
     /// population and mean ± SD over subjects (of the averaged records).
     pub comfort: BTreeMap<String, ComfortSummary>,
+    /// How the data were joined to the model (sites, masses, placement) and
+    /// what looks wrong: `data_model` and `warnings`.
+    #[serde(flatten)]
+    pub contract: crate::contract::Contract,
 }
 
 /// Number of FFT head peaks reported (the bump study reports three).
@@ -341,6 +345,7 @@ pub fn assemble(
         subjects,
         head_resonances_hz,
         evaluations,
+        contract: crate::contract::Contract::default(),
     })
 }
 
@@ -356,6 +361,7 @@ impl FitReport {
             self.subjects.len()
         );
         let _ = writeln!(s, "  {}", self.citation);
+        s.push_str(&self.contract.to_table());
         let _ = writeln!(
             s,
             "\n{:<14} {:>12} {:>11} {:>12} {:>10}  {:<6} at bound (population; subjects lower/upper)",

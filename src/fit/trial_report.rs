@@ -5,7 +5,8 @@
 
 use super::assessment::{self, Assessment};
 use super::comfort::{self, FitComfort};
-use super::objective::Objective;
+use super::identifiability::{effective_samples, STRONG_CORRELATION};
+use super::objective::{Criterion, Objective};
 use super::trials::{GroupFit, MultiStartOptions, TrialPlan};
 use super::FitError;
 use crate::preprocess::ModeChoice;
@@ -57,10 +58,17 @@ pub struct ParamFit {
     pub value: f64,
     /// Unit.
     pub unit: String,
-    /// Search bounds.
+    /// Search bounds (of the last search: widened where the optimum ended
+    /// at a bound of an earlier one).
     pub bounds: [f64; 2],
+    /// The bound the optimum ends at (`lower`, `upper` or `null`): the data
+    /// would move it further, so it is never determined.
+    pub at_bound: Option<super::Bound>,
+    /// Refits within widened bounds of the subject's fit.
+    pub widenings: usize,
     /// Relative standard error from the Gauss–Newton covariance at the
-    /// optimum (white-residual assumption: optimistic on filtered rides).
+    /// optimum, scaled by the residuals' samples over their effective
+    /// number (their autocorrelation, [`effective_samples`]).
     pub local_rel_se: f64,
     /// Mean of the per-trial fits (with `--per-trial`).
     pub per_trial_mean: Option<f64>,
@@ -72,7 +80,8 @@ pub struct ParamFit {
     /// the per-trial SD / mean when per-trial fits were made, else the
     /// local relative SE.
     pub rel_uncertainty: f64,
-    /// `rel_uncertainty` below [`DETERMINED`].
+    /// `rel_uncertainty` below [`DETERMINED`], not at a bound, and not
+    /// strongly correlated with another parameter ([`STRONG_CORRELATION`]).
     pub determined: bool,
     /// The parameter it is most correlated with and that correlation.
     pub most_correlated: Option<(String, f64)>,
@@ -125,6 +134,32 @@ pub struct TrialFitReport {
     pub assessment: Vec<Assessment>,
     /// Trial simulations over the whole fit.
     pub evaluations: u64,
+    /// How the data were joined to the model (sites, masses, placement) and
+    /// what looks wrong: `data_model` and `warnings`.
+    #[serde(flatten)]
+    pub contract: crate::contract::Contract,
+}
+
+/// The residual of `sim` against `measured` under `criterion`: for PCC
+/// the measurement less the best affine map of the simulation (gain and
+/// offset are free in a correlation), for RMSD the plain difference.
+fn residual(criterion: Criterion, measured: &[f64], sim: &[f64]) -> Vec<f64> {
+    let n = measured.len().min(sim.len());
+    let (m, y) = (&measured[..n], &sim[..n]);
+    match criterion {
+        Criterion::Rmsd => m.iter().zip(y).map(|(a, b)| a - b).collect(),
+        Criterion::Pcc => {
+            let len = n.max(1) as f64;
+            let (my, mm) = (y.iter().sum::<f64>() / len, m.iter().sum::<f64>() / len);
+            let syy: f64 = y.iter().map(|v| (v - my) * (v - my)).sum();
+            let sym: f64 = y.iter().zip(m).map(|(v, w)| (v - my) * (w - mm)).sum();
+            let gain = if syy > 0.0 { sym / syy } else { 0.0 };
+            m.iter()
+                .zip(y)
+                .map(|(w, v)| (w - mm) - gain * (v - my))
+                .collect()
+        }
+    }
 }
 
 fn correlation(cov: &DMatrix<f64>) -> DMatrix<f64> {
@@ -146,7 +181,6 @@ pub fn build(
 ) -> Result<TrialFitReport, FitError> {
     let n = plan.free.len();
     let model = plan.model.build(view, plan.groups[0].targets[0])?;
-    let (lower, upper) = plan.bounds();
     let is_trial = |f: &GroupFit| f.group.targets.len() == 1 && f.group.id.contains('/');
     let per_trial_fits: Vec<&GroupFit> = fits.iter().filter(|f| is_trial(f)).collect();
     let per_trial: BTreeMap<String, BTreeMap<String, f64>> = per_trial_fits
@@ -173,13 +207,39 @@ pub fn build(
             .iter()
             .map(|&t| Ok(view.meta(t)?.id.clone()))
             .collect::<Result<_, FitError>>()?;
-        // Local covariance in log space: s² (JᵀJ)⁻¹.
+        let (mut samples, mut effective) = (0.0, 0.0);
+        let mut trial_comfort = BTreeMap::new();
+        for (&t, id) in f.group.targets.iter().zip(&ids) {
+            let mut m = plan.model.build(view, t)?;
+            for (name, v) in plan.free.iter().zip(&f.fit.best) {
+                m.set_param(name, *v)?;
+            }
+            let response = simulate_with(&m, &m.values(), view.index.fs_hz, view.input(t)?)?;
+            trial_comfort.insert(id.clone(), comfort::of_target(view, t, &response)?);
+            for ch in &channels {
+                let measured = view.output(t, view.require_channel(ch)?)?;
+                let Some(sim) = response.site(ch) else {
+                    continue;
+                };
+                let e = residual(plan.objective.criterion, measured, sim);
+                samples += e.len() as f64;
+                effective += effective_samples(&e);
+            }
+        }
+        // Residuals correlated in time carry fewer independent samples than
+        // their count: the covariance grows by n / n_eff (as the grid path's).
+        let inflation = if effective > 0.0 {
+            (samples / effective).max(1.0)
+        } else {
+            1.0
+        };
+        // Local covariance in log space: s² (JᵀJ)⁻¹ · n / n_eff.
         let jtj = DMatrix::from_row_slice(n, n, &f.fit.jtj);
         let dof = (f.fit.residuals as f64 - n as f64).max(1.0);
         let local = jtj
             .clone()
             .try_inverse()
-            .map(|inv| inv * (f.fit.cost / dof))
+            .map(|inv| inv * (f.fit.cost / dof * inflation))
             .unwrap_or_else(|| DMatrix::from_element(n, n, f64::NAN));
         let mine: Vec<&&GroupFit> = per_trial_fits
             .iter()
@@ -227,13 +287,19 @@ pub fn build(
                 ParamFit {
                     value: f.fit.best[i],
                     unit: model.params[model.param_index(name)?].unit.clone(),
-                    bounds: [lower[i], upper[i]],
+                    bounds: f.bounds[i],
+                    at_bound: f.at_bound[i],
+                    widenings: f.widenings,
                     local_rel_se,
                     per_trial_mean: pm,
                     per_trial_sd: psd,
                     start_spread: spread,
                     rel_uncertainty,
-                    determined: rel_uncertainty < DETERMINED,
+                    determined: rel_uncertainty < DETERMINED
+                        && f.at_bound[i].is_none()
+                        && most_correlated
+                            .as_ref()
+                            .is_none_or(|(_, r)| r.abs() <= STRONG_CORRELATION),
                     most_correlated,
                 },
             );
@@ -253,15 +319,6 @@ pub fn build(
                 )
             })
             .collect();
-        let mut trial_comfort = BTreeMap::new();
-        for (&t, id) in f.group.targets.iter().zip(&ids) {
-            let mut m = plan.model.build(view, t)?;
-            for (name, v) in plan.free.iter().zip(&f.fit.best) {
-                m.set_param(name, *v)?;
-            }
-            let response = simulate_with(&m, &m.values(), view.index.fs_hz, view.input(t)?)?;
-            trial_comfort.insert(id.clone(), comfort::of_target(view, t, &response)?);
-        }
         fitted_ids.extend(ids.iter().cloned());
         fitted_scores.extend(f.fit.scores.iter().cloned());
         subjects.insert(
@@ -300,6 +357,7 @@ pub fn build(
         per_trial,
         assessment: vec![published, fitted],
         evaluations: fits.iter().map(|f| f.evaluations).sum(),
+        contract: crate::contract::Contract::default(),
     })
 }
 
@@ -320,6 +378,7 @@ impl TrialFitReport {
             "  preprocessing: {} ({})",
             self.preprocessing.mode, self.preprocessing.reason
         );
+        s.push_str(&self.contract.to_table());
         for (id, sub) in &self.subjects {
             let _ = writeln!(
                 s,
@@ -349,10 +408,19 @@ impl TrialFitReport {
                     100.0 * p.local_rel_se,
                     corr,
                     p.unit,
-                    if p.determined {
-                        ""
-                    } else {
-                        "  (weakly identified)"
+                    match (p.at_bound, p.determined) {
+                        (Some(b), _) => format!(
+                            "  (at its {} bound {:.2}: not determined)",
+                            b.name(),
+                            p.bounds[usize::from(b == super::Bound::Upper)]
+                        ),
+                        (None, true) => String::new(),
+                        (None, false) => match &p.most_correlated {
+                            Some((o, r)) if r.abs() > STRONG_CORRELATION => {
+                                format!("  (strongly correlated with {o}: their combination, not each, is determined)")
+                            }
+                            _ => "  (weakly identified)".into(),
+                        },
                     }
                 );
             }

@@ -10,6 +10,7 @@
 //! Jobs come from the plan alone and answers are read in job order, so the
 //! result is bit-identical for any number of workers.
 
+use super::bounds::{self, Bound, BoundRule};
 use super::job::ModelSpec;
 use super::lm::{halton, LmFit, LmJob};
 use super::objective::{Objective, PointScore};
@@ -20,7 +21,9 @@ use crate::work::{self, Backend};
 use serde::Serialize;
 
 /// Multi-start settings (defaults: 8 starts, bounds a factor 4 either side
-/// of the defaults, at most 40 accepted steps per start).
+/// of the defaults, at most 40 accepted steps per start; a group whose
+/// optimum ends at a bound refitted up to 4 times within re-centred bounds
+/// twice as wide, never beyond default ÷ 100 to default × 100).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct MultiStartOptions {
     /// Starts per group: the defaults, then Halton points.
@@ -29,6 +32,11 @@ pub struct MultiStartOptions {
     pub span: f64,
     /// Accepted Levenberg–Marquardt steps per start at most.
     pub max_iters: u64,
+    /// Refits within re-centred, widened bounds when an optimum ends at a
+    /// bound (0: none).
+    pub widen_rounds: usize,
+    /// Widened bounds never leave [default / limit, default · limit].
+    pub limit: f64,
 }
 
 impl Default for MultiStartOptions {
@@ -37,6 +45,8 @@ impl Default for MultiStartOptions {
             starts: 8,
             span: 4.0,
             max_iters: 40,
+            widen_rounds: 4,
+            limit: 100.0,
         }
     }
 }
@@ -121,7 +131,13 @@ pub struct TrialPlan {
 }
 
 impl TrialPlan {
-    /// Lower and upper bounds.
+    /// The first search's bounds per parameter.
+    pub fn first_bounds(&self) -> Vec<[f64; 2]> {
+        let (lo, hi) = self.bounds();
+        lo.into_iter().zip(hi).map(|(a, b)| [a, b]).collect()
+    }
+
+    /// Lower and upper bounds of the first search.
     pub fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
         let s = self.options.span;
         (
@@ -162,6 +178,34 @@ pub struct GroupFit {
     pub start_points: Vec<Vec<f64>>,
     /// Trial simulations over all starts.
     pub evaluations: u64,
+    /// The bounds of the search that found `fit` (widened where an optimum
+    /// ended at a bound).
+    pub bounds: Vec<[f64; 2]>,
+    /// Which bound each parameter of `fit` ends at, if any.
+    pub at_bound: Vec<Option<Bound>>,
+    /// Widened refits made.
+    pub widenings: usize,
+}
+
+/// A Levenberg–Marquardt optimum within this relative distance of a bound
+/// is at it (the search clamps to its bounds, so an optimum pushing
+/// against one sits on it).
+pub const AT_BOUND: f64 = 1e-3;
+
+/// Which bound, if any, each value of `best` is at within `bounds`.
+pub fn at_bounds(best: &[f64], bounds: &[[f64; 2]]) -> Vec<Option<Bound>> {
+    best.iter()
+        .zip(bounds)
+        .map(|(&v, b)| {
+            if (v / b[0]).ln() <= AT_BOUND {
+                Some(Bound::Lower)
+            } else if (b[1] / v).ln() <= AT_BOUND {
+                Some(Bound::Upper)
+            } else {
+                None
+            }
+        })
+        .collect()
 }
 
 /// Fits every group of `plan` from every start.
@@ -228,9 +272,71 @@ pub fn fit_groups(
             start_costs: chunk.iter().map(|f| f.cost).collect(),
             start_points: chunk.iter().map(|f| f.best.clone()).collect(),
             evaluations: chunk.iter().map(|f| f.evaluations).sum(),
+            at_bound: at_bounds(&best.best, &plan.first_bounds()),
+            bounds: plan.first_bounds(),
+            widenings: 0,
         });
     }
+    widen(plan, &mut out, backend, progress)?;
     Ok(out)
+}
+
+/// Refits every group whose optimum ends at a bound that can still move
+/// from that optimum within re-centred bounds twice as wide (the grid
+/// path's rule, [`bounds::widen`]), up to `widen_rounds` times, keeping
+/// the lower cost.
+fn widen(
+    plan: &TrialPlan,
+    fits: &mut [GroupFit],
+    backend: &mut dyn Backend,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<(), FitError> {
+    let rule = BoundRule {
+        points_per_axis: 3,
+        levels: 1,
+        limit: plan.options.limit,
+    };
+    for round in 1..=plan.options.widen_rounds {
+        let mut moved = Vec::new();
+        let mut jobs = Vec::new();
+        for (i, g) in fits.iter().enumerate() {
+            let Some(b) = bounds::widen(&rule, &plan.defaults, &g.fit.best, &g.bounds, &g.at_bound)
+            else {
+                continue;
+            };
+            jobs.push(LmJob {
+                model: plan.model.clone(),
+                targets: g.group.targets.clone(),
+                free: plan.free.clone(),
+                start: g.fit.best.clone(),
+                lower: b.iter().map(|v| v[0]).collect(),
+                upper: b.iter().map(|v| v[1]).collect(),
+                max_iters: plan.options.max_iters,
+                objective: plan.objective.clone(),
+            });
+            moved.push((i, b));
+        }
+        if jobs.is_empty() {
+            break;
+        }
+        let answers = work::run(backend, &jobs)?;
+        progress(&Progress {
+            stage: format!("widened bounds {round}"),
+            jobs: jobs.len(),
+            evaluations: answers.iter().map(|a| a.evaluations).sum(),
+        });
+        for ((i, b), fit) in moved.into_iter().zip(answers) {
+            let g = &mut fits[i];
+            g.evaluations += fit.evaluations;
+            g.widenings += 1;
+            g.bounds = b;
+            if fit.cost < g.fit.cost {
+                g.fit = fit;
+            }
+            g.at_bound = at_bounds(&g.fit.best, &g.bounds);
+        }
+    }
+    Ok(())
 }
 
 /// One fit per trial of the `subjects`' groups, each from its subject's
@@ -244,11 +350,14 @@ pub fn fit_per_trial(
     backend: &mut dyn Backend,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Vec<GroupFit>, FitError> {
-    let (lower, upper) = plan.bounds();
     let mut groups = Vec::new();
     let mut jobs = Vec::new();
+    let mut group_bounds = Vec::new();
     for s in subjects {
+        let lower: Vec<f64> = s.bounds.iter().map(|b| b[0]).collect();
+        let upper: Vec<f64> = s.bounds.iter().map(|b| b[1]).collect();
         for &t in &s.group.targets {
+            group_bounds.push(s.bounds.clone());
             groups.push(Group {
                 id: view.meta(t)?.id.clone(),
                 targets: vec![t],
@@ -274,10 +383,14 @@ pub fn fit_per_trial(
     Ok(groups
         .into_iter()
         .zip(answers)
-        .map(|(group, fit)| GroupFit {
+        .zip(group_bounds)
+        .map(|((group, fit), bounds)| GroupFit {
             start_costs: vec![fit.cost],
             start_points: vec![fit.best.clone()],
             evaluations: fit.evaluations,
+            at_bound: at_bounds(&fit.best, &bounds),
+            bounds,
+            widenings: 0,
             group,
             fit,
             start: 0,

@@ -6,6 +6,7 @@
 
 use super::{DofKind, Model, ModelError, Node};
 use crate::dataset::Subject;
+use serde::Serialize;
 
 /// Names accepted by [`by_name`].
 pub const NAMES: [&str; 7] = [
@@ -30,6 +31,73 @@ pub fn reference_mass_kg(name: &str) -> Option<f64> {
     }
 }
 
+/// Where the value of one of a model's masses came from.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum MassSource {
+    /// The source's own value (no reference subject to scale from, or no
+    /// subject given).
+    Published,
+    /// The published value scaled by body mass / the source's reference mass.
+    Scaled {
+        /// The source subject's body mass, kg.
+        reference_kg: f64,
+        /// This subject's body mass, kg.
+        body_kg: f64,
+        /// What the scaling alone would give, kg.
+        scaled_kg: f64,
+    },
+    /// Winter's anthropometric table: this share of body mass.
+    Winter {
+        /// Share of body mass.
+        fraction: f64,
+    },
+    /// The manifest's `segments_kg` entry of this name.
+    Segment {
+        /// The entry's name (after `--sites`).
+        name: String,
+        /// What the model's own rule (scaling, Winter's table) would give, kg.
+        rule_kg: f64,
+    },
+}
+
+/// One mass of a model as built for a subject.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct MassUse {
+    /// The degree of freedom it belongs to.
+    pub mass: String,
+    /// Its value, kg.
+    pub kg: f64,
+    /// Where the value came from.
+    pub source: MassSource,
+}
+
+/// The share of a subject's body mass the masses of model `name` carry
+/// (a seated model has no legs): the published masses over the reference
+/// subject's body mass, Winter's head, trunk and arms for `bump-2dof`;
+/// `None` for the models without a reference subject.
+pub fn carried_share(name: &str) -> Option<f64> {
+    if name == "bump-2dof" {
+        let w = super::anthropometry::winter_segments(1.0);
+        return Some(w["head"] + w["trunk"]);
+    }
+    let reference = reference_mass_kg(name)?;
+    let published = by_name(name, None).ok()?;
+    Some(masses_of(&published).iter().map(|(_, kg)| kg).sum::<f64>() / reference)
+}
+
+/// Every mass of `model` held in a parameter of its own: (dof name, kg).
+pub fn masses_of(model: &Model) -> Vec<(String, f64)> {
+    model
+        .dofs
+        .iter()
+        .filter_map(|d| match d.inertia {
+            super::Coef::Param(p) => Some((d.name.clone(), model.params[p].value)),
+            _ => None,
+        })
+        .collect()
+}
+
 /// The model called `name`, with its masses for `subject` when given —
 /// the one rule the fit and the generator share:
 /// - `bump-2dof`: the subject's segment masses, Winter's table for those
@@ -41,15 +109,47 @@ pub fn reference_mass_kg(name: &str) -> Option<f64> {
 ///
 /// Without a subject every model has its published masses.
 pub fn by_name(name: &str, subject: Option<&Subject>) -> Result<Model, ModelError> {
+    by_name_with_masses(name, subject).map(|(m, _)| m)
+}
+
+/// [`by_name`], with where each of the model's masses came from.
+pub fn by_name_with_masses(
+    name: &str,
+    subject: Option<&Subject>,
+) -> Result<(Model, Vec<MassUse>), ModelError> {
+    let given = subject
+        .and_then(|s| s.segments_kg.clone())
+        .unwrap_or_default();
     let mut model = match name {
         "bump-2dof" => {
-            return Ok(match subject {
-                Some(s) => {
-                    let seg = super::anthropometry::segments_for(s);
-                    bump_2dof(seg["head"], seg["trunk"])
-                }
-                None => bump_2dof_for_mass(80.2),
-            })
+            let Some(s) = subject else {
+                let m = bump_2dof_for_mass(80.2);
+                let uses = published_uses(&m);
+                return Ok((m, uses));
+            };
+            let winter = super::anthropometry::winter_segments(s.mass_kg);
+            let seg = super::anthropometry::segments_for(s);
+            let m = bump_2dof(seg["head"], seg["trunk"]);
+            let uses = masses_of(&m)
+                .into_iter()
+                .map(|(dof, kg)| {
+                    let source = match given.get(&dof) {
+                        Some(_) => MassSource::Segment {
+                            name: dof.clone(),
+                            rule_kg: winter[&dof],
+                        },
+                        None => MassSource::Winter {
+                            fraction: winter[&dof] / s.mass_kg,
+                        },
+                    };
+                    MassUse {
+                        mass: dof,
+                        kg,
+                        source,
+                    }
+                })
+                .collect();
+            return Ok((m, uses));
         }
         "coermann-1dof" => coermann_1dof(),
         "wei-griffin-2dof" => wei_griffin_2dof(),
@@ -59,21 +159,55 @@ pub fn by_name(name: &str, subject: Option<&Subject>) -> Result<Model, ModelErro
         "qassem-11dof" => qassem_11dof(),
         other => return Err(ModelError::UnknownModel(other.to_string())),
     };
-    if let (Some(s), Some(reference)) = (subject, reference_mass_kg(name)) {
-        let scale = s.mass_kg / reference;
-        let given = s.segments_kg.clone().unwrap_or_default();
-        // The library's published models hold each mass in its own parameter.
-        for d in 0..model.dofs.len() {
-            if let super::Coef::Param(p) = model.dofs[d].inertia {
-                let mass = &mut model.params[p].value;
-                *mass = given
-                    .get(&model.dofs[d].name)
-                    .copied()
-                    .unwrap_or(*mass * scale);
-            }
+    let (Some(s), Some(reference)) = (subject, reference_mass_kg(name)) else {
+        let uses = published_uses(&model);
+        return Ok((model, uses));
+    };
+    let scale = s.mass_kg / reference;
+    let mut uses = Vec::new();
+    // The library's published models hold each mass in its own parameter.
+    for d in 0..model.dofs.len() {
+        if let super::Coef::Param(p) = model.dofs[d].inertia {
+            let dof = model.dofs[d].name.clone();
+            let scaled_kg = model.params[p].value * scale;
+            let (kg, source) = match given.get(&dof) {
+                Some(&kg) => (
+                    kg,
+                    MassSource::Segment {
+                        name: dof.clone(),
+                        rule_kg: scaled_kg,
+                    },
+                ),
+                None => (
+                    scaled_kg,
+                    MassSource::Scaled {
+                        reference_kg: reference,
+                        body_kg: s.mass_kg,
+                        scaled_kg,
+                    },
+                ),
+            };
+            model.params[p].value = kg;
+            uses.push(MassUse {
+                mass: dof,
+                kg,
+                source,
+            });
         }
     }
-    Ok(model)
+    Ok((model, uses))
+}
+
+/// Every mass of `model` as published.
+fn published_uses(model: &Model) -> Vec<MassUse> {
+    masses_of(model)
+        .into_iter()
+        .map(|(mass, kg)| MassUse {
+            mass,
+            kg,
+            source: MassSource::Published,
+        })
+        .collect()
 }
 
 /// A chain of masses on the seat: `masses[i]` is joined to `masses[i-1]`

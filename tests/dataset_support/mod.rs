@@ -97,6 +97,7 @@ pub fn manifest(channels: &[&str], fs: f64, subjects: usize, trials_per_subject:
                     subject: id.clone(),
                     trial: t,
                     file: format!("{id}_T{t:02}.csv"),
+                    road: None,
                 })
             })
             .collect(),

@@ -158,6 +158,7 @@ pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, Physics
                 subject: spec.id.clone(),
                 trial,
                 file: file.clone(),
+                road: None,
             });
             trials.push(Trial {
                 subject: spec.id.clone(),

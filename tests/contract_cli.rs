@@ -1,0 +1,140 @@
+//! The data–model contract on a ride laid out by another lab: its channel
+//! `lower_torso` records the mass the model calls `pelvis`, its segments
+//! carry that lab's names (one the model lacks), and its roads sit in
+//! fields of its own. The default fit must say all of it (unknown segment,
+//! mass mismatch, placement hint, no road grouping) and call no parameter
+//! at a bound determined; with the `--sites` the hint prints, every
+//! channel must fit (PCC ≥ 0.999 on the rough road's runs, 0.995 on all) and the parameters it calls determined,
+//! k1 and c1 among them, must lie within 5 % of the key's truth.
+
+mod ipc_support;
+
+use serde_json::Value;
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn run(bin: &str, args: &[&str]) -> Output {
+    Command::new(ipc_support::build_binaries().join(bin))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn ok(out: &Output) -> String {
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    String::from_utf8_lossy(&out.stdout).into_owned() + &err
+}
+
+fn fit(dir: &Path, out: &Path, extra: &[&str]) -> (String, Value) {
+    let mut args = vec!["fit", "--dataset", dir.to_str().unwrap()];
+    args.extend(["--model", "boileau-rakheja-4dof", "--workers", "2"]);
+    args.extend(["--out", out.to_str().unwrap()]);
+    args.extend(extra);
+    let text = ok(&run("coordinator", &args));
+    let json = serde_json::from_slice(&std::fs::read(out).unwrap()).unwrap();
+    (text, json)
+}
+
+#[test]
+fn a_sensor_on_another_mass_is_warned_about_and_sites_recover_the_truth() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("lab");
+    let key = tmp.path().join("lab.key.json");
+    ok(&run(
+        "datasets",
+        &[
+            "generate",
+            "road30",
+            "--out",
+            data.to_str().unwrap(),
+            "--key",
+            key.to_str().unwrap(),
+            "--lab-names",
+            "pelvis=lower_torso,lower_torso=abdomen",
+            "--roads",
+            "other-lab",
+        ],
+    ));
+    let key: Value = serde_json::from_slice(&std::fs::read(&key).unwrap()).unwrap();
+    let truth = &key["subjects"][0]["params"];
+
+    let (text, report) = fit(&data, &tmp.path().join("default.json"), &[]);
+    let warnings: Vec<&str> = report["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w.as_str().unwrap())
+        .collect();
+    let has = |s: &str| warnings.iter().any(|w| w.contains(s));
+    assert!(has("segments_kg `abdomen` is no mass"), "{warnings:#?}");
+    assert!(has("masses add up to 59.1 kg"), "{warnings:#?}");
+    assert!(has("matches site pelvis clearly better"), "{warnings:#?}");
+    assert!(has("no road grouping found"), "{warnings:#?}");
+    assert!(text.contains("warning: placement hint: rerun with --sites lower_torso=pelvis"));
+    let dm = &report["data_model"];
+    assert_eq!(dm["sites"][0]["channel"], "lower_torso");
+    assert_eq!(dm["sites"][0]["site"], "lower_torso");
+    assert_eq!(dm["suggested_sites"]["lower_torso"], "pelvis", "{dm:#}");
+    let roads = &dm["roads"];
+    assert!(
+        roads["source"].is_null()
+            && roads["excitation_fields"]
+                .to_string()
+                .contains("road_of_trial")
+    );
+    for (name, p) in report["subjects"]["S01"]["parameters"].as_object().unwrap() {
+        if !p["at_bound"].is_null() {
+            assert_eq!(
+                p["determined"], false,
+                "{name} at a bound called determined: {p}"
+            );
+        }
+    }
+
+    let hint = dm["suggested_sites"]
+        .as_object()
+        .unwrap()
+        .iter()
+        .map(|(a, b)| format!("{a}={}", b.as_str().unwrap()))
+        .collect::<Vec<_>>()
+        .join(",");
+    let (_, report) = fit(&data, &tmp.path().join("sites.json"), &["--sites", &hint]);
+    let dm = &report["data_model"];
+    assert_eq!(dm["sites"][0]["site"], "pelvis");
+    assert_eq!(dm["sites"][0]["by"], "by-sites");
+    assert_eq!(dm["masses"][0]["source"]["kind"], "segment", "{dm:#}");
+    // Every run on every channel at least 0.995, the rough road's runs
+    // (1-3, ISO 8608 class C: the largest signal over the sensor's noise)
+    // at least 0.999.
+    let mut channels = std::collections::BTreeSet::new();
+    for t in report["assessment"][1]["trials"].as_array().unwrap() {
+        let rough = ["S01/1", "S01/2", "S01/3"].contains(&t["trial"].as_str().unwrap());
+        for (ch, r) in t["pcc"].as_object().unwrap() {
+            let r = r.as_f64().unwrap();
+            let floor = if rough { 0.999 } else { 0.995 };
+            assert!(r >= floor, "{} {ch}: PCC {r}", t["trial"]);
+            channels.insert(ch.clone());
+        }
+    }
+    assert_eq!(channels.len(), 3, "{channels:?}");
+    let params = report["subjects"]["S01"]["parameters"].as_object().unwrap();
+    for name in ["k1", "c1"] {
+        assert_eq!(params[name]["determined"], true, "{name}: {}", params[name]);
+    }
+    for (name, p) in params {
+        let err = p["value"].as_f64().unwrap() / truth[name].as_f64().unwrap() - 1.0;
+        println!(
+            "{name}: {:+.1} % of the truth, determined {}",
+            100.0 * err,
+            p["determined"]
+        );
+        if p["determined"] == true {
+            assert!(
+                err.abs() < 0.05,
+                "{name} determined but {:+.1} % off",
+                100.0 * err
+            );
+        }
+    }
+}
