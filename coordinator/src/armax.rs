@@ -6,20 +6,26 @@
 //! Preprocessing is [`biodyn::preprocess`] by kind of excitation (`--align`): transient sets
 //! get bias removal, onset alignment and the longest common window; continuous ones (random
 //! vibration, rides) keep each trial's whole record less the filter's edge transient, its mean
-//! removed. Both get the zero-phase 2nd-order low-pass of `--lowpass-hz` (15 Hz unless
-//! `none`); each trial is one ARMAX experiment. Seed 003 band-passed instead; filtering input and output
+//! removed. Each trial is one ARMAX experiment. `--lowpass-hz auto` (the default) gives transient
+//! sets, and continuous ones whose inputs rest at both ends (runs over obstacles, as seed 003's
+//! stick ride), seed 003's zero-phase 2nd-order low-pass at 15 Hz and keeps other continuous
+//! ones (stationary vibration) raw; a cut-off or `none` forces the choice. Seed 003 band-passed instead; filtering input and output
 //! with the same zero-phase filter leaves `B/A` unbiased, so the low-pass only limits where the
-//! identified curve is supported by data (below ~15 Hz).
+//! identified curve is supported by data (below ~15 Hz) — but it colours the innovations, which
+//! the ARMAX noise model takes as white: on continuous records, long enough to carry the
+//! estimate without it, the filter would make the order search fit the filter with `C`.
+//! The report checks the best model's noise model ([`biodyn::armax::checks`]).
 
 use crate::shared::{check_out, load_targets_with, start_pool, usage, write_out, Progress};
-use anyhow::bail;
-use biodyn::armax::report::{Report, ReportSettings};
+use anyhow::{bail, Context};
+use biodyn::armax::report::{Chosen, LowpassChoice, Report, ReportSettings};
 use biodyn::armax::search::{common_start, grid, rank, Criterion};
 use biodyn::armax::study::{self, OrderRanges, StudyError, SEED_ORDERS};
 use biodyn::armax::{ArmaxJob, ArmaxOptions, Orders};
 use biodyn::dsp::ButterworthSpec;
 use biodyn::ipc::PoolBackend;
-use biodyn::preprocess::{Align, Bias, PreprocessOptions};
+use biodyn::preprocess::{Align, Bias, Mode, ModeChoice, PreprocessOptions};
+use biodyn::targets::TargetStore;
 use biodyn::work;
 use clap::Args;
 use std::path::{Path, PathBuf};
@@ -64,9 +70,10 @@ pub struct ArmaxArgs {
     /// vibration and rides) or `auto` (from the manifest and the data).
     #[arg(long, default_value = "auto")]
     pub align: Align,
-    /// Zero-phase 2nd-order Butterworth low-pass applied to input and output, Hz, or `none`
-    /// (raw records: the innovations stay white, as the ARMAX noise model assumes).
-    #[arg(long, default_value = "15")]
+    /// Zero-phase 2nd-order Butterworth low-pass applied to input and output, Hz, `none` (raw
+    /// records: the innovations stay white, as the ARMAX noise model assumes) or `auto`
+    /// (transient sets 15 Hz as seed 003, continuous ones none).
+    #[arg(long, default_value = "auto")]
     pub lowpass_hz: String,
     /// Continuous records' bias: `mean` (each kept record's) or `highpass:F`, a zero-phase
     /// 2nd-order Butterworth high-pass at F Hz that also removes slow drift.
@@ -118,18 +125,111 @@ fn candidates(args: &ArmaxArgs) -> anyhow::Result<Vec<Orders>> {
     Ok(grid)
 }
 
-/// `--lowpass-hz`: a cut-off in Hz (2nd order, as the library's default) or `none`.
-fn lowpass(text: &str) -> anyhow::Result<Option<ButterworthSpec>> {
-    if text == "none" {
-        return Ok(None);
+/// `--lowpass-hz`: `None` for `auto`, else the low-pass given (a cut-off in Hz, 2nd order as the
+/// library's default, or `none`).
+fn lowpass(text: &str) -> anyhow::Result<Option<Option<ButterworthSpec>>> {
+    match text {
+        "auto" => return Ok(None),
+        "none" => return Ok(Some(None)),
+        _ => {}
     }
     match text.parse::<f64>() {
-        Ok(cutoff_hz) if cutoff_hz.is_finite() && cutoff_hz > 0.0 => Ok(Some(ButterworthSpec {
-            cutoff_hz,
-            ..ButterworthSpec::default()
-        })),
-        _ => usage!("--lowpass-hz {text}: expected a cut-off in Hz > 0 or `none`"),
+        Ok(cutoff_hz) if cutoff_hz.is_finite() && cutoff_hz > 0.0 => {
+            Ok(Some(Some(ButterworthSpec {
+                cutoff_hz,
+                ..ButterworthSpec::default()
+            })))
+        }
+        _ => usage!("--lowpass-hz {text}: expected a cut-off in Hz > 0, `none` or `auto`"),
     }
+}
+
+/// The preprocessed targets and what the report says of their preprocessing.
+struct Prepared {
+    store: TargetStore,
+    /// The low-pass asked of the preprocessing.
+    lowpass: Option<ButterworthSpec>,
+    choice: LowpassChoice,
+    mode: ModeChoice,
+    /// The manifest's `filtered` as JSON text, when not null.
+    data_filtered: Option<String>,
+}
+
+/// Loads and preprocesses `dir` with the low-pass of `--lowpass-hz`. Under `auto` the mode is
+/// chosen as with seed 003's 15 Hz filter (as before `auto` existed); a transient set keeps that
+/// filter, and so does a continuous one whose every trial's input rests at both ends
+/// ([`study::rest_at_both_ends`]: a bounded run over obstacles, as seed 003's stick ride
+/// `datasets/sth62`); other continuous sets (stationary random vibration, rides) are
+/// preprocessed again unfiltered, in the mode already chosen.
+fn prepare(dir: &Path, args: &ArmaxArgs) -> anyhow::Result<Prepared> {
+    let given = lowpass(&args.lowpass_hz)?;
+    let options = |align, filter| PreprocessOptions {
+        align,
+        filter,
+        bias: args.bias,
+        ..PreprocessOptions::default()
+    };
+    let seed = ButterworthSpec::default();
+    let filter = given.unwrap_or(Some(seed));
+    let store = load_targets_with(dir, true, &options(args.align, filter))?;
+    let mode = store.index().preprocessing.clone();
+    let manifest = biodyn::dataset::read_manifest(dir)
+        .with_context(|| format!("cannot use dataset {}", dir.display()))?;
+    let data_filtered = manifest
+        .filtered
+        .filter(|f| !f.is_null())
+        .map(|f| f.to_string());
+    let (store, lowpass, chosen, reason) = match (given, mode.mode) {
+        (Some(filter), _) => {
+            let reason = match filter {
+                Some(spec) => format!("--lowpass-hz {} given", spec.cutoff_hz),
+                None => "--lowpass-hz none given: raw records".to_string(),
+            };
+            (store, filter, Chosen::Given, reason)
+        }
+        (None, Mode::Transient) => {
+            let reason = format!(
+                "transient set (onset-aligned): seed 003's {} Hz low-pass",
+                seed.cutoff_hz
+            );
+            (store, Some(seed), Chosen::Auto, reason)
+        }
+        (None, Mode::Continuous) if study::rest_at_both_ends(&store) => {
+            let reason = format!(
+                "continuous set whose every input rests at both ends (a bounded run over \
+                obstacles, as seed 003's stick ride): seed 003's {} Hz low-pass",
+                seed.cutoff_hz
+            );
+            (store, Some(seed), Chosen::Auto, reason)
+        }
+        (None, Mode::Continuous) => {
+            // The mode stays the one chosen above (an unfiltered input could look otherwise).
+            let (raw, _clipped) = TargetStore::load_with(dir, true, &options(Align::None, None))
+                .with_context(|| format!("cannot use dataset {}", dir.display()))?;
+            let reason = "continuous set (whole records, long enough without a filter): raw                 records, so the innovations stay white as the ARMAX noise model assumes"
+                .to_string();
+            (raw, None, Chosen::Auto, reason)
+        }
+    };
+    let (cutoff_hz, reason) = match (&data_filtered, lowpass) {
+        (Some(how), Some(_)) => (
+            None,
+            format!("{reason}; not applied: the manifest says the data came filtered ({how})"),
+        ),
+        (Some(how), None) => (None, format!("{reason}; the data came filtered ({how})")),
+        (None, spec) => (spec.map(|s| s.cutoff_hz), reason),
+    };
+    Ok(Prepared {
+        store,
+        lowpass,
+        choice: LowpassChoice {
+            cutoff_hz,
+            chosen,
+            reason,
+        },
+        mode,
+        data_filtered,
+    })
 }
 
 /// `coordinator armax`.
@@ -145,14 +245,13 @@ pub fn run(args: &ArmaxArgs) -> anyhow::Result<ExitCode> {
     }
     let dir = args.dataset.clone().unwrap_or_else(default_dataset);
     let started = std::time::Instant::now();
-    let lowpass = lowpass(&args.lowpass_hz)?;
-    let preprocess = PreprocessOptions {
-        align: args.align,
-        filter: lowpass,
-        bias: args.bias,
-        ..PreprocessOptions::default()
-    };
-    let store = load_targets_with(&dir, true, &preprocess)?;
+    let Prepared {
+        store,
+        lowpass,
+        choice,
+        mode,
+        data_filtered,
+    } = prepare(&dir, args)?;
     let view = store.view();
     if view.channel(&args.output).is_none() {
         bail!(
@@ -219,6 +318,9 @@ pub fn run(args: &ArmaxArgs) -> anyhow::Result<ExitCode> {
         bode_points: args.bode_points,
         lowpass,
         bias: args.bias,
+        lowpass_choice: choice,
+        preprocessing_mode: mode,
+        data_filtered,
     };
     let report = Report::build(&store, &estimation, &held_out, &fits, &ranked, &settings)?;
     print!("{}", report.to_table(args.top));

@@ -12,10 +12,11 @@
 //! Hand-written because no crate does PEM ARMAX (shared/notes/CRATES.md); argmin's Gauss–Newton
 //! has no damping or per-step projection, both of which this needs.
 
+use super::checks::monic_roots;
 use super::model::prediction_errors;
 use super::resid::analyse;
 use super::{ArmaxData, ArmaxError, ArmaxFit, ArmaxModel, ArmaxOptions, Orders, Termination};
-use nalgebra::{Cholesky, Complex, DMatrix, DMatrixView, DVector, DVectorView, Schur};
+use nalgebra::{Cholesky, Complex, DMatrix, DMatrixView, DVector, DVectorView};
 
 /// Damping factor of the first Levenberg–Marquardt step (relative to diag(ψᵀψ)).
 const LAMBDA_START: f64 = 1e-4;
@@ -538,28 +539,9 @@ fn pseudo_inverse(h: &DMatrix<f64>) -> DMatrix<f64> {
 /// Returns false (leaving `c` as it is) when the roots cannot be computed: non-finite
 /// coefficients or a Schur iteration that does not converge.
 fn stabilize_c(c: &mut [f64]) -> bool {
-    let n = c.len();
-    if n == 0 {
-        return true;
-    }
-    if c.iter().any(|v| !v.is_finite()) {
-        return false;
-    }
-    // Roots of z^n + c1 z^(n-1) + … + c_n are the eigenvalues of its companion matrix.
-    let companion = DMatrix::from_fn(n, n, |i, j| {
-        if i == 0 {
-            -c[j]
-        } else if i == j + 1 {
-            1.0
-        } else {
-            0.0
-        }
-    });
-    // `try_new` with an iteration cap: `complex_eigenvalues` on the matrix would panic instead.
-    let Some(schur) = Schur::try_new(companion, f64::EPSILON, 10_000) else {
+    let Some(roots) = monic_roots(c) else {
         return false;
     };
-    let roots = schur.complex_eigenvalues();
     if roots.iter().all(|r| r.norm() <= 1.0) {
         return true;
     }

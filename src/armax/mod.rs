@@ -9,6 +9,8 @@
 //! - [`study`]: candidate orders, the held-out split and the data checks of an order search.
 //! - [`report`]: the order search's report (JSON and table).
 //! - [`bode`]: [`BodeData`], the frequency-response type shared with the physical models.
+//! - [`checks`]: whether the identified model's noise model holds (`C` invertible, white
+//!   residuals independent of the input), as warnings naming the likely cause and the fix.
 //!
 //! Conventions (MATLAB's): `A = 1 + a1 q^-1 + …`, `B = b1 + b2 q^-1 + …` acting on `u(t − nk)`,
 //! `C = 1 + c1 q^-1 + …`. Trials are separate experiments: each loses its first
@@ -29,6 +31,7 @@
 //! Gauss–Newton Hessian, so they are approximate under the robust criterion.
 
 pub mod bode;
+pub mod checks;
 mod data;
 mod error;
 mod estimate;

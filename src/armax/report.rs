@@ -2,6 +2,7 @@
 //! the best one in full, and its seat-to-output transmissibility beside a
 //! physical model's — as JSON and as a table.
 
+use super::checks::{check_fit, root_moduli, Prefilter, Warning};
 use super::search::{Criterion, Ranked};
 use super::{ArmaxError, ArmaxFit, ArmaxOptions, BodeData, BodePeak, Orders, Termination};
 use crate::dsp::ButterworthSpec;
@@ -77,6 +78,35 @@ pub struct ReportSettings {
     pub lowpass: Option<ButterworthSpec>,
     /// How continuous records' bias was removed.
     pub bias: Bias,
+    /// How the low-pass was chosen.
+    pub lowpass_choice: LowpassChoice,
+    /// The mode the targets were preprocessed in, and why (normally the store's; the one chosen
+    /// before the low-pass when the low-pass follows from the mode).
+    pub preprocessing_mode: ModeChoice,
+    /// The manifest's `filtered` as JSON text, `None` when it is null (raw data).
+    pub data_filtered: Option<String>,
+}
+
+/// Whether the low-pass followed from the kind of data or from `--lowpass-hz`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Chosen {
+    /// From the preprocessing mode: transient sets 15 Hz, continuous ones none.
+    Auto,
+    /// Given on the command line.
+    Given,
+}
+
+/// The low-pass of the report: its cut-off, how it was chosen and why.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct LowpassChoice {
+    /// Cut-off of the zero-phase low-pass applied to input and output, Hz; `None`: none applied
+    /// (raw records, or data that came filtered).
+    pub cutoff_hz: Option<f64>,
+    /// `auto` or `given`.
+    pub chosen: Chosen,
+    /// Why, in words.
+    pub reason: String,
 }
 
 /// The JSON report of `coordinator armax` (its fields are documented in
@@ -92,6 +122,10 @@ pub struct Report {
     preprocessing_mode: ModeChoice,
     /// Continuous records' bias removal asked for: `mean` or `highpass:F` (Hz).
     bias: String,
+    /// The low-pass applied, how it was chosen and why.
+    lowpass: LowpassChoice,
+    /// Failed checks of the best model's noise model ([`super::checks`]).
+    warnings: Vec<Warning>,
     trials: Vec<TrialInfo>,
     criterion: &'static str,
     estimation_trials: Vec<String>,
@@ -135,6 +169,8 @@ struct Best {
     termination: Termination,
     residual_autocorrelation_exceedances: usize,
     residual_cross_correlation_exceedances: usize,
+    /// Largest modulus of the roots of `C(z)`; `None` for `nc = 0` or roots not computable.
+    c_max_root_modulus: Option<f64>,
 }
 
 /// One row of the ranking.
@@ -174,6 +210,18 @@ struct Transmissibility {
     physical: Curve,
 }
 
+impl ReportSettings {
+    /// What filtered the records before the estimation: the manifest's `filtered` when not null
+    /// (the preprocessing then skips its own low-pass), else the low-pass applied, if any.
+    pub fn prefilter(&self) -> Prefilter {
+        match (&self.data_filtered, self.lowpass_choice.cutoff_hz) {
+            (Some(how), _) => Prefilter::Manifest(how.clone()),
+            (None, Some(hz)) => Prefilter::LowPass(hz),
+            (None, None) => Prefilter::None,
+        }
+    }
+}
+
 impl Report {
     /// The report of candidate `fits` (in candidate order) ranked as
     /// `ranked` (best first), estimated on `estimation` and scored on
@@ -196,12 +244,14 @@ impl Report {
             input: store.index().input.clone(),
             output: settings.output.clone(),
             preprocessing: preprocessing(
-                store.index().preprocessing.mode,
+                settings.preprocessing_mode.mode,
                 settings.lowpass,
                 settings.bias,
             ),
-            preprocessing_mode: store.index().preprocessing.clone(),
+            preprocessing_mode: settings.preprocessing_mode.clone(),
             bias: settings.bias.to_string(),
+            lowpass: settings.lowpass_choice.clone(),
+            warnings: check_fit(winner, &settings.prefilter()),
             trials: estimation
                 .iter()
                 .chain(held_out)
@@ -261,6 +311,7 @@ fn best(fit: &ArmaxFit) -> Best {
         termination: fit.termination,
         residual_autocorrelation_exceedances: fit.residuals.autocorrelation_exceedances(),
         residual_cross_correlation_exceedances: fit.residuals.cross_correlation_exceedances(),
+        c_max_root_modulus: root_moduli(&fit.model.c).and_then(|m| m.first().copied()),
     }
 }
 
@@ -382,6 +433,18 @@ impl Report {
         );
         let _ = writeln!(
             s,
+            "low-pass {} ({}: {})",
+            self.lowpass
+                .cutoff_hz
+                .map_or_else(|| "none".to_string(), |hz| format!("{hz} Hz")),
+            match self.lowpass.chosen {
+                Chosen::Auto => "auto",
+                Chosen::Given => "given",
+            },
+            self.lowpass.reason
+        );
+        let _ = writeln!(
+            s,
             "\n{:>4} {:>3} {:>3} {:>3} {:>3} {:>5} {:>13} {:>13} {:>11} {:>11} {:>9} {:>9} {:>5}",
             "rank",
             "na",
@@ -435,6 +498,21 @@ impl Report {
             list(&b.fit_percent_prediction, 2),
             list(&b.fit_percent_simulation, 2)
         );
+        let _ = writeln!(
+            s,
+            "  C roots: largest modulus {}",
+            b.c_max_root_modulus
+                .map_or_else(|| "none".to_string(), |m| format!("{m:.4}"))
+        );
+        if self.warnings.is_empty() {
+            let _ = writeln!(
+                s,
+                "  checks: C invertible, residuals white and independent of the input"
+            );
+        }
+        for w in &self.warnings {
+            let _ = writeln!(s, "warning: {}", w.message);
+        }
         let t = &self.transmissibility;
         let _ = writeln!(
             s,

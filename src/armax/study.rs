@@ -228,6 +228,44 @@ pub fn check_data(
     }
 }
 
+/// Length of each end of a record that [`rest_at_both_ends`] looks at, s.
+pub const REST_WINDOW_S: f64 = 0.5;
+
+/// Share of a record's r.m.s. below which [`rest_at_both_ends`] takes an end for rest (seed 003's
+/// stick rides: 0.1–0.2 at both ends; stationary random vibration stays near 1).
+pub const REST_SHARE: f64 = 0.3;
+
+/// Whether record `x` sampled at `fs_hz` rests at both ends: the r.m.s. (about the record's
+/// mean) of its first and of its last [`REST_WINDOW_S`] lies below [`REST_SHARE`] times the whole
+/// record's. Such a record holds a bounded run over obstacles (seed 003's stick ride: rest before
+/// the first stick and after the last), not stationary vibration. False when the record is
+/// shorter than three windows or has no variation.
+pub fn rests_at_both_ends(x: &[f64], fs_hz: f64) -> bool {
+    let window = (REST_WINDOW_S * fs_hz).round();
+    if !(window >= 1.0 && (x.len() as f64) >= 3.0 * window) {
+        return false;
+    }
+    let window = window as usize;
+    let mean = x.iter().sum::<f64>() / x.len() as f64;
+    let rms =
+        |v: &[f64]| (v.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / v.len() as f64).sqrt();
+    let whole = rms(x);
+    whole > 0.0
+        && rms(&x[..window]) < REST_SHARE * whole
+        && rms(&x[x.len() - window..]) < REST_SHARE * whole
+}
+
+/// Whether every trial's input of `store` [`rests_at_both_ends`] (false without trials).
+pub fn rest_at_both_ends(store: &TargetStore) -> bool {
+    let view = store.view();
+    let fs = store.index().fs_hz;
+    let mut trials = (0..store.index().targets.len())
+        .filter(|&t| store.index().targets[t].kind == TargetKind::Trial)
+        .peekable();
+    trials.peek().is_some()
+        && trials.all(|t| view.input(t).is_ok_and(|x| rests_at_both_ends(x, fs)))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -259,5 +297,36 @@ mod tests {
             assert_eq!(c.name().parse::<Criterion>(), Ok(c));
         }
         assert_eq!("mdl".parse::<Criterion>(), Err(StudyError::Criterion));
+    }
+
+    #[test]
+    fn a_run_between_rests_rests_at_both_ends_and_stationary_vibration_does_not() {
+        let fs = 62.5;
+        // 8 s: quiet for 1 s, a 5 Hz stick train for 6 s, quiet again (seed 003's ride).
+        let ride: Vec<f64> = (0..500)
+            .map(|i| {
+                let t = i as f64 / fs;
+                let s = (2.0 * std::f64::consts::PI * 5.0 * t).sin();
+                if (1.0..7.0).contains(&t) {
+                    s
+                } else {
+                    0.01 * s
+                }
+            })
+            .collect();
+        assert!(rests_at_both_ends(&ride, fs));
+        // Stationary: the same train over the whole record, and quiet at one end only.
+        let steady: Vec<f64> = (0..500)
+            .map(|i| (2.0 * std::f64::consts::PI * 5.0 * i as f64 / fs).sin())
+            .collect();
+        assert!(!rests_at_both_ends(&steady, fs));
+        let mut one_end = steady.clone();
+        one_end[..60].iter_mut().for_each(|v| *v *= 0.01);
+        assert!(!rests_at_both_ends(&one_end, fs));
+        // Too short, flat or empty: no.
+        assert!(!rests_at_both_ends(&ride[..90], fs));
+        assert!(!rests_at_both_ends(&[0.0; 500], fs));
+        assert!(!rests_at_both_ends(&[], fs));
+        assert!(!rests_at_both_ends(&ride, f64::NAN));
     }
 }
