@@ -29,6 +29,29 @@ pub fn truth() -> ArmaxModel {
     }
 }
 
+/// Seat-to-head ARMAX `[4 3 2 2]`, the truth of the noise-model test of tests/armax_continuous.rs: A the product of two
+/// resonances, 4.5 Hz (pole radius 0.92, ISO 5982's peak) and 9 Hz (radius 0.85), so stable with
+/// poles at |z| ≤ 0.92; B proportional to `[0.5 0.3 0.2]` (zeros at |z| ≈ 0.63) scaled to unit
+/// static gain; C = (1 − 0.7 z⁻¹)(1 + 0.5 z⁻¹), invertible with roots 0.7 and −0.5; seed 003's
+/// delay of 2 samples. Every coefficient is far from zero, so BIC can tell each order.
+#[allow(dead_code)] // the example and the bench use the `[2 2 1 2]` truth only
+pub fn truth_4322() -> ArmaxModel {
+    let (p, q) = (resonance(0.92, 4.5), resonance(0.85, 9.0));
+    let a = vec![
+        p[0] + q[0],
+        p[1] + p[0] * q[0] + q[1],
+        p[0] * q[1] + p[1] * q[0],
+        p[1] * q[1],
+    ];
+    let gain = 1.0 + a.iter().sum::<f64>();
+    ArmaxModel {
+        a,
+        b: [0.5, 0.3, 0.2].iter().map(|b| b * gain).collect(),
+        c: vec![-0.2, -0.35],
+        nk: 2,
+    }
+}
+
 /// A road-like seat acceleration: white noise through the car's body-bounce (1.3 Hz) and
 /// wheel-hop (11 Hz) resonances, scaled to about 1 m/s² r.m.s.
 pub fn road_like(rng: &mut ChaCha8Rng, len: usize) -> Vec<f64> {
