@@ -116,7 +116,7 @@ fn continuous_records_stay_raw_and_the_true_orders_pass_every_check() {
     );
     assert_eq!(json["lowpass"]["chosen"], "auto");
     assert!(
-        stdout.contains("low-pass none (auto: continuous set"),
+        stdout.contains("low-pass none (auto: stationary continuous set"),
         "{stdout}"
     );
     for t in json["trials"].as_array().unwrap() {

@@ -9,11 +9,11 @@
 //! removed. Each trial is one ARMAX experiment. `--lowpass-hz auto` (the default) gives transient
 //! sets, and continuous ones whose inputs rest at both ends (runs over obstacles, as seed 003's
 //! stick ride), seed 003's zero-phase 2nd-order low-pass at 15 Hz and keeps other continuous
-//! ones (stationary vibration) raw; a cut-off or `none` forces the choice. Seed 003 band-passed instead; filtering input and output
-//! with the same zero-phase filter leaves `B/A` unbiased, so the low-pass only limits where the
-//! identified curve is supported by data (below ~15 Hz) — but it colours the innovations, which
-//! the ARMAX noise model takes as white: on continuous records, long enough to carry the
-//! estimate without it, the filter would make the order search fit the filter with `C`.
+//! ones (stationary vibration) raw; a cut-off or `none` forces the choice. Seed 003 band-passed
+//! instead; filtering input and output with the same zero-phase filter leaves `B/A` unbiased, so
+//! the low-pass only limits where the identified curve is supported by data (below ~15 Hz) — but
+//! it colours the innovations, which the ARMAX noise model takes as white, and the order search
+//! then fits the filter with `C`.
 //! The report checks the best model's noise model ([`biodyn::armax::checks`]).
 
 use crate::shared::{check_out, load_targets_with, start_pool, usage, write_out, Progress};
@@ -71,8 +71,8 @@ pub struct ArmaxArgs {
     #[arg(long, default_value = "auto")]
     pub align: Align,
     /// Zero-phase 2nd-order Butterworth low-pass applied to input and output, Hz, `none` (raw
-    /// records: the innovations stay white, as the ARMAX noise model assumes) or `auto`
-    /// (transient sets 15 Hz as seed 003, continuous ones none).
+    /// records: the innovations stay white, as the ARMAX noise model assumes) or `auto` (15 Hz as
+    /// seed 003 for transient sets and runs that rest at both ends, none for other continuous sets).
     #[arg(long, default_value = "auto")]
     pub lowpass_hz: String,
     /// Continuous records' bias: `mean` (each kept record's) or `highpass:F`, a zero-phase
@@ -206,8 +206,10 @@ fn prepare(dir: &Path, args: &ArmaxArgs) -> anyhow::Result<Prepared> {
             // The mode stays the one chosen above (an unfiltered input could look otherwise).
             let (raw, _clipped) = TargetStore::load_with(dir, true, &options(Align::None, None))
                 .with_context(|| format!("cannot use dataset {}", dir.display()))?;
-            let reason = "continuous set (whole records, long enough without a filter): raw                 records, so the innovations stay white as the ARMAX noise model assumes"
-                .to_string();
+            let reason =
+                "stationary continuous set: raw records, so the innovations stay white as \
+                the ARMAX noise model assumes"
+                    .to_string();
             (raw, None, Chosen::Auto, reason)
         }
     };

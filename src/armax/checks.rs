@@ -11,7 +11,7 @@
 //!   More than [`MAX_AUTOCORRELATION_EXCEEDANCES`] = 4 (`Y ≥ 3`) has `P ≈ 0.0020`.
 //! - Input–residual cross-correlation: 51 lags `−25…25`, `X ~ Binomial(51, 0.01)` for residuals
 //!   independent of a white input; more than [`MAX_CROSS_CORRELATION_EXCEEDANCES`] = 3 has
-//!   `P ≈ 0.0016`. Under a coloured input neighbouring lags are correlated and exceedances come in
+//!   `P ≈ 0.0017`. Under a coloured input neighbouring lags are correlated and exceedances come in
 //!   clusters, so the rule is then approximate (false alarms somewhat more frequent).
 
 use super::{ArmaxFit, ResidualAnalysis};
@@ -26,7 +26,7 @@ pub const C_ROOT_LIMIT: f64 = 0.98;
 pub const MAX_AUTOCORRELATION_EXCEEDANCES: usize = 4;
 
 /// Cross-correlation exceedances (of the 51 lags) that residuals independent of the input
-/// exceed with `P ≈ 0.0016` (module docs).
+/// exceed with `P ≈ 0.0017` (module docs).
 pub const MAX_CROSS_CORRELATION_EXCEEDANCES: usize = 3;
 
 /// Roots of `z^n + p1 z^(n−1) + … + p_n` for `p = [p1, …, p_n]` (so of `1 + p1 z^-1 + …`), the
@@ -268,7 +268,7 @@ mod tests {
         // One distinct lag fewer would warn every 40th white residual.
         assert!(binomial_tail(25, 0.01, 1) > 0.02);
         let cross = binomial_tail(51, 0.01, MAX_CROSS_CORRELATION_EXCEEDANCES as u64);
-        assert!((cross - 0.0016).abs() < 0.0001, "{cross}");
+        assert!((cross - 0.0017).abs() < 0.0001, "{cross}");
 
         let none = Prefilter::None;
         assert_eq!(analysis(2, 3).autocorrelation_exceedances(), 4);

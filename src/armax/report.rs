@@ -36,9 +36,14 @@ fn preprocessing(mode: Mode, lowpass: Option<ButterworthSpec>, bias: Bias) -> St
                     high-pass at {cutoff_hz} Hz (its edge transient cut as well)"
                 ),
             };
+            let edge = if lowpass.is_some() {
+                ", the filter's edge transient cut at both ends"
+            } else {
+                ""
+            };
             format!(
-                "biodyn::preprocess per trial: {filter}, the filter's edge transient cut at both \
-                ends, {bias}; no alignment, each trial's whole record one experiment"
+                "biodyn::preprocess per trial: {filter}{edge}, {bias}; no alignment, each \
+                trial's whole record one experiment"
             )
         }
     }
