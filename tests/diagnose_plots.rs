@@ -183,6 +183,7 @@ fn diagnosis() -> Diagnosis {
         runner_up: None,
         evaluations: 0,
         plot_data,
+        contract: Default::default(),
     }
 }
 
