@@ -157,7 +157,7 @@ struct Prepared {
 
 /// Loads and preprocesses `dir` with the low-pass of `--lowpass-hz`. Under `auto` the mode is
 /// chosen as with seed 003's 15 Hz filter (as before `auto` existed); a transient set keeps that
-/// filter, and so does a continuous one whose every trial's input rests at both ends
+/// filter, and so does a continuous one most of whose trials' inputs (at least half) rest at both ends
 /// ([`study::rest_at_both_ends`]: a bounded run over obstacles, as seed 003's stick ride
 /// `datasets/sth62`); other continuous sets (stationary random vibration, rides) are
 /// preprocessed again unfiltered, in the mode already chosen.
@@ -196,7 +196,7 @@ fn prepare(dir: &Path, args: &ArmaxArgs) -> anyhow::Result<Prepared> {
         }
         (None, Mode::Continuous) if study::rest_at_both_ends(&store) => {
             let reason = format!(
-                "continuous set whose every input rests at both ends (a bounded run over \
+                "continuous set most of whose inputs rest at both ends (a bounded run over \
                 obstacles, as seed 003's stick ride): seed 003's {} Hz low-pass",
                 seed.cutoff_hz
             );

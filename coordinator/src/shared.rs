@@ -290,9 +290,12 @@ pub fn contract_of(
     sites: &SiteMap,
     spec: &ModelSpec,
 ) -> anyhow::Result<Contract> {
+    let at = dir.join("manifest.json");
     Contract::new(sites, manifest, &spec.name, &spec.effects).map_err(|e| match e {
-        ContractError::Model(_) | ContractError::Simulation(_) => anyhow::Error::from(e),
-        e => Usage(format!("{}: {e}", dir.join("manifest.json").display())).into(),
+        ContractError::Model(_) | ContractError::Simulation(_) => {
+            anyhow::Error::from(e).context(format!("{}, model {}", at.display(), spec.name))
+        }
+        e => Usage(format!("{}: {e}", at.display())).into(),
     })
 }
 

@@ -255,15 +255,19 @@ pub fn rests_at_both_ends(x: &[f64], fs_hz: f64) -> bool {
         && rms(&x[x.len() - window..]) < REST_SHARE * whole
 }
 
-/// Whether every trial's input of `store` [`rests_at_both_ends`] (false without trials).
+/// Whether most trials' inputs of `store` (at least half) [`rests_at_both_ends`]: a set of
+/// bounded runs, one of which may have been cut short (false without trials).
 pub fn rest_at_both_ends(store: &TargetStore) -> bool {
     let view = store.view();
     let fs = store.index().fs_hz;
-    let mut trials = (0..store.index().targets.len())
+    let trials: Vec<usize> = (0..store.index().targets.len())
         .filter(|&t| store.index().targets[t].kind == TargetKind::Trial)
-        .peekable();
-    trials.peek().is_some()
-        && trials.all(|t| view.input(t).is_ok_and(|x| rests_at_both_ends(x, fs)))
+        .collect();
+    let resting = trials
+        .iter()
+        .filter(|&&t| view.input(t).is_ok_and(|x| rests_at_both_ends(x, fs)))
+        .count();
+    !trials.is_empty() && 2 * resting >= trials.len()
 }
 
 #[cfg(test)]
