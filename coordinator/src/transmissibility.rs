@@ -9,6 +9,7 @@ use crate::shared::write_out;
 use anyhow::{bail, Context};
 use biodyn::model::library;
 use biodyn::transmissibility::{fit_curve, Curve, CurveFit, CurveFitOptions, Quality};
+use biodyn::contract::{Contract, DataModel, SiteMap};
 use serde::Serialize;
 use std::path::Path;
 use std::process::ExitCode;
@@ -21,6 +22,10 @@ struct Report<'a> {
     citation: &'a str,
     #[serde(flatten)]
     fit: &'a CurveFit,
+    /// The site the curve is compared with and the dofs it reads; the
+    /// model's masses (published: a curve names no subject).
+    #[serde(flatten)]
+    contract: &'a Contract,
 }
 
 fn quality_row(name: &str, q: &Quality) -> String {
@@ -104,7 +109,15 @@ pub fn run(args: &FitArgs, file: &Path) -> anyhow::Result<ExitCode> {
     }
     let name = file.display().to_string();
     let curve = Curve::read(file)?;
-    let model = library::by_name(&args.model, None)?;
+    let (model, masses) = library::by_name_with_masses(&args.model, None)?;
+    let contract = Contract {
+        data_model: DataModel {
+            sites: SiteMap::default().uses(std::slice::from_ref(&args.site), &model),
+            masses,
+            ..DataModel::default()
+        },
+        warnings: Vec::new(),
+    };
     let opts = CurveFitOptions {
         free: args.free.clone(),
         phase_weight: args.phase_weight,
@@ -114,7 +127,7 @@ pub fn run(args: &FitArgs, file: &Path) -> anyhow::Result<ExitCode> {
     let started = std::time::Instant::now();
     let fit = fit_curve(&model, &args.site, &curve, &name, &opts)
         .with_context(|| format!("cannot fit {} to {name}", args.model))?;
-    print!("{}", table(&name, &fit));
+    print!("{}{}", table(&name, &fit), contract.to_table());
     eprintln!("took {:.3} s", started.elapsed().as_secs_f64());
     if let Some(out) = &args.out {
         let report = Report {
@@ -122,6 +135,7 @@ pub fn run(args: &FitArgs, file: &Path) -> anyhow::Result<ExitCode> {
             file: name,
             citation: &model.citation,
             fit: &fit,
+            contract: &contract,
         };
         let json = serde_json::to_string_pretty(&report)?;
         write_out(out, &(json + "\n"), args.force)?;

@@ -59,6 +59,9 @@ pub enum GenerateError {
     /// The occupant could not be built or simulated.
     #[error(transparent)]
     Occupant(#[from] OccupantError),
+    /// The lab's acquisition filter could not be designed or applied.
+    #[error("--prefilter-hz: {0}")]
+    Filter(#[from] biodyn::dsp::DspError),
 }
 
 /// The truth behind a generated dataset (`wbv-key/1`, typed in
@@ -95,10 +98,18 @@ pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, Generat
     let mut subject_keys = Vec::new();
     let mut trial_keys = Vec::new();
     let population = occupant::population(kind, &subjects[0], &effects, &opts.params)?;
-    let recorded: Vec<&str> = channels[1..]
+    // The model site each output channel records.
+    let sites: Vec<&str> = channels[1..]
         .iter()
         .map(|c| opts.layout.site_of(c))
         .collect();
+    // The lab's acquisition filter (the library's zero-phase Butterworth:
+    // what a lab's DAQ software applies, not the physics under test).
+    let prefilter = opts
+        .layout
+        .prefilter_hz
+        .map(|hz| biodyn::dsp::Butterworth::lowpass(2, hz, kind.fs_hz()))
+        .transpose()?;
     for (si, subject) in subjects.iter().enumerate() {
         let mut srng = stream(opts.seed, si as u64, 0);
         let segments = occupant::segments_kg(kind, subject);
@@ -124,7 +135,7 @@ pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, Generat
             let n_sim = drive.preroll + drive.samples * kind.factor();
             let ride = Drive::new(&car, &drive.profile, drive.speed_m_s, drive.front_start_m)
                 .run(fs_sim, n_sim);
-            let body = occupant::respond(&recorded, &model, &params, fs_sim, &ride.seat)?;
+            let body = occupant::respond(&sites, &model, &params, fs_sim, &ride.seat)?;
             let mut recorded = Vec::with_capacity(channels.len());
             let mut bias = BTreeMap::new();
             for (ch, accel) in channels
@@ -135,6 +146,11 @@ pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, Generat
                 let (rec, b) = sensor.record(&accel[drive.preroll..], fs_sim, kind.factor(), rng);
                 recorded.push(rec[..drive.samples].to_vec());
                 bias.insert(ch.to_string(), b);
+            }
+            if let Some(f) = &prefilter {
+                for r in &mut recorded {
+                    *r = f.filtfilt(r)?;
+                }
             }
             let file = format!("{}_T{:02}.csv", subject.id, trial);
             entries.push(TrialEntry {
@@ -206,7 +222,10 @@ pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, Generat
             kind: exc_kind,
             fields,
         },
-        filtered: None,
+        filtered: opts.layout.prefilter_hz.map(|hz| {
+            serde_json::json!({"kind": "butterworth-lowpass", "order": 2,
+                               "cutoff_hz": hz, "zero_phase": true})
+        }),
         subjects: manifest_subjects,
         trials: entries,
         extra: Map::new(),

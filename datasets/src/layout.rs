@@ -2,8 +2,9 @@
 //! project's own campaigns do not do — the lab's names for the model's
 //! masses (so a channel called `lower_torso` may record the mass the
 //! model calls `pelvis`, and `segments_kg` may carry names the model
-//! lacks), and the runs' roads under another field. The physics is the
-//! same; only what the dataset calls things moves.
+//! lacks), the runs' roads under another field, and records the lab's
+//! acquisition already low-passed (stated in the manifest's `filtered`).
+//! The physics is the same; only what the dataset says and holds moves.
 
 use serde_json::{json, Map, Value};
 use std::collections::BTreeMap;
@@ -30,6 +31,9 @@ pub struct Layout {
     pub names: BTreeMap<String, String>,
     /// Where the runs' roads are stated.
     pub roads: RoadField,
+    /// A zero-phase 2nd-order Butterworth low-pass at this cut-off (Hz)
+    /// applied to every recorded channel by the lab's acquisition.
+    pub prefilter_hz: Option<f64>,
 }
 
 impl Layout {
@@ -118,6 +122,7 @@ mod tests {
         let l = Layout {
             names,
             roads: RoadField::PerTrial,
+            prefilter_hz: None,
         };
         assert_eq!(l.site_of("lower_torso"), "pelvis");
         assert_eq!(l.site_of("head"), "head");

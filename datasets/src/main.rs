@@ -62,6 +62,11 @@ enum Command {
         /// Where a ride's manifest states each run's road.
         #[arg(long, value_enum, default_value_t = RoadField::Ranges)]
         roads: RoadField,
+        /// The lab's acquisition already low-passed every channel: a
+        /// zero-phase 2nd-order Butterworth at this cut-off, Hz (stated in
+        /// the manifest's `filtered`); model physics only.
+        #[arg(long)]
+        prefilter_hz: Option<f64>,
         /// Overwrite existing output.
         #[arg(long)]
         force: bool,
@@ -117,15 +122,17 @@ fn run() -> anyhow::Result<ExitCode> {
             physics,
             lab_names,
             roads,
+            prefilter_hz,
             force,
         } => {
             let layout = Layout {
                 names: Layout::parse_names(&lab_names)
                     .map_err(|e| anyhow::anyhow!("--lab-names {e}"))?,
                 roads,
+                prefilter_hz,
             };
             if physics == Physics::Independent && layout != Layout::default() {
-                bail!("--lab-names and --roads: only with --physics model");
+                bail!("--lab-names, --roads and --prefilter-hz: only with --physics model");
             }
             let Some(kind) = CampaignKind::from_name(&campaign) else {
                 bail!("unknown campaign `{campaign}` (known: bump40, road30, sth62)");
