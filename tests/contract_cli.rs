@@ -174,3 +174,52 @@ fn a_sensor_on_another_mass_is_warned_about_and_sites_recover_the_truth() {
         }
     }
 }
+
+#[test]
+fn data_that_came_filtered_are_not_filtered_again_and_the_noise_model_says_so() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("filtered");
+    let key = tmp.path().join("filtered.key.json");
+    ok(&run(
+        "datasets",
+        &[
+            "generate",
+            "road30",
+            "--out",
+            data.to_str().unwrap(),
+            "--key",
+            key.to_str().unwrap(),
+            "--prefilter-hz",
+            "10",
+        ],
+    ));
+    let manifest: Value =
+        serde_json::from_slice(&std::fs::read(data.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["filtered"]["cutoff_hz"], 10.0, "{manifest:#}");
+    let out = tmp.path().join("armax.json");
+    let text = ok(&run(
+        "coordinator",
+        &[
+            "armax",
+            "--dataset",
+            data.to_str().unwrap(),
+            "--na",
+            "2",
+            "--nb",
+            "2",
+            "--nc",
+            "1",
+            "--nk",
+            "1",
+            "--workers",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    ));
+    let report: Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    // The lab's filter is the only one: none applied again.
+    assert!(report["lowpass"]["cutoff_hz"].is_null(), "{}", report["lowpass"]);
+    let warnings = report["warnings"].to_string();
+    assert!(warnings.contains("the data came filtered"), "{warnings}\n{text}");
+}
