@@ -147,9 +147,15 @@ fn a_sensor_on_another_mass_is_warned_about_and_sites_recover_the_truth() {
     for t in report["assessment"][1]["trials"].as_array().unwrap() {
         let run = t["trial"].as_str().unwrap();
         for (ch, r) in t["pcc"].as_object().unwrap() {
-            let (r, best) = (r.as_f64().unwrap(), truth_pcc[&(run.to_string(), ch.clone())]);
+            let (r, best) = (
+                r.as_f64().unwrap(),
+                truth_pcc[&(run.to_string(), ch.clone())],
+            );
             println!("{run} {ch}: PCC {r:.5}, the truth's {best:.5}");
-            assert!(r >= best - 1e-3 && r >= 0.995, "{run} {ch}: PCC {r}, the truth's {best}");
+            assert!(
+                r >= best - 1e-3 && r >= 0.995,
+                "{run} {ch}: PCC {r}, the truth's {best}"
+            );
             seen += 1;
         }
     }
@@ -219,7 +225,14 @@ fn data_that_came_filtered_are_not_filtered_again_and_the_noise_model_says_so() 
     ));
     let report: Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
     // The lab's filter is the only one: none applied again.
-    assert!(report["lowpass"]["cutoff_hz"].is_null(), "{}", report["lowpass"]);
+    assert!(
+        report["lowpass"]["cutoff_hz"].is_null(),
+        "{}",
+        report["lowpass"]
+    );
     let warnings = report["warnings"].to_string();
-    assert!(warnings.contains("the data came filtered"), "{warnings}\n{text}");
+    assert!(
+        warnings.contains("the data came filtered"),
+        "{warnings}\n{text}"
+    );
 }

@@ -260,6 +260,14 @@ fn cli_fits_the_iso_curve_and_refuses_bad_files_writing_nothing() {
     let json: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
     assert_eq!(json["schema"], "biodyn-transmissibility-fit/1");
     assert_eq!(json["points"], 79);
+    // The site the curve is compared with, the dof it reads, the masses used.
+    let dm = &json["data_model"];
+    assert_eq!(dm["sites"][0]["site"], json["site"], "{dm:#}");
+    assert!(
+        !dm["sites"][0]["dofs"].as_array().unwrap().is_empty(),
+        "{dm:#}"
+    );
+    assert_eq!(dm["masses"][0]["source"]["kind"], "published", "{dm:#}");
     assert_eq!(json["parameters"].as_array().unwrap().len(), 6);
     let good = std::fs::read_to_string(ISO).unwrap();
     let lines: Vec<&str> = good.lines().collect();

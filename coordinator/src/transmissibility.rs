@@ -7,9 +7,9 @@
 use crate::fit::FitArgs;
 use crate::shared::write_out;
 use anyhow::{bail, Context};
+use biodyn::contract::{Contract, DataModel, SiteMap};
 use biodyn::model::library;
 use biodyn::transmissibility::{fit_curve, Curve, CurveFit, CurveFitOptions, Quality};
-use biodyn::contract::{Contract, DataModel, SiteMap};
 use serde::Serialize;
 use std::path::Path;
 use std::process::ExitCode;
