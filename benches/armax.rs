@@ -3,59 +3,22 @@
 //! (`na=1..6,nb=1..5,nc=0..3,nk=0..3`, 480 candidates) on the random-vibration set of
 //! tests/armax_continuous.rs, in parallel as the workers run it (no process start-up or IPC).
 
+#[path = "support/armax.rs"]
+mod armax_data;
 #[path = "../tests/armax_support/mod.rs"]
 mod armax_support;
 #[path = "../tests/armax_support/vibration.rs"]
 mod vibration;
 
+use armax_data::{seed003_like_data, FS_HZ, TRIAL_SECONDS};
 use biodyn::armax::search::{common_start, grid, rank, Criterion};
-use biodyn::armax::{fit, ArmaxData, ArmaxFit, ArmaxModel, ArmaxOptions};
+use biodyn::armax::{fit, ArmaxData, ArmaxFit, ArmaxOptions};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion as Bench};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
 use std::hint::black_box;
-
-const FS_HZ: f64 = 62.5;
-const TRIAL_SECONDS: f64 = 60.0;
-
-/// `Π (1 − 2 r cos(2π f/fs) z^-1 + r² z^-2)` without the leading 1.
-fn resonant_poly(pairs: &[(f64, f64)]) -> Vec<f64> {
-    let mut p = vec![1.0];
-    for &(r, f_hz) in pairs {
-        let q = [
-            1.0,
-            -2.0 * r * (2.0 * std::f64::consts::PI * f_hz / FS_HZ).cos(),
-            r * r,
-        ];
-        let mut next = vec![0.0; p.len() + 2];
-        for (i, pi) in p.iter().enumerate() {
-            for (j, qj) in q.iter().enumerate() {
-                next[i + j] += pi * qj;
-            }
-        }
-        p = next;
-    }
-    p[1..].to_vec()
-}
-
-/// Three trials from an 8-pole system with resonances at 2, 5, 9 and 15 Hz.
-fn seed003_like_data() -> (ArmaxModel, Vec<ArmaxData>) {
-    let mut c = resonant_poly(&[(0.5, 6.0)]);
-    c.push(0.0);
-    // (1 + c1 z^-1 + c2 z^-2)(1 − 0.3 z^-1) → third-order C.
-    let c = vec![c[0] - 0.3, c[1] - 0.3 * c[0], -0.3 * c[1]];
-    let truth = ArmaxModel {
-        a: resonant_poly(&[(0.95, 2.0), (0.9, 5.0), (0.85, 9.0), (0.8, 15.0)]),
-        b: vec![0.02, 0.05, 0.08, 0.05, 0.02, -0.01, -0.02, -0.01],
-        c,
-        nk: 2,
-    };
-    let len = (TRIAL_SECONDS * FS_HZ) as usize;
-    let data = armax_support::simulate_trials(&truth, 3, len, 0.05, 2026);
-    (truth, data)
-}
 
 fn bench_fit(c: &mut Bench) {
     let (truth, data) = seed003_like_data();

@@ -14,73 +14,20 @@
 //! `scripts/core-clock.c`), against the FMA-throughput bound. Both are
 //! thread CPU times, so the figure means something on a loaded machine.
 
-use biodyn::fit::{
-    GridJob, ModelSpec, Objective, TargetKind, TargetMeta, TargetSeries, TargetStore,
-};
-use biodyn::model::anthropometry::winter_segments;
+#[path = "support/bump.rs"]
+mod bump;
+#[path = "support/kernel.rs"]
+mod kernel;
+
 use biodyn::model::library::bump_2dof_for_mass;
 use biodyn::sim::batch::{force_portable_kernel, score_batch};
-use biodyn::sim::{simulate, Discrete};
+use biodyn::sim::Discrete;
 use biodyn::work::Item;
+use bump::{grid_job, store};
 use criterion::{criterion_group, BenchmarkId, Criterion, Throughput};
+use kernel::{systems, FS, N};
 use std::hint::black_box;
 use std::time::Duration;
-
-const FS: f64 = 1000.0;
-const N: usize = 4000;
-
-fn store() -> TargetStore {
-    let input: Vec<f64> = (0..N)
-        .map(|k| (k as f64 * 0.02).sin() * (-((k as f64 - 800.0) / 300.0).powi(2)).exp())
-        .collect();
-    let m = bump_2dof_for_mass(80.0);
-    let r = simulate(&m, FS, &input).unwrap();
-    let mut s = TargetStore::new(
-        "bench",
-        FS,
-        0.0,
-        "seat",
-        vec!["trunk".into(), "head".into()],
-    );
-    s.push(TargetSeries {
-        meta: TargetMeta {
-            id: "population".into(),
-            kind: TargetKind::Population,
-            subject: None,
-            trials: 1,
-            mass_kg: 80.0,
-            segments_kg: winter_segments(80.0),
-            given_segments_kg: winter_segments(80.0),
-            peak_input: 1.0,
-            len: 0,
-            offset: 0,
-        },
-        input,
-        outputs: vec![r.accel[0].clone(), r.accel[1].clone()],
-        se: vec![vec![0.0; N]; 2],
-    })
-    .unwrap();
-    s
-}
-
-fn points(n: usize) -> Vec<Vec<f64>> {
-    (0..n)
-        .map(|i| {
-            let f = 1.0 + 0.001 * i as f64;
-            vec![48_000.0 * f, 1482.0 / f, 23_000.0 * f, 238.0]
-        })
-        .collect()
-}
-
-fn grid_job(n: usize) -> GridJob {
-    GridJob {
-        model: ModelSpec::named("bump-2dof"),
-        target: 0,
-        free: ["k1", "c1", "k2", "c2"].map(String::from).to_vec(),
-        points: points(n).concat(),
-        objective: Objective::pcc(&["trunk", "head"]),
-    }
-}
 
 /// CPU time of the calling thread so far (`CLOCK_THREAD_CPUTIME_ID`; std
 /// has no thread clock).
@@ -93,21 +40,6 @@ fn thread_cpu() -> Duration {
     let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) };
     assert_eq!(rc, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID)");
     Duration::new(t.tv_sec as u64, t.tv_nsec as u32)
-}
-
-/// The bump model discretised at each of `n` grid points.
-fn systems(n: usize) -> Vec<Discrete> {
-    let m = bump_2dof_for_mass(80.0);
-    points(n)
-        .iter()
-        .map(|p| {
-            let mut v = m.values();
-            for (name, x) in ["k1", "c1", "k2", "c2"].iter().zip(p) {
-                v[m.param_index(name).unwrap()] = *x;
-            }
-            Discrete::new(&m, &v, 1.0 / FS).unwrap()
-        })
-        .collect()
 }
 
 /// The core clock in GHz under the current load: twenty million dependent integer

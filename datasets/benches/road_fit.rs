@@ -13,58 +13,17 @@
 //!
 //! `cargo bench -p datasets --bench road_fit -- --warm-up-time 1 --measurement-time 2`
 
-use biodyn::fit::{
-    fit_groups, trials, Criterion as Crit, ModelSpec, MultiStartOptions, Objective, TargetStore,
-    TrialPlan,
-};
-use biodyn::preprocess::PreprocessOptions;
+#[path = "support/road.rs"]
+mod road;
+
+use biodyn::fit::{fit_groups, MultiStartOptions};
 use biodyn::work::LocalBackend;
 use criterion::{criterion_group, criterion_main, Criterion};
-use datasets::campaign::CampaignKind;
-use datasets::generate::{generate, Options};
-use std::path::PathBuf;
-
-/// The rides' directory, and the temporary directory holding it when made here.
-fn rides() -> (PathBuf, Option<tempfile::TempDir>) {
-    if let Some(dir) = std::env::var_os("ROAD_FIT_DATASET") {
-        return (PathBuf::from(dir), None);
-    }
-    let gen = generate(CampaignKind::Road30, &Options::base(0)).unwrap();
-    let tmp = tempfile::tempdir().unwrap();
-    let dir = tmp.path().join("road30");
-    datasets::output::write(&gen, &dir, &tmp.path().join("road30.key.json"), false).unwrap();
-    (dir, Some(tmp))
-}
 
 fn bench(c: &mut Criterion) {
-    let (dir, _tmp) = rides();
-    // `coordinator fit`'s loading: trial targets, `--align auto`.
-    let (store, _) = TargetStore::load_with(&dir, false, &PreprocessOptions::default()).unwrap();
+    let (store, _tmp) = road::store();
     let view = store.view();
-    let spec = ModelSpec::named("boileau-rakheja-4dof");
-    let m = spec.build(&view, 0).unwrap();
-    let free_idx = m.free_indices();
-    let plan = |starts: usize| TrialPlan {
-        model: spec.clone(),
-        free: free_idx.iter().map(|&i| m.params[i].name.clone()).collect(),
-        defaults: free_idx.iter().map(|&i| m.params[i].value).collect(),
-        groups: trials::subject_groups(&view),
-        // The CLI's defaults: `--criterion pcc`, every model site the data have.
-        objective: Objective {
-            criterion: Crit::Pcc,
-            weights: view
-                .index
-                .channels
-                .iter()
-                .filter(|c| m.site_index(c).is_ok())
-                .map(|c| (c.clone(), 1.0))
-                .collect(),
-        },
-        options: MultiStartOptions {
-            starts,
-            ..MultiStartOptions::default()
-        },
-    };
+    let plan = |starts: usize| road::plan(&view, starts);
     let mut g = c.benchmark_group("road_fit");
     g.sample_size(10);
     for (name, starts) in [
