@@ -44,6 +44,9 @@ echo "== building the tracked workloads (release) and the worker binaries"
 exe="$(tracked_build -p worker -p publisher)"
 [ -x "$exe" ] || { echo "tracked bench executable not found" >&2; exit 2; }
 
+# The road rides, generated once at native speed, not in each process.
+"$exe" write-rides "$work/road30"
+export ROAD_FIT_DATASET="$work/road30"
 "$exe" list | awk -v only="$only" 'only == "" || index($1, only)' >"$work/list"
 echo "== instruction counts (valgrind --tool=callgrind), $(wc -l <"$work/list") workloads"
 start=$(date +%s)

@@ -14,6 +14,7 @@
 //! `cargo bench -p datasets --bench road_fit -- --warm-up-time 1 --measurement-time 2`
 
 #[path = "support/road.rs"]
+#[allow(dead_code)] // `write_rides` is for the tracked workloads
 mod road;
 
 use biodyn::fit::{fit_groups, MultiStartOptions};

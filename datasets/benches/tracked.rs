@@ -212,6 +212,11 @@ fn main() -> ExitCode {
             Ok(ExitCode::SUCCESS)
         }
         ["report", rest @ ..] => report::main(rest, &workloads()),
+        #[cfg(not(tracked_history))]
+        ["write-rides", dir] => {
+            road::write_rides(std::path::Path::new(dir));
+            Ok(ExitCode::SUCCESS)
+        }
         ["plot", csv, dir] => report::plot(csv, dir).map(|()| ExitCode::SUCCESS),
         _ => Err(
             "usage: tracked list | run NAME | wall DIR [FILTER] | report … | plot CSV DIR".into(),

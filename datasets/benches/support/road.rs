@@ -8,17 +8,23 @@ use biodyn::fit::{
 use biodyn::preprocess::PreprocessOptions;
 use datasets::campaign::CampaignKind;
 use datasets::generate::{generate, Options};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+
+/// Writes the rides (`datasets generate road30`, seed 0) to `dir`.
+pub fn write_rides(dir: &Path) {
+    let gen = generate(CampaignKind::Road30, &Options::base(0)).unwrap();
+    let key = dir.with_extension("key.json");
+    datasets::output::write(&gen, dir, &key, false).unwrap();
+}
 
 /// The rides' directory, and the temporary directory holding it when made here.
 fn rides() -> (PathBuf, Option<tempfile::TempDir>) {
     if let Some(dir) = std::env::var_os("ROAD_FIT_DATASET") {
         return (PathBuf::from(dir), None);
     }
-    let gen = generate(CampaignKind::Road30, &Options::base(0)).unwrap();
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("road30");
-    datasets::output::write(&gen, &dir, &tmp.path().join("road30.key.json"), false).unwrap();
+    write_rides(&dir);
     (dir, Some(tmp))
 }
 

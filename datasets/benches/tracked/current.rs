@@ -41,8 +41,8 @@ fn continuous_kernel() -> Prepared {
 }
 
 /// One Levenberg–Marquardt iteration of the road fit (its normal
-/// equations, the damped steps, the scores) on the first subject's rides,
-/// from the defaults.
+/// equations, the damped steps, the scores) on the first ride, from the
+/// defaults.
 fn lm_iteration() -> Prepared {
     let (store, tmp) = road::store();
     let view = store.view();
@@ -50,7 +50,7 @@ fn lm_iteration() -> Prepared {
     let (lower, upper) = plan.bounds();
     let job = LmJob {
         model: plan.model.clone(),
-        targets: plan.groups[0].targets.clone(),
+        targets: plan.groups[0].targets[..1].to_vec(),
         free: plan.free.clone(),
         start: plan.defaults.clone(),
         lower,
@@ -153,7 +153,7 @@ pub fn workloads() -> Vec<Workload> {
             continuous_kernel,
         ),
         w(
-            "road_lm_iteration_one_subject",
+            "road_lm_iteration_64s_512hz",
             "road",
             "trial simulation",
             1,
@@ -186,7 +186,7 @@ pub fn workloads() -> Vec<Workload> {
                 "ipc_worker_round_trip_1_item",
                 "ipc",
                 "round trip",
-                20,
+                5,
                 worker_round_trip,
             )
         },
