@@ -4,8 +4,10 @@
 //! merged result is byte-identical to `campaign run` on one host.
 //!
 //! Needs a reachable cluster (`scripts/slurm-cluster.sh start BASE`, then
-//! `SLURM_CONF=BASE/etc/slurm.conf`); skips with a message otherwise, unless
-//! `BIODYN_SLURM=1` requires it (as `.ci/run` does).
+//! `SLURM_CONF=BASE/etc/slurm.conf`): the tests are ignored by the plain
+//! test command and run by `.ci/run` with `-- --ignored` on the cluster it
+//! starts. Run without `BIODYN_SLURM` or `SLURM_CONF` set, or without a
+//! cluster answering `sinfo`, they fail saying so.
 
 mod campaign_support;
 mod ipc_support;
@@ -15,22 +17,22 @@ use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-/// Whether `sinfo` answers; panics if not and `BIODYN_SLURM=1`.
-fn cluster() -> bool {
+/// Panics, saying what is missing, unless `BIODYN_SLURM` or `SLURM_CONF`
+/// is set and a cluster answers `sinfo`.
+fn require_cluster() {
+    assert!(
+        std::env::var_os("BIODYN_SLURM").is_some() || std::env::var_os("SLURM_CONF").is_some(),
+        "neither BIODYN_SLURM nor SLURM_CONF is set: these tests need a Slurm cluster \
+         (scripts/slurm-cluster.sh start BASE, then SLURM_CONF=BASE/etc/slurm.conf BIODYN_SLURM=1)"
+    );
     let up = Command::new("sinfo")
         .arg("-h")
         .output()
         .is_ok_and(|o| o.status.success());
-    if !up {
-        assert!(
-            std::env::var("BIODYN_SLURM").as_deref() != Ok("1"),
-            "BIODYN_SLURM=1 but no Slurm cluster answers `sinfo` (start one with scripts/slurm-cluster.sh start BASE and set SLURM_CONF)"
-        );
-        eprintln!(
-            "skipped: no Slurm cluster reachable (sinfo failed); set BIODYN_SLURM=1 to require one"
-        );
-    }
-    up
+    assert!(
+        up,
+        "no Slurm cluster answers `sinfo` (start one with scripts/slurm-cluster.sh start BASE and set SLURM_CONF=BASE/etc/slurm.conf)"
+    );
 }
 
 /// Submits the plan; returns (array id, merge id).
@@ -117,10 +119,9 @@ fn await_first_item_of_task_2(dir: &Path) {
 const SHARD_2: &str = "journal.shard-2-of-2.log";
 
 #[test]
+#[ignore = "needs a Slurm cluster: .ci/run starts one"]
 fn slurm_array_with_a_cancelled_task_resubmitted_merges_byte_identical() {
-    if !cluster() {
-        return;
-    }
+    require_cluster();
     let tmp = tempfile::tempdir().unwrap();
     let plan = plan_run_locally(tmp.path());
     let local = tmp.path().join("local");
@@ -157,10 +158,9 @@ fn slurm_array_with_a_cancelled_task_resubmitted_merges_byte_identical() {
 /// (the merge waits for it); the second run redoes only the item the first
 /// did not finish, and the merge's result is byte-identical.
 #[test]
+#[ignore = "needs a Slurm cluster: .ci/run starts one"]
 fn slurm_requeued_task_redoes_only_its_unfinished_item_and_merges_byte_identical() {
-    if !cluster() {
-        return;
-    }
+    require_cluster();
     let tmp = tempfile::tempdir().unwrap();
     let plan = plan_run_locally(tmp.path());
     let dir = tmp.path().join("slurm");

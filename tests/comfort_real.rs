@@ -2,8 +2,11 @@
 //! the repository root; `BIODYN_SHARED` overrides the shared directory),
 //! floor accelerations of a tram ride and of a bus standing still with its
 //! engine running (500 Hz, space-separated `x y z`, m/s², gravity included,
-//! no time column; see shared/real/README.md). Skipped, saying so, when the
-//! directory is absent.
+//! no time column; see shared/real/README.md). Ignored by the plain test
+//! command (a clone without `../shared` must still pass it); `.ci/run` runs
+//! them with `-- --ignored` as a step of its own, and there a missing
+//! directory fails every test, naming the path: the checks never pass
+//! without the recordings.
 
 use biodyn::comfort::{assess, assess_dataset, channel_weightings, Weighting, WeightingChoice};
 use biodyn::dataset::{Dataset, Manifest, Trial};
@@ -12,20 +15,18 @@ use std::path::PathBuf;
 
 const FS: f64 = 500.0;
 
-fn shared_real() -> Option<PathBuf> {
+fn shared_real() -> PathBuf {
     let shared = std::env::var_os("BIODYN_SHARED")
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared"));
     let real = shared.join("real");
-    if real.is_dir() {
-        Some(real)
-    } else {
-        eprintln!(
-            "SKIPPED: {} not found (the real recordings live in shared/real next to the repository; set BIODYN_SHARED to point elsewhere)",
-            real.display()
-        );
-        None
-    }
+    assert!(
+        real.is_dir(),
+        "{} not found: the real recordings live in shared/real next to the repository \
+         (set BIODYN_SHARED to the shared directory if it is elsewhere)",
+        real.display()
+    );
+    real
 }
 
 /// Reads one recording's columns x, y, z; any malformed line is a panic
@@ -73,10 +74,11 @@ fn fixture() -> Value {
 }
 
 #[test]
+#[ignore = "needs the real recordings in ../shared/real: .ci/run runs it"]
 fn whole_recordings_match_the_scipy_reference() {
     // tests/fixtures/make_comfort_reference.py computed these metrics of the
     // same files with scipy; here the files are read afresh.
-    let Some(real) = shared_real() else { return };
+    let real = shared_real();
     let fx = fixture();
     let recs = fx["recordings"].as_array().unwrap();
     assert_eq!(recs.len(), 4);
@@ -111,8 +113,9 @@ fn whole_recordings_match_the_scipy_reference() {
 }
 
 #[test]
+#[ignore = "needs the real recordings in ../shared/real: .ci/run runs it"]
 fn gravity_in_the_recording_does_not_change_the_metrics() {
-    let Some(real) = shared_real() else { return };
+    let real = shared_real();
     let [_, _, z] = read_xyz("L9_Lanfranconi_Riviera.csv", &real);
     let mean = z.iter().sum::<f64>() / z.len() as f64;
     assert!(
@@ -130,10 +133,11 @@ fn gravity_in_the_recording_does_not_change_the_metrics() {
 }
 
 #[test]
+#[ignore = "needs the real recordings in ../shared/real: .ci/run runs it"]
 fn the_fixture_tram_segment_is_the_recording() {
     // Ties tests/fixtures/comfort_reference.json's stored segment (and so
     // its scipy metrics) to the file it claims to come from.
-    let Some(real) = shared_real() else { return };
+    let real = shared_real();
     let [_, _, z] = read_xyz("L9_Lanfranconi_Riviera.csv", &real);
     let path = format!(
         "{}/tests/fixtures/comfort_reference.json",
@@ -150,10 +154,11 @@ fn the_fixture_tram_segment_is_the_recording() {
 }
 
 #[test]
+#[ignore = "needs the real recordings in ../shared/real: .ci/run runs it"]
 fn dataset_assessment_of_the_recordings_as_floor_channels() {
     // What `coordinator comfort` runs, on the two recordings as one dataset
     // with channels floor (z, Wk) and lateral (y, Wd).
-    let Some(real) = shared_real() else { return };
+    let real = shared_real();
     let [_, tram_y, tram_z] = read_xyz("L9_Lanfranconi_Riviera.csv", &real);
     let [_, bus_y, bus_z] = read_xyz("L35_1915_Most_Kutiky_neutral.csv", &real);
     let manifest: Manifest = serde_json::from_value(json!({

@@ -171,6 +171,12 @@ fn rk4_path_agrees_with_the_exact_discretisation_on_linear_models() {
     for model in linear_models() {
         let exact = simulate(&model, fs, &u).unwrap();
         let rk = nonlinear::simulate(&model, &model.values(), fs, &u, 16).unwrap();
+        assert_eq!(
+            exact.accel.iter().map(Vec::len).collect::<Vec<_>>(),
+            rk.iter().map(Vec::len).collect::<Vec<_>>(),
+            "{}: responses of different shapes",
+            model.name
+        );
         let peak = exact
             .accel
             .iter()
@@ -187,6 +193,11 @@ fn rk4_path_agrees_with_the_exact_discretisation_on_linear_models() {
 }
 
 fn max_abs_diff(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
+    assert_eq!(
+        a.iter().map(Vec::len).collect::<Vec<_>>(),
+        b.iter().map(Vec::len).collect::<Vec<_>>(),
+        "responses of different shapes"
+    );
     a.iter()
         .flatten()
         .zip(b.iter().flatten())
@@ -358,6 +369,13 @@ fn natural_frequencies_match_scipy() {
             .unwrap()
             .natural_frequencies_hz()
             .unwrap();
+        assert!(!want.is_empty(), "{}: no reference frequencies", model.name);
+        assert_eq!(
+            got.len(),
+            want.len(),
+            "{}: {got:?} vs {want:?}",
+            model.name
+        );
         for (g, w) in got.iter().zip(&want) {
             assert!(
                 (g - w).abs() / w < 1e-10,
