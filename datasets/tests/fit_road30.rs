@@ -1,4 +1,4 @@
-//! Rides fitted trial by trial (issue 12, "Done when"): Boileau &
+//! Rides fitted trial by trial: Boileau &
 //! Rakheja's 4-DOF model on a generated road30 set (ISO 8608 roads, no
 //! dominant event, measurement chain on), Wan & Schimmels' on a generated
 //! sth62 set (seat-to-head only). The fit must reach the key's residual;
@@ -6,6 +6,10 @@
 //! larger of the per-trial fits' spread and the spread of equally good
 //! starts, below 5 %) must lie within 5 % of the key; the rest are reported
 //! weakly identified with that uncertainty and their strongest correlation.
+//! The determined set may not shrink below the parameters these rides
+//! identify (Boileau & Rakheja's k3 and c3 — the unmeasured pelvis leaves
+//! k1, c1, k2, c2 in two equally good valleys —, Wan & Schimmels' k1): an
+//! uncertainty grown wide would otherwise remove every check silently.
 
 use biodyn::fit::assessment::{roads, Assessment};
 use biodyn::fit::{
@@ -24,9 +28,10 @@ fn mean_rmsd(scores: &[biodyn::fit::PointScore], channels: usize) -> Vec<f64> {
         .collect()
 }
 
-/// Fits `model` to campaign `kind` (seed 0) and checks the Done-when rule;
-/// returns how many parameters the report calls determined.
-fn recovers(model: &str, kind: CampaignKind, trials_expected: usize) -> usize {
+/// Fits `model` to campaign `kind` (seed 0) and checks the rule above:
+/// every parameter the report calls determined within 5 % of the key, and
+/// every one of `identifiable` among them.
+fn recovers(model: &str, kind: CampaignKind, trials_expected: usize, identifiable: &[&str]) {
     let gen = generate(kind, &Options::base(0)).unwrap();
     let ds = &gen.dataset;
     let pre = preprocess(ds, &PreprocessOptions::default()).unwrap();
@@ -106,7 +111,7 @@ fn recovers(model: &str, kind: CampaignKind, trials_expected: usize) -> usize {
     let all: Vec<_> = fits.iter().cloned().chain(per_trial).collect();
     let report = trial_report::build(&plan, &view, &all, published, &road_of).unwrap();
     let params = &report.subjects["S01"].parameters;
-    let mut determined = 0;
+    let mut determined = Vec::new();
     for (i, name) in free.iter().enumerate() {
         let p = &params[name];
         let err = (p.value - truth[i]) / truth[i];
@@ -123,7 +128,7 @@ fn recovers(model: &str, kind: CampaignKind, trials_expected: usize) -> usize {
         );
         assert!(p.rel_uncertainty.is_finite() && rho.is_finite());
         if p.determined {
-            determined += 1;
+            determined.push(name.as_str());
             assert!(
                 err.abs() < 0.05,
                 "{model} {name}: determined but {:+.1} % off the key",
@@ -132,19 +137,29 @@ fn recovers(model: &str, kind: CampaignKind, trials_expected: usize) -> usize {
         }
     }
     eprintln!(
-        "{model}: NRMSD fit {got:?} truth {want:?}; {determined} of {} determined",
+        "{model}: NRMSD fit {got:?} truth {want:?}; determined {determined:?} of {}",
         free.len()
     );
-    determined
+    assert!(
+        !determined.is_empty(),
+        "{model}: no parameter is determined, so nothing was checked against the key"
+    );
+    let missing: Vec<&&str> = identifiable
+        .iter()
+        .filter(|n| !determined.contains(n))
+        .collect();
+    assert!(
+        missing.is_empty(),
+        "{model}: {missing:?} identifiable on these rides but not called determined (determined: {determined:?})"
+    );
 }
 
 #[test]
 fn boileau_rakheja_is_recovered_from_road30_rides() {
-    let determined = recovers("boileau-rakheja-4dof", CampaignKind::Road30, 9);
-    assert!(determined >= 1, "no parameter is determined");
+    recovers("boileau-rakheja-4dof", CampaignKind::Road30, 9, &["k3", "c3"]);
 }
 
 #[test]
 fn wan_schimmels_is_recovered_from_sth62_rides() {
-    recovers("wan-schimmels-4dof", CampaignKind::Sth62, 3);
+    recovers("wan-schimmels-4dof", CampaignKind::Sth62, 3, &["k1"]);
 }

@@ -198,6 +198,7 @@ mod tests {
             wn * (zeta - (zeta * zeta - 1.0).sqrt()),
             wn * (zeta + (zeta * zeta - 1.0).sqrt()),
         ];
+        assert_eq!(modes.overdamped_decay_rates.len(), want.len(), "{modes:?}");
         for (g, w) in modes.overdamped_decay_rates.iter().zip(want) {
             assert!((g - w).abs() < 1e-9 * w, "{g} vs {w}");
         }
@@ -232,6 +233,7 @@ mod tests {
         }
         // Undamped: purely imaginary eigenvalues, the same frequencies.
         let undamped = chain(&[m1, m2], &[(k1, 0.0), (k2, 0.0)]).modes().unwrap();
+        assert_eq!(undamped.oscillating.len(), 2, "{undamped:?}");
         for (mode, w) in undamped
             .oscillating
             .iter()
