@@ -14,7 +14,7 @@
 //! which the model explains.
 //!
 //! The null distribution of the gap statistic `Q = Σ residual² / Σ se²`
-//! must include the fitting step (issue 13): trial-to-trial scatter lies
+//! must include the fitting step: trial-to-trial scatter lies
 //! partly in the model's own parameter space, so the fit half absorbs its
 //! half's scatter into the fitted parameters and a *correct* model's
 //! held-out residual carries both halves' scatter while the floor counts
@@ -534,7 +534,7 @@ mod tests {
         assert!((nu - 12.0).abs() < 0.5, "{nu}");
     }
 
-    /// Regression (issue 13, the truths that lost significance): `n_eff`
+    /// Regression (the truths that lost significance): `n_eff`
     /// is the freedom of the held-out residual energy, not that of `Q`,
     /// whose floor from four test trials widens it. White trial deviations,
     /// no parameter to refit: the reference is the Satterthwaite ν of the

@@ -252,9 +252,8 @@ const POLISH_STARTS: usize = 8;
 /// two, from grid points lying apart. One start missed the truth's optimum
 /// on the library-model seat-separation campaign of the quick table (seed
 /// 1, 4 subjects, `seat_preload_n=250`: 0.896 of the gap closed, the
-/// truth's refit 1.001; two starts 0.977), measured 2026-12-17; two cost
-/// 58 CPU s on the bundled 15-subject campaign against 41 s with one
-/// (after the recurrence and FMA speed-ups; 68 s before them).
+/// truth's refit 1.001; two starts 0.977); the second start's cost on the
+/// bundled campaign is in docs/measurements/.
 const NONLINEAR_POLISH_STARTS: usize = 2;
 
 /// What every stage shares: the data, the base model, the scored channels
@@ -935,7 +934,7 @@ fn best_polishes(
 /// parameters left the base damping of one subject far from the truth's
 /// refit (library-model seat-separation, seed 3, `seat_preload_n=250`, 4
 /// subjects: c2 143 ± 106 N·s/m against the truth's refit 251 ± 9, the gap
-/// closed 0.92 against 1.00; measured 2026-12-17). A restart is kept only
+/// closed 0.92 against 1.00). A restart is kept only
 /// where it scores better on the fit half (it starts at its own best, so
 /// it can only lose by a clamp at the bounds).
 fn restart_polishes(

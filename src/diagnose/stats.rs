@@ -98,7 +98,7 @@ mod tests {
     fn lr_critical_values_match_closed_forms() {
         // Independent of scipy: χ²₂'s upper p quantile is −2 ln p, and χ²₁'s
         // is the square of the normal's upper p/2 quantile
-        // (scipy.stats.norm.ppf(1 − 0.0005) = 3.2905267314919255).
+        // (scipy.stats.norm.ppf(1 − 0.0005), the value asserted below).
         let p = LR_ALPHA / 5.0;
         assert!((lr_critical(2) + 2.0 * p.ln()).abs() < 1e-9);
         assert!((lr_critical(1) - 3.2905267314919255f64.powi(2)).abs() < 1e-9);

@@ -12,7 +12,7 @@
 //! ([`stats::GAP_ALPHA`], [`stats::LR_ALPHA`]), so that a correct base model
 //! is called anything but `none` with probability at most α.
 //!
-//! The rule (issue 13, an honest verdict): an effect is named only when it
+//! The rule (an honest verdict): an effect is named only when it
 //! explains the larger part of the above-floor gap — it closes at least
 //! [`NAME_MIN_CLOSED`] of it *and* its held-out LR test is significant.
 //! Otherwise the verdict is `unexplained`, with the partial candidates and
@@ -237,8 +237,8 @@ fn pair_name(a: Effect, b: Effect) -> String {
     format!("{}+{}", a.name(), b.name())
 }
 
-/// Vuong's test of the best-ranked candidate against the next one (issue
-/// 13: say so when two candidates cannot be told apart). `ranked` as from
+/// Vuong's test of the best-ranked candidate against the next one (to say
+/// so when two candidates cannot be told apart). `ranked` as from
 /// [`rank`], `energies[i][subject][k]` candidate i's held-out residual
 /// energy per subject on scored channel `channels[k]`; `None` without a gap
 /// or with fewer than two candidates or subjects.

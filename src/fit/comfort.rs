@@ -1,4 +1,4 @@
-//! Comfort of a fit (ISO 2631-1 clause 6, issue 11 item 5): the weighted
+//! Comfort of a fit (ISO 2631-1 clause 6): the weighted
 //! r.m.s., VDV, MTVV and crest factor of each measured series of a target
 //! (the seat input and the averaged outputs) beside those of the fitted
 //! model's predicted response at the same sites, so that a report says

@@ -42,8 +42,8 @@ pub const WARMUP_S: f64 = 1.0;
 /// the three digits they are reported with and the 1 % the fit tests
 /// allow. On a road30 set the starts reach this within 6–17 steps and
 /// then only crawl along the k2–k3 valley, each step paid for with a
-/// rejected one (issue 12's timing: 1e-9 kept every start going for up to
-/// the 40 steps allowed, for a cost 7·10⁻⁷ lower).
+/// rejected one (with 1e-9 every start kept going for up to the 40 steps
+/// allowed, for a cost 7·10⁻⁷ lower; docs/design/fit.md).
 const REL_TOL: f64 = 1e-6;
 
 /// Relative forward-difference step in log-parameter space.

@@ -126,7 +126,7 @@ fn product(axes: &[Vec<f64>], out: &mut Vec<f64>) {
 /// evaluation order. The candidates borrow their points: only the kept
 /// ones are copied. A selection into the `n` kept (a point always has the
 /// same objective, so a repeat ranks next to its first): sorting every
-/// candidate of a level to keep three was ≈ 1 % of a campaign's CPU.
+/// candidate of a level to keep three would cost far more.
 fn best_n(ranked: Vec<(f64, &[f64])>, n: usize) -> Ranked {
     let order = |a: &(f64, &[f64]), b: &(f64, &[f64])| {
         b.0.total_cmp(&a.0)

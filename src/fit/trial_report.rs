@@ -21,7 +21,7 @@ use std::fmt::Write as _;
 pub const SCHEMA: &str = "biodyn-trial-fit-report/1";
 
 /// A parameter whose relative uncertainty is below this is determined by
-/// the data (issue 12: "honest uncertainty below 5 %").
+/// the data ("honest uncertainty below 5 %").
 pub const DETERMINED: f64 = 0.05;
 
 /// Starts whose cost is within this share of the best one's reached an

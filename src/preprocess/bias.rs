@@ -10,8 +10,8 @@ use std::str::FromStr;
 /// Order of the stated high-pass (one pass; zero-phase filtering doubles it).
 pub const HIGHPASS_ORDER: usize = 2;
 
-/// How a continuous record's bias is removed (issue 12: "bias from the
-/// record's mean or a stated high-pass"); written `mean` or
+/// How a continuous record's bias is removed (from the record's mean or
+/// by a stated high-pass); written `mean` or
 /// `highpass:F` with F the cut-off in Hz.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Bias {

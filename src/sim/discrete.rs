@@ -310,7 +310,7 @@ impl Discrete {
     /// `targets`: the bits of [`SimSums::of`] on the rows [`Self::run_into`]
     /// writes (over the shorter of input and target), without storing the
     /// history (the polish scores one system at a time, and allocating and
-    /// zeroing its history, ≈ 100 kB, was 2 % of a campaign's CPU).
+    /// zeroing its history, ≈ 100 kB, per step is avoided).
     pub fn sums(&self, input: &[f64], rows: &[usize], targets: &[&[f64]]) -> Vec<SimSums> {
         assert_eq!(rows.len(), targets.len(), "one target per output row");
         let mut sink = Sums {

@@ -179,7 +179,7 @@ pub fn fit_curve(
     }
     let (lo, hi) = curve.band_hz();
     let (range_lo, range_hi) = MODEL_BAND_HZ;
-    // A tolerance of 1e-9 Hz accepts bands written with rounding (19.9999999999).
+    // A tolerance of 1e-9 Hz accepts bands written with rounding (20 as 19.99…9).
     if lo < range_lo - 1e-9 || hi > range_hi + 1e-9 {
         return Err(TransmissibilityError::OutOfRange {
             file: file.to_string(),

@@ -1,4 +1,4 @@
-//! Seat-to-segment transmissibility as a frequency-domain target (issue 12.7).
+//! Seat-to-segment transmissibility as a frequency-domain target.
 //!
 //! - [`measured`]: the H1 estimate `Pxy / Pxx` with its coherence, per trial
 //!   and pooled over trials, from continuous (random or road) records, beside
