@@ -119,6 +119,17 @@ fn reports_are_identical_for_any_worker_count_and_recover_the_truth() {
     assert!(report["comfort"]["seat"]["a_w_predicted"].is_null());
 }
 
+/// The coordinator's finished-stage lines (`STAGE: N jobs, M evaluations so
+/// far`) in a stderr log.
+fn stage_lines(log: &Path) -> Vec<String> {
+    std::fs::read_to_string(log)
+        .unwrap_or_default()
+        .lines()
+        .filter(|l| l.ends_with(" evaluations so far"))
+        .map(str::to_string)
+        .collect()
+}
+
 #[test]
 fn a_worker_killed_mid_run_changes_nothing_in_the_report() {
     let tmp = tempfile::tempdir().unwrap();
@@ -126,10 +137,19 @@ fn a_worker_killed_mid_run_changes_nothing_in_the_report() {
     // A finer grid keeps two workers busy for seconds.
     let fine = ["--points", "9", "--levels", "2", "--polish-iters", "50"];
     let reference = tmp.path().join("ref.json");
+    let reference_log = tmp.path().join("ref.stderr");
     assert!(coordinator(&data, 1, &reference, &fine)
+        .stderr(std::fs::File::create(&reference_log).unwrap())
         .status()
         .unwrap()
         .success());
+    // The stages of the whole run: the same for any worker count, since the
+    // work items come from the plan alone.
+    let stages = stage_lines(&reference_log);
+    assert!(
+        stages.len() >= 2,
+        "stages of the reference run: {stages:#?}"
+    );
     let out = tmp.path().join("killed.json");
     // The coordinator's stderr goes to a file: a failure says why.
     let log = tmp.path().join("killed.stderr");
@@ -137,27 +157,48 @@ fn a_worker_killed_mid_run_changes_nothing_in_the_report() {
         .stderr(std::fs::File::create(&log).unwrap())
         .spawn()
         .unwrap();
-    // Wait until both workers (and the publisher) are up, then kill one.
+    // Wait until both workers are up and the first stage's items are done,
+    // then kill one at once.
     let mut victim = None;
-    for _ in 0..500 {
-        std::thread::sleep(Duration::from_millis(20));
+    for _ in 0..3000 {
+        std::thread::sleep(Duration::from_millis(10));
         let kids = children_of(child.id());
         let workers: Vec<u32> = kids.into_iter().filter(|&p| is_worker(p)).collect();
-        if workers.len() == 2 {
-            std::thread::sleep(Duration::from_millis(300));
+        if workers.len() == 2 && !stage_lines(&log).is_empty() {
             victim = Some(workers[0]);
             break;
         }
     }
-    let victim = victim.expect("two workers came up");
+    let victim = victim.expect("two workers came up and finished the first stage");
     signal(victim, "KILL");
+    // Read after the kill: fewer stages than the whole run's means the run
+    // had not finished when the kill landed.
+    let done_at_kill = stage_lines(&log);
+    assert!(
+        !done_at_kill.is_empty() && done_at_kill.len() < stages.len(),
+        "the kill did not land mid-run: {} of {} stages done ({done_at_kill:#?})",
+        done_at_kill.len(),
+        stages.len()
+    );
+    eprintln!(
+        "killed worker pid {victim} after {} of {} stages",
+        done_at_kill.len(),
+        stages.len()
+    );
     let status =
         wait_with_timeout(&mut child, Duration::from_secs(300)).expect("coordinator finished");
+    let stderr = std::fs::read_to_string(&log).unwrap_or_default();
     assert!(
         status.success(),
-        "the run did not survive the killed worker (pid {victim}): {status}; coordinator stderr:\n{}",
-        std::fs::read_to_string(&log).unwrap_or_default()
+        "the run did not survive the killed worker (pid {victim}): {status}; coordinator stderr:\n{stderr}"
     );
+    // The pool saw the worker go while it ran, and the run went on through
+    // every stage.
+    assert!(
+        stderr.contains(&format!("worker pid {victim} exited")),
+        "the pool did not report the killed worker (pid {victim}):\n{stderr}"
+    );
+    assert_eq!(stage_lines(&log), stages, "stages after the kill");
     assert_eq!(
         std::fs::read(&out).unwrap(),
         std::fs::read(&reference).unwrap()

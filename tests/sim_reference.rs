@@ -370,12 +370,7 @@ fn natural_frequencies_match_scipy() {
             .natural_frequencies_hz()
             .unwrap();
         assert!(!want.is_empty(), "{}: no reference frequencies", model.name);
-        assert_eq!(
-            got.len(),
-            want.len(),
-            "{}: {got:?} vs {want:?}",
-            model.name
-        );
+        assert_eq!(got.len(), want.len(), "{}: {got:?} vs {want:?}", model.name);
         for (g, w) in got.iter().zip(&want) {
             assert!(
                 (g - w).abs() / w < 1e-10,

@@ -156,7 +156,12 @@ fn recovers(model: &str, kind: CampaignKind, trials_expected: usize, identifiabl
 
 #[test]
 fn boileau_rakheja_is_recovered_from_road30_rides() {
-    recovers("boileau-rakheja-4dof", CampaignKind::Road30, 9, &["k3", "c3"]);
+    recovers(
+        "boileau-rakheja-4dof",
+        CampaignKind::Road30,
+        9,
+        &["k3", "c3"],
+    );
 }
 
 #[test]

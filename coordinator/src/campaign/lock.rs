@@ -90,7 +90,11 @@ impl Drop for PidFile {
 fn remove_if_stale(path: &Path) -> anyhow::Result<Option<String>> {
     use std::os::unix::fs::MetadataExt;
     use std::os::unix::io::AsRawFd;
-    let mut file = match std::fs::OpenOptions::new().read(true).write(true).open(path) {
+    let mut file = match std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .open(path)
+    {
         Ok(f) => f,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
         Err(e) => return Err(e).with_context(|| format!("cannot open {}", path.display())),
@@ -209,7 +213,10 @@ mod tests {
             }
             let racers = if round % 2 == 0 { 2 } else { 4 };
             assert_eq!(race(tmp.path(), racers), 1, "round {round}");
-            assert!(!lock.exists(), "round {round}: the winner's lock outlived it");
+            assert!(
+                !lock.exists(),
+                "round {round}: the winner's lock outlived it"
+            );
             let left: Vec<_> = std::fs::read_dir(tmp.path())
                 .unwrap()
                 .map(|e| e.unwrap().file_name())
