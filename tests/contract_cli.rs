@@ -33,6 +33,19 @@ fn ok(out: &Output) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned() + &err
 }
 
+/// `datasets generate road30` with the layout options `layout` into
+/// `dir/name`: the dataset directory and its key.
+fn road30(dir: &Path, name: &str, layout: &[&str]) -> (std::path::PathBuf, Value) {
+    let data = dir.join(name);
+    let key = dir.join(format!("{name}.key.json"));
+    let mut args = vec!["generate", "road30", "--out", data.to_str().unwrap()];
+    args.extend(["--key", key.to_str().unwrap()]);
+    args.extend(layout);
+    ok(&run("datasets", &args));
+    let key = serde_json::from_slice(&std::fs::read(&key).unwrap()).unwrap();
+    (data, key)
+}
+
 /// PCC per (run, channel) of the key's per-run parameters on the dataset
 /// `dir` joined by `sites` (the fit's preprocessing).
 fn truth_scores(dir: &Path, key: &Value, sites: &str) -> BTreeMap<(String, String), f64> {
@@ -74,24 +87,16 @@ fn fit(dir: &Path, out: &Path, extra: &[&str]) -> (String, Value) {
 #[test]
 fn a_sensor_on_another_mass_is_warned_about_and_sites_recover_the_truth() {
     let tmp = tempfile::tempdir().unwrap();
-    let data = tmp.path().join("lab");
-    let key = tmp.path().join("lab.key.json");
-    ok(&run(
-        "datasets",
+    let (data, key) = road30(
+        tmp.path(),
+        "lab",
         &[
-            "generate",
-            "road30",
-            "--out",
-            data.to_str().unwrap(),
-            "--key",
-            key.to_str().unwrap(),
             "--lab-names",
             "pelvis=lower_torso,lower_torso=abdomen",
             "--roads",
             "other-lab",
         ],
-    ));
-    let key: Value = serde_json::from_slice(&std::fs::read(&key).unwrap()).unwrap();
+    );
     let truth = &key["subjects"][0]["params"];
 
     let (text, report) = fit(&data, &tmp.path().join("default.json"), &[]);
@@ -184,21 +189,7 @@ fn a_sensor_on_another_mass_is_warned_about_and_sites_recover_the_truth() {
 #[test]
 fn data_that_came_filtered_are_not_filtered_again_and_the_noise_model_says_so() {
     let tmp = tempfile::tempdir().unwrap();
-    let data = tmp.path().join("filtered");
-    let key = tmp.path().join("filtered.key.json");
-    ok(&run(
-        "datasets",
-        &[
-            "generate",
-            "road30",
-            "--out",
-            data.to_str().unwrap(),
-            "--key",
-            key.to_str().unwrap(),
-            "--prefilter-hz",
-            "10",
-        ],
-    ));
+    let (data, _) = road30(tmp.path(), "filtered", &["--prefilter-hz", "10"]);
     let manifest: Value =
         serde_json::from_slice(&std::fs::read(data.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(manifest["filtered"]["cutoff_hz"], 10.0, "{manifest:#}");

@@ -269,7 +269,9 @@ pub fn join(
     rename_store(store, sites, &spec.name)?;
     if let Some(target) = place {
         let model = spec.build(&store.view(), target)?;
-        contract.place(&model, &store.view(), target)?;
+        contract
+            .place(&model, &store.view(), target)
+            .with_context(|| format!("{}", dir.join("manifest.json").display()))?;
     }
     for w in &contract.warnings {
         eprintln!("warning: {w}");

@@ -6,6 +6,7 @@
 //! acquisition already low-passed (stated in the manifest's `filtered`).
 //! The physics is the same; only what the dataset says and holds moves.
 
+use biodyn::contract::roads::in_range;
 use serde_json::{json, Map, Value};
 use std::collections::BTreeMap;
 
@@ -77,11 +78,7 @@ impl Layout {
         };
         let class_of = |t: u32| {
             ranges.iter().find_map(|(range, v)| {
-                let (a, b) = range.split_once('-').unwrap_or((range, range));
-                let (a, b) = (a.parse::<u32>().ok()?, b.parse::<u32>().ok()?);
-                (a..=b)
-                    .contains(&t)
-                    .then(|| v.as_str().unwrap_or("").to_string())
+                in_range(range, t)?.then(|| v.as_str().unwrap_or("").to_string())
             })
         };
         match self.roads {

@@ -9,6 +9,14 @@ use std::collections::BTreeMap;
 /// road or ISO 8608 class.
 pub const RANGE_FIELDS: [&str; 2] = ["iso8608_class_by_trial", "road_by_trial"];
 
+/// Whether trial number `trial` lies in `range`, a table key such as
+/// `"1-3"` or `"4"` (`None`: not a range).
+pub fn in_range(range: &str, trial: u32) -> Option<bool> {
+    let (a, b) = range.split_once('-').unwrap_or((range, range));
+    let (a, b) = (a.trim().parse::<u32>().ok()?, b.trim().parse::<u32>().ok()?);
+    Some((a..=b).contains(&trial))
+}
+
 /// The road of a run when the manifest states none.
 pub const ONE_ROAD: &str = "all";
 
@@ -58,11 +66,7 @@ impl RoadGrouping {
                 let road = table
                     .and_then(|(_, tab)| {
                         tab.iter().find_map(|(range, v)| {
-                            let (a, b) = range.split_once('-').unwrap_or((range, range));
-                            let (a, b) =
-                                (a.trim().parse::<u32>().ok()?, b.trim().parse::<u32>().ok()?);
-                            (a..=b)
-                                .contains(&t.trial)
+                            in_range(range, t.trial)?
                                 .then(|| v.as_str().map_or_else(|| v.to_string(), str::to_string))
                         })
                     })

@@ -64,10 +64,20 @@ pub fn finest_step(rule: &BoundRule, bounds: [f64; 2]) -> f64 {
 /// Which bound, if any, each value of `best` is at (within a finest grid
 /// step).
 pub fn at_bounds(rule: &BoundRule, best: &[f64], bounds: &[[f64; 2]]) -> Vec<Option<Bound>> {
+    at_bounds_within(best, bounds, |b| finest_step(rule, b))
+}
+
+/// Which bound, if any, each value of `best` is at: within `step(bounds)`
+/// of it in log-parameter space.
+pub fn at_bounds_within(
+    best: &[f64],
+    bounds: &[[f64; 2]],
+    step: impl Fn([f64; 2]) -> f64,
+) -> Vec<Option<Bound>> {
     best.iter()
         .zip(bounds)
         .map(|(&v, &b)| {
-            let step = finest_step(rule, b);
+            let step = step(b);
             if (v / b[0]).ln() <= step {
                 Some(Bound::Lower)
             } else if (b[1] / v).ln() <= step {

@@ -233,15 +233,7 @@ pub fn of_fit(
         let sim = simulate_with(&model, &v, fs, input)?.accel;
         Ok(channels
             .iter()
-            .map(|(row, y, _)| {
-                let s = &sim[*row];
-                if pcc {
-                    let (ga, off) = affine_fit(s, y);
-                    y.iter().zip(s).map(|(y, s)| y - ga * s - off).collect()
-                } else {
-                    y.iter().zip(s).map(|(y, s)| y - s).collect()
-                }
-            })
+            .map(|(row, y, _)| residual(plan.objective.criterion, y, &sim[*row]))
             .collect())
     };
     let e0 = residual(best)?;
@@ -269,6 +261,20 @@ pub fn of_fit(
         .collect();
     let nuisance = if pcc { 2 * channels.len() } else { 0 };
     gauss_newton(residual, best, &weights, nuisance)
+}
+
+/// The residual of simulation `s` against measurement `y` under
+/// `criterion`: for PCC the measurement less the best affine map of the
+/// simulation (gain and offset are free in a correlation), for RMSD the
+/// plain difference.
+pub fn residual(criterion: Criterion, y: &[f64], s: &[f64]) -> Vec<f64> {
+    match criterion {
+        Criterion::Pcc => {
+            let (ga, off) = affine_fit(s, y);
+            y.iter().zip(s).map(|(y, s)| y - ga * s - off).collect()
+        }
+        Criterion::Rmsd => y.iter().zip(s).map(|(y, s)| y - s).collect(),
+    }
 }
 
 /// Least-squares gain and offset of `y ≈ a s + b` (a = 0 for a constant `s`).

@@ -5,8 +5,8 @@
 
 use super::assessment::{self, Assessment};
 use super::comfort::{self, FitComfort};
-use super::identifiability::{effective_samples, STRONG_CORRELATION};
-use super::objective::{Criterion, Objective};
+use super::identifiability::{effective_samples, residual, STRONG_CORRELATION};
+use super::objective::Objective;
 use super::trials::{GroupFit, MultiStartOptions, TrialPlan};
 use super::FitError;
 use crate::preprocess::ModeChoice;
@@ -138,28 +138,6 @@ pub struct TrialFitReport {
     /// what looks wrong: `data_model` and `warnings`.
     #[serde(flatten)]
     pub contract: crate::contract::Contract,
-}
-
-/// The residual of `sim` against `measured` under `criterion`: for PCC
-/// the measurement less the best affine map of the simulation (gain and
-/// offset are free in a correlation), for RMSD the plain difference.
-fn residual(criterion: Criterion, measured: &[f64], sim: &[f64]) -> Vec<f64> {
-    let n = measured.len().min(sim.len());
-    let (m, y) = (&measured[..n], &sim[..n]);
-    match criterion {
-        Criterion::Rmsd => m.iter().zip(y).map(|(a, b)| a - b).collect(),
-        Criterion::Pcc => {
-            let len = n.max(1) as f64;
-            let (my, mm) = (y.iter().sum::<f64>() / len, m.iter().sum::<f64>() / len);
-            let syy: f64 = y.iter().map(|v| (v - my) * (v - my)).sum();
-            let sym: f64 = y.iter().zip(m).map(|(v, w)| (v - my) * (w - mm)).sum();
-            let gain = if syy > 0.0 { sym / syy } else { 0.0 };
-            m.iter()
-                .zip(y)
-                .map(|(w, v)| (w - mm) - gain * (v - my))
-                .collect()
-        }
-    }
 }
 
 fn correlation(cov: &DMatrix<f64>) -> DMatrix<f64> {

@@ -194,18 +194,7 @@ pub const AT_BOUND: f64 = 1e-3;
 
 /// Which bound, if any, each value of `best` is at within `bounds`.
 pub fn at_bounds(best: &[f64], bounds: &[[f64; 2]]) -> Vec<Option<Bound>> {
-    best.iter()
-        .zip(bounds)
-        .map(|(&v, b)| {
-            if (v / b[0]).ln() <= AT_BOUND {
-                Some(Bound::Lower)
-            } else if (b[1] / v).ln() <= AT_BOUND {
-                Some(Bound::Upper)
-            } else {
-                None
-            }
-        })
-        .collect()
+    bounds::at_bounds_within(best, bounds, |_| AT_BOUND)
 }
 
 /// Fits every group of `plan` from every start.
