@@ -6,10 +6,10 @@
 mod cli_support;
 mod ipc_support;
 
-use biodyn::diagnose::analysis::{AmplitudeDrift, BandCoherence, Cell, ChannelGap, Gap, Window};
-use biodyn::diagnose::PlotData;
-use biodyn::diagnose::{Candidate, Diagnosis, Holdout, Remaining, Tests};
+use biodyn::diagnose::transient::analysis::{AmplitudeDrift, BandCoherence, Cell, Gap, Window};
+use biodyn::diagnose::{Candidate, ChannelGap, Diagnosis, Holdout, PlotData, Remaining, Tests};
 use biodyn::dsp::spectrum::WelchOptions;
+use biodyn::model::effects::Effect;
 use biodyn::plots::diagnosis::{self as plots, FILES};
 use biodyn::plots::PlotError;
 use std::collections::BTreeMap;
@@ -73,7 +73,7 @@ fn diagnosis() -> Diagnosis {
         floor_se2: vec![vec![vec![1e-4; 256]; 2]; 2],
         floor_psd: vec![vec![vec![1e-6; 33]; 2]; 2],
         base: scaled(0.8),
-        candidates: [("trunk-flexibility".to_string(), scaled(0.95))].into(),
+        candidates: [(Effect::TrunkFlexibility, scaled(0.95))].into(),
     };
     // Ratios 37 (trunk, impact) and 0.50 (head, pre-event) are looked for.
     let window_map: Vec<Cell> = CHANNELS
@@ -115,7 +115,7 @@ fn diagnosis() -> Diagnosis {
     let coherence: BTreeMap<String, Vec<BandCoherence>> = CHANNELS
         .iter()
         .map(|c| {
-            let b = biodyn::diagnose::analysis::bands(&freq_hz)
+            let b = biodyn::diagnose::transient::analysis::bands(&freq_hz)
                 .iter()
                 .map(|&(lo, hi)| BandCoherence {
                     band: format!("{lo:.0}-{hi:.0} Hz"),
@@ -129,7 +129,7 @@ fn diagnosis() -> Diagnosis {
         .collect();
     let candidate = Candidate {
         rank: 1,
-        effect: "trunk-flexibility".into(),
+        effect: Effect::TrunkFlexibility.into(),
         extra_parameters: 2,
         parameters: BTreeMap::new(),
         channels: BTreeMap::new(),

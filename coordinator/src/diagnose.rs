@@ -14,7 +14,7 @@ use biodyn::ipc::PoolBackend;
 use biodyn::key::Key;
 use biodyn::model::effects::Effect;
 use biodyn::plots::diagnosis as plots;
-use biodyn::preprocess::{preprocess, Align, Mode, PreprocessOptions};
+use biodyn::preprocess::{preprocess, Align, Mode, PreprocessOptions, Preprocessed};
 use biodyn::work::Backend;
 use clap::Args;
 use std::path::{Path, PathBuf};
@@ -70,11 +70,55 @@ pub struct DiagnoseArgs {
 /// `coordinator diagnose`.
 pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
     check_outputs(&args.out, &args.plots, &plots::FILES, args.force)?;
+    let prepared = prepare(args)?;
+    let opts = options(args)?;
+    if prepared.pre.mode.mode == Mode::Continuous {
+        return run_continuous(args, prepared, &opts);
+    }
+    let Prepared {
+        dir,
+        ds,
+        pre,
+        contract,
+        started,
+    } = prepared;
+    let mut design = diagnose::design(&ds, &pre, opts.null_splits)
+        .with_context(|| format!("cannot diagnose {}", dir.display()))?;
+    let store = design.store.clone();
+    let mut report = on_pool(&store, args.workers, &dir, |exec, progress| {
+        diagnose::diagnose(&mut design, exec, &opts, progress)
+    })?;
+    report.contract = contract;
+    let json = serde_json::to_string_pretty(&report)?;
+    let mut outputs = printed(args, &report.to_table(), json, started);
+    if let Some(dir) = &args.plots {
+        outputs.svgs(dir, plots::render(&report)?);
+    }
+    outputs.write(args.force)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// A dataset read, renamed onto the model and preprocessed.
+struct Prepared {
+    /// Its directory.
+    dir: PathBuf,
+    /// The dataset, its names mapped onto the model's.
+    ds: dataset::Dataset,
+    /// Its trials preprocessed.
+    pre: Preprocessed,
+    /// How the data were joined to the model.
+    contract: Contract,
+    /// When the command started.
+    started: std::time::Instant,
+}
+
+/// Reads, renames and preprocesses the dataset of `args`.
+fn prepare(args: &DiagnoseArgs) -> anyhow::Result<Prepared> {
     let dir = args.dataset.clone().unwrap_or_else(default_dataset);
     let started = std::time::Instant::now();
     let mut ds =
         dataset::read(&dir).with_context(|| format!("cannot load dataset {}", dir.display()))?;
-    let mut contract = contract_of(
+    let contract = contract_of(
         &dir,
         &ds.manifest,
         &args.sites,
@@ -89,6 +133,18 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
         },
     )
     .with_context(|| format!("cannot preprocess {}", dir.display()))?;
+    Ok(Prepared {
+        dir,
+        ds,
+        pre,
+        contract,
+        started,
+    })
+}
+
+/// The diagnosis's settings from `args`; usage errors for a null too
+/// small, a `none` candidate.
+fn options(args: &DiagnoseArgs) -> anyhow::Result<DiagnoseOptions> {
     let mut opts = DiagnoseOptions {
         model: args.model.clone(),
         null_splits: args.null_splits,
@@ -108,24 +164,7 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
         Some(p) => read_key(p)?,
         None => None,
     };
-    if pre.mode.mode == Mode::Continuous {
-        contract.with_roads(&ds.manifest);
-        return run_continuous(args, &dir, &ds, &pre, &opts, contract, started);
-    }
-    let mut design = diagnose::design(&ds, &pre, opts.null_splits)
-        .with_context(|| format!("cannot diagnose {}", dir.display()))?;
-    let store = design.store.clone();
-    let mut report = on_pool(&store, args.workers, &dir, |exec, progress| {
-        diagnose::diagnose(&mut design, exec, &opts, progress)
-    })?;
-    report.contract = contract;
-    let json = serde_json::to_string_pretty(&report)?;
-    let mut outputs = printed(args, &report.to_table(), json, started);
-    if let Some(dir) = &args.plots {
-        outputs.svgs(dir, plots::render(&report)?);
-    }
-    outputs.write(args.force)?;
-    Ok(ExitCode::SUCCESS)
+    Ok(opts)
 }
 
 /// Prints the report's `table` and the time since `started`; the outputs
@@ -166,13 +205,16 @@ fn on_pool<T>(
 /// and the table; no plots (they show onset-aligned averages).
 fn run_continuous(
     args: &DiagnoseArgs,
-    dir: &Path,
-    ds: &dataset::Dataset,
-    pre: &biodyn::preprocess::Preprocessed,
+    prepared: Prepared,
     opts: &DiagnoseOptions,
-    contract: Contract,
-    started: std::time::Instant,
 ) -> anyhow::Result<ExitCode> {
+    let Prepared {
+        dir,
+        ds,
+        pre,
+        mut contract,
+        started,
+    } = prepared;
     if args.plots.is_some() {
         usage!(
             "--plots: the diagnosis plots show onset-aligned averages; these records are \
@@ -183,9 +225,10 @@ fn run_continuous(
     if args.reference_key.is_some() {
         usage!("--reference-key: not supported on continuous records (held out by runs)");
     }
-    let design = diagnose::continuous::continuous_design(ds, pre, opts.null_splits)
+    contract.with_roads(&ds.manifest);
+    let design = diagnose::continuous::continuous_design(&ds, &pre, opts.null_splits)
         .with_context(|| format!("cannot diagnose {}", dir.display()))?;
-    let mut report = on_pool(&design.store, args.workers, dir, |exec, progress| {
+    let mut report = on_pool(&design.store, args.workers, &dir, |exec, progress| {
         diagnose::continuous::diagnose_continuous(&design, exec, opts, progress)
     })?;
     report.contract = contract;

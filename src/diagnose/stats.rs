@@ -2,7 +2,7 @@
 //! [`ALPHA`] = 0.01. They are constants of the distributions, not of any
 //! data set: computed once with scipy by `tests/fixtures/make_diagnose_stats.py`
 //! (which prints exactly these numbers) because no pinned crate has quantile
-//! functions.
+//! functions. With them, the one linear solve both nulls use ([`solve_psd`]).
 //!
 //! Two families test the same null — the base model is right, there is no
 //! gap: the gap test (each channel's held-out `Q` against its bootstrap
@@ -12,6 +12,8 @@
 //! either rejects (`verdict.rs`), so each family gets half of α
 //! ([`GAP_ALPHA`], [`LR_ALPHA`]) and a correct base model is called
 //! anything but `none` with probability at most α.
+
+use nalgebra::{DMatrix, DVector};
 
 /// Family-wise significance level of every test of the diagnosis.
 pub const ALPHA: f64 = 0.01;
@@ -79,6 +81,21 @@ pub fn quantile(v: &[f64], q: f64) -> f64 {
     } else {
         s[i]
     }
+}
+
+/// `A⁺ b` for a symmetric positive semi-definite `A`: directions the
+/// fit half cannot resolve (eigenvalues below 1e-10 of the largest) do not move.
+pub fn solve_psd(a: DMatrix<f64>, b: &DVector<f64>) -> DVector<f64> {
+    let eig = a.symmetric_eigen();
+    let top = eig.eigenvalues.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let mut x = DVector::zeros(b.len());
+    for (i, &l) in eig.eigenvalues.iter().enumerate() {
+        if l > 1e-10 * top {
+            let v = eig.eigenvectors.column(i);
+            x += v * (v.dot(b) / l);
+        }
+    }
+    x
 }
 
 pub use crate::metrics::mean_sd;

@@ -47,18 +47,36 @@ pub const FLOOR: RGBColor = RGBColor(120, 120, 120);
 /// Colour of the light grid lines.
 pub const FAINT: RGBColor = RGBColor(245, 245, 245);
 
-/// A chart of a time series in `area`, with the mesh every time panel
-/// shares: `caption` above it and `x_desc` under the time axis where given,
-/// `y_desc` beside the value axis, `x_label_area` pixels for the time labels.
+/// The axes of a time panel ([`time_panel`]).
+pub struct TimeAxes<'s> {
+    /// Caption above the chart.
+    pub caption: Option<String>,
+    /// Pixels under the chart for the time labels.
+    pub x_label_area: u32,
+    /// Time range, s.
+    pub x: std::ops::Range<f64>,
+    /// Value range.
+    pub y: std::ops::Range<f64>,
+    /// Description under the time axis, if any.
+    pub x_desc: Option<&'s str>,
+    /// Description beside the value axis.
+    pub y_desc: &'s str,
+}
+
+/// A chart of a time series in `area` on `axes`, with the mesh every time
+/// panel shares.
 pub fn time_panel<'a, 'b>(
     area: &'a Area<'b>,
-    caption: Option<String>,
-    x_label_area: u32,
-    x: std::ops::Range<f64>,
-    y: std::ops::Range<f64>,
-    x_desc: Option<&str>,
-    y_desc: &str,
+    axes: TimeAxes,
 ) -> Result<TimeChart<'a, 'b>, Box<dyn StdError>> {
+    let TimeAxes {
+        caption,
+        x_label_area,
+        x,
+        y,
+        x_desc,
+        y_desc,
+    } = axes;
     let mut builder = ChartBuilder::on(area);
     if let Some(caption) = caption {
         builder.caption(caption, font(14));

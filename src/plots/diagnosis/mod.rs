@@ -8,8 +8,9 @@ mod spectra;
 mod timeseries;
 
 use super::{svg, PlotError, Svg};
-use crate::diagnose::{Candidate, Diagnosis, PlotData};
+use crate::diagnose::{Candidate, CandidateEffect, Diagnosis, PlotData};
 use crate::dsp::spectrum::Welch;
+use crate::model::effects::Effect;
 
 /// The plots' file names, in order: residual map, spectra, time series.
 pub const FILES: [&str; 3] = ["residual_map.svg", "spectra.svg", "timeseries.svg"];
@@ -40,7 +41,7 @@ fn check_data(data: &PlotData) -> Result<(), PlotError> {
         ("floor PSD", &data.floor_psd, nf),
         ("base", &data.base, nt),
     ];
-    series.extend(data.candidates.iter().map(|(n, v)| (n.as_str(), v, nt)));
+    series.extend(data.candidates.iter().map(|(e, v)| (e.name(), v, nt)));
     for (name, v, len) in series {
         let ok = v.len() == ns
             && v.iter()
@@ -76,14 +77,19 @@ pub fn render(diag: &Diagnosis) -> Result<Vec<Svg>, PlotError> {
 
 /// The candidate shown next to the base model: the verdict's, else the
 /// best-ranked; with its legend label.
-fn shown_candidate(diag: &Diagnosis) -> Option<(&str, String)> {
-    let named = |c: &&Candidate| diag.verdict.effect().is_some_and(|e| e.name() == c.effect);
+fn shown_candidate(diag: &Diagnosis) -> Option<(Effect, String)> {
+    let named = |c: &&Candidate| {
+        diag.verdict
+            .effect()
+            .is_some_and(|e| CandidateEffect::Single(e) == c.effect)
+    };
     let c = diag
         .candidates
         .iter()
         .find(named)
         .or_else(|| diag.candidates.first())?;
-    diag.plot_data.candidates.get(&c.effect)?;
+    let effect = c.effect.single()?;
+    diag.plot_data.candidates.get(&effect)?;
     let why = if named(&c) {
         "verdict"
     } else if c.significant {
@@ -91,5 +97,5 @@ fn shown_candidate(diag: &Diagnosis) -> Option<(&str, String)> {
     } else {
         "best ranked, n.s."
     };
-    Some((c.effect.as_str(), format!("base + {} ({why})", c.effect)))
+    Some((effect, format!("base + {} ({why})", c.effect)))
 }

@@ -117,8 +117,13 @@ pub(super) fn draw(diag: &Diagnosis, root: &Area) -> Drawn {
             )])?;
         }
     }
-    // Colour bar: log10 of the ratio, from a tenth to the largest.
-    let mut bar = ChartBuilder::on(&right)
+    colour_bar(&right, top)
+}
+
+/// The colour bar of [`heat`] on `area`: log10 of the ratio, from a tenth
+/// to `10^top`.
+fn colour_bar(area: &Area, top: f64) -> Drawn {
+    let mut bar = ChartBuilder::on(area)
         .caption("colour scale", font(15))
         .margin_top(50)
         .margin_bottom(67)

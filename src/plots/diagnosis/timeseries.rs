@@ -3,20 +3,21 @@
 //! candidate, and the time windows' bounds.
 
 use crate::diagnose::Diagnosis;
+use crate::model::effects::Effect;
 use crate::plots::svg::{
-    band, font, legend_strip, padded_range, thin, time_panel, Area, Drawn, Key, FLOOR, MODEL,
-    SECOND,
+    band, font, legend_strip, padded_range, thin, time_panel, Area, Drawn, Key, TimeAxes, FLOOR,
+    MODEL, SECOND,
 };
 use plotters::prelude::*;
 
 /// Draws the time series of `diag` (with the `shown` candidate) on `root`.
-pub(super) fn draw(diag: &Diagnosis, shown: Option<&(&str, String)>, root: &Area) -> Drawn {
+pub(super) fn draw(diag: &Diagnosis, shown: Option<&(Effect, String)>, root: &Area) -> Drawn {
     let data = &diag.plot_data;
     let root = root.titled(
         &format!(
             "Held-out test-half averages: measured vs {} vs {} ({})",
             diag.model,
-            shown.map_or("no candidate", |s| s.0),
+            shown.map_or("no candidate", |s| s.0.name()),
             diag.dataset
         ),
         font(18),
@@ -57,7 +58,7 @@ pub(super) fn draw(diag: &Diagnosis, shown: Option<&(&str, String)>, root: &Area
             let (upper, lower) = (two_se(1.0), two_se(-1.0));
             let mut lines = vec![(BLACK, meas), (MODEL, &data.base[s][k])];
             if let Some((e, _)) = shown {
-                lines.push((SECOND, &data.candidates[*e][s][k]));
+                lines.push((SECOND, &data.candidates[e][s][k]));
             }
             let (lo, hi) = padded_range(
                 upper
@@ -67,12 +68,14 @@ pub(super) fn draw(diag: &Diagnosis, shown: Option<&(&str, String)>, root: &Area
             );
             let mut c = time_panel(
                 area,
-                Some(format!("{subject}, {ch}")),
-                35,
-                t0..t1,
-                lo..hi,
-                Some("time after onset (s)"),
-                "acceleration (m/s²)",
+                TimeAxes {
+                    caption: Some(format!("{subject}, {ch}")),
+                    x_label_area: 35,
+                    x: t0..t1,
+                    y: lo..hi,
+                    x_desc: Some("time after onset (s)"),
+                    y_desc: "acceleration (m/s²)",
+                },
             )?;
             c.draw_series([Polygon::new(band(t, &upper, &lower, px), band_style)])?;
             for (colour, y) in lines {

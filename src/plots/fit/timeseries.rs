@@ -5,8 +5,8 @@
 
 use super::FitPlotData;
 use crate::plots::svg::{
-    band, font, legend_strip, padded_range, thin, time_panel, Area, Drawn, Key, FLOOR, MODEL,
-    SECOND,
+    band, font, legend_strip, padded_range, thin, time_panel, Area, Drawn, Key, TimeAxes, FLOOR,
+    MODEL, SECOND,
 };
 use plotters::prelude::*;
 
@@ -53,12 +53,14 @@ pub(super) fn draw(data: &FitPlotData, root: &Area) -> Drawn {
             let (lo, hi) = padded_range(upper.iter().chain(&lower).chain(fit));
             let mut c = time_panel(
                 &top,
-                Some(format!("{target}, {ch}")),
-                25,
-                t0..t1,
-                lo..hi,
-                None,
-                "acceleration (m/s²)",
+                TimeAxes {
+                    caption: Some(format!("{target}, {ch}")),
+                    x_label_area: 25,
+                    x: t0..t1,
+                    y: lo..hi,
+                    x_desc: None,
+                    y_desc: "acceleration (m/s²)",
+                },
             )?;
             c.draw_series([Polygon::new(band(t, &upper, &lower, px), band_style)])?;
             for (colour, y) in [(BLACK, meas), (MODEL, fit)] {
@@ -71,12 +73,14 @@ pub(super) fn draw(data: &FitPlotData, root: &Area) -> Drawn {
             let (lo, hi) = padded_range(residual.iter().chain(&r_up).chain(&r_lo));
             let mut c = time_panel(
                 &bottom,
-                None,
-                35,
-                t0..t1,
-                lo..hi,
-                Some("time (s)"),
-                "residual (m/s²)",
+                TimeAxes {
+                    caption: None,
+                    x_label_area: 35,
+                    x: t0..t1,
+                    y: lo..hi,
+                    x_desc: Some("time (s)"),
+                    y_desc: "residual (m/s²)",
+                },
             )?;
             c.draw_series([Polygon::new(band(t, &r_up, &r_lo, px), band_style)])?;
             c.draw_series(LineSeries::new(

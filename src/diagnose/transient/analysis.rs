@@ -4,8 +4,9 @@
 //! fitted parameters with excitation strength.
 
 use super::design::Design;
-use super::stats;
-use super::DiagnoseError;
+use crate::diagnose::error::DiagnoseError;
+use crate::diagnose::report::ChannelGap;
+use crate::diagnose::stats;
 use crate::dsp::spectrum::{Complex, Welch};
 use crate::metrics;
 use serde::Serialize;
@@ -13,31 +14,6 @@ use std::collections::BTreeMap;
 
 /// Names of the time windows, in order.
 pub const WINDOWS: [&str; 4] = ["pre-event", "impact", "first-rebound", "free-decay"];
-
-/// The gap on one channel (held out, pooled over subjects).
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct ChannelGap {
-    /// Mean over subjects of the PCC of model and measured test average.
-    pub pcc: f64,
-    /// Normalised RMSD, `sqrt(Σ residual² / Σ measured²)` over subjects.
-    pub rmsd: f64,
-    /// The same with the noise floor in place of the residual.
-    pub noise_floor_rmsd: f64,
-    /// Share of the residual energy above the floor, `max(0, 1 − floor/residual)`.
-    pub above_floor_fraction: f64,
-    /// The gap statistic `Q = Σ residual² / Σ se²`.
-    pub q: f64,
-    /// Its critical value (the bootstrap null of the held-out procedure, α / channels).
-    pub q_critical: f64,
-    /// `q > q_critical`: a gap above the floor.
-    pub significant: bool,
-    /// Σ residual² over subjects and samples, (m/s²)².
-    #[serde(skip)]
-    pub energy: f64,
-    /// Σ se² over subjects and samples, (m/s²)².
-    #[serde(skip)]
-    pub floor_energy: f64,
-}
 
 /// One cell of the channel × window map.
 #[derive(Clone, Debug, PartialEq, Serialize)]

@@ -2,9 +2,10 @@
 //! ([`crate::plots::diagnosis`] draws them).
 
 use super::design::Design;
-use super::DiagnoseError;
+use crate::diagnose::context::Context;
+use crate::diagnose::error::DiagnoseError;
 use crate::dsp::spectrum::WelchOptions;
-use crate::fit::TargetView;
+use crate::model::effects::Effect;
 use std::collections::BTreeMap;
 
 /// What the plots need beyond the report: the held-out series, with
@@ -31,32 +32,32 @@ pub struct PlotData {
     pub floor_psd: Vec<Vec<Vec<f64>>>,
     /// The base model's held-out predictions, m/s².
     pub base: Vec<Vec<Vec<f64>>>,
-    /// Each candidate's held-out predictions, by effect name, m/s².
-    pub candidates: BTreeMap<String, Vec<Vec<Vec<f64>>>>,
+    /// Each candidate's held-out predictions, by effect, m/s².
+    pub candidates: BTreeMap<Effect, Vec<Vec<Vec<f64>>>>,
 }
 
 impl PlotData {
-    /// Collects the test halves of design `d` (channels `scored`, design
-    /// indices) with the predictions `base[s][k][t]` and `candidates`.
+    /// Collects the test halves of design `d` (on the scored channels of
+    /// `cx`) with the predictions `base[s][k][t]` and `candidates`.
     pub(super) fn new(
         d: &Design,
-        view: &TargetView,
-        scored: &[usize],
+        cx: &Context,
         base: Vec<Vec<Vec<f64>>>,
-        candidates: BTreeMap<String, Vec<Vec<Vec<f64>>>>,
+        candidates: BTreeMap<Effect, Vec<Vec<Vec<f64>>>>,
     ) -> Result<Self, DiagnoseError> {
         let measured = d
             .subjects
             .iter()
             .map(|s| {
-                scored
-                    .iter()
-                    .map(|&c| view.output(s.test, c).map(<[f64]>::to_vec))
-                    .collect::<Result<Vec<_>, _>>()
+                Ok(cx
+                    .measured(s.test)?
+                    .into_iter()
+                    .map(<[f64]>::to_vec)
+                    .collect())
             })
-            .collect::<Result<Vec<_>, _>>()?;
+            .collect::<Result<Vec<_>, DiagnoseError>>()?;
         Ok(PlotData {
-            channels: scored.iter().map(|&c| d.channels[c].clone()).collect(),
+            channels: cx.scored.iter().map(|&c| d.channels[c].clone()).collect(),
             subjects: d.subjects.iter().map(|s| s.id.clone()).collect(),
             time_s: d.time_s.clone(),
             fs_hz: d.fs_hz,

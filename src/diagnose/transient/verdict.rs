@@ -1,0 +1,374 @@
+//! The judgement of a diagnosis: the ranking of the candidates (each
+//! tested against the base model by `candidate.rs`), the runner-up test
+//! and the rule that names an effect (or `none`, or `unexplained`).
+//!
+//! A gap is shown when the gap test finds a channel's held-out residual
+//! above its floor *or* a candidate's held-out LR test is significant
+//! ([`gap_shown`]): both test the same null (the base model is right), the
+//! LR test directed at one form and so the more powerful where that form
+//! is right (e.g. a seat that lifts off on a few trials: Q 3.54 against a
+//! critical 4.00 on the head, while the seat-separation candidate's LR was
+//! 17.6 against 9.5). Each family is tested at half the family-wise α
+//! ([`stats::GAP_ALPHA`], [`stats::LR_ALPHA`]), so that a correct base model
+//! is called anything but `none` with probability at most α.
+//!
+//! The rule (an honest verdict): an effect is named only when it
+//! explains the larger part of the above-floor gap — it closes at least
+//! [`NAME_MIN_CLOSED`] of it *and* its held-out LR test is significant.
+//! Otherwise the verdict is `unexplained`, with the partial candidates and
+//! what each closes. When no single effect leaves the held-out gap at the
+//! floor, the best two combinable singles are fitted together
+//! ([`pair_wanted`]) and the pair is reported with how far it shrinks the
+//! gap; a pair is never the verdict (the catalogue names single effects).
+
+use super::analysis::Gap;
+use super::design::Design;
+use super::report::{place, Candidate, RunnerUp};
+use crate::diagnose::report::Verdict;
+use crate::diagnose::stats::{self, NAME_MIN_CLOSED};
+use crate::model::effects::Effect;
+use std::collections::BTreeMap;
+
+/// Vuong's test of the best-ranked candidate against the next one (to say
+/// so when two candidates cannot be told apart). `ranked` as from
+/// [`rank`], `energies[i][subject][k]` candidate i's held-out residual
+/// energy per subject on scored channel `channels[k]`; `None` without a gap
+/// or with fewer than two candidates or subjects.
+///
+/// With channel c's Gaussian log-likelihood at its pooled variance
+/// `E_c / N_c` and `n_eff,c` independent samples, subject s's share of the
+/// leader-minus-runner-up log-likelihood is
+/// `D_s = Σ_c n_eff,c/2 · [ln(E_b,c / E_a,c) / S + E_b,s,c / E_b,c − E_a,s,c / E_a,c]`;
+/// `Σ_s D_s` is half the LR difference; its SE is `sd(D_s)·√S` (Vuong
+/// 1989, *Econometrica* 57). Without the ranking's parameter penalty (the
+/// Schwarz correction): two forms that predict nearly alike give a small
+/// `sd(D_s)`, and the penalty alone — a choice of the ranking, not
+/// evidence of the data — would then "tell them apart".
+pub(super) fn runner_up(
+    d: &Design,
+    gap: &Gap,
+    ranked: &[(Effect, Candidate)],
+    energies: &[Vec<Vec<f64>>],
+    channels: &[String],
+) -> Option<RunnerUp> {
+    let subjects = energies.first().map_or(0, Vec::len);
+    if !gap_shown(gap, ranked) || ranked.len() < 2 || subjects < 2 {
+        return None;
+    }
+    let n: Vec<f64> = channels.iter().map(|c| d.n_eff(c)).collect();
+    let share = subject_shares(&n, &energies[0], &energies[1]);
+    let (_, sd) = stats::mean_sd(&share);
+    let z = share.iter().sum::<f64>() / (sd * (subjects as f64).sqrt());
+    let critical = stats::z_critical(1);
+    Some(RunnerUp {
+        leader: ranked[0].0,
+        effect: ranked[1].0,
+        vuong_z: z,
+        critical,
+        distinguishable: z.abs() > critical,
+    })
+}
+
+/// The ranking settled by the held-out likelihood: when the runner-up
+/// fits the test halves significantly better than the leader ([`runner_up`]'s
+/// z below −critical), it leads — the score's parameter penalty picks the
+/// simpler of two forms the data do not tell apart, but on held-out data an
+/// extra parameter cannot buy a better fit by overfitting, so it does not
+/// overrule a significant difference. `energies` by effect as in
+/// [`runner_up`], at least for the two best-ranked. Returns the ranking and the (new) leader's [`runner_up`].
+pub(super) fn settle(
+    d: &Design,
+    gap: &Gap,
+    mut ranked: Vec<(Effect, Candidate)>,
+    energies: &BTreeMap<Effect, Vec<Vec<f64>>>,
+    channels: &[String],
+) -> (Vec<(Effect, Candidate)>, Option<RunnerUp>) {
+    let test = |r: &[(Effect, Candidate)]| {
+        let e: Vec<Vec<Vec<f64>>> = r
+            .iter()
+            .take(2)
+            .filter_map(|(e, _)| energies.get(e).cloned())
+            .collect();
+        if e.len() < 2 {
+            return None;
+        }
+        runner_up(d, gap, r, &e, channels)
+    };
+    let first = test(&ranked);
+    if first
+        .as_ref()
+        .is_some_and(|r| r.distinguishable && r.vuong_z < 0.0)
+    {
+        ranked.swap(0, 1);
+        for (i, (_, c)) in ranked.iter_mut().enumerate() {
+            c.rank = i + 1;
+        }
+        let second = test(&ranked);
+        return (ranked, second);
+    }
+    (ranked, first)
+}
+
+/// Each subject's share `D_s` of the log-likelihood of `a` minus `b` (see
+/// [`runner_up`]): `a[s][k]`, `b[s][k]` the held-out residual energies of
+/// subject s on channel k, `n_eff[k]` its effective samples.
+fn subject_shares(n_eff: &[f64], a: &[Vec<f64>], b: &[Vec<f64>]) -> Vec<f64> {
+    let total = |e: &[Vec<f64>], k: usize| e.iter().map(|s| s[k]).sum::<f64>();
+    let ns = a.len() as f64;
+    (0..a.len())
+        .map(|s| {
+            n_eff
+                .iter()
+                .enumerate()
+                .map(|(k, n)| {
+                    let (ta, tb) = (total(a, k), total(b, k));
+                    0.5 * n * ((tb / ta).ln() / ns + b[s][k] / tb - a[s][k] / ta)
+                })
+                .sum()
+        })
+        .collect()
+}
+
+/// Ranks the scored candidates: by score, ties by name; sets `rank`.
+pub(super) fn rank(mut cands: Vec<(Effect, Candidate)>) -> Vec<(Effect, Candidate)> {
+    cands.sort_by(|(_, a), (_, b)| {
+        b.score
+            .total_cmp(&a.score)
+            .then_with(|| a.effect.to_string().cmp(&b.effect.to_string()))
+    });
+    for (i, (_, c)) in cands.iter_mut().enumerate() {
+        c.rank = i + 1;
+    }
+    cands
+}
+
+/// Whether the data show a gap (the module doc): some channel's held-out
+/// `Q` above its critical value, or some candidate significant.
+pub(super) fn gap_shown(gap: &Gap, ranked: &[(Effect, Candidate)]) -> bool {
+    gap.channels.values().any(|g| g.significant) || ranked.iter().any(|(_, c)| c.significant)
+}
+
+/// Whether `c` leaves no scored channel above its floor.
+fn leaves_floor(c: &Candidate) -> bool {
+    c.remaining.channels.values().all(|g| !g.significant)
+}
+
+/// Two effects that change the same part of the model cannot be fitted
+/// together: both seat effects replace the seat link's spring.
+fn combinable(a: Effect, b: Effect) -> bool {
+    let seat = |e| matches!(e, Effect::SeatNonlinearity | Effect::SeatSeparation);
+    a != b && !(seat(a) && seat(b))
+}
+
+/// The pair to fit when there is a gap and no single significant candidate
+/// leaves the held-out gap at the floor: the best-ranked single and, in
+/// rank order, the others that may combine with it (`ranked` as from
+/// [`rank`]); the caller takes the first whose model builds.
+pub(super) fn pair_wanted(
+    gap: &Gap,
+    ranked: &[(Effect, Candidate)],
+) -> Option<(Effect, Vec<Effect>)> {
+    if !gap_shown(gap, ranked) || ranked.iter().any(|(_, c)| c.significant && leaves_floor(c)) {
+        return None;
+    }
+    let (first, rest) = ranked.split_first()?;
+    let seconds: Vec<Effect> = rest
+        .iter()
+        .map(|(e, _)| *e)
+        .filter(|e| combinable(first.0, *e))
+        .collect();
+    Some((first.0, seconds))
+}
+
+/// Applies the verdict rule to the ranked candidates (from [`rank`]):
+/// `none` if no gap is shown ([`gap_shown`]); else the best-ranked
+/// candidate that is significant and closes at least [`NAME_MIN_CLOSED`]
+/// of the gap; else `unexplained`, naming the partial candidates. `pair`
+/// (when fitted) is quoted in the reason, and so is a named effect's tie
+/// with the runner-up (`runner_up`, from [`runner_up`]). Returns the
+/// candidates best first and the verdict with its reason.
+///
+/// A tie does not change the verdict: the named effect still meets the
+/// rule (it is significant and closes the larger part of the gap), and the
+/// runner-up's fit being as good is a statement about the data (they do
+/// not separate the two forms), which the reason and `runner_up` make; an
+/// `unexplained` would hide that the gap is explained, by either form.
+pub(super) fn judge(
+    gap: &Gap,
+    ranked: Vec<(Effect, Candidate)>,
+    pair: Option<&Candidate>,
+    runner_up: Option<&RunnerUp>,
+) -> (Vec<Candidate>, (Verdict, String)) {
+    let pair_tail = pair.map_or(String::new(), |p| {
+        let left = if leaves_floor(p) {
+            "leaving the gap at the floor".to_string()
+        } else {
+            format!("a gap remaining at {}", place(&p.remaining.top_windows))
+        };
+        format!(
+            "; no single effect leaves the gap at the floor: the best pair {}, {left}",
+            closes(p)
+        )
+    });
+    let best = ranked
+        .iter()
+        .find(|(_, c)| c.significant && c.gap_closed_fraction >= NAME_MIN_CLOSED);
+    let (verdict, reason) = if !gap_shown(gap, &ranked) {
+        (
+            Verdict::None,
+            format!(
+                "no channel's held-out residual exceeds its noise floor ({}) and no candidate is significant",
+                q_list(gap)
+            ),
+        )
+    } else if let Some((e, c)) = best {
+        let tie = runner_up.filter(|r| !r.distinguishable && r.leader == *e);
+        let reason = format!(
+            "{}; {}{pair_tail}",
+            shown(gap, &ranked),
+            named_reason(c, tie)
+        );
+        (Verdict::Effect(*e), reason)
+    } else {
+        (
+            Verdict::Unexplained,
+            unexplained_reason(gap, &ranked, &pair_tail),
+        )
+    };
+    (
+        ranked.into_iter().map(|(_, c)| c).collect(),
+        (verdict, reason),
+    )
+}
+
+/// The channels' names, comma-separated.
+fn names(v: &[&String]) -> String {
+    v.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", ")
+}
+
+/// What `c` closes, with its LR test.
+fn closes(c: &Candidate) -> String {
+    format!(
+        "{} closes {:.0} % (LR = {:.1} {} {:.1})",
+        c.effect,
+        100.0 * c.gap_closed_fraction,
+        c.lr_statistic,
+        if c.significant { ">" } else { "<=" },
+        c.lr_critical
+    )
+}
+
+/// Every channel's `Q` against its critical value.
+fn q_list(gap: &Gap) -> String {
+    gap.channels
+        .iter()
+        .map(|(n, g)| format!("{n}: Q = {:.2} <= {:.2}", g.q, g.q_critical))
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+/// Where the gap shows: the channels above their floor, or (none being)
+/// the significant candidates' LR tests.
+fn shown(gap: &Gap, ranked: &[(Effect, Candidate)]) -> String {
+    let gap_channels: Vec<&String> = gap
+        .channels
+        .iter()
+        .filter(|(_, g)| g.significant)
+        .map(|(n, _)| n)
+        .collect();
+    if gap_channels.is_empty() {
+        let by: Vec<String> = ranked
+            .iter()
+            .filter(|(_, c)| c.significant)
+            .map(|(_, c)| closes(c))
+            .collect();
+        format!(
+            "no channel's held-out residual exceeds its noise floor alone ({}), but the held-out LR test rejects the base model: {}",
+            q_list(gap),
+            by.join("; ")
+        )
+    } else {
+        format!("gap above the floor on {}", names(&gap_channels))
+    }
+}
+
+/// The reason's part for the named candidate `c`: what it closes, what
+/// remains and, with `tie`, the runner-up it is not told apart from.
+fn named_reason(c: &Candidate, tie: Option<&RunnerUp>) -> String {
+    let left: Vec<&String> = c
+        .remaining
+        .channels
+        .iter()
+        .filter(|(_, g)| g.significant)
+        .map(|(n, _)| n)
+        .collect();
+    let mut tail = if left.is_empty() {
+        "; what remains is at the noise floor".to_string()
+    } else {
+        format!(
+            "; a gap above the floor remains on {} at {}",
+            names(&left),
+            place(&c.remaining.top_windows)
+        )
+    };
+    if let Some(r) = tie {
+        tail.push_str(&format!(
+            "; not told apart from {} on held-out data (Vuong z = {:.2}, |z| <= {:.2})",
+            r.effect, r.vuong_z, r.critical
+        ));
+    }
+    format!(
+        "{} closes {:.0} % of it on held-out data (LR = {:.1} > {:.1}){tail}",
+        c.effect,
+        100.0 * c.gap_closed_fraction,
+        c.lr_statistic,
+        c.lr_critical
+    )
+}
+
+/// The reason of an `unexplained` verdict: where the gap lies and the
+/// partial candidates.
+fn unexplained_reason(gap: &Gap, ranked: &[(Effect, Candidate)], pair_tail: &str) -> String {
+    let partial: Vec<String> = ranked
+        .iter()
+        .filter(|(_, c)| c.gap_closed_fraction > 0.0)
+        .take(3)
+        .map(|(_, c)| closes(c))
+        .collect();
+    format!(
+        "{} at {} / {}, and no candidate both closes {:.0} % of it and is significant ({}){pair_tail}",
+        shown(gap, ranked),
+        place(&gap.top_windows),
+        place(&gap.top_bands),
+        100.0 * NAME_MIN_CLOSED,
+        if partial.is_empty() {
+            "none closes any of it".to_string()
+        } else {
+            format!("partial: {}", partial.join("; "))
+        }
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::subject_shares;
+
+    #[test]
+    fn subject_shares_sum_to_half_the_lr_difference() {
+        // Two channels (n_eff 40 and 25), three subjects.
+        let n = [40.0, 25.0];
+        let a = vec![vec![1.0, 2.0], vec![1.5, 1.0], vec![0.5, 3.0]];
+        let b = vec![vec![2.0, 2.5], vec![1.0, 1.5], vec![2.5, 3.5]];
+        let d = subject_shares(&n, &a, &b);
+        // Pooled: LR_a − LR_b = Σ_c n_c ln(E_b,c / E_a,c).
+        let lr = 40.0 * (5.5f64 / 3.0).ln() + 25.0 * (7.5f64 / 6.0).ln();
+        assert!((d.iter().sum::<f64>() - 0.5 * lr).abs() < 1e-12);
+        // Subject 1 of channel 0 by hand: 20·(ln(5.5/3)/3 + 2/5.5 − 1/3).
+        let s0c0 = 20.0 * ((5.5f64 / 3.0).ln() / 3.0 + 2.0 / 5.5 - 1.0 / 3.0);
+        let s0c1 = 12.5 * ((7.5f64 / 6.0).ln() / 3.0 + 2.5 / 7.5 - 2.0 / 6.0);
+        assert!((d[0] - (s0c0 + s0c1)).abs() < 1e-12);
+        // Swapping the candidates negates every share.
+        let back = subject_shares(&n, &b, &a);
+        assert!(d.iter().zip(&back).all(|(x, y)| (x + y).abs() < 1e-12));
+    }
+}
