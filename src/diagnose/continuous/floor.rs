@@ -56,6 +56,9 @@ fn incoherent_energy(
     Ok(incoherent * df * y.len() as f64 * n / (n - 1.0))
 }
 
+/// The floor `[subject][test run][k]` of every test run.
+pub(super) type Floors = Vec<Vec<Vec<f64>>>;
+
 /// The floor `[subject][test run][k]` of every test run (after the first
 /// `skip` samples) on the base model's residual at `base_opt`, with the
 /// Welch segmenting used.
@@ -64,7 +67,7 @@ pub(super) fn floors(
     d: &ContinuousDesign,
     base_opt: &[Vec<f64>],
     skip: usize,
-) -> Result<(WelchOptions, Vec<Vec<Vec<f64>>>), DiagnoseError> {
+) -> Result<(WelchOptions, Floors), DiagnoseError> {
     let fs = cx.view.index.fs_hz;
     let welch = floor_welch(fs, cx.view.input(d.subjects[0].runs[0])?.len() - skip);
     let mut floor = Vec::new();

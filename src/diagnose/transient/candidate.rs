@@ -6,7 +6,7 @@ use super::analysis::Gap;
 use super::base::Base;
 use super::design::Design;
 use super::report::{Candidate, ChannelShrink, Remaining};
-use super::score::{fitted, take_best, Fit};
+use super::score::{fitted, take_best, Fit, Predictions};
 use crate::diagnose::candidates;
 use crate::diagnose::context::Context;
 use crate::diagnose::error::DiagnoseError;
@@ -212,7 +212,7 @@ pub(super) fn pair_candidate(
 }
 
 /// A candidate scored and judged: with its held-out predictions.
-type Judged = (Candidate, Vec<Vec<Vec<f64>>>);
+type Judged = (Candidate, Predictions);
 
 /// Stage 4: one fitted effect `e` (its model `spec` with `names` free; its
 /// polishes, one per subject, taken from `results`) scored on the test

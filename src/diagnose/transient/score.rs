@@ -9,6 +9,10 @@ use crate::diagnose::report::Uncertain;
 use crate::fit::{ModelSpec, Polished};
 use std::collections::BTreeMap;
 
+/// Held-out predictions `[subject][k][sample]` (k: position among the
+/// scored channels).
+pub(super) type Predictions = Vec<Vec<Vec<f64>>>;
+
 /// Held-out predictions of every subject's test half and their gap.
 pub(super) struct Scored {
     /// Where the held-out residual lies.
@@ -58,7 +62,7 @@ pub(super) fn fitted(
     spec: &ModelSpec,
     names: &[String],
     best: &[Vec<f64>],
-) -> Result<(Fit, Vec<Vec<Vec<f64>>>), DiagnoseError> {
+) -> Result<(Fit, Predictions), DiagnoseError> {
     let sc = score(cx, d, spec, names, best)?;
     let fit = Fit {
         extra: names.len() - cx.free.len(),
