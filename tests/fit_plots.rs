@@ -9,7 +9,7 @@ mod cli_support;
 mod fit_support;
 mod ipc_support;
 
-use biodyn::fit::report;
+use biodyn::fit::{appraisal, report};
 use biodyn::fit::{
     FitOptions, FitPlan, PointScore, TargetFit, TargetKind, TargetSeries, TargetStore,
 };
@@ -58,7 +58,8 @@ fn fitted() -> (TargetStore, FitPlan, report::FitReport) {
             widenings: 0,
         })
         .collect();
-    let report = report::build(&plan, &store.view(), &fits).unwrap();
+    let fitted = appraisal::appraise_averages(&plan, &store.view(), fits).unwrap();
+    let report = report::assemble(&plan, &fitted).unwrap();
     (store, plan, report)
 }
 

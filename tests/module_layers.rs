@@ -1,8 +1,12 @@
-//! The library's import graph has no circle: neither between its top-level
-//! modules (`fit`, `armax`, `ipc`, …) nor between the files of one module.
+//! No crate of the workspace has a circle in its import graph: neither
+//! between its top-level modules (the library's `fit`, `armax`, `ipc`, …;
+//! the coordinator's `fit`, `assess`, `shared`, …) nor between the files of
+//! one module. Every crate's sources are checked ([`CRATES`]): the library,
+//! the binaries (whose `main.rs` is their crate root) and the generator.
 //!
-//! How it is checked: every `crate::…` and `super::…` path in `src/**/*.rs`
-//! (in `use` trees and inline, comments and `#[cfg(test)]` modules skipped)
+//! How it is checked: every `crate::…` and `super::…` path in a crate's
+//! `**/*.rs` (in `use` trees and inline, comments and `#[cfg(test)]`
+//! modules skipped)
 //! is resolved to the file that defines it. A name imported through a
 //! parent (`use super::TargetView`) counts as an import of the file the
 //! parent re-exports it from (`pub use crate::targets::{…, TargetView}`).
@@ -22,9 +26,19 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-/// Module path (`["fit", "job"]`) of a file under `src/`.
+/// Source directories of the workspace's crates, relative to its root.
+const CRATES: &[&str] = &[
+    "src",
+    "coordinator/src",
+    "worker/src",
+    "publisher/src",
+    "datasets/src",
+];
+
+/// Module path (`["fit", "job"]`) of a file under a crate's source
+/// directory `src` (its `lib.rs` and `main.rs` are the crate root).
 fn module_of(src: &Path, file: &Path) -> Vec<String> {
-    let rel = file.strip_prefix(src).expect("under src");
+    let rel = file.strip_prefix(src).expect("under the source directory");
     let mut parts: Vec<String> = rel
         .iter()
         .map(|p| p.to_string_lossy().into_owned())
@@ -32,6 +46,7 @@ fn module_of(src: &Path, file: &Path) -> Vec<String> {
     let last = parts.pop().expect("a file name");
     match last.as_str() {
         "lib.rs" | "mod.rs" => {}
+        "main.rs" if parts.is_empty() => {}
         name => parts.push(name.trim_end_matches(".rs").to_string()),
     }
     parts
@@ -194,17 +209,21 @@ struct Graph {
     edges: BTreeSet<(Vec<String>, Vec<String>)>,
 }
 
-fn graph() -> Graph {
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+/// The import graph of the crate whose sources are in `dir` (one of
+/// [`CRATES`]).
+fn graph(dir: &str) -> Graph {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join(dir);
     let mut list = Vec::new();
     rust_files(&src, &mut list);
-    let codes: BTreeMap<Vec<String>, String> = list
-        .iter()
-        .map(|f| {
-            let text = std::fs::read_to_string(f).expect("read source");
-            (module_of(&src, f), code(&text))
-        })
-        .collect();
+    // A crate with both a `lib.rs` and a `main.rs` has one root for both.
+    let mut codes: BTreeMap<Vec<String>, String> = BTreeMap::new();
+    for f in &list {
+        let text = std::fs::read_to_string(f).expect("read source");
+        codes
+            .entry(module_of(&src, f))
+            .or_default()
+            .push_str(&code(&text));
+    }
     let re: BTreeMap<Vec<String>, BTreeMap<String, String>> = codes
         .iter()
         .map(|(m, c)| (m.clone(), reexports(c)))
@@ -292,49 +311,66 @@ fn cycle<N: Ord + Clone>(nodes: &BTreeSet<N>, edges: &BTreeSet<(N, N)>) -> Optio
     None
 }
 
-/// Circles known and being removed elsewhere (none left: issue 10 item 5
-/// split `diagnose/plots.rs` ↔ `diagnose/report.rs`).
+/// Circles known and being removed elsewhere (none left).
 const KNOWN: &[(&str, &str)] = &[];
 
 #[test]
 fn no_import_circle_between_files() {
-    let mut g = graph();
-    let name = |m: &Vec<String>| m.join("::");
-    g.edges.retain(|(a, b)| {
-        !KNOWN
-            .iter()
-            .any(|&(x, y)| (name(a) == x && name(b) == y) || (name(a) == y && name(b) == x))
-    });
-    assert!(g.edges.len() > 50, "the parser found too few imports");
-    if let Some(c) = cycle(&g.files, &g.edges) {
-        let names: Vec<String> = c.iter().map(|m| m.join("::")).collect();
-        panic!("import circle: {}", names.join(" -> "));
+    let mut imports = 0;
+    for dir in CRATES {
+        let mut g = graph(dir);
+        let name = |m: &Vec<String>| m.join("::");
+        g.edges.retain(|(a, b)| {
+            !KNOWN
+                .iter()
+                .any(|&(x, y)| (name(a) == x && name(b) == y) || (name(a) == y && name(b) == x))
+        });
+        imports += g.edges.len();
+        if let Some(c) = cycle(&g.files, &g.edges) {
+            let names: Vec<String> = c.iter().map(|m| m.join("::")).collect();
+            panic!("import circle in {dir}: {}", names.join(" -> "));
+        }
     }
+    assert!(imports > 50, "the parser found too few imports");
 }
 
 #[test]
 fn no_import_circle_between_top_level_modules() {
-    let g = graph();
-    let top = |m: &Vec<String>| m.first().cloned().unwrap_or_default();
-    let nodes: BTreeSet<String> = g.files.iter().map(top).collect();
-    let edges: BTreeSet<(String, String)> = g
-        .edges
-        .iter()
-        .map(|(a, b)| (top(a), top(b)))
-        .filter(|(a, b)| a != b && !a.is_empty() && !b.is_empty())
-        .collect();
-    if let Some(c) = cycle(&nodes, &edges) {
-        panic!("import circle between modules: {}", c.join(" -> "));
-    }
-    // `--nocapture` shows the layers.
-    for n in &nodes {
-        let deps: Vec<&str> = edges
+    for dir in CRATES {
+        let g = graph(dir);
+        let top = |m: &Vec<String>| m.first().cloned().unwrap_or_default();
+        let nodes: BTreeSet<String> = g.files.iter().map(top).collect();
+        let edges: BTreeSet<(String, String)> = g
+            .edges
             .iter()
-            .filter(|(a, _)| a == n)
-            .map(|(_, b)| b.as_str())
+            .map(|(a, b)| (top(a), top(b)))
+            .filter(|(a, b)| a != b && !a.is_empty() && !b.is_empty())
             .collect();
-        eprintln!("{n} -> {}", deps.join(", "));
+        if let Some(c) = cycle(&nodes, &edges) {
+            panic!("import circle between modules of {dir}: {}", c.join(" -> "));
+        }
+        // `--nocapture` shows the layers.
+        eprintln!("{dir}:");
+        for n in &nodes {
+            let deps: Vec<&str> = edges
+                .iter()
+                .filter(|(a, _)| a == n)
+                .map(|(_, b)| b.as_str())
+                .collect();
+            eprintln!("  {n} -> {}", deps.join(", "));
+        }
     }
+}
+
+/// The binaries are read too: the coordinator's files import each other.
+#[test]
+fn the_binaries_imports_are_seen() {
+    let g = graph("coordinator/src");
+    let shared = vec!["shared".to_string()];
+    assert!(
+        g.edges.iter().any(|(_, b)| *b == shared),
+        "no coordinator file imports `shared`"
+    );
 }
 
 #[test]

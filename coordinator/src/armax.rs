@@ -24,6 +24,7 @@ use biodyn::armax::study::{self, OrderRanges, StudyError, SEED_ORDERS};
 use biodyn::armax::{ArmaxJob, ArmaxOptions, Orders};
 use biodyn::dsp::ButterworthSpec;
 use biodyn::ipc::PoolBackend;
+use biodyn::model::library::ModelName;
 use biodyn::preprocess::{Align, Bias, Mode, ModeChoice, PreprocessOptions};
 use biodyn::targets::TargetStore;
 use biodyn::work;
@@ -90,7 +91,7 @@ pub struct ArmaxArgs {
     pub limit_error: f64,
     /// Physical model of the library whose transmissibility is shown beside the identified one.
     #[arg(long, default_value = "wan-schimmels-4dof")]
-    pub compare_model: String,
+    pub compare_model: ModelName,
     /// Frequencies of the transmissibility curves, 0 Hz to Nyquist.
     #[arg(long, default_value_t = 256)]
     pub bode_points: usize,
@@ -234,6 +235,42 @@ fn prepare(dir: &Path, args: &ArmaxArgs) -> anyhow::Result<Prepared> {
     })
 }
 
+/// The estimation and held-out trials of `store` (from `dir`) for
+/// `args`, checked for every candidate of `grid`, and the candidates'
+/// common start sample.
+fn split(
+    args: &ArmaxArgs,
+    dir: &Path,
+    store: &TargetStore,
+    grid: &[Orders],
+) -> anyhow::Result<(Vec<usize>, Vec<usize>, usize)> {
+    let view = store.view();
+    if view.channel(&args.output).is_none() {
+        bail!(
+            "dataset {} has no output channel `{}` (its outputs are {:?}, input `{}`)",
+            dir.display(),
+            args.output,
+            view.index.channels,
+            view.index.input
+        );
+    }
+    let (estimation, held_out) =
+        study::split_trials(store, args.criterion, args.held_out.as_deref()).map_err(|e| {
+            let flag = match (&e, &args.held_out) {
+                (StudyError::NoSuchTrial(_), Some(id)) => format!("--held-out {id}"),
+                (StudyError::TooFewTrials(_), _) => "--criterion held-out".into(),
+                _ => format!("dataset {}", dir.display()),
+            };
+            anyhow::Error::from(e).context(flag)
+        })?;
+    let start = common_start(grid);
+    study::check_data(store, &estimation, grid, start)?;
+    if !held_out.is_empty() {
+        study::check_data(store, &held_out, grid, start)?;
+    }
+    Ok((estimation, held_out, start))
+}
+
 /// `coordinator armax`.
 pub fn run(args: &ArmaxArgs) -> anyhow::Result<ExitCode> {
     check_out(&args.out, args.force)?;
@@ -254,30 +291,7 @@ pub fn run(args: &ArmaxArgs) -> anyhow::Result<ExitCode> {
         mode,
         data_filtered,
     } = prepare(&dir, args)?;
-    let view = store.view();
-    if view.channel(&args.output).is_none() {
-        bail!(
-            "dataset {} has no output channel `{}` (its outputs are {:?}, input `{}`)",
-            dir.display(),
-            args.output,
-            view.index.channels,
-            view.index.input
-        );
-    }
-    let (estimation, held_out) = study::split_trials(&store, criterion, args.held_out.as_deref())
-        .map_err(|e| {
-        let flag = match (&e, &args.held_out) {
-            (StudyError::NoSuchTrial(_), Some(id)) => format!("--held-out {id}"),
-            (StudyError::TooFewTrials(_), _) => "--criterion held-out".into(),
-            _ => format!("dataset {}", dir.display()),
-        };
-        anyhow::Error::from(e).context(flag)
-    })?;
-    let start = common_start(&grid);
-    study::check_data(&store, &estimation, &grid, start)?;
-    if !held_out.is_empty() {
-        study::check_data(&store, &held_out, &grid, start)?;
-    }
+    let (estimation, held_out, start) = split(args, &dir, &store, &grid)?;
     let options = ArmaxOptions {
         tolerance_percent: args.tolerance,
         max_iterations: args.max_iterations,
@@ -316,7 +330,7 @@ pub fn run(args: &ArmaxArgs) -> anyhow::Result<ExitCode> {
         output: args.output.clone(),
         criterion,
         options,
-        compare_model: args.compare_model.clone(),
+        compare_model: args.compare_model.to_string(),
         bode_points: args.bode_points,
         lowpass,
         bias: args.bias,

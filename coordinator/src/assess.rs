@@ -1,26 +1,23 @@
-//! Continuous records (road rides, random vibration): `coordinator fit`
-//! trial by trial, and `coordinator assess`, seed 002's assessment of
-//! lumped models — PCC and RMSD per model, body segment and road with the
-//! published parameters, then with the fitted ones, side by side.
+//! `coordinator assess`: seed 002's assessment of lumped models on
+//! continuous records (road rides, random vibration) — PCC and RMSD per
+//! model, body segment and road with the published parameters, then with
+//! the fitted ones, side by side.
 
-use crate::fit::{setup, FitArgs};
-use crate::shared::{check_out, join, load_targets_with, start_pool, write_out, Progress};
+use crate::fit::trials::roads_of;
+use crate::shared::{check_out, fit_on_pool, join, load_targets_with, write_out, Progress};
 use anyhow::{bail, Context};
-use biodyn::contract::{Contract, SiteMap};
+use biodyn::contract::SiteMap;
 use biodyn::fit::assess_report::{self, AssessReport};
-use biodyn::fit::assessment::{self, Assessment, SEED_002_MODELS};
-use biodyn::fit::trial_report::{self, TrialFitReport};
+use biodyn::fit::assessment::{Assessment, SEED_002_MODELS};
+use biodyn::fit::trial_report;
 use biodyn::fit::{
-    fit_groups, trials, Criterion, GroupFit, ModelSpec, MultiStartOptions, Objective, TargetStore,
-    TrialPlan,
+    Criterion, FitRequest, ModelSpec, MultiStartOptions, TargetStore, TrialPlan, Trials,
 };
-use biodyn::ipc::{Pool, PoolBackend};
 use biodyn::preprocess::{Align, Bias, Mode, PreprocessOptions};
 use clap::Args;
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Instant;
 
 /// Options of `coordinator assess`.
 #[derive(Args, Debug, Clone)]
@@ -37,7 +34,7 @@ pub struct AssessArgs {
     pub sites: SiteMap,
     /// Criterion fitted: `rmsd` (seed 002 eq. 1) or `pcc`.
     #[arg(long, default_value = "rmsd")]
-    pub criterion: String,
+    pub criterion: Criterion,
     /// Worker processes; default: the number of cores.
     #[arg(long)]
     pub workers: Option<usize>,
@@ -65,142 +62,106 @@ pub struct AssessArgs {
     pub force: bool,
 }
 
-/// What [`setup`] gives: the model, its free parameters, their defaults,
-/// the objective.
-type Setup = (ModelSpec, Vec<String>, Vec<f64>, Objective);
-
-/// The trial plan of a [`setup`] on `store`'s subjects.
-fn trial_plan(
-    (model, free, defaults, objective): Setup,
-    store: &TargetStore,
-    options: MultiStartOptions,
-) -> TrialPlan {
-    TrialPlan {
-        model,
-        free,
-        defaults,
-        groups: trials::subject_groups(&store.view()),
-        objective,
-        options,
-    }
-}
-
-/// Fits `plan` on the pool (subjects, then with `per_trial` every trial
-/// from its subject's optimum).
-fn fit_on_pool(
-    plan: &TrialPlan,
-    store: &TargetStore,
-    pool: &mut Pool,
-    progress: &Progress,
-    per_trial: bool,
-) -> anyhow::Result<Vec<GroupFit>> {
-    let mut backend = PoolBackend {
-        pool,
-        progress: &|done, total| progress.items(done, total),
-    };
-    let mut fits = fit_groups(plan, &mut backend, &mut |p| progress.stage(p))?;
-    if per_trial {
-        let more = trials::fit_per_trial(plan, &store.view(), &fits, &mut backend, &mut |p| {
-            progress.stage(p)
-        })?;
-        fits.extend(more);
-    }
-    Ok(fits)
-}
-
-/// The trials' roads from the dataset's manifest.
-fn roads_of(dir: &Path) -> anyhow::Result<BTreeMap<String, String>> {
-    let manifest = biodyn::dataset::read_manifest(dir)
-        .with_context(|| format!("cannot read {}", dir.join("manifest.json").display()))?;
-    Ok(assessment::roads(&manifest))
-}
-
-/// `coordinator fit` on continuous records: trial by trial.
-pub fn fit_trials(
-    args: &FitArgs,
-    dir: &Path,
-    store: &TargetStore,
-    contract: Contract,
-    started: Instant,
-) -> anyhow::Result<ExitCode> {
-    let first = trials::subject_groups(&store.view())
-        .first()
-        .and_then(|g| g.targets.first().copied())
-        .context("the dataset gave no trial")?;
-    let setup = setup(args, store, first)
-        .with_context(|| format!("{}", dir.join("manifest.json").display()))?;
-    let plan = trial_plan(
-        setup,
-        store,
-        MultiStartOptions {
-            starts: args.starts,
-            span: args.span,
-            max_iters: args.max_iters,
-            widen_rounds: args.widen_rounds,
-            limit: args.limit,
-        },
-    );
-    let roads = roads_of(dir)?;
-    let before = Assessment::published(&plan, &store.view(), &roads)?;
-    let loaded = started.elapsed();
-    let mut pool = start_pool(store, args.workers)?;
-    let progress = Progress::new();
-    let fits = fit_on_pool(&plan, store, &mut pool, &progress, args.per_trial);
-    progress.finish();
-    drop(pool);
-    let fits = fits?;
-    let mut report: TrialFitReport =
-        trial_report::build(&plan, &store.view(), &fits, before, &roads)?;
-    report.contract = contract;
-    print!("{}", report.to_table());
-    eprintln!(
-        "took {:.2} s: load, preprocess and published scores {:.2} s, workers and fit {:.2} s",
-        started.elapsed().as_secs_f64(),
-        loaded.as_secs_f64(),
-        (started.elapsed() - loaded).as_secs_f64()
-    );
-    if let Some(out) = &args.out {
-        let json = serde_json::to_string_pretty(&report)?;
-        write_out(out, &(json + "\n"), args.force)?;
-        eprintln!("report written to {}", out.display());
-    }
-    Ok(ExitCode::SUCCESS)
-}
-
-/// `coordinator assess`.
-pub fn run(args: &AssessArgs) -> anyhow::Result<ExitCode> {
-    check_out(&args.out, args.force)?;
-    let criterion = match args.criterion.as_str() {
-        "rmsd" => Criterion::Rmsd,
-        "pcc" => Criterion::Pcc,
-        other => bail!("--criterion {other}: expected rmsd or pcc"),
-    };
-    let models: Vec<String> = if args.model.is_empty() {
-        SEED_002_MODELS.iter().map(|m| m.to_string()).collect()
-    } else {
-        args.model.clone()
-    };
+/// The dataset of `args`, preprocessed as continuous records (refused
+/// otherwise).
+fn load(args: &AssessArgs) -> anyhow::Result<TargetStore> {
     let preprocess = PreprocessOptions {
         align: args.align,
         bias: args.bias,
         ..PreprocessOptions::default()
     };
     let store = load_targets_with(&args.dataset, true, &preprocess)?;
-    if store.index().preprocessing.mode != Mode::Continuous {
+    let p = &store.index().preprocessing;
+    if p.mode != Mode::Continuous {
         bail!(
             "dataset {}: the assessment compares single trials; this one was preprocessed as {} ({})",
             args.dataset.display(),
-            store.index().preprocessing.mode,
-            store.index().preprocessing.reason
+            p.mode,
+            p.reason
         );
     }
-    let roads = roads_of(&args.dataset)?;
-    let first = trials::subject_groups(&store.view())
+    Ok(store)
+}
+
+/// Model `m`'s trial plan on `store`, renamed onto the model's sites and
+/// masses (the contract goes into `report`), and its published-parameter
+/// assessment (into `report` too).
+fn plan_model(
+    args: &AssessArgs,
+    m: &str,
+    store: &TargetStore,
+    roads: &BTreeMap<String, String>,
+    report: &mut AssessReport,
+) -> anyhow::Result<(TrialPlan, TargetStore)> {
+    let request = FitRequest {
+        model: ModelSpec::named(m),
+        free: Vec::new(),
+        weights: Vec::new(),
+        criterion: args.criterion,
+    };
+    let first = biodyn::fit::trials::subject_groups(&store.view())
         .first()
         .and_then(|g| g.targets.first().copied())
         .context("the dataset gave no trial")?;
-    // Each model gets the store renamed onto its own sites and masses.
-    let mut plans = Vec::new();
+    let mut joined = store.clone();
+    let contract = join(
+        &args.dataset,
+        &args.sites,
+        &request.model,
+        &mut joined,
+        Some(first),
+    )?;
+    report.contracts.insert(m.to_string(), contract);
+    let options = MultiStartOptions {
+        starts: args.starts,
+        max_iters: args.max_iters,
+        ..MultiStartOptions::default()
+    };
+    let plan = request.trials(&joined.view(), options).with_context(|| {
+        format!(
+            "{}, model {m}",
+            args.dataset.join("manifest.json").display()
+        )
+    })?;
+    report
+        .assessments
+        .push(Assessment::published(&plan, &joined.view(), roads)?);
+    Ok((plan, joined))
+}
+
+/// Fits every plan (model) and adds its fitted assessment to `report`.
+fn fit_models(
+    args: &AssessArgs,
+    plans: &[(TrialPlan, TargetStore)],
+    roads: &BTreeMap<String, String>,
+    report: &mut AssessReport,
+    progress: &Progress,
+) -> anyhow::Result<()> {
+    for (i, (plan, joined)) in plans.iter().enumerate() {
+        progress.note(&format!("fitting {}", plan.model.name));
+        let fit = Trials {
+            plan,
+            per_trial: false,
+        };
+        let fitted = fit_on_pool(&fit, joined, args.workers, progress)?;
+        let published = report.assessments[i].clone();
+        let mut fitted = trial_report::assemble(plan, &fitted, published, roads)?;
+        fitted.contract = report.contracts[&plan.model.name].clone();
+        report.add_fit(fitted);
+    }
+    Ok(())
+}
+
+/// `coordinator assess`.
+pub fn run(args: &AssessArgs) -> anyhow::Result<ExitCode> {
+    check_out(&args.out, args.force)?;
+    let models: Vec<String> = if args.model.is_empty() {
+        SEED_002_MODELS.iter().map(|m| m.to_string()).collect()
+    } else {
+        args.model.clone()
+    };
+    let store = load(args)?;
+    let roads = roads_of(&args.dataset)?;
     let mut report = AssessReport {
         schema: assess_report::SCHEMA,
         dataset: store.index().dataset.clone(),
@@ -210,70 +171,27 @@ pub fn run(args: &AssessArgs) -> anyhow::Result<ExitCode> {
         fitted: BTreeMap::new(),
         contracts: BTreeMap::new(),
     };
-    for m in &models {
-        let fit_args = FitArgs {
-            model: m.clone(),
-            criterion: args.criterion.clone(),
-            ..FitArgs::defaults()
-        };
-        let mut joined = store.clone();
-        let contract = join(
-            &args.dataset,
-            &args.sites,
-            &fit_args.spec(),
-            &mut joined,
-            Some(first),
-        )?;
-        report.contracts.insert(m.clone(), contract);
-        let (spec, free, defaults, objective) =
-            setup(&fit_args, &joined, first).with_context(|| {
-                format!(
-                    "{}, model {m}",
-                    args.dataset.join("manifest.json").display()
-                )
-            })?;
-        let objective = Objective {
-            criterion,
-            ..objective
-        };
-        let plan = trial_plan(
-            (spec, free, defaults, objective),
-            &joined,
-            MultiStartOptions {
-                starts: args.starts,
-                max_iters: args.max_iters,
-                ..MultiStartOptions::default()
-            },
-        );
-        report
-            .assessments
-            .push(Assessment::published(&plan, &joined.view(), &roads)?);
-        plans.push((plan, joined));
-    }
+    // Each model gets the store renamed onto its own sites and masses.
+    let plans = models
+        .iter()
+        .map(|m| plan_model(args, m, &store, &roads, &mut report))
+        .collect::<anyhow::Result<Vec<_>>>()?;
     if !args.no_fit {
         let progress = Progress::new();
-        for (i, (p, joined)) in plans.iter().enumerate() {
-            progress.note(&format!("fitting {}", p.model.name));
-            let fits = start_pool(joined, args.workers)
-                .and_then(|mut pool| fit_on_pool(p, joined, &mut pool, &progress, false));
-            let fits = match fits {
-                Ok(f) => f,
-                Err(e) => {
-                    progress.finish();
-                    return Err(e);
-                }
-            };
-            let published = report.assessments[i].clone();
-            let mut fitted = trial_report::build(p, &joined.view(), &fits, published, &roads)?;
-            fitted.contract = report.contracts[&p.model.name].clone();
-            report.add_fit(fitted);
-        }
+        let fitted = fit_models(args, &plans, &roads, &mut report, &progress);
         progress.finish();
+        fitted?;
     }
     print!("{}", report.to_table());
     if let Some(out) = &args.out {
         let json = serde_json::to_string_pretty(&report)?;
-        write_out(out, &(json + "\n"), args.force)?;
+        write_out(
+            out,
+            &(json
+                + "
+"),
+            args.force,
+        )?;
         eprintln!("report written to {}", out.display());
     }
     Ok(ExitCode::SUCCESS)

@@ -15,7 +15,6 @@ mod fit;
 mod inspect;
 mod roles;
 mod shared;
-mod transmissibility;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

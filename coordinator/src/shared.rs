@@ -348,6 +348,28 @@ pub fn is_interrupted(e: &anyhow::Error) -> bool {
     })
 }
 
+/// Runs the fit `plan` ([`biodyn::fit::run()`]) on the targets of `store`
+/// with a pool of `workers` ([`start_pool`]), its progress on `progress`.
+pub fn fit_on_pool<P: biodyn::fit::run::Plan>(
+    plan: &P,
+    store: &TargetStore,
+    workers: Option<usize>,
+    progress: &Progress,
+) -> anyhow::Result<P::Fitted> {
+    let mut pool = start_pool(store, workers)?;
+    let mut backend = biodyn::ipc::PoolBackend {
+        pool: &mut pool,
+        progress: &|done, total| progress.items(done, total),
+    };
+    let mut stage = |p: &biodyn::fit::Progress| progress.stage(p);
+    Ok(biodyn::fit::run(
+        plan,
+        &store.view(),
+        &mut backend,
+        &mut stage,
+    )?)
+}
+
 /// Starts the worker pool for `store` with `workers` processes, cancelled
 /// by SIGINT / SIGTERM ([`cancel_flag`]: the pool then stops its children
 /// and removes the run's shared memory). The children are this very

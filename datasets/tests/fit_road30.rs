@@ -13,8 +13,8 @@
 
 use biodyn::fit::assessment::{roads, Assessment};
 use biodyn::fit::{
-    fit_groups, trial_report, trials, Criterion, ModelSpec, MultiStartOptions, Objective,
-    TargetStore, TrialPlan,
+    appraisal, fit_groups, trial_report, trials, Criterion, ModelSpec, MultiStartOptions,
+    Objective, TargetStore, TrialPlan,
 };
 use biodyn::preprocess::{preprocess, Mode, PreprocessOptions};
 use biodyn::work::LocalBackend;
@@ -109,7 +109,8 @@ fn recovers(model: &str, kind: CampaignKind, trials_expected: usize, identifiabl
         .collect();
     let published = Assessment::new(model, "published", &ids, &channels, &score(&[]), &road_of);
     let all: Vec<_> = fits.iter().cloned().chain(per_trial).collect();
-    let report = trial_report::build(&plan, &view, &all, published, &road_of).unwrap();
+    let fitted = appraisal::appraise_trials(&plan, &view, all).unwrap();
+    let report = trial_report::assemble(&plan, &fitted, published, &road_of).unwrap();
     let params = &report.subjects["S01"].parameters;
     let mut determined = Vec::new();
     for (i, name) in free.iter().enumerate() {

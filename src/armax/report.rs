@@ -409,8 +409,17 @@ impl Report {
     /// The readable summary: the `top` candidates, the best one in full, its
     /// transmissibility beside the physical model's.
     pub fn to_table(&self, top: usize) -> String {
-        use std::fmt::Write;
         let mut s = String::new();
+        self.write_header(&mut s);
+        self.write_candidates(&mut s, top);
+        self.write_best(&mut s);
+        self.write_transmissibility(&mut s);
+        s
+    }
+
+    /// The data, the criterion and the low-pass filter.
+    fn write_header(&self, s: &mut String) {
+        use std::fmt::Write;
         let trials: Vec<String> = self
             .trials
             .iter()
@@ -448,6 +457,11 @@ impl Report {
             },
             self.lowpass.reason
         );
+    }
+
+    /// The `top` candidates, ranked.
+    fn write_candidates(&self, s: &mut String, top: usize) {
+        use std::fmt::Write;
         let _ = writeln!(
             s,
             "\n{:>4} {:>3} {:>3} {:>3} {:>3} {:>5} {:>13} {:>13} {:>11} {:>11} {:>9} {:>9} {:>5}",
@@ -488,6 +502,11 @@ impl Report {
         if self.candidates.len() > top {
             let _ = writeln!(s, "({} candidates in all)", self.candidates.len());
         }
+    }
+
+    /// The best candidate's polynomials, fit and checks.
+    fn write_best(&self, s: &mut String) {
+        use std::fmt::Write;
         let b = &self.best;
         let _ = writeln!(
             s,
@@ -518,6 +537,11 @@ impl Report {
         for w in &self.warnings {
             let _ = writeln!(s, "warning: {}", w.message);
         }
+    }
+
+    /// The identified transmissibility beside the physical model's.
+    fn write_transmissibility(&self, s: &mut String) {
+        use std::fmt::Write;
         let t = &self.transmissibility;
         let _ = writeln!(
             s,
@@ -545,6 +569,5 @@ impl Report {
                 t.physical.phase_deg[i]
             );
         }
-        s
     }
 }

@@ -12,12 +12,18 @@
 //! subject's trials together, each with its own seat input, by a
 //! multi-start Levenberg–Marquardt ([`trials`], [`lm`]).
 //!
+//! One entry: a typed [`FitRequest`] checked against the data into a plan
+//! ([`request`]), [`run()`] on a source of targets with a backend, whose
+//! fits are appraised ([`appraisal`]: trust, identifiability, comfort)
+//! before a report assembles them ([`report`], [`trial_report`]).
+//!
 //! Files in dependency order (no file imports a later one): `objective` →
 //! `polish` → `job` → `bounds` → `lm` → `search` → `identifiability` →
-//! `trust` → `comfort` → `trials` → `assessment` → `trial_report` →
-//! `assess_report`, `report`, over
+//! `trust` → `comfort` → `trials` → `request` → `assessment` →
+//! `appraisal` → `run` → `trial_report` → `assess_report`, `report`, over
 //! [`crate::targets`].
 
+pub mod appraisal;
 pub mod assess_report;
 pub mod assessment;
 pub mod bounds;
@@ -28,6 +34,8 @@ pub mod lm;
 pub mod objective;
 mod polish;
 pub mod report;
+pub mod request;
+pub mod run;
 pub mod search;
 pub mod trial_report;
 pub mod trials;
@@ -38,6 +46,8 @@ pub use job::{GridJob, ModelSpec, PolishJob, ScoreJob};
 pub use lm::{LmFit, LmJob};
 pub use objective::{Criterion, Objective, PointScore};
 pub use polish::{Polished, Termination};
+pub use request::{ChannelWeight, FitRequest, Name, RequestError};
+pub use run::{run, Averages, Trials};
 pub use search::{fit_population, fit_targets, FitOptions, FitPlan, Progress, TargetFit};
 pub use trials::{fit_groups, Group, GroupFit, MultiStartOptions, TrialPlan};
 // The targets live in their own module (ARMAX uses them too); re-exported
@@ -72,6 +82,9 @@ pub enum FitError {
     /// The optimiser of a polish failed (argmin's message).
     #[error("polish: {0}")]
     Polish(String),
+    /// The request does not fit the model or the dataset.
+    #[error(transparent)]
+    Request(#[from] request::RequestError),
     /// No population target was fitted (the report needs one).
     #[error("no population target was fitted")]
     NoPopulation,

@@ -21,6 +21,39 @@ pub enum Criterion {
     Rmsd,
 }
 
+impl Criterion {
+    /// Every criterion with its name, as the command line spells it.
+    pub const ALL: [(Criterion, &'static str); 2] =
+        [(Criterion::Pcc, "pcc"), (Criterion::Rmsd, "rmsd")];
+
+    /// The name (`pcc`, `rmsd`), as the JSON and the command line spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Criterion::Pcc => "pcc",
+            Criterion::Rmsd => "rmsd",
+        }
+    }
+}
+
+impl std::fmt::Display for Criterion {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Criterion {
+    type Err = String;
+
+    /// `pcc` or `rmsd`.
+    fn from_str(s: &str) -> Result<Self, String> {
+        Criterion::ALL
+            .iter()
+            .find(|(_, name)| *name == s)
+            .map(|(c, _)| *c)
+            .ok_or_else(|| format!("unknown criterion `{s}`: expected pcc or rmsd"))
+    }
+}
+
 /// The objective: a criterion and per-channel weights.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Objective {

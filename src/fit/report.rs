@@ -3,21 +3,20 @@
 //! site, peaks of the FFT of the head response — and what it takes to trust
 //! it ([`super::trust`]: bounds, standard errors and correlations, the
 //! fitted model's modes and transmissibility peaks), as JSON for machines
-//! and a table for people.
+//! and a table for people. Assembled from the appraised fits
+//! ([`super::appraisal`]): nothing here simulates or refits.
 
+use super::appraisal::{Appraised, AveragesAppraisal};
 use super::bounds::Bound;
 use super::comfort::{self, ComfortSummary, FitComfort};
 use super::identifiability::STRONG_CORRELATION;
-use super::search::{FitPlan, TargetFit};
+use super::search::FitPlan;
 use super::trust::{
     self, nearest, FitAssessment, ModeSummary, PairSummary, ParameterAssessment, PeakSummary,
     SeedPeak, Spread,
 };
 use super::FitError;
-use crate::dsp::spectrum::{amplitude_spectrum, AmplitudeOptions, PeakOptions, Window};
 use crate::metrics::mean_sd;
-use crate::sim::{simulate_with, Response};
-use crate::targets::{TargetKind, TargetView};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -146,60 +145,9 @@ pub struct FitReport {
     pub contract: crate::contract::Contract,
 }
 
-/// Number of FFT head peaks reported (the bump study reports three).
-pub const HEAD_PEAKS: usize = 3;
-
-/// The fitted model's response to the target's measured seat input.
-fn fitted_response(
-    plan: &FitPlan,
-    view: &TargetView,
-    fit: &TargetFit,
-) -> Result<Response, FitError> {
-    let model = plan.model.build(view, fit.target)?;
-    let mut values = model.values();
-    for (name, v) in plan.free.iter().zip(&fit.best) {
-        values[model.param_index(name)?] = *v;
-    }
-    let input = view.input(fit.target)?;
-    Ok(simulate_with(&model, &values, view.index.fs_hz, input)?)
-}
-
-/// Resonance peaks (Hz, ascending) of the head response of the fitted
-/// model to the target's measured seat input (`response`): the bump study's
-/// "FFT of the model under the optimised conditions". Hann window,
-/// zero-padded to at least 16384 points, peaks between 0.5 and 20 Hz with a
-/// prominence of at least 5 % of the largest, the [`HEAD_PEAKS`] largest.
-pub fn head_peaks(response: &Response, fs_hz: f64) -> Result<Vec<f64>, FitError> {
-    let Some(head) = response.site("head") else {
-        return Ok(Vec::new());
-    };
-    let nfft = head.len().next_power_of_two().max(16384);
-    let spec = amplitude_spectrum(
-        head,
-        fs_hz,
-        &AmplitudeOptions {
-            window: Window::Hann,
-            nfft: Some(nfft),
-        },
-    )?;
-    let mut peaks = spec.peaks(&PeakOptions {
-        min_freq_hz: 0.5,
-        max_freq_hz: 20.0,
-        min_prominence: 0.05,
-        min_distance_hz: 0.5,
-        max_peaks: Some(HEAD_PEAKS),
-    });
-    peaks.sort_by(|a, b| a.freq_hz.total_cmp(&b.freq_hz));
-    Ok(peaks.iter().map(|p| p.freq_hz).collect())
-}
-
-/// The report of one fit (`fit.target` in `view`): what [`build`] makes of
-/// each fit, and a sharded run of each shard's, keeping only these.
-pub fn target_report(
-    plan: &FitPlan,
-    view: &TargetView,
-    fit: &TargetFit,
-) -> Result<TargetReport, FitError> {
+/// The report of one appraised fit: what [`assemble`] makes of each.
+pub fn target_report(plan: &FitPlan, one: &Appraised) -> TargetReport {
+    let (fit, a) = (&one.fit, &one.appraisal);
     let channels = plan
         .objective
         .weights
@@ -216,9 +164,8 @@ pub fn target_report(
             )
         })
         .collect();
-    let response = fitted_response(plan, view, fit)?;
-    Ok(TargetReport {
-        trials: view.meta(fit.target)?.trials,
+    TargetReport {
+        trials: a.trials,
         parameters: plan
             .free
             .iter()
@@ -227,43 +174,24 @@ pub fn target_report(
             .collect(),
         channels,
         objective: fit.score.objective,
-        head_peaks_hz: head_peaks(&response, view.index.fs_hz)?,
+        head_peaks_hz: a.head_peaks_hz.clone(),
         evaluations: fit.evaluations,
-        comfort: comfort::of_target(view, fit.target, &response)?,
-        assessment: trust::assess(plan, view, fit)?,
-    })
-}
-
-/// Builds the report from the fits of a plan whose targets are the
-/// population average and the subject averages.
-pub fn build(plan: &FitPlan, view: &TargetView, fits: &[TargetFit]) -> Result<FitReport, FitError> {
-    let mut population = None;
-    let mut subjects = BTreeMap::new();
-    for fit in fits {
-        let meta = view.meta(fit.target)?;
-        let rep = target_report(plan, view, fit)?;
-        match meta.kind {
-            TargetKind::Population => population = Some(rep),
-            _ => {
-                subjects.insert(meta.id.clone(), rep);
-            }
-        }
+        comfort: a.comfort.clone(),
+        assessment: a.assessment.clone(),
     }
-    let population = population.ok_or(FitError::NoPopulation)?;
-    let model = plan.model.build(view, fits[0].target)?;
-    assemble(plan, &model, &view.index.dataset, population, subjects)
 }
 
-/// Builds the report from the target reports ([`target_report`]) of the
-/// population's fit and of each subject's (by id) on dataset `dataset`;
-/// `model` gives the units and the citation.
-pub fn assemble(
-    plan: &FitPlan,
-    model: &crate::model::Model,
-    dataset: &str,
-    population: TargetReport,
-    subjects: BTreeMap<String, TargetReport>,
-) -> Result<FitReport, FitError> {
+/// Builds the report of `plan`'s appraised fits ([`super::appraisal`]):
+/// the population's and each subject's.
+pub fn assemble(plan: &FitPlan, fits: &AveragesAppraisal) -> Result<FitReport, FitError> {
+    let population = fits.population.as_ref().ok_or(FitError::NoPopulation)?;
+    let population = target_report(plan, population);
+    let subjects: BTreeMap<String, TargetReport> = fits
+        .subjects
+        .iter()
+        .map(|(id, one)| (id.clone(), target_report(plan, one)))
+        .collect();
+    let model = &fits.model;
     let subj: Vec<&TargetReport> = subjects.values().collect();
     let sa: Vec<&FitAssessment> = subj.iter().map(|s| &s.assessment).collect();
     let mut parameters = BTreeMap::new();
@@ -337,7 +265,7 @@ pub fn assemble(
         model: plan.model.name.clone(),
         citation: model.citation.clone(),
         effects: plan.model.effects.clone(),
-        dataset: dataset.to_string(),
+        dataset: fits.dataset.clone(),
         objective: plan.objective.clone(),
         parameters,
         channels,

@@ -338,6 +338,203 @@ fn polish_from(
     Ok(())
 }
 
+/// The bounds of one search: per target, the lower and upper bound of
+/// each free parameter.
+struct SearchBox {
+    lower: Vec<Vec<f64>>,
+    upper: Vec<Vec<f64>>,
+}
+
+impl SearchBox {
+    fn of(bounds: &[Vec<[f64; 2]>]) -> Self {
+        let side = |k: usize| -> Vec<Vec<f64>> {
+            bounds
+                .iter()
+                .map(|b| b.iter().map(|x| x[k]).collect())
+                .collect()
+        };
+        SearchBox {
+            lower: side(0),
+            upper: side(1),
+        }
+    }
+}
+
+/// The grid points of target `ti` at level `level`, flat: the whole
+/// log-spaced grid at level 0, then `p` points per axis around each
+/// survivor, `step[i]` apart (log), clamped into the bounds, each point once.
+fn level_points(
+    bounds: &SearchBox,
+    ti: usize,
+    level: usize,
+    p: usize,
+    step: &[f64],
+    survivors: &Ranked,
+) -> Vec<f64> {
+    let (lower, upper) = (&bounds.lower[ti], &bounds.upper[ti]);
+    let d = lower.len();
+    let mut points = Vec::new();
+    if level == 0 {
+        let axes: Vec<Vec<f64>> = (0..d).map(|i| axis(lower[i], upper[i], p)).collect();
+        product(&axes, &mut points);
+        return points;
+    }
+    let mut around = Vec::new();
+    for (_, centre) in survivors {
+        let axes: Vec<Vec<f64>> = (0..d)
+            .map(|i| {
+                let half = (p / 2) as f64;
+                let mut a: Vec<f64> = (0..p)
+                    .map(|k| {
+                        (centre[i].ln() + (k as f64 - half) * step[i])
+                            .exp()
+                            .clamp(lower[i], upper[i])
+                    })
+                    .collect();
+                a.dedup();
+                a
+            })
+            .collect();
+        product(&axes, &mut around);
+    }
+    // The survivors' neighbourhoods overlap: each point once, in order.
+    let mut rows: Vec<&[f64]> = around.chunks(d).collect();
+    rows.sort_by(|a, b| a.partial_cmp(b).unwrap_or(std::cmp::Ordering::Equal));
+    rows.dedup();
+    points.reserve(rows.len() * d);
+    rows.into_iter().for_each(|r| points.extend_from_slice(r));
+    points
+}
+
+/// What a grid leaves: each target's survivors (best first) and
+/// evaluations, and the evaluations over all targets.
+struct GridOutcome {
+    survivors: Vec<Ranked>,
+    evaluations: Vec<u64>,
+    total: u64,
+}
+
+/// The grid levels of one search of `targets` within `bounds`, each
+/// level's points sent in blocks of [`FitOptions::block`].
+fn grid(
+    plan: &FitPlan,
+    targets: &[usize],
+    bounds: &SearchBox,
+    label: &str,
+    progress: &mut dyn FnMut(&Progress),
+    exec: &mut dyn Backend,
+) -> Result<GridOutcome, FitError> {
+    let (free, opts) = (&plan.free, &plan.options);
+    let p = opts.points_per_axis;
+    // Log step of the current level, per target and axis.
+    let mut step: Vec<Vec<f64>> = bounds
+        .lower
+        .iter()
+        .zip(&bounds.upper)
+        .map(|(lo, up)| {
+            lo.iter()
+                .zip(up)
+                .map(|(l, u)| (u / l).ln() / (p - 1) as f64)
+                .collect()
+        })
+        .collect();
+    let mut out = GridOutcome {
+        survivors: vec![Vec::new(); targets.len()],
+        evaluations: vec![0u64; targets.len()],
+        total: 0,
+    };
+    for level in 0..opts.levels {
+        let mut jobs = Vec::new();
+        let mut owner = Vec::new();
+        for (ti, &t) in targets.iter().enumerate() {
+            let points = level_points(bounds, ti, level, p, &step[ti], &out.survivors[ti]);
+            for block in points.chunks(opts.block.max(1) * free.len()) {
+                jobs.push(GridJob {
+                    model: plan.model.clone(),
+                    target: t,
+                    free: free.to_vec(),
+                    points: block.to_vec(),
+                    objective: plan.objective.clone(),
+                });
+                owner.push(ti);
+            }
+        }
+        let results = work::run(exec, &jobs)?;
+        let mut ranked: Vec<Vec<(f64, &[f64])>> = vec![Vec::new(); targets.len()];
+        for ((objectives, &ti), job) in results.iter().zip(&owner).zip(&jobs) {
+            out.evaluations[ti] += objectives.len() as u64;
+            out.total += objectives.len() as u64;
+            let points = job.points.chunks(free.len());
+            ranked[ti].extend(objectives.iter().copied().zip(points));
+        }
+        // Survivors are re-ranked together with the new level's points.
+        let kept: Vec<Ranked> = ranked
+            .into_iter()
+            .zip(&out.survivors)
+            .map(|(mut r, old)| {
+                r.extend(old.iter().map(|(o, q)| (*o, q.as_slice())));
+                best_n(r, opts.survivors)
+            })
+            .collect();
+        out.survivors = kept;
+        progress(&Progress {
+            stage: format!("{label}grid level {}/{}", level + 1, opts.levels),
+            jobs: jobs.len(),
+            evaluations: out.total,
+        });
+        // The next level spans one step either side of each survivor.
+        step.iter_mut()
+            .flatten()
+            .for_each(|s| *s *= 2.0 / (p - 1) as f64);
+    }
+    Ok(out)
+}
+
+/// The final point of each target from its grid start: polished within
+/// its bounds, or (no polish) only scored. Per target: (best, score,
+/// evaluations).
+fn finish(
+    plan: &FitPlan,
+    targets: &[usize],
+    starts: &[Vec<f64>],
+    bounds: &SearchBox,
+    exec: &mut dyn Backend,
+) -> Result<Vec<(Vec<f64>, PointScore, u64)>, FitError> {
+    let opts = &plan.options;
+    if opts.polish_iters > 0 {
+        let jobs: Vec<PolishJob> = targets
+            .iter()
+            .zip(starts)
+            .enumerate()
+            .map(|(ti, (&t, start))| PolishJob {
+                model: plan.model.clone(),
+                target: t,
+                free: plan.free.clone(),
+                start: start.clone(),
+                lower: bounds.lower[ti].clone(),
+                upper: bounds.upper[ti].clone(),
+                max_iters: opts.polish_iters,
+                objective: plan.objective.clone(),
+            })
+            .collect();
+        let polished = work::run(exec, &jobs)?.into_iter();
+        return Ok(polished.map(|p| (p.best, p.score, p.evaluations)).collect());
+    }
+    let jobs: Vec<ScoreJob> = targets
+        .iter()
+        .zip(starts)
+        .map(|(&t, start)| ScoreJob {
+            model: plan.model.clone(),
+            target: t,
+            free: plan.free.clone(),
+            point: start.clone(),
+            objective: plan.objective.clone(),
+        })
+        .collect();
+    let scored = work::run(exec, &jobs)?.into_iter().zip(starts);
+    Ok(scored.map(|(s, start)| (start.clone(), s, 1)).collect())
+}
+
 /// One grid-and-polish search of `targets`, `bounds[i]` the bounds of
 /// `targets[i]`; progress stages are prefixed with `label`.
 fn search(
@@ -348,156 +545,12 @@ fn search(
     progress: &mut dyn FnMut(&Progress),
     exec: &mut dyn Backend,
 ) -> Result<Vec<TargetFit>, FitError> {
-    let FitPlan {
-        model,
-        free,
-        objective,
-        options: opts,
-        ..
-    } = plan;
-    let lower: Vec<Vec<f64>> = bounds
-        .iter()
-        .map(|b| b.iter().map(|x| x[0]).collect())
-        .collect();
-    let upper: Vec<Vec<f64>> = bounds
-        .iter()
-        .map(|b| b.iter().map(|x| x[1]).collect())
-        .collect();
-    let p = opts.points_per_axis;
-    // Log step of the current level, per target and axis.
-    let mut step: Vec<Vec<f64>> = lower
-        .iter()
-        .zip(&upper)
-        .map(|(lo, up)| {
-            lo.iter()
-                .zip(up)
-                .map(|(l, u)| (u / l).ln() / (p - 1) as f64)
-                .collect()
-        })
-        .collect();
-    let mut evaluations = vec![0u64; targets.len()];
-    let mut survivors: Vec<Ranked> = vec![Vec::new(); targets.len()];
-    let mut total = 0u64;
-    for level in 0..opts.levels {
-        let mut jobs = Vec::new();
-        let mut owner = Vec::new();
-        for (ti, &t) in targets.iter().enumerate() {
-            let d = free.len();
-            let mut points = Vec::new();
-            if level == 0 {
-                let axes: Vec<Vec<f64>> = (0..d)
-                    .map(|i| axis(lower[ti][i], upper[ti][i], p))
-                    .collect();
-                product(&axes, &mut points);
-            } else {
-                let mut around = Vec::new();
-                for (_, centre) in &survivors[ti] {
-                    let axes: Vec<Vec<f64>> = (0..d)
-                        .map(|i| {
-                            let half = (p / 2) as f64;
-                            let mut a: Vec<f64> = (0..p)
-                                .map(|k| {
-                                    (centre[i].ln() + (k as f64 - half) * step[ti][i])
-                                        .exp()
-                                        .clamp(lower[ti][i], upper[ti][i])
-                                })
-                                .collect();
-                            a.dedup();
-                            a
-                        })
-                        .collect();
-                    product(&axes, &mut around);
-                }
-                // The survivors' neighbourhoods overlap: each point once, in order.
-                let mut rows: Vec<&[f64]> = around.chunks(d).collect();
-                rows.sort_by(|a, b| a.partial_cmp(b).unwrap_or(std::cmp::Ordering::Equal));
-                rows.dedup();
-                points.reserve(rows.len() * d);
-                rows.into_iter().for_each(|r| points.extend_from_slice(r));
-            }
-            for block in points.chunks(opts.block.max(1) * d) {
-                jobs.push(GridJob {
-                    model: model.clone(),
-                    target: t,
-                    free: free.to_vec(),
-                    points: block.to_vec(),
-                    objective: objective.clone(),
-                });
-                owner.push(ti);
-            }
-        }
-        let results = work::run(exec, &jobs)?;
-        let mut ranked: Vec<Vec<(f64, &[f64])>> = vec![Vec::new(); targets.len()];
-        for ((objectives, &ti), job) in results.iter().zip(&owner).zip(&jobs) {
-            evaluations[ti] += objectives.len() as u64;
-            total += objectives.len() as u64;
-            ranked[ti].extend(
-                objectives
-                    .iter()
-                    .copied()
-                    .zip(job.points.chunks(free.len())),
-            );
-        }
-        // Survivors are re-ranked together with the new level's points.
-        let kept: Vec<Ranked> = ranked
-            .into_iter()
-            .zip(&survivors)
-            .map(|(mut r, old)| {
-                r.extend(old.iter().map(|(o, q)| (*o, q.as_slice())));
-                best_n(r, opts.survivors)
-            })
-            .collect();
-        survivors = kept;
-        progress(&Progress {
-            stage: format!("{label}grid level {}/{}", level + 1, opts.levels),
-            jobs: jobs.len(),
-            evaluations: total,
-        });
-        // The next level spans one step either side of each survivor.
-        step.iter_mut()
-            .flatten()
-            .for_each(|s| *s *= 2.0 / (p - 1) as f64);
-    }
-    let starts: Vec<Vec<f64>> = survivors.iter().map(|s| s[0].1.clone()).collect();
-    // (best, score, evaluations) per target.
-    let finals: Vec<(Vec<f64>, PointScore, u64)> = if opts.polish_iters > 0 {
-        let jobs: Vec<PolishJob> = targets
-            .iter()
-            .zip(&starts)
-            .enumerate()
-            .map(|(ti, (&t, start))| PolishJob {
-                model: model.clone(),
-                target: t,
-                free: free.to_vec(),
-                start: start.clone(),
-                lower: lower[ti].clone(),
-                upper: upper[ti].clone(),
-                max_iters: opts.polish_iters,
-                objective: objective.clone(),
-            })
-            .collect();
-        work::run(exec, &jobs)?
-            .into_iter()
-            .map(|p| (p.best, p.score, p.evaluations))
-            .collect()
-    } else {
-        let jobs: Vec<ScoreJob> = targets
-            .iter()
-            .zip(&starts)
-            .map(|(&t, start)| ScoreJob {
-                model: model.clone(),
-                target: t,
-                free: free.to_vec(),
-                point: start.clone(),
-                objective: objective.clone(),
-            })
-            .collect();
-        work::run(exec, &jobs)?
-            .into_iter()
-            .zip(&starts)
-            .map(|(s, start)| (start.clone(), s, 1))
-            .collect()
-    };
+    let opts = &plan.options;
+    let boxed = SearchBox::of(bounds);
+    let grid = grid(plan, targets, &boxed, label, progress, exec)?;
+    let starts: Vec<Vec<f64>> = grid.survivors.iter().map(|s| s[0].1.clone()).collect();
+    let finals = finish(plan, targets, &starts, &boxed, exec)?;
+    let mut total = grid.total;
     let mut fits = Vec::new();
     for (i, (best, score, n)) in finals.into_iter().enumerate() {
         total += n;
@@ -506,7 +559,7 @@ fn search(
             at_bound: at_bounds(&opts.bound_rule(), &best, &bounds[i]),
             best,
             score,
-            evaluations: evaluations[i] + n,
+            evaluations: grid.evaluations[i] + n,
             bounds: bounds[i].clone(),
             widenings: 0,
         });

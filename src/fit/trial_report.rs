@@ -3,15 +3,15 @@
 //! correlations, with `--per-trial` the spread of one fit per trial, which
 //! decides what the data determine, and seed 002's assessment table.
 
+use super::appraisal::{GroupAppraisal, TrialsAppraisal};
 use super::assessment::{self, Assessment};
-use super::comfort::{self, FitComfort};
-use super::identifiability::{effective_samples, residual, STRONG_CORRELATION};
+use super::comfort::FitComfort;
+use super::identifiability::STRONG_CORRELATION;
 use super::objective::Objective;
 use super::trials::{GroupFit, MultiStartOptions, TrialPlan};
 use super::FitError;
+use crate::model::Model;
 use crate::preprocess::ModeChoice;
-use crate::sim::simulate_with;
-use crate::targets::TargetView;
 use nalgebra::DMatrix;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -68,7 +68,8 @@ pub struct ParamFit {
     pub widenings: usize,
     /// Relative standard error from the Gauss–Newton covariance at the
     /// optimum, scaled by the residuals' samples over their effective
-    /// number (their autocorrelation, [`effective_samples`]).
+    /// number (their autocorrelation,
+    /// [`super::identifiability::effective_samples`]).
     pub local_rel_se: f64,
     /// Mean of the per-trial fits (with `--per-trial`).
     pub per_trial_mean: Option<f64>,
@@ -147,173 +148,176 @@ fn correlation(cov: &DMatrix<f64>) -> DMatrix<f64> {
     })
 }
 
-/// Builds the report of `plan`'s `fits` (subjects first, then trials, as
-/// [`super::trials::groups`] orders them) with the published-parameter
-/// assessment `published` and the trials' roads.
-pub fn build(
+/// The fitted parameters of every single-trial fit, by trial id.
+fn per_trial(
     plan: &TrialPlan,
-    view: &TargetView,
-    fits: &[GroupFit],
+    trial_fits: &[&GroupFit],
+) -> BTreeMap<String, BTreeMap<String, f64>> {
+    trial_fits
+        .iter()
+        .map(|f| {
+            let values = plan.free.iter().cloned().zip(f.fit.best.iter().copied());
+            (f.group.id.clone(), values.collect())
+        })
+        .collect()
+}
+
+/// Local covariance of a subject's log-parameters: s² (JᵀJ)⁻¹ · n / n_eff
+/// (`inflation`), NaN where JᵀJ is singular.
+fn local_covariance(f: &GroupFit, n: usize, inflation: f64) -> DMatrix<f64> {
+    let jtj = DMatrix::from_row_slice(n, n, &f.fit.jtj);
+    let dof = (f.fit.residuals as f64 - n as f64).max(1.0);
+    jtj.try_inverse()
+        .map(|inv| inv * (f.fit.cost / dof * inflation))
+        .unwrap_or_else(|| DMatrix::from_element(n, n, f64::NAN))
+}
+
+/// Sample covariance of the log-parameters of a subject's per-trial fits
+/// `mine` (at least two).
+fn spread_covariance(mine: &[&GroupFit], n: usize) -> Option<DMatrix<f64>> {
+    (mine.len() > 1).then(|| {
+        let logs: Vec<Vec<f64>> = mine
+            .iter()
+            .map(|t| t.fit.best.iter().map(|v| v.ln()).collect())
+            .collect();
+        let m = mine.len() as f64;
+        let means: Vec<f64> = (0..n)
+            .map(|i| logs.iter().map(|l| l[i]).sum::<f64>() / m)
+            .collect();
+        DMatrix::from_fn(n, n, |i, j| {
+            logs.iter()
+                .map(|l| (l[i] - means[i]) * (l[j] - means[j]))
+                .sum::<f64>()
+                / (m - 1.0)
+        })
+    })
+}
+
+/// What one parameter's verdict is made of: its subject fit, the
+/// subject's per-trial fits, the local covariance and the correlations.
+struct ParamEvidence<'a> {
+    f: &'a GroupFit,
+    mine: &'a [&'a GroupFit],
+    local: &'a DMatrix<f64>,
+    corr: &'a DMatrix<f64>,
+}
+
+/// Parameter `i` (`unit`) of a subject's fit.
+fn param_fit(plan: &TrialPlan, e: &ParamEvidence, i: usize, unit: String) -> ParamFit {
+    let (f, n) = (e.f, plan.free.len());
+    let vals: Vec<f64> = e.mine.iter().map(|t| t.fit.best[i]).collect();
+    let (pm, psd) = if vals.len() > 1 {
+        let (a, b) = crate::metrics::mean_sd(&vals);
+        (Some(a), Some(b))
+    } else {
+        (None, None)
+    };
+    let local_rel_se = e.local[(i, i)].sqrt();
+    let spread = start_spread(f, i);
+    let rel_uncertainty = match (pm, psd) {
+        (Some(m), Some(s)) => s / m,
+        _ => local_rel_se,
+    }
+    .max(spread);
+    let corr = e.corr;
+    let most_correlated = (0..n)
+        .filter(|&j| j != i)
+        .max_by(|&a, &b| corr[(i, a)].abs().total_cmp(&corr[(i, b)].abs()))
+        .map(|j| (plan.free[j].clone(), corr[(i, j)]));
+    ParamFit {
+        value: f.fit.best[i],
+        unit,
+        bounds: f.bounds[i],
+        at_bound: f.at_bound[i],
+        widenings: f.widenings,
+        local_rel_se,
+        per_trial_mean: pm,
+        per_trial_sd: psd,
+        start_spread: spread,
+        rel_uncertainty,
+        determined: rel_uncertainty < DETERMINED
+            && f.at_bound[i].is_none()
+            && most_correlated
+                .as_ref()
+                .is_none_or(|(_, r)| r.abs() <= STRONG_CORRELATION),
+        most_correlated,
+    }
+}
+
+/// A subject's fit `f` with its appraisal `a`, among the single-trial fits
+/// `trial_fits`; `model` gives the units.
+fn subject_fit(
+    plan: &TrialPlan,
+    model: &Model,
+    f: &GroupFit,
+    a: &GroupAppraisal,
+    trial_fits: &[&GroupFit],
+) -> Result<SubjectFit, FitError> {
+    let n = plan.free.len();
+    let local = local_covariance(f, n, a.inflation);
+    let mine: Vec<&GroupFit> = trial_fits
+        .iter()
+        .copied()
+        .filter(|t| f.group.targets.contains(&t.group.targets[0]))
+        .collect();
+    let spread = spread_covariance(&mine, n);
+    let corr = correlation(spread.as_ref().unwrap_or(&local));
+    let evidence = ParamEvidence {
+        f,
+        mine: &mine,
+        local: &local,
+        corr: &corr,
+    };
+    let mut parameters = BTreeMap::new();
+    for (i, name) in plan.free.iter().enumerate() {
+        let unit = model.params[model.param_index(name)?].unit.clone();
+        parameters.insert(name.clone(), param_fit(plan, &evidence, i, unit));
+    }
+    let row = |i: usize| -> BTreeMap<String, f64> {
+        let cells = plan.free.iter().enumerate();
+        cells.map(|(j, b)| (b.clone(), corr[(i, j)])).collect()
+    };
+    let correlations = plan
+        .free
+        .iter()
+        .enumerate()
+        .map(|(i, a)| (a.clone(), row(i)))
+        .collect();
+    Ok(SubjectFit {
+        trials: a.trials.clone(),
+        parameters,
+        correlations,
+        cost: f.fit.cost,
+        best_start: f.start,
+        start_costs: f.start_costs.clone(),
+        comfort: a.comfort.clone(),
+    })
+}
+
+/// Assembles the report of `plan`'s appraised fits ([`super::appraisal`])
+/// with the published-parameter assessment `published` and the trials'
+/// roads.
+pub fn assemble(
+    plan: &TrialPlan,
+    fitted: &TrialsAppraisal,
     published: Assessment,
     roads: &BTreeMap<String, String>,
 ) -> Result<TrialFitReport, FitError> {
-    let n = plan.free.len();
-    let model = plan.model.build(view, plan.groups[0].targets[0])?;
-    let is_trial = |f: &GroupFit| f.group.targets.len() == 1 && f.group.id.contains('/');
-    let per_trial_fits: Vec<&GroupFit> = fits.iter().filter(|f| is_trial(f)).collect();
-    let per_trial: BTreeMap<String, BTreeMap<String, f64>> = per_trial_fits
-        .iter()
-        .map(|f| {
-            (
-                f.group.id.clone(),
-                plan.free
-                    .iter()
-                    .cloned()
-                    .zip(f.fit.best.iter().copied())
-                    .collect(),
-            )
-        })
-        .collect();
+    let trial_fits: Vec<&GroupFit> = fitted.fits.iter().filter(|f| f.is_trial()).collect();
+    let subject_fits = fitted.fits.iter().filter(|f| !f.is_trial());
     let channels = plan.objective.channels();
     let mut subjects = BTreeMap::new();
     let mut fitted_ids = Vec::new();
     let mut fitted_scores = Vec::new();
-    for f in fits.iter().filter(|f| !is_trial(f)) {
-        let ids: Vec<String> = f
-            .group
-            .targets
-            .iter()
-            .map(|&t| Ok(view.meta(t)?.id.clone()))
-            .collect::<Result<_, FitError>>()?;
-        let (mut samples, mut effective) = (0.0, 0.0);
-        let mut trial_comfort = BTreeMap::new();
-        for (&t, id) in f.group.targets.iter().zip(&ids) {
-            let mut m = plan.model.build(view, t)?;
-            for (name, v) in plan.free.iter().zip(&f.fit.best) {
-                m.set_param(name, *v)?;
-            }
-            let response = simulate_with(&m, &m.values(), view.index.fs_hz, view.input(t)?)?;
-            trial_comfort.insert(id.clone(), comfort::of_target(view, t, &response)?);
-            for ch in &channels {
-                let measured = view.output(t, view.require_channel(ch)?)?;
-                let Some(sim) = response.site(ch) else {
-                    continue;
-                };
-                let e = residual(plan.objective.criterion, measured, sim);
-                samples += e.len() as f64;
-                effective += effective_samples(&e);
-            }
-        }
-        // Residuals correlated in time carry fewer independent samples than
-        // their count: the covariance grows by n / n_eff (as the grid path's).
-        let inflation = if effective > 0.0 {
-            (samples / effective).max(1.0)
-        } else {
-            1.0
-        };
-        // Local covariance in log space: s² (JᵀJ)⁻¹ · n / n_eff.
-        let jtj = DMatrix::from_row_slice(n, n, &f.fit.jtj);
-        let dof = (f.fit.residuals as f64 - n as f64).max(1.0);
-        let local = jtj
-            .clone()
-            .try_inverse()
-            .map(|inv| inv * (f.fit.cost / dof * inflation))
-            .unwrap_or_else(|| DMatrix::from_element(n, n, f64::NAN));
-        let mine: Vec<&&GroupFit> = per_trial_fits
-            .iter()
-            .filter(|t| f.group.targets.contains(&t.group.targets[0]))
-            .collect();
-        let spread = (mine.len() > 1).then(|| {
-            let logs: Vec<Vec<f64>> = mine
-                .iter()
-                .map(|t| t.fit.best.iter().map(|v| v.ln()).collect())
-                .collect();
-            let m = mine.len() as f64;
-            let means: Vec<f64> = (0..n)
-                .map(|i| logs.iter().map(|l| l[i]).sum::<f64>() / m)
-                .collect();
-            DMatrix::from_fn(n, n, |i, j| {
-                logs.iter()
-                    .map(|l| (l[i] - means[i]) * (l[j] - means[j]))
-                    .sum::<f64>()
-                    / (m - 1.0)
-            })
-        });
-        let corr = correlation(spread.as_ref().unwrap_or(&local));
-        let mut parameters = BTreeMap::new();
-        for (i, name) in plan.free.iter().enumerate() {
-            let vals: Vec<f64> = mine.iter().map(|t| t.fit.best[i]).collect();
-            let (pm, psd) = if vals.len() > 1 {
-                let (a, b) = crate::metrics::mean_sd(&vals);
-                (Some(a), Some(b))
-            } else {
-                (None, None)
-            };
-            let local_rel_se = local[(i, i)].sqrt();
-            let spread = start_spread(f, i);
-            let rel_uncertainty = match (pm, psd) {
-                (Some(m), Some(s)) => s / m,
-                _ => local_rel_se,
-            }
-            .max(spread);
-            let most_correlated = (0..n)
-                .filter(|&j| j != i)
-                .max_by(|&a, &b| corr[(i, a)].abs().total_cmp(&corr[(i, b)].abs()))
-                .map(|j| (plan.free[j].clone(), corr[(i, j)]));
-            parameters.insert(
-                name.clone(),
-                ParamFit {
-                    value: f.fit.best[i],
-                    unit: model.params[model.param_index(name)?].unit.clone(),
-                    bounds: f.bounds[i],
-                    at_bound: f.at_bound[i],
-                    widenings: f.widenings,
-                    local_rel_se,
-                    per_trial_mean: pm,
-                    per_trial_sd: psd,
-                    start_spread: spread,
-                    rel_uncertainty,
-                    determined: rel_uncertainty < DETERMINED
-                        && f.at_bound[i].is_none()
-                        && most_correlated
-                            .as_ref()
-                            .is_none_or(|(_, r)| r.abs() <= STRONG_CORRELATION),
-                    most_correlated,
-                },
-            );
-        }
-        let correlations = plan
-            .free
-            .iter()
-            .enumerate()
-            .map(|(i, a)| {
-                (
-                    a.clone(),
-                    plan.free
-                        .iter()
-                        .enumerate()
-                        .map(|(j, b)| (b.clone(), corr[(i, j)]))
-                        .collect(),
-                )
-            })
-            .collect();
-        fitted_ids.extend(ids.iter().cloned());
+    for (f, a) in subject_fits.zip(&fitted.subjects) {
+        let subject = subject_fit(plan, &fitted.model, f, a, &trial_fits)?;
+        fitted_ids.extend(a.trials.iter().cloned());
         fitted_scores.extend(f.fit.scores.iter().cloned());
-        subjects.insert(
-            f.group.id.clone(),
-            SubjectFit {
-                trials: ids,
-                parameters,
-                correlations,
-                cost: f.fit.cost,
-                best_start: f.start,
-                start_costs: f.start_costs.clone(),
-                comfort: trial_comfort,
-            },
-        );
+        subjects.insert(f.group.id.clone(), subject);
     }
-    let fitted = Assessment::new(
-        &plan.model.name,
+    let name = &plan.model.name;
+    let fitted_scores = Assessment::new(
+        name,
         "fitted",
         &fitted_ids,
         &channels,
@@ -323,18 +327,18 @@ pub fn build(
     Ok(TrialFitReport {
         schema: SCHEMA,
         model: plan.model.name.clone(),
-        citation: model.citation.clone(),
-        dataset: view.index.dataset.clone(),
-        preprocessing: view.index.preprocessing.clone(),
+        citation: fitted.model.citation.clone(),
+        dataset: fitted.dataset.clone(),
+        preprocessing: fitted.preprocessing.clone(),
         objective: plan.objective.clone(),
         search: Search {
             method: "levenberg-marquardt multi-start".into(),
             options: plan.options.clone(),
         },
         subjects,
-        per_trial,
-        assessment: vec![published, fitted],
-        evaluations: fits.iter().map(|f| f.evaluations).sum(),
+        per_trial: per_trial(plan, &trial_fits),
+        assessment: vec![published, fitted_scores],
+        evaluations: fitted.fits.iter().map(|f| f.evaluations).sum(),
         contract: crate::contract::Contract::default(),
     })
 }

@@ -187,6 +187,13 @@ pub struct GroupFit {
     pub widenings: usize,
 }
 
+impl GroupFit {
+    /// Whether this is a single trial's fit (`--per-trial`), not a subject's.
+    pub fn is_trial(&self) -> bool {
+        self.group.targets.len() == 1 && self.group.id.contains('/')
+    }
+}
+
 /// A Levenberg–Marquardt optimum within this relative distance of a bound
 /// is at it (the search clamps to its bounds, so an optimum pushing
 /// against one sits on it).

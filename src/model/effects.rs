@@ -205,45 +205,7 @@ pub fn augment(base: &Model, effect: Effect) -> Result<Model, ModelError> {
     m.name = format!("{}+{}", base.name, effect.name());
     match effect {
         Effect::None => {}
-        Effect::TrunkFlexibility => {
-            let k = m.add_param("k_spine", 60_000.0, "N/m", true);
-            let c = m.add_param("c_spine", 700.0, "N·s/m", true);
-            let split = m.add_param("trunk_split", 0.6, "1", true);
-            let (Coef::Param(total), Coef::Param(frac)) = (m.dofs[a.trunk].inertia, split) else {
-                return Err(ModelError::Augment {
-                    effect: effect.name(),
-                    model: base.name.clone(),
-                    why: "the trunk mass is not a parameter".into(),
-                });
-            };
-            m.dofs[a.trunk].inertia = Coef::Share {
-                of: total,
-                fraction: frac,
-                complement: false,
-            };
-            m.dofs[a.trunk].name = "lower_torso".into();
-            let upper = m.add_dof(
-                "upper_torso",
-                DofKind::Translation,
-                Coef::Share {
-                    of: total,
-                    fraction: frac,
-                    complement: true,
-                },
-            );
-            m.add_link(Node::Dof(a.trunk), upper, k, c);
-            let neck = &mut m.links[a.neck_link];
-            if neck.a == Node::Dof(a.trunk) {
-                neck.a = Node::Dof(upper);
-            } else {
-                neck.b = upper;
-            }
-            for s in &mut m.sites {
-                if s.name == "trunk" {
-                    s.terms = vec![(upper, Coef::Const(1.0))];
-                }
-            }
-        }
+        Effect::TrunkFlexibility => add_trunk_flexibility(&mut m, base, &a)?,
         Effect::SeatNonlinearity => {
             let alpha = m.add_param("seat_alpha", 1.0, "1", true);
             let preload = m.add_param("seat_load_n", supported_mass(base) * G, "N", false);
@@ -265,44 +227,90 @@ pub fn augment(base: &Model, effect: Effect) -> Result<Model, ModelError> {
                 delay_s,
             });
         }
-        Effect::HeadRotation => {
-            let mass = m.dofs[a.head].inertia;
-            let head_mass = mass.eval(&m.values());
-            let k = m.add_param("k_pitch", 20.0, "N·m/rad", true);
-            let c = m.add_param("c_pitch", 0.6, "N·m·s/rad", true);
-            let lever = m.add_param("lever_arm_m", 0.08, "m", true);
-            let com_forward = m.add_param("head_com_forward_m", 0.05, "m", true);
-            let com_up = m.add_param("head_com_up_m", 0.05, "m", true);
-            let sensor_up = m.add_param("head_sensor_up_m", 0.10, "m", true);
-            let inertia = m.add_param(
-                "head_inertia_cm_kgm2",
-                head_mass * HEAD_GYRATION_M * HEAD_GYRATION_M,
-                "kg·m²",
-                false,
-            );
-            let large_angle = m.add_param("head_large_angle", 1.0, "1", false);
-            let pitch = m.add_dof("head_pitch", DofKind::Rotation, inertia);
-            m.add_link(Node::Seat, pitch, k, c);
-            let site = base.site_index("head")?;
-            m.sites[site].terms.push((pitch, lever));
-            m.heads.push(RigidHead {
-                joint: a.head,
-                pitch,
-                site,
-                mass,
-                com_forward,
-                com_up,
-                sensor_forward: lever,
-                sensor_up,
-                large_angle,
-            });
-        }
+        Effect::HeadRotation => add_head_rotation(&mut m, base, &a)?,
         Effect::SeatSeparation => {
             let preload = m.add_param("seat_preload_n", supported_mass(base) * G, "N", false);
             m.links[a.seat_link].spring = Spring::Contact { preload };
         }
     }
     Ok(m)
+}
+
+/// `trunk-flexibility` on `m` (a copy of `base`): the trunk split in two.
+fn add_trunk_flexibility(m: &mut Model, base: &Model, a: &Anchors) -> Result<(), ModelError> {
+    let k = m.add_param("k_spine", 60_000.0, "N/m", true);
+    let c = m.add_param("c_spine", 700.0, "N·s/m", true);
+    let split = m.add_param("trunk_split", 0.6, "1", true);
+    let (Coef::Param(total), Coef::Param(frac)) = (m.dofs[a.trunk].inertia, split) else {
+        return Err(ModelError::Augment {
+            effect: Effect::TrunkFlexibility.name(),
+            model: base.name.clone(),
+            why: "the trunk mass is not a parameter".into(),
+        });
+    };
+    m.dofs[a.trunk].inertia = Coef::Share {
+        of: total,
+        fraction: frac,
+        complement: false,
+    };
+    m.dofs[a.trunk].name = "lower_torso".into();
+    let upper = m.add_dof(
+        "upper_torso",
+        DofKind::Translation,
+        Coef::Share {
+            of: total,
+            fraction: frac,
+            complement: true,
+        },
+    );
+    m.add_link(Node::Dof(a.trunk), upper, k, c);
+    let neck = &mut m.links[a.neck_link];
+    if neck.a == Node::Dof(a.trunk) {
+        neck.a = Node::Dof(upper);
+    } else {
+        neck.b = upper;
+    }
+    for s in &mut m.sites {
+        if s.name == "trunk" {
+            s.terms = vec![(upper, Coef::Const(1.0))];
+        }
+    }
+    Ok(())
+}
+
+/// `head-rotation` on `m` (a copy of `base`): a pitching rigid head.
+fn add_head_rotation(m: &mut Model, base: &Model, a: &Anchors) -> Result<(), ModelError> {
+    let mass = m.dofs[a.head].inertia;
+    let head_mass = mass.eval(&m.values());
+    let k = m.add_param("k_pitch", 20.0, "N·m/rad", true);
+    let c = m.add_param("c_pitch", 0.6, "N·m·s/rad", true);
+    let lever = m.add_param("lever_arm_m", 0.08, "m", true);
+    let com_forward = m.add_param("head_com_forward_m", 0.05, "m", true);
+    let com_up = m.add_param("head_com_up_m", 0.05, "m", true);
+    let sensor_up = m.add_param("head_sensor_up_m", 0.10, "m", true);
+    let inertia = m.add_param(
+        "head_inertia_cm_kgm2",
+        head_mass * HEAD_GYRATION_M * HEAD_GYRATION_M,
+        "kg·m²",
+        false,
+    );
+    let large_angle = m.add_param("head_large_angle", 1.0, "1", false);
+    let pitch = m.add_dof("head_pitch", DofKind::Rotation, inertia);
+    m.add_link(Node::Seat, pitch, k, c);
+    let site = base.site_index("head")?;
+    m.sites[site].terms.push((pitch, lever));
+    m.heads.push(RigidHead {
+        joint: a.head,
+        pitch,
+        site,
+        mass,
+        com_forward,
+        com_up,
+        sensor_forward: lever,
+        sensor_up,
+        large_angle,
+    });
+    Ok(())
 }
 
 #[cfg(test)]

@@ -19,6 +19,36 @@ pub const NAMES: [&str; 7] = [
     "qassem-11dof",
 ];
 
+/// A name of [`NAMES`], checked when parsed: a model of the library.
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct ModelName(&'static str);
+
+impl ModelName {
+    /// The name.
+    pub fn as_str(&self) -> &'static str {
+        self.0
+    }
+}
+
+impl std::fmt::Display for ModelName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.0)
+    }
+}
+
+impl std::str::FromStr for ModelName {
+    type Err = ModelError;
+
+    /// One of [`NAMES`], else [`ModelError::UnknownModel`].
+    fn from_str(s: &str) -> Result<Self, ModelError> {
+        NAMES
+            .iter()
+            .find(|n| **n == s)
+            .map(|n| ModelName(n))
+            .ok_or_else(|| ModelError::UnknownModel(s.to_string()))
+    }
+}
+
 /// Body mass of the subject the published masses of model `name` belong
 /// to, kg: 55 kg for the three models of seed 002 (its Tables A.1–A.3 are
 /// scaled to its 55 kg subject); `None` for the bump study's model (built

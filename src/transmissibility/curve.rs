@@ -18,6 +18,41 @@ pub struct Curve {
     pub phase_deg: Option<Vec<f64>>,
 }
 
+/// The numbers of one CSV row at `line` of `file` (its columns named by
+/// `header`): each finite, the frequency and the magnitude ≥ 0.
+fn row_values(
+    record: &csv::StringRecord,
+    header: &[String],
+    file: &str,
+    line: u64,
+) -> Result<[f64; 3], TransmissibilityError> {
+    let row_error = |line: u64, message: String| TransmissibilityError::Row {
+        file: file.to_string(),
+        line,
+        message,
+    };
+    let mut values = [0.0; 3];
+    for (k, field) in record.iter().enumerate() {
+        let v: f64 = field
+            .parse()
+            .map_err(|_| row_error(line, format!("{} `{field}` is not a number", header[k])))?;
+        if !v.is_finite() {
+            return Err(row_error(
+                line,
+                format!("{} `{field}`: expected a finite number", header[k]),
+            ));
+        }
+        if k < 2 && v < 0.0 {
+            return Err(row_error(
+                line,
+                format!("{} {v} is negative: expected a value >= 0", header[k]),
+            ));
+        }
+        values[k] = v;
+    }
+    Ok(values)
+}
+
 impl Curve {
     /// Reads and checks the curve in `path`.
     pub fn read(path: &Path) -> Result<Curve, TransmissibilityError> {
@@ -81,25 +116,7 @@ impl Curve {
                     ),
                 ));
             }
-            let mut values = [0.0; 3];
-            for (k, field) in record.iter().enumerate() {
-                let v: f64 = field.parse().map_err(|_| {
-                    row_error(line, format!("{} `{field}` is not a number", header[k]))
-                })?;
-                if !v.is_finite() {
-                    return Err(row_error(
-                        line,
-                        format!("{} `{field}`: expected a finite number", header[k]),
-                    ));
-                }
-                if k < 2 && v < 0.0 {
-                    return Err(row_error(
-                        line,
-                        format!("{} {v} is negative: expected a value >= 0", header[k]),
-                    ));
-                }
-                values[k] = v;
-            }
+            let values = row_values(&record, &header, file, line)?;
             let f = values[0];
             if let Some(&previous_hz) = curve.freq_hz.last() {
                 if f <= previous_hz {

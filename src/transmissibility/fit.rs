@@ -15,7 +15,7 @@
 
 use super::{Curve, TransmissibilityError, MODEL_BAND_HZ};
 use crate::model::{Matrices, Model};
-use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
+use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt, TerminationReason};
 use nalgebra::{storage::Owned, DMatrix, DVector, Dyn};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -141,11 +141,99 @@ pub struct CurveFit {
     /// Evaluations over all starts (residual vectors and Jacobians, one each).
     pub evaluations: usize,
     /// Why the winning start stopped (MINPACK's reason).
-    pub termination: String,
+    pub termination: CurveTermination,
     /// Half the sum of squared residuals at the optimum.
     pub cost: f64,
     /// Target and fitted curves.
     pub curves: FitCurves,
+}
+
+/// Errors unless the options are usable: spread > 1, a finite bound
+/// beyond it, a start, a finite phase weight ≥ 0.
+fn check_options(opts: &CurveFitOptions) -> Result<(), TransmissibilityError> {
+    if !(opts.spread.is_finite() && opts.spread > 1.0 && opts.bound.is_finite())
+        || opts.bound <= opts.spread
+        || opts.starts == 0
+    {
+        return Err(TransmissibilityError::Options(format!(
+            "spread {} (expected > 1), bound {} (expected finite and > spread), starts {} (expected >= 1)",
+            opts.spread, opts.bound, opts.starts
+        )));
+    }
+    if !(opts.phase_weight.is_finite() && opts.phase_weight >= 0.0) {
+        return Err(TransmissibilityError::Options(format!(
+            "phase weight {}: expected a finite number >= 0",
+            opts.phase_weight
+        )));
+    }
+    Ok(())
+}
+
+/// The curve's band, `(lo, hi)` Hz, unless it leaves [`MODEL_BAND_HZ`].
+fn check_band(
+    model: &Model,
+    curve: &Curve,
+    file: &str,
+) -> Result<(f64, f64), TransmissibilityError> {
+    let (lo, hi) = curve.band_hz();
+    let (range_lo, range_hi) = MODEL_BAND_HZ;
+    // A tolerance of 1e-9 Hz accepts bands written with rounding (20 as 19.99…9).
+    if lo < range_lo - 1e-9 || hi > range_hi + 1e-9 {
+        return Err(TransmissibilityError::OutOfRange {
+            file: file.to_string(),
+            lo_hz: lo,
+            hi_hz: hi,
+            model: model.name.clone(),
+            range_lo_hz: range_lo,
+            range_hi_hz: range_hi,
+        });
+    }
+    Ok((lo, hi))
+}
+
+/// The best of the runs from every start (ties to the earlier start):
+/// its index and outcome, with the evaluations over all runs.
+fn multi_start(
+    setup: &Setup,
+    starts: &[Vec<f64>],
+    file: &str,
+) -> Result<(usize, Run, usize), TransmissibilityError> {
+    let runs: Vec<Option<Run>> = starts
+        .par_iter()
+        .map(|start| {
+            let p = Problem {
+                setup,
+                phi: DVector::from_iterator(start.len(), start.iter().map(|&t| setup.phi(t))),
+                evaluations: std::cell::Cell::new(0),
+            };
+            let (p, report) = LevenbergMarquardt::new()
+                .with_ftol(TOLERANCE)
+                .with_xtol(TOLERANCE)
+                .minimize(p);
+            let cost = p.residuals()?.norm_squared() / 2.0;
+            cost.is_finite().then(|| {
+                (
+                    cost,
+                    p.phi.clone(),
+                    CurveTermination::from(&report.termination),
+                    p.evaluations.get(),
+                )
+            })
+        })
+        .collect();
+    let evaluations = runs.iter().flatten().map(|r| r.3).sum();
+    let (best_start, best) = runs
+        .into_iter()
+        .enumerate()
+        .filter_map(|(i, r)| r.map(|r| (i, r)))
+        .min_by(|a, b| a.1 .0.total_cmp(&b.1 .0).then(a.0.cmp(&b.0)))
+        .ok_or_else(|| {
+            TransmissibilityError::Underdetermined(format!(
+                "{file}: model `{}`'s response could not be computed from any start",
+                setup.model.name
+            ))
+        })?;
+    Ok((best_start, best, evaluations))
 }
 
 /// Fits `model`'s parameters (see [`CurveFitOptions::free`]) so that its
@@ -162,34 +250,8 @@ pub fn fit_curve(
     file: &str,
     opts: &CurveFitOptions,
 ) -> Result<CurveFit, TransmissibilityError> {
-    if !(opts.spread.is_finite() && opts.spread > 1.0 && opts.bound.is_finite())
-        || opts.bound <= opts.spread
-        || opts.starts == 0
-    {
-        return Err(TransmissibilityError::Options(format!(
-            "spread {} (expected > 1), bound {} (expected finite and > spread), starts {} (expected >= 1)",
-            opts.spread, opts.bound, opts.starts
-        )));
-    }
-    if !(opts.phase_weight.is_finite() && opts.phase_weight >= 0.0) {
-        return Err(TransmissibilityError::Options(format!(
-            "phase weight {}: expected a finite number >= 0",
-            opts.phase_weight
-        )));
-    }
-    let (lo, hi) = curve.band_hz();
-    let (range_lo, range_hi) = MODEL_BAND_HZ;
-    // A tolerance of 1e-9 Hz accepts bands written with rounding (20 as 19.99…9).
-    if lo < range_lo - 1e-9 || hi > range_hi + 1e-9 {
-        return Err(TransmissibilityError::OutOfRange {
-            file: file.to_string(),
-            lo_hz: lo,
-            hi_hz: hi,
-            model: model.name.clone(),
-            range_lo_hz: range_lo,
-            range_hi_hz: range_hi,
-        });
-    }
+    check_options(opts)?;
+    let (lo, hi) = check_band(model, curve, file)?;
     let site_index = model.site_index(site)?;
     let free: Vec<usize> = if opts.free.is_empty() {
         model.free_indices()
@@ -225,41 +287,8 @@ pub fn fit_curve(
     // The published values must give a response (a singular model fails here, named).
     response(&setup, &published)?;
     let starts = halton_starts(free.len(), opts.starts, opts.spread.ln());
-    let runs: Vec<Option<Run>> = starts
-        .par_iter()
-        .map(|start| {
-            let p = Problem {
-                setup: &setup,
-                phi: DVector::from_iterator(start.len(), start.iter().map(|&t| setup.phi(t))),
-                evaluations: std::cell::Cell::new(0),
-            };
-            let (p, report) = LevenbergMarquardt::new()
-                .with_ftol(TOLERANCE)
-                .with_xtol(TOLERANCE)
-                .minimize(p);
-            let cost = p.residuals()?.norm_squared() / 2.0;
-            cost.is_finite().then(|| {
-                (
-                    cost,
-                    p.phi.clone(),
-                    format!("{:?}", report.termination),
-                    p.evaluations.get(),
-                )
-            })
-        })
-        .collect();
-    let evaluations = runs.iter().flatten().map(|r| r.3).sum();
-    let (best_start, (cost, phi, termination, _)) = runs
-        .into_iter()
-        .enumerate()
-        .filter_map(|(i, r)| r.map(|r| (i, r)))
-        .min_by(|a, b| a.1 .0.total_cmp(&b.1 .0).then(a.0.cmp(&b.0)))
-        .ok_or_else(|| {
-            TransmissibilityError::Underdetermined(format!(
-                "{file}: model `{}`'s response could not be computed from any start",
-                model.name
-            ))
-        })?;
+    let (best_start, (cost, phi, termination, _), evaluations) =
+        multi_start(&setup, &starts, file)?;
     let values = setup.values(phi.as_slice());
     let (relative_se, at_bound) = uncertainty(&setup, &phi, cost, residuals);
     let fitted_response = response(&setup, &values)?;
@@ -305,8 +334,70 @@ pub fn fit_curve(
     })
 }
 
+/// Why a Levenberg–Marquardt run stopped: MINPACK's reasons as the
+/// `levenberg-marquardt` crate names them. Shown and serialised as that
+/// crate's debug text (`Converged { ftol: true, xtol: false }`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CurveTermination {
+    /// The residuals or the Jacobian could not be computed.
+    User(&'static str),
+    /// A NaN or an infinity was met.
+    Numerical(&'static str),
+    /// The residuals are zero.
+    ResidualsZero,
+    /// The residuals are almost orthogonal to the Jacobian's columns (`gtol`).
+    Orthogonal,
+    /// The `ftol` or `xtol` criterion was met.
+    Converged {
+        /// The relative reduction of the cost fell below `ftol`.
+        ftol: bool,
+        /// The relative step fell below `xtol`.
+        xtol: bool,
+    },
+    /// A tolerance below machine precision cannot be met.
+    NoImprovementPossible(&'static str),
+    /// The evaluation limit was reached.
+    LostPatience,
+    /// No free parameter.
+    NoParameters,
+    /// No residual.
+    NoResiduals,
+    /// The residuals or the Jacobian had the wrong shape.
+    WrongDimensions(&'static str),
+}
+
+impl From<&TerminationReason> for CurveTermination {
+    fn from(r: &TerminationReason) -> Self {
+        use CurveTermination as C;
+        match *r {
+            TerminationReason::User(s) => C::User(s),
+            TerminationReason::Numerical(s) => C::Numerical(s),
+            TerminationReason::ResidualsZero => C::ResidualsZero,
+            TerminationReason::Orthogonal => C::Orthogonal,
+            TerminationReason::Converged { ftol, xtol } => C::Converged { ftol, xtol },
+            TerminationReason::NoImprovementPossible(s) => C::NoImprovementPossible(s),
+            TerminationReason::LostPatience => C::LostPatience,
+            TerminationReason::NoParameters => C::NoParameters,
+            TerminationReason::NoResiduals => C::NoResiduals,
+            TerminationReason::WrongDimensions(s) => C::WrongDimensions(s),
+        }
+    }
+}
+
+impl std::fmt::Display for CurveTermination {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{self:?}")
+    }
+}
+
+impl Serialize for CurveTermination {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
 /// One start's outcome: cost, search point, termination, evaluations.
-type Run = (f64, DVector<f64>, String, usize);
+type Run = (f64, DVector<f64>, CurveTermination, usize);
 
 /// Nominal relative standard errors and bound flags of the fitted
 /// parameters at search point `phi` (see [`FittedParam::relative_se`]).

@@ -19,7 +19,7 @@ pub mod fit;
 pub mod measured;
 
 pub use curve::Curve;
-pub use fit::{fit_curve, CurveFit, CurveFitOptions, Quality};
+pub use fit::{fit_curve, CurveFit, CurveFitOptions, CurveTermination, Quality};
 pub use measured::{
     h1_transmissibility, H1Curve, ModelCurve, SegmentTransmissibility, TrialH1, TrialRecord,
 };

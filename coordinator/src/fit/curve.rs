@@ -4,7 +4,7 @@
 //! close the published and the fitted parameters get. In-process: one fit is
 //! milliseconds, so no workers are started.
 
-use crate::fit::FitArgs;
+use super::FitArgs;
 use crate::shared::write_out;
 use anyhow::{bail, Context};
 use biodyn::contract::{Contract, DataModel, SiteMap};
@@ -109,23 +109,23 @@ pub fn run(args: &FitArgs, file: &Path) -> anyhow::Result<ExitCode> {
     }
     let name = file.display().to_string();
     let curve = Curve::read(file)?;
-    let (model, masses) = library::by_name_with_masses(&args.model, None)?;
+    let (model, masses) = library::by_name_with_masses(args.model.as_str(), None)?;
     let contract = Contract {
         data_model: DataModel {
-            sites: SiteMap::default().uses(std::slice::from_ref(&args.site), &model),
+            sites: SiteMap::default().uses(&[args.site.to_string()], &model),
             masses,
             ..DataModel::default()
         },
         warnings: Vec::new(),
     };
     let opts = CurveFitOptions {
-        free: args.free.clone(),
+        free: args.free.iter().map(|n| n.to_string()).collect(),
         phase_weight: args.phase_weight,
         spread: args.span,
         ..CurveFitOptions::default()
     };
     let started = std::time::Instant::now();
-    let fit = fit_curve(&model, &args.site, &curve, &name, &opts)
+    let fit = fit_curve(&model, args.site.as_str(), &curve, &name, &opts)
         .with_context(|| format!("cannot fit {} to {name}", args.model))?;
     print!("{}{}", table(&name, &fit), contract.to_table());
     eprintln!("took {:.3} s", started.elapsed().as_secs_f64());
