@@ -10,7 +10,7 @@ use crate::preprocess::average::Average;
 use crate::preprocess::clip::{count_clipped, count_clipped_trial, ClipOptions, ClipWarning};
 use crate::preprocess::stream::{stream, Streamed};
 use crate::preprocess::PreprocessError;
-use crate::preprocess::{Align, ModeChoice, PreprocessOptions, Preprocessed};
+use crate::preprocess::{Align, Header, ModeChoice, PreprocessOptions, Preprocessed};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -425,26 +425,19 @@ impl TargetStore {
         pre: &Preprocessed,
         trials: bool,
     ) -> Result<Self, TargetError> {
-        let mut store = Self::for_channels(
-            &ds.manifest.name,
-            pre.fs_hz,
-            &pre.time_s,
-            &pre.channels,
-            pre.input,
-            &pre.mode,
-        );
-        let outputs = store.outputs(&pre.channels);
+        let mut store = Self::for_header(&ds.manifest.name, &pre.header);
+        let outputs = store.outputs(&pre.header.channels);
         let subject = |id: &str| subject_of(&ds.manifest, id);
         let peak_of = |id: Option<&str>| {
             mean_peak(
                 pre.trials
                     .iter()
                     .filter(|t| id.is_none_or(|id| t.subject == id))
-                    .map(|t| peak(&t.channels[pre.input])),
+                    .map(|t| peak(&t.channels[pre.header.input])),
             )
         };
         let from_average =
-            |meta, avg: &Average| TargetSeries::from_average(meta, avg, pre.input, &outputs);
+            |meta, avg: &Average| TargetSeries::from_average(meta, avg, pre.header.input, &outputs);
         let metas = Metas::new(
             pre.subjects
                 .iter()
@@ -485,11 +478,11 @@ impl TargetStore {
                         TargetKind::Trial,
                         s,
                         1,
-                        peak(&t.channels[pre.input]),
+                        peak(&t.channels[pre.header.input]),
                     ),
-                    input: t.channels[pre.input].clone(),
+                    input: t.channels[pre.header.input].clone(),
                     outputs: outputs.iter().map(|&c| t.channels[c].clone()).collect(),
-                    se: vec![vec![0.0; t.channels[pre.input].len()]; outputs.len()],
+                    se: vec![vec![0.0; t.channels[pre.header.input].len()]; outputs.len()],
                 })?;
             }
         }
@@ -498,27 +491,20 @@ impl TargetStore {
 
     /// An empty store of a preprocessed dataset's output channels (every
     /// channel but `input`).
-    fn for_channels(
-        dataset: &str,
-        fs_hz: f64,
-        time_s: &[f64],
-        channels: &[String],
-        input: usize,
-        mode: &ModeChoice,
-    ) -> Self {
+    fn for_header(dataset: &str, h: &Header) -> Self {
         let mut store = TargetStore::new(
             dataset,
-            fs_hz,
-            time_s.first().copied().unwrap_or(0.0),
-            &channels[input],
-            channels
+            h.fs_hz,
+            h.time_s.first().copied().unwrap_or(0.0),
+            &h.channels[h.input],
+            h.channels
                 .iter()
                 .enumerate()
-                .filter(|&(c, _)| c != input)
+                .filter(|&(c, _)| c != h.input)
                 .map(|(_, n)| n.clone())
                 .collect(),
         );
-        store.index.preprocessing = mode.clone();
+        store.index.preprocessing = h.mode.clone();
         store
     }
 
@@ -635,15 +621,7 @@ impl TargetStream {
     }
 
     fn empty(&self) -> TargetStore {
-        let s = &self.streamed;
-        TargetStore::for_channels(
-            &self.spill.manifest().name,
-            s.fs_hz,
-            &s.time_s,
-            &s.channels,
-            s.input,
-            &s.mode,
-        )
+        TargetStore::for_header(&self.spill.manifest().name, &self.streamed.header)
     }
 
     /// The dataset's name.
@@ -662,7 +640,7 @@ impl TargetStream {
     ) -> Result<TargetStore, TargetError> {
         let s = &self.streamed;
         let mut store = self.empty();
-        let outputs = store.outputs(&s.channels);
+        let outputs = store.outputs(&s.header.channels);
         let metas = self.metas();
         if population {
             let meta = metas.meta(
@@ -675,7 +653,7 @@ impl TargetStream {
             store.push(TargetSeries::from_average(
                 meta,
                 &s.population,
-                s.input,
+                s.header.input,
                 &outputs,
             ))?;
         }
@@ -688,7 +666,12 @@ impl TargetStream {
                 avg.n_trials,
                 mean_peak(trials.iter().map(|&i| s.peaks[i])),
             );
-            store.push(TargetSeries::from_average(meta, &avg, s.input, &outputs))?;
+            store.push(TargetSeries::from_average(
+                meta,
+                &avg,
+                s.header.input,
+                &outputs,
+            ))?;
         }
         Ok(store)
     }

@@ -134,7 +134,7 @@ fn bias_is_removed_and_scatter_is_the_noise() {
     }
     // Before the event the scatter across trials is the head noise: half the
     // tram noise, whose 15 Hz low-passed RMS is 0.138 m/s^2.
-    let quiet = &head.sd[..p.pre - 25];
+    let quiet = &head.sd[..p.header.pre - 25];
     let rms_sd = (quiet.iter().map(|s| s * s).sum::<f64>() / quiet.len() as f64).sqrt();
     assert!((0.045..0.1).contains(&rms_sd), "pre-event scatter {rms_sd}");
     let peak = head.mean.iter().cloned().fold(f64::MIN, f64::max);

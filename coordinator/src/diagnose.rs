@@ -108,7 +108,7 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
         Some(p) => read_key(p)?,
         None => None,
     };
-    if pre.mode.mode == Mode::Continuous {
+    if pre.header.mode.mode == Mode::Continuous {
         contract.with_roads(&ds.manifest);
         return run_continuous(args, &dir, &ds, &pre, &opts, contract, started);
     }
@@ -177,7 +177,7 @@ fn run_continuous(
         usage!(
             "--plots: the diagnosis plots show onset-aligned averages; these records are \
              continuous ({}); drop --plots, or pass --align onset for a transient set",
-            pre.mode.reason
+            pre.header.mode.reason
         );
     }
     if args.reference_key.is_some() {

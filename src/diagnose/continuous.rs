@@ -131,10 +131,10 @@ pub fn continuous_design(
     pre: &Preprocessed,
     null_splits: usize,
 ) -> Result<ContinuousDesign, DiagnoseError> {
-    if pre.mode.mode != Mode::Continuous {
+    if pre.header.mode.mode != Mode::Continuous {
         return Err(DiagnoseError::Design(format!(
             "the run split is for continuous records; these are transient ({})",
-            pre.mode.reason
+            pre.header.mode.reason
         )));
     }
     let store = TargetStore::from_preprocessed(ds, pre, true)?;
@@ -212,7 +212,7 @@ pub fn continuous_design(
         store,
         subjects,
         skipped,
-        preprocessing: pre.mode.clone(),
+        preprocessing: pre.header.mode.clone(),
         null_splits,
     })
 }

@@ -152,21 +152,28 @@ pub fn design(
     pre: &Preprocessed,
     null_splits: usize,
 ) -> Result<Design, DiagnoseError> {
-    let outputs: Vec<usize> = (0..pre.channels.len())
-        .filter(|&c| c != pre.input)
+    let outputs: Vec<usize> = (0..pre.header.channels.len())
+        .filter(|&c| c != pre.header.input)
         .collect();
-    let channels: Vec<String> = outputs.iter().map(|&c| pre.channels[c].clone()).collect();
-    let len = pre.time_s.len();
+    let channels: Vec<String> = outputs
+        .iter()
+        .map(|&c| pre.header.channels[c].clone())
+        .collect();
+    let len = pre.header.time_s.len();
     let welch = welch_options(len);
-    let w = Welch::new(pre.fs_hz, &welch)?;
+    let w = Welch::new(pre.header.fs_hz, &welch)?;
     let mut store = TargetStore::new(
         &ds.manifest.name,
-        pre.fs_hz,
-        pre.time_s.first().copied().unwrap_or(0.0),
-        &pre.channels[pre.input],
+        pre.header.fs_hz,
+        pre.header.time_s.first().copied().unwrap_or(0.0),
+        &pre.header.channels[pre.header.input],
         channels.clone(),
     );
-    let peak = |t: &[Vec<f64>]| t[pre.input].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let peak = |t: &[Vec<f64>]| {
+        t[pre.header.input]
+            .iter()
+            .fold(0.0f64, |m, v| m.max(v.abs()))
+    };
     let mut subjects = Vec::new();
     let mut skipped = Vec::new();
     // Each subject's trials' channel data.
@@ -213,7 +220,7 @@ pub fn design(
                     mean_peak,
                 ),
                 &avg,
-                pre.input,
+                pre.header.input,
                 &outputs,
             ))?;
         }
@@ -251,7 +258,7 @@ pub fn design(
                     len: 0,
                     offset: 0,
                 },
-                input: t[pre.input].clone(),
+                input: t[pre.header.input].clone(),
                 outputs: outputs.iter().map(|&c| t[c].clone()).collect(),
                 se: vec![vec![0.0; len]; outputs.len()],
             })?;
@@ -262,8 +269,8 @@ pub fn design(
         subjects,
         skipped,
         channels,
-        fs_hz: pre.fs_hz,
-        time_s: pre.time_s.clone(),
+        fs_hz: pre.header.fs_hz,
+        time_s: pre.header.time_s.clone(),
         freq_hz: w.freqs(),
         welch,
         scored: Vec::new(),

@@ -12,13 +12,15 @@ pub mod average;
 pub mod bias;
 pub mod clip;
 mod error;
+mod header;
 pub mod mode;
+mod options;
 mod pipeline;
 pub mod stream;
 
 pub use bias::Bias;
 pub use error::PreprocessError;
+pub use header::{edge_samples, Header, Step};
 pub use mode::{Align, Mode, ModeChoice};
-pub use pipeline::{
-    edge_samples, preprocess, AlignedTrial, PreprocessOptions, Preprocessed, Step, SubjectAverage,
-};
+pub use options::PreprocessOptions;
+pub use pipeline::{preprocess, AlignedTrial, Preprocessed, SubjectAverage};

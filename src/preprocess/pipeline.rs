@@ -20,108 +20,20 @@
 //!
 //! Continuous excitation (a ride, a sine, a sweep, random vibration): each
 //! trial keeps its whole record less the filter's edge transient
-//! ([`edge_samples`]) at both ends, and each channel's bias is the mean of
+//! ([`super::edge_samples`]) at both ends, and each channel's bias is the mean of
 //! the kept record or, when stated ([`Bias::HighPass`]), whatever a
 //! zero-phase high-pass removes (its edge transient cut as well). Trials
 //! keep their own lengths; nothing is averaged.
 
-use super::align::{self, OnsetOptions};
+use super::align;
 use super::average::{average, Average};
-use super::bias::{pre_event_mean, Bias, HIGHPASS_ORDER};
-use super::mode::{self, Align, Mode, ModeChoice};
+use super::bias::{Bias, HIGHPASS_ORDER};
+use super::header::{edge_samples, file_of, filtfilt, no_onset, Header, Setup, Step};
+use super::mode::{self, Mode, ModeChoice};
+use super::options::PreprocessOptions;
 use super::PreprocessError;
-use crate::dataset::{Dataset, Manifest, Trial};
+use crate::dataset::{Dataset, Trial};
 use crate::dsp::{Butterworth, ButterworthSpec};
-use serde_json::Value;
-
-/// What [`preprocess`] does.
-#[derive(Clone, Debug, PartialEq)]
-pub struct PreprocessOptions {
-    /// Subtract each channel's pre-event mean.
-    pub remove_bias: bool,
-    /// Zero-phase low-pass; `None` = no filtering. Ignored (not applied)
-    /// when the manifest's `filtered` is not null.
-    pub filter: Option<ButterworthSpec>,
-    /// Threshold onset detector.
-    pub onset: OnsetOptions,
-    /// Samples excluded from the bias window just before the onset, seconds
-    /// (the zero-phase filter moves the detected onset earlier than the raw
-    /// event starts).
-    pub bias_guard_s: f64,
-    /// Window before the onset, seconds; `None` = the longest every trial
-    /// allows.
-    pub pre_s: Option<f64>,
-    /// Window after the onset, seconds; `None` = the longest every trial
-    /// allows.
-    pub post_s: Option<f64>,
-    /// Refine each onset by cross-correlation with the input channel's
-    /// average within this many seconds either way; `None` = the threshold
-    /// onset only. Default 20 ms: on real floor noise (tests/
-    /// preprocess_real_noise.rs) threshold onsets scatter over ~10 samples
-    /// at 500 Hz, refined ones over ~3.
-    pub xcorr_max_lag_s: Option<f64>,
-    /// Onset alignment and averaging, whole records, or chosen from the
-    /// manifest and the data (the default).
-    pub align: Align,
-    /// Continuous records: bias from the kept record's mean (the default)
-    /// or a stated high-pass (refused for transient excitation, whose bias
-    /// is the pre-event mean). Ignored without `remove_bias`.
-    pub bias: Bias,
-}
-
-impl Default for PreprocessOptions {
-    /// Bias removal, the bump study's 2nd-order 15 Hz filter, threshold
-    /// onsets refined by cross-correlation within 20 ms, 20 ms bias guard,
-    /// the longest common window.
-    fn default() -> Self {
-        PreprocessOptions {
-            remove_bias: true,
-            filter: Some(ButterworthSpec::default()),
-            onset: OnsetOptions::default(),
-            bias_guard_s: 0.02,
-            pre_s: None,
-            post_s: None,
-            xcorr_max_lag_s: Some(0.02),
-            align: Align::Auto,
-            bias: Bias::Mean,
-        }
-    }
-}
-
-/// A step [`preprocess`] applied, in order.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Step {
-    /// Zero-phase Butterworth low-pass.
-    Filtered(ButterworthSpec),
-    /// Not filtered: the manifest says the data already were (its `filtered` value).
-    FilterSkipped(Value),
-    /// Onsets by the robust threshold.
-    OnsetThreshold(OnsetOptions),
-    /// Per-channel pre-event means subtracted.
-    BiasRemoved,
-    /// Onsets refined by cross-correlation within this many samples.
-    OnsetXcorr {
-        /// Largest shift tried, samples.
-        max_lag: usize,
-    },
-    /// Continuous records: the filter's edge transient cut at both ends.
-    EdgesTrimmed {
-        /// Samples cut at each end.
-        edge: usize,
-    },
-    /// Per-channel means of each kept record subtracted.
-    RecordMeanRemoved,
-    /// Continuous records: zero-phase Butterworth high-pass (the stated
-    /// bias removal), before the edges were cut.
-    HighPassed(ButterworthSpec),
-    /// Cropped to the common window.
-    Cropped {
-        /// Samples before the onset.
-        pre: usize,
-        /// Samples after the onset.
-        post: usize,
-    },
-}
 
 /// One trial after preprocessing.
 #[derive(Clone, Debug, PartialEq)]
@@ -152,19 +64,8 @@ pub struct SubjectAverage {
 /// Everything the fit needs from a dataset.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Preprocessed {
-    /// Sample rate, Hz.
-    pub fs_hz: f64,
-    /// Channel names, manifest order.
-    pub channels: Vec<String>,
-    /// Index of the input channel in `channels`.
-    pub input: usize,
-    /// Transient or continuous, and why.
-    pub mode: ModeChoice,
-    /// Time of each window sample relative to the onset, seconds
-    /// (continuous: of the longest kept record from its first sample).
-    pub time_s: Vec<f64>,
-    /// Index of the onset in the window (continuous: 0).
-    pub pre: usize,
+    /// Rate, channels, mode, window and steps.
+    pub header: Header,
     /// Aligned trials (continuous: whole records), manifest order.
     pub trials: Vec<AlignedTrial>,
     /// Per-subject averages, manifest subject order (subjects without
@@ -172,16 +73,6 @@ pub struct Preprocessed {
     pub subjects: Vec<SubjectAverage>,
     /// Average over all trials (`None` for continuous records).
     pub population: Option<Average>,
-    /// What was applied, in order.
-    pub steps: Vec<Step>,
-}
-
-/// Samples cut at each end of a continuous record filtered zero-phase by
-/// `spec` at `fs_hz`: `max(order, 2)` periods of the cut-off (a 2nd-order
-/// Butterworth's impulse response falls below 1 % of its peak within about
-/// one period, a 4th-order's within two).
-pub fn edge_samples(spec: &ButterworthSpec, fs_hz: f64) -> usize {
-    (spec.order.max(2) as f64 / spec.cutoff_hz * fs_hz).ceil() as usize
 }
 
 /// A filtered, bias-removed full-length trial before cropping.
@@ -189,183 +80,6 @@ struct Conditioned {
     onset: usize,
     bias: Vec<f64>,
     channels: Vec<Vec<f64>>,
-}
-
-/// What every trial's preprocessing needs, known before any trial is read:
-/// the input channel, the bias guard and the filter (shared by
-/// [`preprocess`] and the streamed [`super::stream`]).
-#[derive(Clone, Debug)]
-pub(super) struct Setup {
-    /// Sample rate, Hz.
-    pub fs: f64,
-    /// Index of the input channel.
-    pub input: usize,
-    /// Bias guard, samples.
-    pub guard: usize,
-    /// The low-pass, if one is applied.
-    pub filter: Option<Butterworth>,
-    /// The steps so far (filtering).
-    pub steps: Vec<Step>,
-}
-
-/// `s` seconds as samples at `fs`, or an error naming option `what`.
-pub(super) fn seconds(fs: f64, what: &str, s: f64) -> Result<usize, PreprocessError> {
-    if s.is_finite() && s >= 0.0 {
-        Ok((s * fs).round() as usize)
-    } else {
-        Err(PreprocessError::BadOption(format!(
-            "{what} must be finite and >= 0 s, got {s}"
-        )))
-    }
-}
-
-/// The trial file of manifest trial `i` (empty if there is none).
-pub(super) fn file_of(m: &Manifest, i: usize) -> String {
-    m.trials.get(i).map_or_else(String::new, |t| t.file.clone())
-}
-
-impl Setup {
-    /// The setup of manifest `m` under `opts`.
-    pub fn new(m: &Manifest, opts: &PreprocessOptions) -> Result<Self, PreprocessError> {
-        let fs = m.sample_rate_hz;
-        let input = m
-            .channels
-            .iter()
-            .position(|c| *c == m.input)
-            .ok_or_else(|| PreprocessError::UnknownInput {
-                input: m.input.clone(),
-                channels: m.channels.clone(),
-            })?;
-        let guard = seconds(fs, "bias_guard_s", opts.bias_guard_s)?;
-        let mut steps = Vec::new();
-        let filter = match (&m.filtered, opts.filter) {
-            (Some(done), _) if !done.is_null() => {
-                steps.push(Step::FilterSkipped(done.clone()));
-                None
-            }
-            (_, Some(spec)) => {
-                steps.push(Step::Filtered(spec));
-                Some(spec.design(fs).map_err(PreprocessError::FilterDesign)?)
-            }
-            (_, None) => None,
-        };
-        Ok(Setup {
-            fs,
-            input,
-            guard,
-            filter,
-            steps,
-        })
-    }
-
-    /// Checks trial `i`'s shape and returns its channels filtered.
-    pub fn filtered(
-        &self,
-        m: &Manifest,
-        i: usize,
-        t: &Trial,
-        work: &mut Vec<f64>,
-    ) -> Result<Vec<Vec<f64>>, PreprocessError> {
-        if t.channels.len() != m.channels.len() {
-            return Err(PreprocessError::ChannelCount {
-                subject: t.subject.clone(),
-                trial: t.trial,
-                expected: m.channels.len(),
-                found: t.channels.len(),
-            });
-        }
-        let len = t.channels[self.input].len();
-        if let Some((c, ch)) = t
-            .channels
-            .iter()
-            .enumerate()
-            .find(|(_, ch)| ch.len() != len)
-        {
-            return Err(PreprocessError::RaggedChannels {
-                subject: t.subject.clone(),
-                trial: t.trial,
-                channel: m.channels[c].clone(),
-                expected: len,
-                found: ch.len(),
-            });
-        }
-        let mut channels = t.channels.clone();
-        for ch in &mut channels {
-            self.filter_channel(m, i, t, ch, work)?;
-        }
-        Ok(channels)
-    }
-
-    /// Filters one channel of trial `i` in place (nothing without a filter).
-    pub fn filter_channel(
-        &self,
-        m: &Manifest,
-        i: usize,
-        t: &Trial,
-        ch: &mut [f64],
-        work: &mut Vec<f64>,
-    ) -> Result<(), PreprocessError> {
-        if let Some(f) = &self.filter {
-            f.filtfilt_inplace(ch, work)
-                .map_err(|source| PreprocessError::Filter {
-                    subject: t.subject.clone(),
-                    trial: t.trial,
-                    file: file_of(m, i),
-                    source,
-                })?;
-        }
-        Ok(())
-    }
-
-    /// Trial `i`'s threshold onset (or the error of a trial without one)
-    /// and per-channel bias (the raw pre-event means, zeros without bias
-    /// removal).
-    pub fn onset_and_bias(
-        &self,
-        m: &Manifest,
-        i: usize,
-        t: &Trial,
-        onset: Option<usize>,
-        remove_bias: bool,
-    ) -> Result<(usize, Vec<f64>), PreprocessError> {
-        let onset = onset.ok_or_else(|| PreprocessError::NoOnset {
-            subject: t.subject.clone(),
-            trial: t.trial,
-            file: file_of(m, i),
-            input: m.input.clone(),
-        })?;
-        let mut bias = vec![0.0; t.channels.len()];
-        if remove_bias {
-            let end = onset.saturating_sub(self.guard);
-            for (b, raw) in bias.iter_mut().zip(&t.channels) {
-                *b = pre_event_mean(raw, end).ok_or_else(|| PreprocessError::NoPreEventWindow {
-                    subject: t.subject.clone(),
-                    trial: t.trial,
-                    onset,
-                    guard: self.guard,
-                })?;
-            }
-        }
-        Ok((onset, bias))
-    }
-
-    /// The common window `(pre, post)`: the options', else the longest every
-    /// trial `(onset, length)` allows.
-    pub fn window(
-        &self,
-        opts: &PreprocessOptions,
-        trials: impl Iterator<Item = (usize, usize)> + Clone,
-    ) -> Result<(usize, usize), PreprocessError> {
-        let pre = match opts.pre_s {
-            Some(s) => seconds(self.fs, "pre_s", s)?,
-            None => trials.clone().map(|(o, _)| o).min().unwrap_or(0),
-        };
-        let post = match opts.post_s {
-            Some(s) => seconds(self.fs, "post_s", s)?,
-            None => trials.map(|(o, len)| len - 1 - o).min().unwrap_or(0),
-        };
-        Ok((pre, post))
-    }
 }
 
 /// Subtracts each channel's bias.
@@ -407,27 +121,24 @@ pub fn preprocess(
     if let Some(i) = onsets.iter().position(Option::is_none) {
         choice = no_onset(opts, m, choice, &data.trials[i], i);
     }
-    let mut steps = setup.steps.clone();
-    if choice.mode == Mode::Continuous {
-        let edge = match (&setup.filter, opts.filter) {
-            (Some(_), Some(spec)) => edge_samples(&spec, fs),
-            _ => 0,
-        };
-        let bias = opts.remove_bias.then_some(opts.bias);
-        return continuous(data, filtered, edge, input, choice, steps, bias);
+    match choice.mode {
+        Mode::Continuous => continuous(data, &setup, opts, filtered, choice),
+        Mode::Transient => transient(data, &setup, opts, (filtered, onsets), choice),
     }
-    if opts.remove_bias && matches!(opts.bias, Bias::HighPass { .. }) {
-        return Err(PreprocessError::BadOption(format!(
-            "bias {}: a stated high-pass applies to continuous records; these trials are \
-            preprocessed as transient ({}), whose bias is the pre-event mean",
-            opts.bias, choice.reason
-        )));
-    }
+}
 
-    steps.push(Step::OnsetThreshold(opts.onset));
-    if opts.remove_bias {
-        steps.push(Step::BiasRemoved);
-    }
+/// The transient branch of [`preprocess`]: the `filtered` trials with
+/// their threshold `onsets` conditioned, aligned, cropped and averaged.
+fn transient(
+    data: &Dataset,
+    setup: &Setup,
+    opts: &PreprocessOptions,
+    (filtered, onsets): (Vec<Vec<Vec<f64>>>, Vec<Option<usize>>),
+    choice: ModeChoice,
+) -> Result<Preprocessed, PreprocessError> {
+    let m = &data.manifest;
+    let input = setup.input;
+    let mut steps = setup.transient_steps(opts, &choice)?;
     let mut conditioned = Vec::with_capacity(data.trials.len());
     for (i, ((t, mut channels), onset)) in data.trials.iter().zip(filtered).zip(onsets).enumerate()
     {
@@ -447,8 +158,7 @@ pub fn preprocess(
         )
     };
     let mut bounds = window(&conditioned)?;
-    if let Some(lag_s) = opts.xcorr_max_lag_s {
-        let max_lag = seconds(fs, "xcorr_max_lag_s", lag_s)?;
+    if let Some(max_lag) = setup.max_lag(opts)? {
         let template = crop_all(data, &conditioned, bounds)?;
         let avg = average(template.iter().map(|t| t.channels.as_slice()))?;
         for c in &mut conditioned {
@@ -466,12 +176,23 @@ pub fn preprocess(
         bounds = window(&conditioned)?;
     }
     let trials = crop_all(data, &conditioned, bounds)?;
-    steps.push(Step::Cropped {
-        pre: bounds.0,
-        post: bounds.1,
-    });
+    let subjects = subject_averages(data, &trials)?;
+    let population = average(trials.iter().map(|t| t.channels.as_slice()))?;
+    Ok(Preprocessed {
+        header: setup.transient_header(m, choice, steps, bounds),
+        trials,
+        subjects,
+        population: Some(population),
+    })
+}
 
-    let subjects = m
+/// The average of each subject's `trials`, manifest subject order
+/// (subjects without trials omitted).
+fn subject_averages(
+    data: &Dataset,
+    trials: &[AlignedTrial],
+) -> Result<Vec<SubjectAverage>, PreprocessError> {
+    data.manifest
         .subjects
         .iter()
         .filter_map(|s| {
@@ -487,72 +208,25 @@ pub fn preprocess(
                 })
             })
         })
-        .collect::<Result<Vec<_>, _>>()?;
-    let population = average(trials.iter().map(|t| t.channels.as_slice()))?;
-    let pre = bounds.0;
-    Ok(Preprocessed {
-        fs_hz: fs,
-        channels: m.channels.clone(),
-        input,
-        mode: choice,
-        time_s: window_times(bounds, fs),
-        pre,
-        trials,
-        subjects,
-        population: Some(population),
-        steps,
-    })
-}
-
-/// Times of the window's samples relative to the onset, s.
-pub(super) fn window_times((pre, post): (usize, usize), fs: f64) -> Vec<f64> {
-    (0..=pre + post)
-        .map(|i| (i as f64 - pre as f64) / fs)
-        .collect()
-}
-
-/// The mode when trial `i` has no event onset: continuous if the mode was
-/// chosen automatically (only an explicit `--align onset` refuses it,
-/// later), else `choice` unchanged.
-pub(super) fn no_onset(
-    opts: &PreprocessOptions,
-    m: &Manifest,
-    choice: ModeChoice,
-    t: &Trial,
-    i: usize,
-) -> ModeChoice {
-    if opts.align != Align::Auto {
-        return choice;
-    }
-    ModeChoice {
-        mode: Mode::Continuous,
-        reason: format!(
-            "{}, but subject {} trial {} (file {}) has no event onset on input channel {:?}",
-            choice.reason,
-            t.subject,
-            t.trial,
-            file_of(m, i),
-            m.input
-        ),
-    }
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(PreprocessError::from)
 }
 
 /// The continuous branch of [`preprocess`]: filtered records, high-passed
 /// if stated, cut by the longer of the filters' edges at each end, the
-/// kept record's mean removed per channel unless high-passed (`bias`:
-/// `None` = no bias removal).
+/// kept record's mean removed per channel unless high-passed (nothing
+/// without bias removal).
 fn continuous(
     data: &Dataset,
+    setup: &Setup,
+    opts: &PreprocessOptions,
     mut filtered: Vec<Vec<Vec<f64>>>,
-    edge: usize,
-    input: usize,
     choice: ModeChoice,
-    mut steps: Vec<Step>,
-    bias: Option<Bias>,
 ) -> Result<Preprocessed, PreprocessError> {
     let m = &data.manifest;
-    let file_of = |i: usize| m.trials.get(i).map_or_else(String::new, |t| t.file.clone());
-    let mut edge = edge;
+    let bias = opts.remove_bias.then_some(opts.bias);
+    let mut steps = setup.steps.clone();
+    let mut edge = setup.edge(opts);
     // The raw (low-passed) records, kept to report what the high-pass removed.
     let mut before_highpass = None;
     if let Some(Bias::HighPass { cutoff_hz }) = bias {
@@ -560,91 +234,112 @@ fn continuous(
             order: HIGHPASS_ORDER,
             cutoff_hz,
         };
-        let highpass = Butterworth::highpass(spec.order, cutoff_hz, m.sample_rate_hz)
-            .map_err(PreprocessError::FilterDesign)?;
         steps.push(Step::HighPassed(spec));
         edge = edge.max(edge_samples(&spec, m.sample_rate_hz));
         before_highpass = Some(filtered.clone());
-        let mut work = Vec::new();
-        for (i, (t, channels)) in data.trials.iter().zip(&mut filtered).enumerate() {
-            for ch in channels.iter_mut() {
-                highpass.filtfilt_inplace(ch, &mut work).map_err(|source| {
-                    PreprocessError::Filter {
-                        subject: t.subject.clone(),
-                        trial: t.trial,
-                        file: file_of(i),
-                        source,
-                    }
-                })?;
-            }
-        }
+        highpass(data, spec, &mut filtered)?;
     }
     steps.push(Step::EdgesTrimmed { edge });
     if bias == Some(Bias::Mean) {
         steps.push(Step::RecordMeanRemoved);
     }
-    // A record must keep at least one second after its edges are cut (a
-    // shorter one holds less than a period of the lowest body mode).
-    let min_kept = m.sample_rate_hz.ceil() as usize;
-    let mut trials = Vec::with_capacity(filtered.len());
-    for (i, (t, channels)) in data.trials.iter().zip(filtered).enumerate() {
-        let len = channels[input].len();
-        if len < 2 * edge + min_kept {
-            return Err(PreprocessError::RecordTooShort {
-                subject: t.subject.clone(),
-                trial: t.trial,
-                file: file_of(i),
-                len,
-                needed: 2 * edge + min_kept,
-                edge,
-            });
-        }
-        let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len() as f64;
-        let mut removed = vec![0.0; channels.len()];
-        let kept: Vec<Vec<f64>> = channels
-            .iter()
-            .zip(&mut removed)
-            .enumerate()
-            .map(|(c, (ch, b))| {
-                let mut k = ch[edge..len - edge].to_vec();
-                match (bias, &before_highpass) {
-                    (Some(Bias::Mean), _) => {
-                        *b = mean(&k);
-                        k.iter_mut().for_each(|v| *v -= *b);
-                    }
-                    // The high-pass's share of the kept record's mean.
-                    (Some(Bias::HighPass { .. }), Some(raw)) => {
-                        *b = mean(&raw[i][c][edge..len - edge]) - mean(&k);
-                    }
-                    _ => {}
-                }
-                k
-            })
-            .collect();
-        trials.push(AlignedTrial {
-            subject: t.subject.clone(),
-            trial: t.trial,
-            onset: edge,
-            bias: removed,
-            channels: kept,
-        });
-    }
+    let trials = data
+        .trials
+        .iter()
+        .zip(filtered)
+        .enumerate()
+        .map(|(i, (t, channels))| {
+            let raw = before_highpass.as_ref().map(|r| r[i].as_slice());
+            keep(data, i, t, (channels, raw), (setup.input, edge), bias)
+        })
+        .collect::<Result<Vec<_>, _>>()?;
     let longest = trials
         .iter()
-        .map(|t| t.channels[input].len())
+        .map(|t| t.channels[setup.input].len())
         .max()
         .unwrap_or(0);
     Ok(Preprocessed {
-        fs_hz: m.sample_rate_hz,
-        channels: m.channels.clone(),
-        input,
-        mode: choice,
-        time_s: (0..longest).map(|i| i as f64 / m.sample_rate_hz).collect(),
-        pre: 0,
+        header: setup.continuous_header(m, choice, steps, longest),
         trials,
         subjects: Vec::new(),
         population: None,
-        steps,
+    })
+}
+
+/// Applies the stated zero-phase high-pass `spec` to every channel of the
+/// `filtered` records of `data`.
+fn highpass(
+    data: &Dataset,
+    spec: ButterworthSpec,
+    filtered: &mut [Vec<Vec<f64>>],
+) -> Result<(), PreprocessError> {
+    let m = &data.manifest;
+    let highpass = Butterworth::highpass(spec.order, spec.cutoff_hz, m.sample_rate_hz)
+        .map_err(PreprocessError::FilterDesign)?;
+    let mut work = Vec::new();
+    for (i, (t, channels)) in data.trials.iter().zip(filtered).enumerate() {
+        for ch in channels.iter_mut() {
+            filtfilt(&highpass, m, (i, t), ch, &mut work)?;
+        }
+    }
+    Ok(())
+}
+
+/// Continuous trial `i` (`t`) kept: its `channels` less `edge` samples at
+/// each end (refused when less than a second would remain), each channel's
+/// bias removed as `bias` says; `raw`: its records before the stated
+/// high-pass, whose share of the kept mean is the bias reported.
+fn keep(
+    data: &Dataset,
+    i: usize,
+    t: &Trial,
+    (channels, raw): (Vec<Vec<f64>>, Option<&[Vec<f64>]>),
+    (input, edge): (usize, usize),
+    bias: Option<Bias>,
+) -> Result<AlignedTrial, PreprocessError> {
+    let m = &data.manifest;
+    // A record must keep at least one second after its edges are cut (a
+    // shorter one holds less than a period of the lowest body mode).
+    let min_kept = m.sample_rate_hz.ceil() as usize;
+    let len = channels[input].len();
+    if len < 2 * edge + min_kept {
+        return Err(PreprocessError::RecordTooShort {
+            subject: t.subject.clone(),
+            trial: t.trial,
+            file: file_of(m, i),
+            len,
+            needed: 2 * edge + min_kept,
+            edge,
+        });
+    }
+    let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len() as f64;
+    let mut removed = vec![0.0; channels.len()];
+    let kept: Vec<Vec<f64>> = channels
+        .iter()
+        .zip(&mut removed)
+        .enumerate()
+        .map(|(c, (ch, b))| {
+            let mut k = ch[edge..len - edge].to_vec();
+            match (bias, raw) {
+                (Some(Bias::Mean), _) => {
+                    *b = mean(&k);
+                    k.iter_mut().for_each(|v| *v -= *b);
+                }
+                // The high-pass's share of the kept record's mean.
+                (Some(Bias::HighPass { .. }), Some(raw)) => {
+                    *b = mean(&raw[c][edge..len - edge]) - mean(&k);
+                }
+                _ => {}
+            }
+            k
+        })
+        .collect();
+    Ok(AlignedTrial {
+        subject: t.subject.clone(),
+        trial: t.trial,
+        onset: edge,
+        bias: removed,
+        channels: kept,
     })
 }
 
@@ -694,7 +389,9 @@ pub(super) fn crop_trial(
 mod tests {
     use super::*;
     use crate::dataset::{Manifest, Trial};
+    use crate::preprocess::Align;
     use serde_json::json;
+    use serde_json::Value;
 
     const FS: f64 = 1000.0;
 
@@ -746,8 +443,8 @@ mod tests {
     #[test]
     fn aligns_removes_bias_and_averages() {
         let p = preprocess(&dataset(Value::Null, 0.0), &PreprocessOptions::default()).unwrap();
-        assert!(matches!(p.steps[0], Step::Filtered(_)));
-        assert!(p.steps.contains(&Step::BiasRemoved));
+        assert!(matches!(p.header.steps[0], Step::Filtered(_)));
+        assert!(p.header.steps.contains(&Step::BiasRemoved));
         for (t, j) in p.trials.iter().zip(JITTER) {
             assert_eq!(t.onset - p.trials[0].onset, j, "trial {}", t.trial);
             assert!((t.bias[1] + 0.3).abs() < 1e-12);
@@ -759,10 +456,10 @@ mod tests {
             "max sd {:?}",
             head.sd.iter().cloned().fold(0.0, f64::max)
         );
-        assert_eq!(p.time_s[p.pre], 0.0);
-        assert_eq!(p.time_s.len(), p.trials[0].channels[0].len());
+        assert_eq!(p.header.time_s[p.header.pre], 0.0);
+        assert_eq!(p.header.time_s.len(), p.trials[0].channels[0].len());
         // Longest common window: the earliest onset before, the shortest tail after.
-        assert_eq!(p.pre, p.trials[0].onset);
+        assert_eq!(p.header.pre, p.trials[0].onset);
         assert_eq!(p.subjects.len(), 2);
         assert_eq!(p.subjects[1].average.n_trials, 3);
         // The head peak (half the seat bump, low-passed) is 20 ms after onset.
@@ -771,7 +468,7 @@ mod tests {
                 .iter()
                 .enumerate()
                 .fold((0, 0.0), |b, (i, &v)| if v > b.1 { (i, v) } else { b });
-        let t_peak = p.time_s[imax];
+        let t_peak = p.header.time_s[imax];
         assert!((0.06..0.08).contains(&t_peak), "head peak at {t_peak} s");
     }
 
@@ -785,7 +482,7 @@ mod tests {
         };
         let data = dataset(done.clone(), 0.0);
         let p = preprocess(&data, &opts).unwrap();
-        assert_eq!(p.steps[0], Step::FilterSkipped(done));
+        assert_eq!(p.header.steps[0], Step::FilterSkipped(done));
         // Raw samples minus the bias, untouched otherwise.
         let t = &p.trials[2];
         let raw = &data.trials[2].channels[0];
@@ -800,7 +497,7 @@ mod tests {
             ..PreprocessOptions::default()
         };
         let p = preprocess(&dataset(Value::Null, 0.05), &opts).unwrap();
-        assert!(p.steps.contains(&Step::OnsetXcorr { max_lag: 30 }));
+        assert!(p.header.steps.contains(&Step::OnsetXcorr { max_lag: 30 }));
         for (t, j) in p.trials.iter().zip(JITTER) {
             let d = t.onset as i64 - p.trials[0].onset as i64;
             assert!(
@@ -848,13 +545,17 @@ mod tests {
     #[test]
     fn road_rides_keep_whole_records_without_averaging() {
         let p = preprocess(&rides("road"), &PreprocessOptions::default()).unwrap();
-        assert_eq!(p.mode.mode, Mode::Continuous);
-        assert!(p.mode.reason.contains("road"), "{}", p.mode.reason);
+        assert_eq!(p.header.mode.mode, Mode::Continuous);
+        assert!(
+            p.header.mode.reason.contains("road"),
+            "{}",
+            p.header.mode.reason
+        );
         assert!(p.population.is_none() && p.subjects.is_empty());
         // 2 periods of 15 Hz at 1 kHz: 134 samples cut at each end.
         let edge = edge_samples(&ButterworthSpec::default(), FS);
         assert_eq!(edge, 134);
-        assert!(p.steps.contains(&Step::EdgesTrimmed { edge }));
+        assert!(p.header.steps.contains(&Step::EdgesTrimmed { edge }));
         for (i, t) in p.trials.iter().enumerate() {
             assert_eq!(t.channels[0].len(), 4000 + 500 * i - 2 * edge);
             assert_eq!(t.onset, edge);
@@ -865,26 +566,26 @@ mod tests {
             // Bias ≈ the offset (the sines leave a small mean over a finite record).
             assert!((t.bias[0] - 0.3).abs() < 0.05, "{}", t.bias[0]);
         }
-        assert_eq!(p.time_s.len(), 5000 - 2 * edge);
+        assert_eq!(p.header.time_s.len(), 5000 - 2 * edge);
     }
 
     #[test]
     fn other_excitation_is_continuous_without_a_dominant_event_and_align_overrides() {
         let p = preprocess(&rides("other"), &PreprocessOptions::default()).unwrap();
-        assert_eq!(p.mode.mode, Mode::Continuous);
+        assert_eq!(p.header.mode.mode, Mode::Continuous);
         // A bump campaign forced to whole records.
         let opts = PreprocessOptions {
             align: Align::None,
             ..PreprocessOptions::default()
         };
         let p = preprocess(&dataset(Value::Null, 0.0), &opts).unwrap();
-        assert_eq!(p.mode.mode, Mode::Continuous);
+        assert_eq!(p.header.mode.mode, Mode::Continuous);
         assert_eq!(p.trials[5].channels[1].len(), 2500 + 37 * 5 - 2 * 134);
         // A bump campaign's bumps are single dominant events.
         let mut data = dataset(Value::Null, 0.0);
         data.manifest.excitation.kind = "other".into();
         let p = preprocess(&data, &PreprocessOptions::default()).unwrap();
-        assert_eq!(p.mode.mode, Mode::Transient);
+        assert_eq!(p.header.mode.mode, Mode::Transient);
     }
 
     #[test]
@@ -892,11 +593,11 @@ mod tests {
         let mut data = dataset(Value::Null, 0.0);
         data.trials[4].channels[0].iter_mut().for_each(|v| *v = 0.0);
         let p = preprocess(&data, &PreprocessOptions::default()).unwrap();
-        assert_eq!(p.mode.mode, Mode::Continuous);
+        assert_eq!(p.header.mode.mode, Mode::Continuous);
         assert!(
-            p.mode.reason.contains("trial 2 (file t4.csv)"),
+            p.header.mode.reason.contains("trial 2 (file t4.csv)"),
             "{}",
-            p.mode.reason
+            p.header.mode.reason
         );
         let opts = PreprocessOptions {
             align: Align::Onset,
@@ -937,7 +638,7 @@ mod tests {
         };
         // The mean takes the offset only: the drift stays (±0.2/s × 3.87 s about the middle).
         let p = preprocess(&data, &PreprocessOptions::default()).unwrap();
-        assert!(p.steps.contains(&Step::RecordMeanRemoved));
+        assert!(p.header.steps.contains(&Step::RecordMeanRemoved));
         assert!(error(&p, 1.0) > 0.3, "{}", error(&p, 1.0));
         let opts = PreprocessOptions {
             bias: Bias::HighPass { cutoff_hz: 1.0 },
@@ -948,10 +649,10 @@ mod tests {
             order: 2,
             cutoff_hz: 1.0,
         };
-        assert!(p.steps.contains(&Step::HighPassed(spec)));
-        assert!(!p.steps.contains(&Step::RecordMeanRemoved));
+        assert!(p.header.steps.contains(&Step::HighPassed(spec)));
+        assert!(!p.header.steps.contains(&Step::RecordMeanRemoved));
         // The high-pass's edge (2 periods of 1 Hz) is longer than the low-pass's.
-        assert!(p.steps.contains(&Step::EdgesTrimmed { edge: 2000 }));
+        assert!(p.header.steps.contains(&Step::EdgesTrimmed { edge: 2000 }));
         assert_eq!(p.trials[0].channels[1].len(), 4000);
         // Zero-phase 2nd order twice: |H|² = 1 / (1 + (tan(π fc/fs) / tan(π f/fs))⁴);
         // the 15 Hz low-pass's own gain at 4.1 Hz the same way.

@@ -18,10 +18,10 @@
 
 use super::align;
 use super::average::{average, Average, Sums};
-use super::mode::{self, Mode, ModeChoice};
-use super::pipeline::{
-    crop_trial, no_onset, seconds, subtract, window_times, PreprocessOptions, Setup, Step,
-};
+use super::header::{no_onset, Header, Setup, Step};
+use super::mode::{self, Mode};
+use super::options::PreprocessOptions;
+use super::pipeline::{crop_trial, subtract};
 use super::{AlignedTrial, PreprocessError};
 use crate::dataset::{DatasetError, Manifest, Spill, SpillWriter, Trial};
 use rayon::prelude::*;
@@ -51,20 +51,8 @@ fn in_order<T: Send, E: Send>(
 /// to give any trial preprocessed, and the population average.
 #[derive(Debug)]
 pub struct Streamed {
-    /// Sample rate, Hz.
-    pub fs_hz: f64,
-    /// Channel names, manifest order.
-    pub channels: Vec<String>,
-    /// Index of the input channel in `channels`.
-    pub input: usize,
-    /// Transient, and why.
-    pub mode: ModeChoice,
-    /// Time of each window sample relative to the onset, s.
-    pub time_s: Vec<f64>,
-    /// Index of the onset in the window.
-    pub pre: usize,
-    /// What was applied, in order.
-    pub steps: Vec<Step>,
+    /// Rate, channels, mode (transient, and why), window and steps.
+    pub header: Header,
     /// Final onset of each trial, manifest order.
     pub onsets: Vec<usize>,
     /// Bias removed per trial and channel.
@@ -78,12 +66,24 @@ pub struct Streamed {
     filtered: Spill,
 }
 
+/// Pass 1's findings on one trial: its threshold onset, dominance, bias
+/// and length.
+struct First {
+    dominant: bool,
+    onset: Option<usize>,
+    bias: Result<(usize, Vec<f64>), PreprocessError>,
+    len: usize,
+}
+
+/// A trial source: trial `i` of the manifest, read.
+type Read<'a, E> = &'a (dyn Fn(usize) -> Result<Trial, E> + Sync);
+
 /// Preprocesses the trials `read(0..)` of `manifest` in passes (module
 /// doc); `Ok(None)` when they are continuous records (not averaged: the
 /// in-memory [`super::preprocess`] serves them).
 pub fn stream<E>(
     manifest: &Manifest,
-    read: &(dyn Fn(usize) -> Result<Trial, E> + Sync),
+    read: Read<'_, E>,
     opts: &PreprocessOptions,
 ) -> Result<Option<Streamed>, E>
 where
@@ -95,18 +95,73 @@ where
     if n == 0 {
         return Err(PreprocessError::NoTrials.into());
     }
-    let (fs, input) = (setup.fs, setup.input);
-    // Pass 1: per trial its threshold onset, dominance, bias and length.
-    struct First {
-        dominant: bool,
-        onset: Option<usize>,
-        bias: Result<(usize, Vec<f64>), PreprocessError>,
-        len: usize,
+    let (first, filtered) = filter_pass(m, read, &setup, opts)?;
+    let mut choice = mode::choose(opts.align, &m.excitation.kind, || {
+        first.iter().all(|f| f.dominant)
+    });
+    if choice.mode == Mode::Transient {
+        if let Some(i) = first.iter().position(|f| f.onset.is_none()) {
+            choice = no_onset(opts, m, choice, &read(i)?, i);
+        }
     }
-    let mut first = Vec::with_capacity(n);
+    if choice.mode == Mode::Continuous {
+        return Ok(None);
+    }
+    let mut steps = setup.transient_steps(opts, &choice)?;
+    let mut onsets = Vec::with_capacity(n);
+    let mut biases = Vec::with_capacity(n);
+    let mut lens = Vec::with_capacity(n);
+    for f in first {
+        let (onset, bias) = f.bias?;
+        onsets.push(onset);
+        biases.push(bias);
+        lens.push(f.len);
+    }
+    let window =
+        |onsets: &[usize]| setup.window(opts, onsets.iter().copied().zip(lens.iter().copied()));
+    let mut bounds = window(&onsets)?;
+    if let Some(max_lag) = setup.max_lag(opts)? {
+        let input = Input {
+            filtered: &filtered,
+            biases: &biases,
+            channel: setup.input,
+        };
+        onsets = input.refined::<E>(&onsets, bounds, max_lag)?;
+        steps.push(Step::OnsetXcorr { max_lag });
+        bounds = window(&onsets)?;
+    }
+    let mut streamed = Streamed {
+        header: setup.transient_header(m, choice, steps, bounds),
+        onsets,
+        biases,
+        peaks: Vec::new(),
+        population: Average {
+            n_trials: 0,
+            channels: Vec::new(),
+        },
+        bounds,
+        filtered,
+    };
+    (streamed.population, streamed.peaks) = streamed.population_pass::<E>()?;
+    Ok(Some(streamed))
+}
+
+/// Pass 1: every trial read, checked and filtered (spilled), its
+/// [`First`] findings kept.
+fn filter_pass<E>(
+    m: &Manifest,
+    read: Read<'_, E>,
+    setup: &Setup,
+    opts: &PreprocessOptions,
+) -> Result<(Vec<First>, Spill), E>
+where
+    E: From<PreprocessError> + From<DatasetError> + Send,
+{
+    let (fs, input) = (setup.fs, setup.input);
+    let mut first = Vec::with_capacity(m.trials.len());
     let mut spill = SpillWriter::new(m)?;
     in_order(
-        n,
+        m.trials.len(),
         |i| -> Result<(First, Trial), E> {
             let t = read(i)?;
             let ch = setup.filtered(m, i, &t, &mut Vec::new())?;
@@ -124,51 +179,46 @@ where
             Ok(spill.push(&filtered)?)
         },
     )?;
-    let filtered = spill.finish()?;
-    let mut choice = mode::choose(opts.align, &m.excitation.kind, || {
-        first.iter().all(|f| f.dominant)
-    });
-    if choice.mode == Mode::Transient {
-        if let Some(i) = first.iter().position(|f| f.onset.is_none()) {
-            choice = no_onset(opts, m, choice, &read(i)?, i);
-        }
-    }
-    if choice.mode == Mode::Continuous {
-        return Ok(None);
-    }
-    let mut steps = setup.steps.clone();
-    steps.push(Step::OnsetThreshold(opts.onset));
-    if opts.remove_bias {
-        steps.push(Step::BiasRemoved);
-    }
-    let mut onsets = Vec::with_capacity(n);
-    let mut biases = Vec::with_capacity(n);
-    let mut lens = Vec::with_capacity(n);
-    for f in first {
-        let (onset, bias) = f.bias?;
-        onsets.push(onset);
-        biases.push(bias);
-        lens.push(f.len);
-    }
-    let window =
-        |onsets: &[usize]| setup.window(opts, onsets.iter().copied().zip(lens.iter().copied()));
-    let mut bounds = window(&onsets)?;
-    // The input channel of trial `i` conditioned (and the trial).
-    let input_of = |i: usize| -> Result<(Trial, Vec<f64>), E> {
-        let mut t = filtered.trial(i)?;
-        let mut ch = std::mem::take(&mut t.channels[input]);
-        ch.iter_mut().for_each(|v| *v -= biases[i][input]);
+    Ok((first, spill.finish()?))
+}
+
+/// The spilled trials' input channel, conditioned: what the onsets'
+/// refinement reads.
+struct Input<'a> {
+    filtered: &'a Spill,
+    biases: &'a [Vec<f64>],
+    channel: usize,
+}
+
+impl Input<'_> {
+    /// The input channel of trial `i` conditioned (and the trial).
+    fn of<E: From<DatasetError>>(&self, i: usize) -> Result<(Trial, Vec<f64>), E> {
+        let mut t = self.filtered.trial(i)?;
+        let mut ch = std::mem::take(&mut t.channels[self.channel]);
+        ch.iter_mut()
+            .for_each(|v| *v -= self.biases[i][self.channel]);
         Ok((t, ch))
-    };
-    if let Some(lag_s) = opts.xcorr_max_lag_s {
-        let max_lag = seconds(fs, "xcorr_max_lag_s", lag_s)?;
-        // Pass 2: the template, the input's mean over the first window.
+    }
+
+    /// Passes 2 and 3: the template (the input's mean over the window
+    /// `bounds` at the threshold `onsets`), then every onset refined by
+    /// cross-correlation with it within `max_lag` samples.
+    fn refined<E>(
+        &self,
+        onsets: &[usize],
+        bounds: (usize, usize),
+        max_lag: usize,
+    ) -> Result<Vec<usize>, E>
+    where
+        E: From<PreprocessError> + From<DatasetError> + Send,
+    {
+        let n = onsets.len();
         let mut sums: Option<Sums> = None;
         in_order(
             n,
             |i| -> Result<Vec<Vec<f64>>, E> {
-                let (t, ch) = input_of(i)?;
-                let crop = crop_trial(&t, onsets[i], &biases[i], &[ch], bounds)?;
+                let (t, ch) = self.of::<E>(i)?;
+                let crop = crop_trial(&t, onsets[i], &self.biases[i], &[ch], bounds)?;
                 Ok(crop.channels)
             },
             |_, c| {
@@ -178,12 +228,11 @@ where
         )?;
         let dev = sums.ok_or(PreprocessError::EmptyAverage)?.finish()?;
         let template = &dev.mean()[0];
-        // Pass 3: refined onsets.
         let mut refined = Vec::with_capacity(n);
         in_order(
             n,
             |i| -> Result<usize, E> {
-                let (_, ch) = input_of(i)?;
+                let (_, ch) = self.of::<E>(i)?;
                 Ok(
                     align::refine_by_xcorr(&ch, onsets[i], template, bounds.0, max_lag)
                         .unwrap_or(onsets[i]),
@@ -194,55 +243,36 @@ where
                 Ok(())
             },
         )?;
-        onsets = refined;
-        steps.push(Step::OnsetXcorr { max_lag });
-        bounds = window(&onsets)?;
+        Ok(refined)
     }
-    steps.push(Step::Cropped {
-        pre: bounds.0,
-        post: bounds.1,
-    });
-    let mut streamed = Streamed {
-        fs_hz: fs,
-        channels: m.channels.clone(),
-        input,
-        mode: choice,
-        time_s: window_times(bounds, fs),
-        pre: bounds.0,
-        steps,
-        onsets,
-        biases,
-        peaks: Vec::with_capacity(n),
-        population: Average {
-            n_trials: 0,
-            channels: Vec::new(),
-        },
-        bounds,
-        filtered,
-    };
-    // Pass 4: the population's means (and each trial's input peak).
-    let s = &streamed;
-    let mut sums: Option<Sums> = None;
-    let mut peaks = Vec::with_capacity(n);
-    in_order(
-        n,
-        |i| s.trial::<E>(i),
-        |_, t| {
-            peaks.push(t.channels[input].iter().fold(0.0f64, |m, v| m.max(v.abs())));
-            sums.get_or_insert_with(|| Sums::new(&t.channels))
-                .add(&t.channels)?;
-            Ok(())
-        },
-    )?;
-    let mut dev = sums.ok_or(PreprocessError::EmptyAverage)?.finish()?;
-    // Pass 5: their squared deviations.
-    in_order(n, |i| s.trial::<E>(i), |_, t| Ok(dev.add(&t.channels)?))?;
-    streamed.population = dev.finish();
-    streamed.peaks = peaks;
-    Ok(Some(streamed))
 }
 
 impl Streamed {
+    /// Passes 4 and 5: the population's means (and each trial's input
+    /// peak), then its squared deviations.
+    fn population_pass<E>(&self) -> Result<(Average, Vec<f64>), E>
+    where
+        E: From<PreprocessError> + From<DatasetError> + Send,
+    {
+        let n = self.onsets.len();
+        let input = self.header.input;
+        let mut sums: Option<Sums> = None;
+        let mut peaks = Vec::with_capacity(n);
+        in_order(
+            n,
+            |i| self.trial::<E>(i),
+            |_, t| {
+                peaks.push(t.channels[input].iter().fold(0.0f64, |m, v| m.max(v.abs())));
+                sums.get_or_insert_with(|| Sums::new(&t.channels))
+                    .add(&t.channels)?;
+                Ok(())
+            },
+        )?;
+        let mut dev = sums.ok_or(PreprocessError::EmptyAverage)?.finish()?;
+        in_order(n, |i| self.trial::<E>(i), |_, t| Ok(dev.add(&t.channels)?))?;
+        Ok((dev.finish(), peaks))
+    }
+
     /// Trial `i` preprocessed: filtered, bias removed, cropped to the
     /// common window.
     pub fn trial<E>(&self, i: usize) -> Result<AlignedTrial, E>
