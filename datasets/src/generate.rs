@@ -7,7 +7,7 @@
 //! (speed, trigger, road, trial parameters, sensor noise and bias, in that
 //! order), so a trial's data do not depend on how many others are generated.
 
-use crate::campaign::{clamped_normal, CampaignKind, TrialDrive};
+use crate::campaign::{clamped_normal, CampaignKind, SubjectSpec, TrialDrive};
 use crate::layout::Layout;
 use crate::occupant::{self, OccupantError};
 use crate::sensor::Sensor;
@@ -77,6 +77,42 @@ pub struct Generated {
     pub key: Key,
 }
 
+/// A generated dataset in the making: what each subject and trial adds
+/// (shared with the independent physics' generator).
+#[derive(Default)]
+pub(crate) struct Parts {
+    pub subjects: Vec<Subject>,
+    pub entries: Vec<TrialEntry>,
+    pub trials: Vec<Trial>,
+    pub subject_keys: Vec<SubjectKey>,
+    pub trial_keys: Vec<TrialKey>,
+}
+
+impl Parts {
+    /// A trial recorded as `channels` with its truth `key` (which names
+    /// its subject, number and file).
+    pub fn push_trial(&mut self, channels: Vec<Vec<f64>>, key: TrialKey) {
+        self.entries.push(TrialEntry {
+            subject: key.subject.clone(),
+            trial: key.trial,
+            file: key.file.clone(),
+            road: None,
+        });
+        self.trials.push(Trial {
+            subject: key.subject.clone(),
+            trial: key.trial,
+            t0_s: 0.0,
+            channels,
+        });
+        self.trial_keys.push(key);
+    }
+}
+
+/// The file of `subject`'s trial `trial`.
+pub(crate) fn trial_file(subject: &str, trial: u32) -> String {
+    format!("{subject}_T{trial:02}.csv")
+}
+
 /// Generates campaign `kind` with `opts`.
 pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, GenerateError> {
     let mut effects = Vec::new();
@@ -86,35 +122,66 @@ pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, Generat
             effects.push(e);
         }
     }
-    let car = HalfCar::compact_car();
-    let sensor = Sensor::adxl325();
-    let fs_sim = kind.fs_hz() * kind.factor() as f64;
-    let channels = kind.channels();
     let mut subjects = kind.subjects();
     subjects.truncate(opts.subjects.unwrap_or(usize::MAX).max(1));
-    let mut manifest_subjects = Vec::new();
-    let mut entries = Vec::new();
-    let mut trials = Vec::new();
-    let mut subject_keys = Vec::new();
-    let mut trial_keys = Vec::new();
     let population = occupant::population(kind, &subjects[0], &effects, &opts.params)?;
-    // The model site each output channel records.
-    let sites: Vec<&str> = channels[1..]
-        .iter()
-        .map(|c| opts.layout.site_of(c))
-        .collect();
-    // The lab's acquisition filter (the library's zero-phase Butterworth:
-    // what a lab's DAQ software applies, not the physics under test).
-    let prefilter = opts
-        .layout
-        .prefilter_hz
-        .map(|hz| biodyn::dsp::Butterworth::lowpass(2, hz, kind.fs_hz()))
-        .transpose()?;
+    let rig = Rig {
+        kind,
+        opts,
+        car: HalfCar::compact_car(),
+        sensor: Sensor::adxl325(),
+        fs_sim: kind.fs_hz() * kind.factor() as f64,
+        // The model site each output channel records.
+        sites: kind.channels()[1..]
+            .iter()
+            .map(|c| opts.layout.site_of(c))
+            .collect(),
+        // The lab's acquisition filter (the library's zero-phase Butterworth:
+        // what a lab's DAQ software applies, not the physics under test).
+        prefilter: opts
+            .layout
+            .prefilter_hz
+            .map(|hz| biodyn::dsp::Butterworth::lowpass(2, hz, kind.fs_hz()))
+            .transpose()?,
+        population,
+        effects,
+    };
+    let mut parts = Parts::default();
     for (si, subject) in subjects.iter().enumerate() {
+        rig.subject(si, subject, &mut parts)?;
+    }
+    Ok(rig.finish(parts))
+}
+
+/// What every subject's and trial's generation shares.
+struct Rig<'a> {
+    kind: CampaignKind,
+    opts: &'a Options,
+    car: HalfCar,
+    sensor: Sensor,
+    /// Simulation rate, Hz.
+    fs_sim: f64,
+    /// The model site of each output channel.
+    sites: Vec<&'a str>,
+    prefilter: Option<biodyn::dsp::Butterworth>,
+    population: Vec<occupant::Param>,
+    effects: Vec<Effect>,
+}
+
+impl Rig<'_> {
+    /// Subject `si`: its parameters, its trials, its manifest entry and key.
+    fn subject(
+        &self,
+        si: usize,
+        subject: &SubjectSpec,
+        parts: &mut Parts,
+    ) -> Result<(), GenerateError> {
+        let (kind, opts) = (self.kind, self.opts);
         let mut srng = stream(opts.seed, si as u64, 0);
         let segments = occupant::segments_kg(kind, subject);
-        let model = occupant::model(kind, subject, &effects, &opts.params)?;
-        let subject_params: BTreeMap<String, f64> = population
+        let model = occupant::model(kind, subject, &self.effects, &opts.params)?;
+        let subject_params: BTreeMap<String, f64> = self
+            .population
             .iter()
             .map(|s| {
                 let v = s.mean * (1.0 + s.subject_rel_sd * clamped_normal(&mut srng));
@@ -124,7 +191,8 @@ pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, Generat
         for trial in 1..=kind.trials_per_subject() {
             let mut rng = stream(opts.seed, si as u64, u64::from(trial));
             let drive: TrialDrive = kind.trial_drive(trial, &mut rng);
-            let params: BTreeMap<String, f64> = population
+            let params: BTreeMap<String, f64> = self
+                .population
                 .iter()
                 .map(|s| {
                     let v =
@@ -132,49 +200,18 @@ pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, Generat
                     (s.name.clone(), v.clamp(s.bounds.0, s.bounds.1))
                 })
                 .collect();
-            let n_sim = drive.preroll + drive.samples * kind.factor();
-            let ride = Drive::new(&car, &drive.profile, drive.speed_m_s, drive.front_start_m)
-                .run(fs_sim, n_sim);
-            let body = occupant::respond(&sites, &model, &params, fs_sim, &ride.seat)?;
-            let mut recorded = Vec::with_capacity(channels.len());
-            let mut bias = BTreeMap::new();
-            for (ch, accel) in channels
-                .iter()
-                .zip(std::iter::once(&ride.seat).chain(body.iter()))
-            {
-                let rng = (!opts.noise_free).then_some(&mut rng);
-                let (rec, b) = sensor.record(&accel[drive.preroll..], fs_sim, kind.factor(), rng);
-                recorded.push(rec[..drive.samples].to_vec());
-                bias.insert(ch.to_string(), b);
-            }
-            if let Some(f) = &prefilter {
-                for r in &mut recorded {
-                    *r = f.filtfilt(r)?;
-                }
-            }
-            let file = format!("{}_T{:02}.csv", subject.id, trial);
-            entries.push(TrialEntry {
+            let (recorded, bias) = self.record(&model, &params, &drive, &mut rng)?;
+            let key = TrialKey {
                 subject: subject.id.clone(),
                 trial,
-                file: file.clone(),
-                road: None,
-            });
-            trials.push(Trial {
-                subject: subject.id.clone(),
-                trial,
-                t0_s: 0.0,
-                channels: recorded,
-            });
-            trial_keys.push(TrialKey {
-                subject: subject.id.clone(),
-                trial,
-                file,
+                file: trial_file(&subject.id, trial),
                 params,
                 bias_m_s2: bias,
                 excitation: drive.key,
-            });
+            };
+            parts.push_trial(recorded, key);
         }
-        manifest_subjects.push(Subject {
+        parts.subjects.push(Subject {
             id: subject.id.clone(),
             mass_kg: subject.mass_kg,
             height_cm: subject.height_cm,
@@ -189,75 +226,127 @@ pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, Generat
         // The key holds the truth of every effect parameter, the fixed
         // ones (a seat preload) as the model was built with them.
         let mut truth = subject_params;
-        for name in effects.iter().flat_map(|e| e.param_names()) {
+        for name in self.effects.iter().flat_map(|e| e.param_names()) {
             if let Some(v) = model.param(name) {
                 truth.entry(name.to_string()).or_insert(v);
             }
         }
-        subject_keys.push(SubjectKey {
+        parts.subject_keys.push(SubjectKey {
             id: subject.id.clone(),
             segments_kg: segments,
             params: truth,
         });
+        Ok(())
     }
-    let (exc_kind, exc_fields) = kind.excitation();
-    let mut fields = match exc_fields {
-        Value::Object(m) => m,
-        _ => Map::new(),
-    };
-    let numbers: Vec<u32> = (1..=kind.trials_per_subject()).collect();
-    let roads = opts.layout.roads(&mut fields, &numbers);
-    for e in &mut entries {
-        e.road = roads.get(&e.trial).cloned();
+
+    /// One trial driven, felt by `model` with `params` and recorded: the
+    /// channels and each one's sensor bias.
+    fn record(
+        &self,
+        model: &biodyn::model::Model,
+        params: &BTreeMap<String, f64>,
+        drive: &TrialDrive,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<(Vec<Vec<f64>>, BTreeMap<String, f64>), GenerateError> {
+        let (fs_sim, factor) = (self.fs_sim, self.kind.factor());
+        let channels = self.kind.channels();
+        let n_sim = drive.preroll + drive.samples * factor;
+        let ride = Drive::new(
+            &self.car,
+            &drive.profile,
+            drive.speed_m_s,
+            drive.front_start_m,
+        )
+        .run(fs_sim, n_sim);
+        let body = occupant::respond(&self.sites, model, params, fs_sim, &ride.seat)?;
+        let mut recorded = Vec::with_capacity(channels.len());
+        let mut bias = BTreeMap::new();
+        for (ch, accel) in channels
+            .iter()
+            .zip(std::iter::once(&ride.seat).chain(body.iter()))
+        {
+            let rng = (!self.opts.noise_free).then_some(&mut *rng);
+            let (rec, b) = self
+                .sensor
+                .record(&accel[drive.preroll..], fs_sim, factor, rng);
+            recorded.push(rec[..drive.samples].to_vec());
+            bias.insert(ch.to_string(), b);
+        }
+        if let Some(f) = &self.prefilter {
+            for r in &mut recorded {
+                *r = f.filtfilt(r)?;
+            }
+        }
+        Ok((recorded, bias))
     }
-    let manifest = Manifest {
-        format: FORMAT.into(),
-        name: kind.name().into(),
-        description: Some(kind.description().into()),
-        sample_rate_hz: kind.fs_hz(),
-        units: "m/s^2".into(),
-        input: "seat".into(),
-        channels: channels.iter().map(|c| c.to_string()).collect(),
-        excitation: Excitation {
-            kind: exc_kind,
-            fields,
-        },
-        filtered: opts.layout.prefilter_hz.map(|hz| {
-            serde_json::json!({"kind": "butterworth-lowpass", "order": 2,
-                               "cutoff_hz": hz, "zero_phase": true})
-        }),
-        subjects: manifest_subjects,
-        trials: entries,
-        extra: Map::new(),
-    };
-    let effect_keys = effects
-        .iter()
-        .map(|e| EffectKey {
-            name: *e,
-            params: population
-                .iter()
-                .filter(|s| s.effect.as_deref() == Some(e.name()))
-                .map(|s| (s.name.clone(), s.mean))
-                .collect(),
-        })
-        .collect();
-    let key = Key {
-        format: KEY_FORMAT.into(),
-        dataset: kind.name().into(),
-        generator: format!("datasets {}", env!("CARGO_PKG_VERSION")),
-        seed: opts.seed,
-        effects: effect_keys,
-        noise_free: opts.noise_free,
-        vehicle: car,
-        sensor,
-        simulation_rate_hz: fs_sim,
-        subjects: subject_keys,
-        trials: trial_keys,
-    };
-    Ok(Generated {
-        dataset: Dataset { manifest, trials },
-        key,
-    })
+
+    /// The dataset and key of the generated `parts`.
+    fn finish(self, mut parts: Parts) -> Generated {
+        let (kind, opts) = (self.kind, self.opts);
+        let (exc_kind, exc_fields) = kind.excitation();
+        let mut fields = match exc_fields {
+            Value::Object(m) => m,
+            _ => Map::new(),
+        };
+        let numbers: Vec<u32> = (1..=kind.trials_per_subject()).collect();
+        let roads = opts.layout.roads(&mut fields, &numbers);
+        for e in &mut parts.entries {
+            e.road = roads.get(&e.trial).cloned();
+        }
+        let manifest = Manifest {
+            format: FORMAT.into(),
+            name: kind.name().into(),
+            description: Some(kind.description().into()),
+            sample_rate_hz: kind.fs_hz(),
+            units: "m/s^2".into(),
+            input: "seat".into(),
+            channels: kind.channels().iter().map(|c| c.to_string()).collect(),
+            excitation: Excitation {
+                kind: exc_kind,
+                fields,
+            },
+            filtered: opts.layout.prefilter_hz.map(|hz| {
+                serde_json::json!({"kind": "butterworth-lowpass", "order": 2,
+                                   "cutoff_hz": hz, "zero_phase": true})
+            }),
+            subjects: parts.subjects,
+            trials: parts.entries,
+            extra: Map::new(),
+        };
+        let effect_keys = self
+            .effects
+            .iter()
+            .map(|e| EffectKey {
+                name: *e,
+                params: self
+                    .population
+                    .iter()
+                    .filter(|s| s.effect.as_deref() == Some(e.name()))
+                    .map(|s| (s.name.clone(), s.mean))
+                    .collect(),
+            })
+            .collect();
+        let key = Key {
+            format: KEY_FORMAT.into(),
+            dataset: kind.name().into(),
+            generator: format!("datasets {}", env!("CARGO_PKG_VERSION")),
+            seed: opts.seed,
+            effects: effect_keys,
+            noise_free: opts.noise_free,
+            vehicle: self.car,
+            sensor: self.sensor,
+            simulation_rate_hz: self.fs_sim,
+            subjects: parts.subject_keys,
+            trials: parts.trial_keys,
+        };
+        Generated {
+            dataset: Dataset {
+                manifest,
+                trials: parts.trials,
+            },
+            key,
+        }
+    }
 }
 
 /// The random stream of (subject, trial); trial 0 is the subject's own.

@@ -10,7 +10,7 @@ use datasets::generate::Options;
 use datasets::physics::body::{Occupant, G, LOWER_ABOVE_SEAT_M};
 use datasets::physics::effects::Effect;
 use datasets::physics::generate::{generate, simulate};
-use datasets::physics::integrate::run;
+use datasets::physics::integrate::{run, Grid};
 use datasets::physics::population::{build, draw_mounts, specs};
 use datasets::physics::systems::Prescribed;
 use datasets::vehicle::{Drive, HalfCar};
@@ -63,10 +63,12 @@ fn trace(
     run(
         &sys,
         &occ.equilibrium(),
-        0.0,
-        1.0 / (fs * sub as f64),
-        sub,
-        n,
+        Grid {
+            t0_s: 0.0,
+            step_s: 1.0 / (fs * sub as f64),
+            steps_per_sample: sub,
+            samples: n,
+        },
         |_, _, x, dx| out.push((x.to_vec(), dx.to_vec())),
     )
     .unwrap();
@@ -337,10 +339,12 @@ fn seat_separation_unloads_the_seat_after_the_bump() {
     run(
         &sys,
         &sys.equilibrium(),
-        0.0,
-        1.0 / 8000.0,
-        2,
-        n,
+        Grid {
+            t0_s: 0.0,
+            step_s: 1.0 / 8000.0,
+            steps_per_sample: 2,
+            samples: n,
+        },
         |_, _, x, _| {
             // The vehicle's 10 states come first; x[8], x[9]: the seat pad.
             let compression = LOWER_ABOVE_SEAT_M + occ.seat_static_compression_m() - (x[10] - x[8]);

@@ -13,16 +13,17 @@
 
 use super::body::Occupant;
 use super::effects::{self, Effect, UnknownEffect};
-use super::integrate::{self, IntegrateError};
+use super::integrate::{self, Grid, IntegrateError};
 use super::mount::Mount;
 use super::population::{self, ParamSpec, UnknownParam};
 use super::seat::D_REF_M;
 use super::systems::{Coupled, SENSORS};
+use crate::campaign::SubjectSpec;
 use crate::campaign::{clamped_normal, CampaignKind};
-use crate::generate::{stream, Generated, Key, Options};
+use crate::generate::{stream, trial_file, Generated, Key, Options, Parts};
 use crate::sensor::Sensor;
 use crate::vehicle::{Drive, HalfCar};
-use biodyn::dataset::{Dataset, Excitation, Manifest, Subject, Trial, TrialEntry, FORMAT};
+use biodyn::dataset::{Dataset, Excitation, Manifest, Subject, FORMAT};
 use biodyn::key::{EffectKey, SubjectKey, TrialKey, KEY_FORMAT};
 use serde_json::{json, Map, Value};
 use std::collections::BTreeMap;
@@ -79,19 +80,17 @@ pub fn simulate(
     };
     let mut out: [Vec<f64>; 4] = std::array::from_fn(|_| Vec::with_capacity(n));
     let h = 1.0 / (fs_hz * substeps as f64);
-    integrate::run(
-        &sys,
-        &sys.equilibrium(),
-        0.0,
-        h,
-        substeps,
-        n,
-        |_, _, x, dx| {
-            for (o, r) in out.iter_mut().zip(sys.readings(x, dx)) {
-                o.push(r);
-            }
-        },
-    )?;
+    let grid = Grid {
+        t0_s: 0.0,
+        step_s: h,
+        steps_per_sample: substeps,
+        samples: n,
+    };
+    integrate::run(&sys, &sys.equilibrium(), grid, |_, _, x, dx| {
+        for (o, r) in out.iter_mut().zip(sys.readings(x, dx)) {
+            o.push(r);
+        }
+    })?;
     Ok(out)
 }
 
@@ -103,153 +102,214 @@ pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, Physics
     let effects = effects::parse(&opts.effects)?;
     let mut specs = population::specs(&effects);
     population::set_means(&mut specs, &opts.params)?;
-    let car = HalfCar::compact_car();
-    let sensor = Sensor::adxl325();
-    let factor = kind.factor();
-    let fs_sim = kind.fs_hz() * factor as f64;
+    let rig = Rig {
+        kind,
+        opts,
+        effects,
+        specs,
+        car: HalfCar::compact_car(),
+        sensor: Sensor::adxl325(),
+        fs_sim: kind.fs_hz() * kind.factor() as f64,
+    };
     let mut panel = CampaignKind::Bump40.subjects();
     panel.truncate(opts.subjects.unwrap_or(usize::MAX).max(1));
-    let name = format!("{}-independent", kind.name());
-    let (mut subjects, mut entries, mut trials) = (Vec::new(), Vec::new(), Vec::new());
-    let (mut subject_keys, mut trial_keys) = (Vec::new(), Vec::new());
+    let mut parts = Parts::default();
     for (si, spec) in panel.iter().enumerate() {
-        let mut srng = stream(opts.seed, si as u64, 0);
+        rig.subject(si, spec, &mut parts)?;
+    }
+    Ok(rig.finish(parts))
+}
+
+/// What every subject's and trial's generation shares.
+struct Rig<'a> {
+    kind: CampaignKind,
+    opts: &'a Options,
+    effects: Vec<Effect>,
+    specs: Vec<ParamSpec>,
+    car: HalfCar,
+    sensor: Sensor,
+    /// Simulation rate, Hz.
+    fs_sim: f64,
+}
+
+/// One subject's draws from its own stream.
+struct Drawn {
+    m_head: f64,
+    m_trunk: f64,
+    values: BTreeMap<String, f64>,
+    mounts: [Mount; 4],
+}
+
+impl Rig<'_> {
+    /// Subject `si` (`spec`): its draws, its trials, its manifest entry and key.
+    fn subject(
+        &self,
+        si: usize,
+        spec: &SubjectSpec,
+        parts: &mut Parts,
+    ) -> Result<(), PhysicsError> {
+        let mut srng = stream(self.opts.seed, si as u64, 0);
         let (m_head, m_trunk) = population::draw_segments(spec.mass_kg, &mut srng);
-        let subject_values = population::draw_subject(&specs, &mut srng);
+        let values = population::draw_subject(&self.specs, &mut srng);
         let mounts = population::draw_mounts(&mut srng);
-        for trial in 1..=kind.trials_per_subject() {
-            let mut rng = stream(opts.seed, si as u64, u64::from(trial));
-            let mut drive = kind.trial_drive(trial, &mut rng);
-            let mut excitation = drive.key.clone();
-            if kind == CampaignKind::Bump40 {
-                let scale = 1.0 + BUMP_HEIGHT_REL_SD * clamped_normal(&mut rng);
-                drive.profile.h_m.iter_mut().for_each(|h| *h *= scale);
-                excitation["bump_height_scale"] = json!(scale);
-            }
-            let values = population::draw_trial(&specs, &subject_values, &mut rng);
-            let occupant = Occupant::new(population::build(m_trunk, m_head, &effects, &values));
-            let ride = Drive::new(&car, &drive.profile, drive.speed_m_s, drive.front_start_m);
-            let n_sim = drive.preroll + drive.samples * factor;
-            let readings =
-                simulate(&occupant, mounts, &ride, fs_sim, n_sim, SUBSTEPS).map_err(|source| {
-                    PhysicsError::Integrate {
-                        subject: spec.id.clone(),
-                        trial,
-                        source,
-                    }
-                })?;
-            let mut recorded = Vec::new();
-            let mut biases = Vec::new();
-            for r in &readings {
-                let rng = (!opts.noise_free).then_some(&mut rng);
-                let (mut rec, b) = sensor.record(&r[drive.preroll..], fs_sim, factor, rng);
-                rec.truncate(drive.samples);
-                recorded.push(rec);
-                biases.push(b);
-            }
-            // The head channel is the mean of the two head sensors.
-            let head: Vec<f64> = recorded[2]
-                .iter()
-                .zip(&recorded[3])
-                .map(|(l, r)| 0.5 * (l + r))
-                .collect();
-            let file = format!("{}_T{:02}.csv", spec.id, trial);
-            entries.push(TrialEntry {
-                subject: spec.id.clone(),
-                trial,
-                file: file.clone(),
-                road: None,
-            });
-            trials.push(Trial {
-                subject: spec.id.clone(),
-                trial,
-                t0_s: 0.0,
-                channels: vec![recorded[0].clone(), recorded[1].clone(), head],
-            });
-            let mut bias = BTreeMap::new();
-            for (s, b) in SENSORS.iter().zip(&biases) {
-                bias.insert(s.to_string(), *b);
-            }
-            bias.insert("head".into(), 0.5 * (biases[2] + biases[3]));
-            trial_keys.push(TrialKey {
-                subject: spec.id.clone(),
-                trial,
-                file,
-                params: truth(&values, &occupant, &effects),
-                bias_m_s2: bias,
-                excitation,
-            });
+        let drawn = Drawn {
+            m_head,
+            m_trunk,
+            values,
+            mounts,
+        };
+        for trial in 1..=self.kind.trials_per_subject() {
+            self.trial(si, spec, &drawn, trial, parts)?;
         }
         let segments =
             BTreeMap::from([("head".to_string(), m_head), ("trunk".to_string(), m_trunk)]);
-        subjects.push(Subject {
+        parts.subjects.push(Subject {
             id: spec.id.clone(),
             mass_kg: spec.mass_kg,
             height_cm: spec.height_cm,
             age_years: spec.age_years,
             segments_kg: Some(segments.clone()),
         });
-        let occupant = Occupant::new(population::build(
-            m_trunk,
-            m_head,
-            &effects,
-            &subject_values,
-        ));
-        let mut params = truth(&subject_values, &occupant, &effects);
+        let build = population::build(m_trunk, m_head, &self.effects, &drawn.values);
+        let mut params = truth(&drawn.values, &Occupant::new(build), &self.effects);
         for (s, m) in SENSORS.iter().zip(&mounts) {
             params.insert(format!("mount_{s}_hz"), m.freq_hz);
             params.insert(format!("mount_{s}_zeta"), m.zeta);
             params.insert(format!("gain_{s}"), m.gain);
             params.insert(format!("tilt_{s}_rad"), m.tilt_rad);
         }
-        subject_keys.push(SubjectKey {
+        parts.subject_keys.push(SubjectKey {
             id: spec.id.clone(),
             segments_kg: segments,
             params,
         });
+        Ok(())
     }
-    let (exc_kind, exc_fields) = kind.excitation();
-    let manifest = Manifest {
-        format: FORMAT.into(),
-        name: name.clone(),
-        description: Some(description(kind)),
-        sample_rate_hz: kind.fs_hz(),
-        units: "m/s^2".into(),
-        input: "seat".into(),
-        channels: CHANNELS.iter().map(|c| c.to_string()).collect(),
-        excitation: Excitation {
-            kind: exc_kind,
-            fields: match exc_fields {
-                Value::Object(m) => m,
-                _ => Map::new(),
+
+    /// Trial `trial` of subject `si`: driven, simulated, recorded.
+    fn trial(
+        &self,
+        si: usize,
+        spec: &SubjectSpec,
+        drawn: &Drawn,
+        trial: u32,
+        parts: &mut Parts,
+    ) -> Result<(), PhysicsError> {
+        let (kind, factor, fs_sim) = (self.kind, self.kind.factor(), self.fs_sim);
+        let mut rng = stream(self.opts.seed, si as u64, u64::from(trial));
+        let mut drive = kind.trial_drive(trial, &mut rng);
+        let mut excitation = drive.key.clone();
+        if kind == CampaignKind::Bump40 {
+            let scale = 1.0 + BUMP_HEIGHT_REL_SD * clamped_normal(&mut rng);
+            drive.profile.h_m.iter_mut().for_each(|h| *h *= scale);
+            excitation["bump_height_scale"] = json!(scale);
+        }
+        let values = population::draw_trial(&self.specs, &drawn.values, &mut rng);
+        let build = population::build(drawn.m_trunk, drawn.m_head, &self.effects, &values);
+        let occupant = Occupant::new(build);
+        let ride = Drive::new(
+            &self.car,
+            &drive.profile,
+            drive.speed_m_s,
+            drive.front_start_m,
+        );
+        let n_sim = drive.preroll + drive.samples * factor;
+        let readings = simulate(&occupant, drawn.mounts, &ride, fs_sim, n_sim, SUBSTEPS).map_err(
+            |source| PhysicsError::Integrate {
+                subject: spec.id.clone(),
+                trial,
+                source,
             },
-        },
-        filtered: None,
-        subjects,
-        trials: entries,
-        extra: Map::new(),
-    };
-    let key = Key {
-        format: KEY_FORMAT.into(),
-        dataset: name,
-        generator: format!(
-            "datasets {} (independent physics, datasets::physics; RK4 at {} Hz)",
-            env!("CARGO_PKG_VERSION"),
-            fs_sim * SUBSTEPS as f64
-        ),
-        seed: opts.seed,
-        effects: effects.iter().map(|&e| effect_key(e, &specs)).collect(),
-        noise_free: opts.noise_free,
-        vehicle: car,
-        sensor,
-        simulation_rate_hz: fs_sim,
-        subjects: subject_keys,
-        trials: trial_keys,
-    };
-    Ok(Generated {
-        dataset: Dataset { manifest, trials },
-        key,
-    })
+        )?;
+        let mut recorded = Vec::new();
+        let mut biases = Vec::new();
+        for r in &readings {
+            let rng = (!self.opts.noise_free).then_some(&mut rng);
+            let (mut rec, b) = self.sensor.record(&r[drive.preroll..], fs_sim, factor, rng);
+            rec.truncate(drive.samples);
+            recorded.push(rec);
+            biases.push(b);
+        }
+        // The head channel is the mean of the two head sensors.
+        let head: Vec<f64> = recorded[2]
+            .iter()
+            .zip(&recorded[3])
+            .map(|(l, r)| 0.5 * (l + r))
+            .collect();
+        let mut bias = BTreeMap::new();
+        for (s, b) in SENSORS.iter().zip(&biases) {
+            bias.insert(s.to_string(), *b);
+        }
+        bias.insert("head".into(), 0.5 * (biases[2] + biases[3]));
+        let channels = vec![recorded[0].clone(), recorded[1].clone(), head];
+        parts.push_trial(
+            channels,
+            TrialKey {
+                subject: spec.id.clone(),
+                trial,
+                file: trial_file(&spec.id, trial),
+                params: truth(&values, &occupant, &self.effects),
+                bias_m_s2: bias,
+                excitation,
+            },
+        );
+        Ok(())
+    }
+
+    /// The dataset and key of the generated `parts`.
+    fn finish(self, parts: Parts) -> Generated {
+        let kind = self.kind;
+        let name = format!("{}-independent", kind.name());
+        let (exc_kind, exc_fields) = kind.excitation();
+        let manifest = Manifest {
+            format: FORMAT.into(),
+            name: name.clone(),
+            description: Some(description(kind)),
+            sample_rate_hz: kind.fs_hz(),
+            units: "m/s^2".into(),
+            input: "seat".into(),
+            channels: CHANNELS.iter().map(|c| c.to_string()).collect(),
+            excitation: Excitation {
+                kind: exc_kind,
+                fields: match exc_fields {
+                    Value::Object(m) => m,
+                    _ => Map::new(),
+                },
+            },
+            filtered: None,
+            subjects: parts.subjects,
+            trials: parts.entries,
+            extra: Map::new(),
+        };
+        let key = Key {
+            format: KEY_FORMAT.into(),
+            dataset: name,
+            generator: format!(
+                "datasets {} (independent physics, datasets::physics; RK4 at {} Hz)",
+                env!("CARGO_PKG_VERSION"),
+                self.fs_sim * SUBSTEPS as f64
+            ),
+            seed: self.opts.seed,
+            effects: self
+                .effects
+                .iter()
+                .map(|&e| effect_key(e, &self.specs))
+                .collect(),
+            noise_free: self.opts.noise_free,
+            vehicle: self.car,
+            sensor: self.sensor,
+            simulation_rate_hz: self.fs_sim,
+            subjects: parts.subject_keys,
+            trials: parts.trial_keys,
+        };
+        Generated {
+            dataset: Dataset {
+                manifest,
+                trials: parts.trials,
+            },
+            key,
+        }
+    }
 }
 
 /// An effect's population means with its fixed constants.

@@ -80,18 +80,34 @@ impl History {
     }
 }
 
-/// Integrates `sys` from `x0` at `t0_s` with step `step_s`, and calls
-/// `sample(i, t, x, dx)` at every `steps_per_sample`-th node, `samples`
-/// times (the first at `t0_s`), with the state and its derivative there.
+/// Where an integration steps and where it samples.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Grid {
+    /// Time of the first node (and the first sample), s.
+    pub t0_s: f64,
+    /// Step, s.
+    pub step_s: f64,
+    /// Steps between two samples.
+    pub steps_per_sample: usize,
+    /// Samples taken.
+    pub samples: usize,
+}
+
+/// Integrates `sys` from `x0` over `grid`, and calls `sample(i, t, x, dx)`
+/// at every `steps_per_sample`-th node, `samples` times (the first at
+/// `t0_s`), with the state and its derivative there.
 pub fn run<S: System>(
     sys: &S,
     x0: &[f64],
-    t0_s: f64,
-    step_s: f64,
-    steps_per_sample: usize,
-    samples: usize,
+    grid: Grid,
     mut sample: impl FnMut(usize, f64, &[f64], &[f64]),
 ) -> Result<(), IntegrateError> {
+    let Grid {
+        t0_s,
+        step_s,
+        steps_per_sample,
+        samples,
+    } = grid;
     let n = sys.dim();
     let h = step_s;
     let delay = sys.delay_s();
@@ -171,6 +187,15 @@ pub fn run<S: System>(
 mod tests {
     use super::*;
 
+    fn grid(step_s: f64, samples: usize) -> Grid {
+        Grid {
+            t0_s: 0.0,
+            step_s,
+            steps_per_sample: 1,
+            samples,
+        }
+    }
+
     /// ẋ = −x(t − 1), x = 1 for t ≤ 0: on [0, 1] x = 1 − t, on [1, 2]
     /// x = 1 − t + (t − 1)²/2 (the method of steps).
     struct Dde;
@@ -192,7 +217,7 @@ mod tests {
     #[test]
     fn a_delay_equation_follows_the_method_of_steps() {
         let mut end = 0.0;
-        run(&Dde, &[1.0], 0.0, 0.01, 1, 201, |i, t, x, _| {
+        run(&Dde, &[1.0], grid(0.01, 201), |i, t, x, _| {
             let want = if t <= 1.0 {
                 1.0 - t
             } else {
@@ -209,7 +234,7 @@ mod tests {
 
     #[test]
     fn a_delay_below_the_step_is_refused() {
-        let e = run(&Dde, &[1.0], 0.0, 2.0, 1, 3, |_, _, _, _| {});
+        let e = run(&Dde, &[1.0], grid(2.0, 3), |_, _, _, _| {});
         assert!(matches!(e, Err(IntegrateError::DelayBelowStep { .. })));
     }
 }
