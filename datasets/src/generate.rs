@@ -1,4 +1,4 @@
-//! One campaign, end to end: subjects and trials drawn from the seed, each
+//! One session, end to end: subjects and trials drawn from the seed, each
 //! trial driven, felt by the occupant, recorded, and the truth collected in a
 //! key that is written apart from the dataset.
 //!
@@ -7,10 +7,10 @@
 //! (speed, trigger, road, trial parameters, sensor noise and bias, in that
 //! order), so a trial's data do not depend on how many others are generated.
 
-use crate::campaign::{clamped_normal, CampaignKind, SubjectSpec, TrialDrive};
 use crate::layout::Layout;
 use crate::occupant::{self, OccupantError};
 use crate::sensor::Sensor;
+use crate::session::{clamped_normal, Session, SubjectSpec, TrialDrive};
 use crate::vehicle::{Drive, HalfCar};
 use biodyn::dataset::{Dataset, Excitation, Manifest, Subject, Trial, TrialEntry, FORMAT};
 use biodyn::key::{EffectKey, SubjectKey, TrialKey, KEY_FORMAT};
@@ -38,7 +38,7 @@ pub struct Options {
 }
 
 impl Options {
-    /// The base campaign of `seed`, as `datasets generate --seed SEED` makes
+    /// The base session of `seed`, as `datasets generate --seed SEED` makes
     /// it: no effect, the population means unchanged, the sensor chain on,
     /// every subject.
     pub fn base(seed: u64) -> Self {
@@ -113,8 +113,8 @@ pub(crate) fn trial_file(subject: &str, trial: u32) -> String {
     format!("{subject}_T{trial:02}.csv")
 }
 
-/// Generates campaign `kind` with `opts`.
-pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, GenerateError> {
+/// Generates session `kind` with `opts`.
+pub fn generate(kind: Session, opts: &Options) -> Result<Generated, GenerateError> {
     let mut effects = Vec::new();
     for name in &opts.effects {
         let e: Effect = name.parse().map_err(OccupantError::from)?;
@@ -155,7 +155,7 @@ pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, Generat
 
 /// What every subject's and trial's generation shares.
 struct Rig<'a> {
-    kind: CampaignKind,
+    kind: Session,
     opts: &'a Options,
     car: HalfCar,
     sensor: Sensor,
@@ -368,10 +368,10 @@ pub fn decimals(sensor: &Sensor) -> usize {
 /// `bump40` carries `trunk-flexibility` (seed 000's own conclusion: the trunk
 /// is not a solid mass): a soft, lightly damped spine (15 kN/m, 20 N·s/m,
 /// 60 % of the trunk below it) gives a second trunk mode near 4.5 Hz.
-pub fn bundled() -> Vec<(CampaignKind, Options)> {
+pub fn bundled() -> Vec<(Session, Options)> {
     vec![
         (
-            CampaignKind::Bump40,
+            Session::Bump40,
             Options {
                 seed: 0,
                 effects: vec!["trunk-flexibility".into()],
@@ -385,6 +385,6 @@ pub fn bundled() -> Vec<(CampaignKind, Options)> {
                 layout: Layout::default(),
             },
         ),
-        (CampaignKind::Sth62, Options::base(0)),
+        (Session::Sth62, Options::base(0)),
     ]
 }

@@ -1,5 +1,5 @@
-//! Another lab's layout of a campaign: what the format allows but the
-//! project's own campaigns do not do — the lab's names for the model's
+//! Another lab's layout of a session: what the format allows but the
+//! project's own sessions do not do — the lab's names for the model's
 //! masses (so a channel called `lower_torso` may record the mass the
 //! model calls `pelvis`, and `segments_kg` may carry names the model
 //! lacks), the runs' roads under another field, and records the lab's

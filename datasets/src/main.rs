@@ -1,15 +1,15 @@
 //! `datasets`: the measurement generator's command line.
 //!
-//! `datasets generate CAMPAIGN --out DIR --key FILE [--seed N] [--effect NAME]...
+//! `datasets generate SESSION --out DIR --key FILE [--seed N] [--effect NAME]...
 //! [--effect-param NAME=VALUE]... [--noise-free] [--subjects N] [--physics model|independent]
 //! [--force]`; `datasets list`;
 //! `datasets bundled DIR [--force]` (regenerates `datasets/bump40`, `datasets/sth62`).
 
 use anyhow::{bail, Context};
 use clap::{Parser, Subcommand};
-use datasets::campaign::CampaignKind;
 use datasets::generate::{generate, Options};
 use datasets::layout::{Layout, RoadField};
+use datasets::session::Session;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -23,10 +23,10 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Generate a campaign: bump40 (seed 000), road30 (seed 002), sth62 (seed 003).
+    /// Generate a session: bump40 (seed 000), road30 (seed 002), sth62 (seed 003).
     Generate {
         /// bump40, road30 or sth62.
-        campaign: String,
+        session: String,
         /// Dataset directory to write.
         #[arg(long)]
         out: PathBuf,
@@ -71,7 +71,7 @@ enum Command {
         #[arg(long)]
         force: bool,
     },
-    /// List the campaigns.
+    /// List the sessions.
     List,
     /// Regenerate the bundled sets (bump40, sth62) and their keys into DIR
     /// (normally `datasets/`).
@@ -96,7 +96,7 @@ enum Physics {
 fn run() -> anyhow::Result<ExitCode> {
     match Cli::parse().command {
         Command::List => {
-            for c in CampaignKind::ALL {
+            for c in Session::ALL {
                 println!("{}\t{}", c.name(), c.description());
             }
         }
@@ -111,7 +111,7 @@ fn run() -> anyhow::Result<ExitCode> {
             }
         }
         Command::Generate {
-            campaign,
+            session,
             out,
             key,
             seed,
@@ -134,8 +134,8 @@ fn run() -> anyhow::Result<ExitCode> {
             if physics == Physics::Independent && layout != Layout::default() {
                 bail!("--lab-names, --roads and --prefilter-hz: only with --physics model");
             }
-            let Some(kind) = CampaignKind::from_name(&campaign) else {
-                bail!("unknown campaign `{campaign}` (known: bump40, road30, sth62)");
+            let Some(kind) = Session::from_name(&session) else {
+                bail!("unknown session `{session}` (known: bump40, road30, sth62)");
             };
             let params = params
                 .iter()
@@ -163,7 +163,7 @@ fn run() -> anyhow::Result<ExitCode> {
                     datasets::physics::generate::generate(kind, &opts).map_err(anyhow::Error::from)
                 }
             }
-            .with_context(|| format!("generating {campaign}"))?;
+            .with_context(|| format!("generating {session}"))?;
             datasets::output::write(&gen, &out, &key, force)?;
             println!(
                 "wrote {} ({} trials) and key {}",

@@ -1,4 +1,4 @@
-//! The occupant of each campaign: which `biodyn` model, its segment masses,
+//! The occupant of each session: which `biodyn` model, its segment masses,
 //! its parameter population, and which model site feeds which channel.
 //!
 //! - `bump40`: the bump study's 2-DOF chain (`biodyn::model::library::bump_2dof`)
@@ -15,7 +15,7 @@
 //! channel from it, so that `trunk-flexibility` splits the upper torso and
 //! the channel follows the sensor onto its upper part.
 
-use crate::campaign::{CampaignKind, SubjectSpec, DEFAULT_SUBJECT_REL_SD, DEFAULT_TRIAL_REL_SD};
+use crate::session::{Session, SubjectSpec, DEFAULT_SUBJECT_REL_SD, DEFAULT_TRIAL_REL_SD};
 use biodyn::dataset::Subject;
 use biodyn::model::anthropometry::winter_segments;
 use biodyn::model::effects::{augment, Effect};
@@ -38,7 +38,7 @@ pub enum OccupantError {
     Sim(#[from] SimError),
 }
 
-/// One parameter of the occupant population: the mean is the campaign's
+/// One parameter of the occupant population: the mean is the session's
 /// value, the user's (`--effect-param`), or the model's default.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Param {
@@ -57,12 +57,12 @@ pub struct Param {
 }
 
 /// Segment masses of a subject for the manifest and the model, kg.
-pub fn segments_kg(kind: CampaignKind, subject: &SubjectSpec) -> BTreeMap<String, f64> {
+pub fn segments_kg(kind: Session, subject: &SubjectSpec) -> BTreeMap<String, f64> {
     match kind {
         // Winter's table (biodyn::model::anthropometry), as seed 000 did.
-        CampaignKind::Bump40 => bump_segments(subject),
+        Session::Bump40 => bump_segments(subject),
         // The published models' own masses, scaled to the subject.
-        CampaignKind::Road30 | CampaignKind::Sth62 => {
+        Session::Road30 | Session::Sth62 => {
             let m = base_model(kind, subject);
             let v = m.values();
             m.dofs
@@ -83,15 +83,15 @@ fn bump_segments(subject: &SubjectSpec) -> BTreeMap<String, f64> {
     s
 }
 
-/// The base model of a campaign for a subject, before effects.
-fn base_model(kind: CampaignKind, subject: &SubjectSpec) -> Model {
+/// The base model of a session for a subject, before effects.
+fn base_model(kind: Session, subject: &SubjectSpec) -> Model {
     match kind {
-        CampaignKind::Bump40 => {
+        Session::Bump40 => {
             let s = bump_segments(subject);
             bump_2dof(s["head"], s["trunk"])
         }
-        CampaignKind::Road30 | CampaignKind::Sth62 => {
-            let name = if kind == CampaignKind::Road30 {
+        Session::Road30 | Session::Sth62 => {
+            let name = if kind == Session::Road30 {
                 "boileau-rakheja-4dof"
             } else {
                 "wan-schimmels-4dof"
@@ -116,7 +116,7 @@ fn base_model(kind: CampaignKind, subject: &SubjectSpec) -> Model {
 /// The occupant model of `kind` for `subject` with `effects` added and the
 /// parameters of `overrides` (name, value) set.
 pub fn model(
-    kind: CampaignKind,
+    kind: Session,
     subject: &SubjectSpec,
     effects: &[Effect],
     overrides: &[(String, f64)],
@@ -131,7 +131,7 @@ pub fn model(
     Ok(m)
 }
 
-/// The parameter population of campaign `kind` with `effects` on, means
+/// The parameter population of session `kind` with `effects` on, means
 /// overridden by `overrides` (name, value). Only the model's free parameters
 /// vary; fixed ones (masses, preload, pitch inertia) stay as built.
 ///
@@ -144,14 +144,14 @@ pub fn model(
 /// √(6² + (0.015·238)²) ≈ 7.0 N·s/m. Everything else: 10 % between subjects,
 /// 3 % between trials ([`DEFAULT_SUBJECT_REL_SD`], [`DEFAULT_TRIAL_REL_SD`]).
 pub fn population(
-    kind: CampaignKind,
+    kind: Session,
     subject: &SubjectSpec,
     effects: &[Effect],
     overrides: &[(String, f64)],
 ) -> Result<Vec<Param>, OccupantError> {
     let m = model(kind, subject, effects, overrides)?;
     let bump_sd: BTreeMap<&str, (f64, f64)> = match kind {
-        CampaignKind::Bump40 => BTreeMap::from([
+        Session::Bump40 => BTreeMap::from([
             ("k1", (3_500.0 / 48_000.0, 0.03)),
             ("c1", (30.0 / 1_482.0, 0.012)),
             ("k2", (3_800.0 / 23_000.0, 0.03)),
@@ -190,7 +190,7 @@ pub fn population(
 
 /// Simulates the occupant with parameter values `params` on the seat
 /// acceleration `seat` (at `fs_hz`, from rest) and returns the absolute
-/// accelerations of the model sites `sites` (the campaign's channels after
+/// accelerations of the model sites `sites` (the session's channels after
 /// the seat, each at the site it is placed on), in order.
 pub fn respond(
     sites: &[&str],

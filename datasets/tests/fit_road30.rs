@@ -18,8 +18,8 @@ use biodyn::fit::{
 };
 use biodyn::preprocess::{preprocess, Mode, PreprocessOptions};
 use biodyn::work::LocalBackend;
-use datasets::campaign::CampaignKind;
 use datasets::generate::{generate, Options};
+use datasets::session::Session;
 
 /// Mean over trials of each channel's NRMSD.
 fn mean_rmsd(scores: &[biodyn::fit::PointScore], channels: usize) -> Vec<f64> {
@@ -28,10 +28,10 @@ fn mean_rmsd(scores: &[biodyn::fit::PointScore], channels: usize) -> Vec<f64> {
         .collect()
 }
 
-/// Fits `model` to campaign `kind` (seed 0) and checks the rule above:
+/// Fits `model` to session `kind` (seed 0) and checks the rule above:
 /// every parameter the report calls determined within 5 % of the key, and
 /// every one of `identifiable` among them.
-fn recovers(model: &str, kind: CampaignKind, trials_expected: usize, identifiable: &[&str]) {
+fn recovers(model: &str, kind: Session, trials_expected: usize, identifiable: &[&str]) {
     let gen = generate(kind, &Options::base(0)).unwrap();
     let ds = &gen.dataset;
     let pre = preprocess(ds, &PreprocessOptions::default()).unwrap();
@@ -156,15 +156,10 @@ fn recovers(model: &str, kind: CampaignKind, trials_expected: usize, identifiabl
 
 #[test]
 fn boileau_rakheja_is_recovered_from_road30_rides() {
-    recovers(
-        "boileau-rakheja-4dof",
-        CampaignKind::Road30,
-        9,
-        &["k3", "c3"],
-    );
+    recovers("boileau-rakheja-4dof", Session::Road30, 9, &["k3", "c3"]);
 }
 
 #[test]
 fn wan_schimmels_is_recovered_from_sth62_rides() {
-    recovers("wan-schimmels-4dof", CampaignKind::Sth62, 3, &["k1"]);
+    recovers("wan-schimmels-4dof", Session::Sth62, 3, &["k1"]);
 }

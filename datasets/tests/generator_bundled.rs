@@ -2,8 +2,8 @@
 //! bytes and another seed other data; the command line refuses to overwrite
 //! without `--force` and never puts the key inside the dataset.
 
-use datasets::campaign::CampaignKind;
 use datasets::generate::{bundled, generate, Options};
+use datasets::session::Session;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -69,9 +69,9 @@ fn bump40_key_holds_the_truth_and_the_dataset_does_not() {
 #[test]
 fn same_seed_same_data_other_seed_other_data() {
     let opts = Options::base;
-    let a = generate(CampaignKind::Sth62, &opts(5)).unwrap();
-    let b = generate(CampaignKind::Sth62, &opts(5)).unwrap();
-    let c = generate(CampaignKind::Sth62, &opts(6)).unwrap();
+    let a = generate(Session::Sth62, &opts(5)).unwrap();
+    let b = generate(Session::Sth62, &opts(5)).unwrap();
+    let c = generate(Session::Sth62, &opts(6)).unwrap();
     assert_eq!(a.dataset, b.dataset);
     assert_ne!(a.dataset.trials[0].channels, c.dataset.trials[0].channels);
 }

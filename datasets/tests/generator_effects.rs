@@ -2,8 +2,8 @@
 //! it shows, and not elsewhere: the same seed with and without the effect,
 //! noise-free, first subject of bump40 (8 trials).
 
-use datasets::campaign::CampaignKind;
 use datasets::generate::{generate, Generated, Options};
+use datasets::session::Session;
 use realfft::RealFftPlanner;
 
 fn run(effects: &[&str]) -> Generated {
@@ -19,7 +19,7 @@ fn run_with(effects: &[&str], params: &[(&str, f64)]) -> Generated {
         subjects: Some(1),
         ..Options::base(11)
     };
-    generate(CampaignKind::Bump40, &opts).expect("generation")
+    generate(Session::Bump40, &opts).expect("generation")
 }
 
 /// Channel `c` of trial `t`.

@@ -5,7 +5,6 @@
 
 use biodyn::model::effects::{augment, Effect as LibEffect};
 use biodyn::model::library::bump_2dof;
-use datasets::campaign::CampaignKind;
 use datasets::generate::Options;
 use datasets::physics::body::{Occupant, G, LOWER_ABOVE_SEAT_M};
 use datasets::physics::effects::Effect;
@@ -13,6 +12,7 @@ use datasets::physics::generate::{generate, simulate};
 use datasets::physics::integrate::{run, Grid};
 use datasets::physics::population::{build, draw_mounts, specs};
 use datasets::physics::systems::Prescribed;
+use datasets::session::Session;
 use datasets::vehicle::{Drive, HalfCar};
 use rand::SeedableRng;
 use std::collections::BTreeMap;
@@ -235,9 +235,9 @@ fn integrator_converges_at_fourth_order() {
 }
 
 #[test]
-fn bump_trial_is_converged_at_the_campaign_step() {
+fn bump_trial_is_converged_at_the_session_step() {
     // A bump40 trial with every effect but the contact (vehicle, occupant,
-    // mounts): the readings at the campaign's 2 substeps per 4 kHz sample
+    // mounts): the readings at the session's 2 substeps per 4 kHz sample
     // against 8 substeps. Measured: at most 4.0e-6 of the peak (the road
     // profile's linear interpolation has kinks, so the order is below four
     // here; the smooth case is `integrator_converges_at_fourth_order`).
@@ -250,7 +250,7 @@ fn bump_trial_is_converged_at_the_campaign_step() {
     let occ = occupant(&effects, &[]);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
     let mounts = draw_mounts(&mut rng);
-    let d = CampaignKind::Bump40.trial_drive(1, &mut rng);
+    let d = Session::Bump40.trial_drive(1, &mut rng);
     let car = HalfCar::compact_car();
     let drive = Drive::new(&car, &d.profile, d.speed_m_s, d.front_start_m);
     let n = d.preroll + 2 * 4000;
@@ -326,7 +326,7 @@ fn seat_separation_unloads_the_seat_after_the_bump() {
     let seat = occ.build.seat;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
     let mounts = draw_mounts(&mut rng);
-    let d = CampaignKind::Bump40.trial_drive(1, &mut rng);
+    let d = Session::Bump40.trial_drive(1, &mut rng);
     let car = HalfCar::compact_car();
     let drive = Drive::new(&car, &d.profile, d.speed_m_s, d.front_start_m);
     let sys = datasets::physics::systems::Coupled {
@@ -375,24 +375,20 @@ fn opts(effects: &[&str], subjects: usize, noise_free: bool) -> Options {
 
 #[test]
 fn none_is_no_effect_and_bad_names_are_refused() {
-    let a = generate(CampaignKind::Bump40, &opts(&[], 1, true)).unwrap();
-    let b = generate(CampaignKind::Bump40, &opts(&["none"], 1, true)).unwrap();
+    let a = generate(Session::Bump40, &opts(&[], 1, true)).unwrap();
+    let b = generate(Session::Bump40, &opts(&["none"], 1, true)).unwrap();
     assert_eq!(a.dataset, b.dataset);
-    assert!(generate(CampaignKind::Bump40, &opts(&["trunk"], 1, true)).is_err());
-    assert!(generate(CampaignKind::Sth62, &opts(&[], 1, true)).is_err());
+    assert!(generate(Session::Bump40, &opts(&["trunk"], 1, true)).is_err());
+    assert!(generate(Session::Sth62, &opts(&[], 1, true)).is_err());
     let mut o = opts(&["muscle-reflex"], 1, true);
     o.params = vec![("k_spine".into(), 1.0)];
-    let e = generate(CampaignKind::Bump40, &o).unwrap_err().to_string();
+    let e = generate(Session::Bump40, &o).unwrap_err().to_string();
     assert!(e.contains("k_spine") && e.contains("reflex_gain"), "{e}");
 }
 
 #[test]
 fn output_passes_the_contract_checker() {
-    let gen = generate(
-        CampaignKind::Bump40,
-        &opts(&["seat-nonlinearity"], 2, false),
-    )
-    .unwrap();
+    let gen = generate(Session::Bump40, &opts(&["seat-nonlinearity"], 2, false)).unwrap();
     let tmp = tempfile::tempdir().unwrap();
     let (out, key) = (tmp.path().join("set"), tmp.path().join("set.key.json"));
     datasets::output::write(&gen, &out, &key, false).unwrap();

@@ -115,7 +115,7 @@ impl Matrices {
     /// [`Matrices::new`] for a model of exactly `N` degrees of freedom, with
     /// M, C, K and the base vector on the stack: the grid builds the matrices
     /// once per point, and `new`'s five heap matrices (allocated zeroed,
-    /// then freed) were ≈ 3 % of a 150-subject campaign's CPU. Same entries,
+    /// then freed) were ≈ 3 % of a 150-subject dataset's CPU. Same entries,
     /// summed in the same order, so the same bits.
     pub fn fixed<const N: usize>(
         model: &Model,

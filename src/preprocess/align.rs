@@ -32,7 +32,7 @@ impl Default for OnsetOptions {
     /// 0.2 s baseline, 5 sigma, 20 % of the peak. The floor is a fifth of
     /// the event rather than a twentieth: cruising before a bump wanders at
     /// low frequency (±0.5 m/s² against a 7 m/s² event in the bundled
-    /// campaign, and more on rough roads), and a slow swing inside the
+    /// session, and more on rough roads), and a slow swing inside the
     /// baseline window must not count as the event; the cross-correlation
     /// refinement then places every onset against the average.
     fn default() -> Self {
@@ -88,7 +88,7 @@ pub fn detect_onset_filtered(x: &[f64], fs_hz: f64, opts: &OnsetOptions) -> Opti
 /// `v` must not be empty.
 ///
 /// A selection, not a sort (sorting every trial's record was ≈ 0.4 % of a
-/// 150-subject campaign's CPU): under the total order of `f64::total_cmp`
+/// 150-subject dataset's CPU): under the total order of `f64::total_cmp`
 /// the middle elements are those of the sorted `v`, bit for bit.
 pub(super) fn median_inplace(v: &mut [f64]) -> f64 {
     let n = v.len();

@@ -1,4 +1,4 @@
-//! Preprocessing of a trial campaign into fit targets, as the bump study
+//! Preprocessing of a session's trials into fit targets, as the bump study
 //! did before fitting (seed 000, section III: 120 trials, 2nd-order 15 Hz
 //! Butterworth low-pass, "statistical averages of the acceleration
 //! characteristics for all 120 measurements"): per-channel bias removal from

@@ -573,7 +573,7 @@ mod tests {
     fn other_excitation_is_continuous_without_a_dominant_event_and_align_overrides() {
         let p = preprocess(&rides("other"), &PreprocessOptions::default()).unwrap();
         assert_eq!(p.header.mode.mode, Mode::Continuous);
-        // A bump campaign forced to whole records.
+        // A bump session forced to whole records.
         let opts = PreprocessOptions {
             align: Align::None,
             ..PreprocessOptions::default()
@@ -581,7 +581,7 @@ mod tests {
         let p = preprocess(&dataset(Value::Null, 0.0), &opts).unwrap();
         assert_eq!(p.header.mode.mode, Mode::Continuous);
         assert_eq!(p.trials[5].channels[1].len(), 2500 + 37 * 5 - 2 * 134);
-        // A bump campaign's bumps are single dominant events.
+        // A bump session's bumps are single dominant events.
         let mut data = dataset(Value::Null, 0.0);
         data.manifest.excitation.kind = "other".into();
         let p = preprocess(&data, &PreprocessOptions::default()).unwrap();

@@ -14,7 +14,7 @@
 //! squared deviations. [`Streamed::trial`] then gives any one trial
 //! preprocessed (a subject's trials for its average). Each trial is
 //! filtered once: filtering it again in every pass (and for its subject's
-//! average) was 1.6 % of a 150-subject campaign's CPU.
+//! average) was 1.6 % of a 150-subject dataset's CPU.
 
 use super::align;
 use super::average::{average, Average, Sums};

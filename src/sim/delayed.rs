@@ -190,7 +190,7 @@ impl Delayed {
     /// Runs the recurrence from rest on `input`: on stack arrays of the
     /// state dimension (a type parameter, so the compiler unrolls the
     /// products; 1.7× faster than the run-time dimension in the bundled
-    /// campaign's diagnosis), the same operations in the same order.
+    /// session's diagnosis), the same operations in the same order.
     fn run(&self, input: &[f64]) -> Vec<Vec<f64>> {
         match self.dim {
             2 => self.run_fixed::<2>(input),

@@ -6,13 +6,13 @@ use biodyn::fit::{
     TrialPlan,
 };
 use biodyn::preprocess::PreprocessOptions;
-use datasets::campaign::CampaignKind;
 use datasets::generate::{generate, Options};
+use datasets::session::Session;
 use std::path::{Path, PathBuf};
 
 /// Writes the rides (`datasets generate road30`, seed 0) to `dir`.
 pub fn write_rides(dir: &Path) {
-    let gen = generate(CampaignKind::Road30, &Options::base(0)).unwrap();
+    let gen = generate(Session::Road30, &Options::base(0)).unwrap();
     let key = dir.with_extension("key.json");
     datasets::output::write(&gen, dir, &key, false).unwrap();
 }

@@ -1,14 +1,14 @@
-//! One campaign under the independent physics, end to end, into the same
+//! One session under the independent physics, end to end, into the same
 //! [`Generated`] (dataset and `wbv-key/1` key) as the model-based generator.
 //!
-//! The excitation is the campaign's (`bump40`: the speed bump; `road30`: the
+//! The excitation is the session's (`bump40`: the speed bump; `road30`: the
 //! ISO 8608 road rides), drawn from the same random streams as the
 //! model-based generator, so the same seed drives the same roads. The
 //! occupant panel is always seed 000's (its Table 1, channels seat, trunk,
 //! head): the body physics here is the bump study's chain and its effects.
 //!
 //! Per subject stream, after nothing else: segment masses, parameters,
-//! mountings. Per trial stream, after the campaign's drive: the bump's
+//! mountings. Per trial stream, after the session's drive: the bump's
 //! height scale, the trial's parameters, then the noise of each sensor.
 
 use super::body::Occupant;
@@ -18,10 +18,10 @@ use super::mount::Mount;
 use super::population::{self, ParamSpec, UnknownParam};
 use super::seat::D_REF_M;
 use super::systems::{Coupled, SENSORS};
-use crate::campaign::SubjectSpec;
-use crate::campaign::{clamped_normal, CampaignKind};
 use crate::generate::{stream, trial_file, Generated, Key, Options, Parts};
 use crate::sensor::Sensor;
+use crate::session::SubjectSpec;
+use crate::session::{clamped_normal, Session};
 use crate::vehicle::{Drive, HalfCar};
 use biodyn::dataset::{Dataset, Excitation, Manifest, Subject, FORMAT};
 use biodyn::key::{EffectKey, SubjectKey, TrialKey, KEY_FORMAT};
@@ -29,7 +29,7 @@ use serde_json::{json, Map, Value};
 use std::collections::BTreeMap;
 
 /// Integration substeps per simulated sample (about 8 kHz for both
-/// campaigns): see `datasets/README.md` for the accuracy measured.
+/// sessions): see `datasets/README.md` for the accuracy measured.
 pub const SUBSTEPS: usize = 2;
 
 /// Trial-to-trial scatter of the bump's effective height (the wheels meet
@@ -48,9 +48,9 @@ pub enum PhysicsError {
     /// A parameter outside the population.
     #[error(transparent)]
     UnknownParam(#[from] UnknownParam),
-    /// A campaign whose excitation this physics does not drive.
-    #[error("campaign `{0}` has no independent physics (available: bump40, road30)")]
-    Campaign(&'static str),
+    /// A session whose excitation this physics does not drive.
+    #[error("session `{0}` has no independent physics (available: bump40, road30)")]
+    Session(&'static str),
     /// A trial's integration failed.
     #[error("subject {subject}, trial {trial}: {source}")]
     Integrate {
@@ -94,10 +94,10 @@ pub fn simulate(
     Ok(out)
 }
 
-/// Generates campaign `kind` with `opts` under the independent physics.
-pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, PhysicsError> {
-    if !matches!(kind, CampaignKind::Bump40 | CampaignKind::Road30) {
-        return Err(PhysicsError::Campaign(kind.name()));
+/// Generates session `kind` with `opts` under the independent physics.
+pub fn generate(kind: Session, opts: &Options) -> Result<Generated, PhysicsError> {
+    if !matches!(kind, Session::Bump40 | Session::Road30) {
+        return Err(PhysicsError::Session(kind.name()));
     }
     let effects = effects::parse(&opts.effects)?;
     let mut specs = population::specs(&effects);
@@ -111,7 +111,7 @@ pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, Physics
         sensor: Sensor::adxl325(),
         fs_sim: kind.fs_hz() * kind.factor() as f64,
     };
-    let mut panel = CampaignKind::Bump40.subjects();
+    let mut panel = Session::Bump40.subjects();
     panel.truncate(opts.subjects.unwrap_or(usize::MAX).max(1));
     let mut parts = Parts::default();
     for (si, spec) in panel.iter().enumerate() {
@@ -122,7 +122,7 @@ pub fn generate(kind: CampaignKind, opts: &Options) -> Result<Generated, Physics
 
 /// What every subject's and trial's generation shares.
 struct Rig<'a> {
-    kind: CampaignKind,
+    kind: Session,
     opts: &'a Options,
     effects: Vec<Effect>,
     specs: Vec<ParamSpec>,
@@ -199,7 +199,7 @@ impl Rig<'_> {
         let mut rng = stream(self.opts.seed, si as u64, u64::from(trial));
         let mut drive = kind.trial_drive(trial, &mut rng);
         let mut excitation = drive.key.clone();
-        if kind == CampaignKind::Bump40 {
+        if kind == Session::Bump40 {
             let scale = 1.0 + BUMP_HEIGHT_REL_SD * clamped_normal(&mut rng);
             drive.profile.h_m.iter_mut().for_each(|h| *h *= scale);
             excitation["bump_height_scale"] = json!(scale);
@@ -372,9 +372,9 @@ fn truth(
     t
 }
 
-fn description(kind: CampaignKind) -> String {
+fn description(kind: Session) -> String {
     let drive = match kind {
-        CampaignKind::Road30 => {
+        Session::Road30 => {
             "ISO 8608 road rides at 30 km/h, 64 s (trials 1-3 class C, 4-6 B, 7-9 A), 512 Hz"
         }
         _ => "a 70 mm x 0.6 m speed bump at 40 km/h, 8 trials each, 1 kHz",

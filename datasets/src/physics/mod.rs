@@ -12,8 +12,8 @@
 //!   on a prescribed seat motion).
 //! - [`integrate`]: fixed-step RK4 with a delay history.
 //! - [`population`]: masses, subject and trial scatter, mountings.
-//! - [`generate`]: a campaign (`bump40`, `road30` excitation) into a dataset
-//!   and its `wbv-key/1` key; CLI `datasets generate CAMPAIGN --physics independent`.
+//! - [`generate`]: a session (`bump40`, `road30` excitation) into a dataset
+//!   and its `wbv-key/1` key; CLI `datasets generate SESSION --physics independent`.
 //!
 //! The road, vehicle and sensor electronics are the crate's own
 //! ([`crate::profile`], [`crate::vehicle`], [`crate::sensor`]), shared with

@@ -11,7 +11,7 @@ use super::body::{Build, Pitch, Reflex, Spine, G};
 use super::effects::Effect;
 use super::mount::Mount;
 use super::seat::{Foam, Interface, D_REF_M};
-use crate::campaign::clamped_normal;
+use crate::session::clamped_normal;
 use rand_chacha::ChaCha8Rng;
 use std::collections::BTreeMap;
 

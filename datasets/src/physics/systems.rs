@@ -1,5 +1,5 @@
 //! What the integrator carries: the occupant on the car's seat with its four
-//! accelerometer mounts (a campaign's trial), or the occupant on a prescribed
+//! accelerometer mounts (a session's trial), or the occupant on a prescribed
 //! seat motion (checks against analytic and library solutions).
 
 use super::body::{Occupant, Site};

@@ -1,4 +1,4 @@
-//! The three measurement campaigns of the source studies, as generator specs:
+//! The three measurement sessions of the source studies, as generator specs:
 //! who sat, how often, on what road, at what speed, recorded how.
 //!
 //! - `bump40` — seed 000 (speed-bump study): the 15 subjects of its Table 1,
@@ -17,9 +17,9 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use serde_json::{json, Value};
 
-/// Which campaign.
+/// Which session.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum CampaignKind {
+pub enum Session {
     /// Seed 000: speed bump at 40 km/h.
     Bump40,
     /// Seed 002: road rides at 30 km/h.
@@ -28,30 +28,26 @@ pub enum CampaignKind {
     Sth62,
 }
 
-impl CampaignKind {
-    /// All campaigns, in CLI order.
-    pub const ALL: [CampaignKind; 3] = [
-        CampaignKind::Bump40,
-        CampaignKind::Road30,
-        CampaignKind::Sth62,
-    ];
+impl Session {
+    /// All sessions, in CLI order.
+    pub const ALL: [Session; 3] = [Session::Bump40, Session::Road30, Session::Sth62];
 
     /// The dataset name (also the CLI word).
     pub fn name(self) -> &'static str {
         match self {
-            CampaignKind::Bump40 => "bump40",
-            CampaignKind::Road30 => "road30",
-            CampaignKind::Sth62 => "sth62",
+            Session::Bump40 => "bump40",
+            Session::Road30 => "road30",
+            Session::Sth62 => "sth62",
         }
     }
 
-    /// The campaign of a CLI word.
+    /// The session of a CLI word.
     pub fn from_name(name: &str) -> Option<Self> {
         Self::ALL.into_iter().find(|c| c.name() == name)
     }
 }
 
-/// A subject of a campaign, as its study reports them.
+/// A subject of a session, as its study reports them.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SubjectSpec {
     /// Id in the manifest.
@@ -115,13 +111,13 @@ pub struct TrialDrive {
 /// bounce, 1.2 Hz at ζ ≈ 0.3) decays by e⁻⁴·⁵ in 2 s.
 pub const PREROLL_S: f64 = 2.0;
 
-impl CampaignKind {
+impl Session {
     /// Recording rate, Hz.
     pub fn fs_hz(self) -> f64 {
         match self {
-            CampaignKind::Bump40 => 1000.0,
-            CampaignKind::Road30 => 512.0,
-            CampaignKind::Sth62 => 62.5,
+            Session::Bump40 => 1000.0,
+            Session::Road30 => 512.0,
+            Session::Sth62 => 62.5,
         }
     }
 
@@ -129,34 +125,34 @@ impl CampaignKind {
     /// 4 kHz, well above the wheel-hop and tyre dynamics.
     pub fn factor(self) -> usize {
         match self {
-            CampaignKind::Bump40 => 4,
-            CampaignKind::Road30 => 8,
-            CampaignKind::Sth62 => 64,
+            Session::Bump40 => 4,
+            Session::Road30 => 8,
+            Session::Sth62 => 64,
         }
     }
 
     /// Channel names, input first.
     pub fn channels(self) -> &'static [&'static str] {
         match self {
-            CampaignKind::Bump40 => &["seat", "trunk", "head"],
-            CampaignKind::Road30 => &["seat", "lower_torso", "upper_torso", "head"],
-            CampaignKind::Sth62 => &["seat", "head"],
+            Session::Bump40 => &["seat", "trunk", "head"],
+            Session::Road30 => &["seat", "lower_torso", "upper_torso", "head"],
+            Session::Sth62 => &["seat", "head"],
         }
     }
 
     /// Trials per subject.
     pub fn trials_per_subject(self) -> u32 {
         match self {
-            CampaignKind::Bump40 => 8,
-            CampaignKind::Road30 => 9,
-            CampaignKind::Sth62 => 3,
+            Session::Bump40 => 8,
+            Session::Road30 => 9,
+            Session::Sth62 => 3,
         }
     }
 
     /// The subjects.
     pub fn subjects(self) -> Vec<SubjectSpec> {
         match self {
-            CampaignKind::Bump40 => BUMP_TABLE1
+            Session::Bump40 => BUMP_TABLE1
                 .iter()
                 .enumerate()
                 .map(|(i, &(age, mass, height))| SubjectSpec {
@@ -167,14 +163,14 @@ impl CampaignKind {
                 })
                 .collect(),
             // Seed 002: a 21-year-old male of 55 kg (stature not reported).
-            CampaignKind::Road30 => vec![SubjectSpec {
+            Session::Road30 => vec![SubjectSpec {
                 id: "S01".into(),
                 mass_kg: 55.0,
                 height_cm: None,
                 age_years: Some(21.0),
             }],
             // Seed 003: the subject of its transfer function, 30 years, 1.73 m, 66 kg.
-            CampaignKind::Sth62 => vec![SubjectSpec {
+            Session::Sth62 => vec![SubjectSpec {
                 id: "S01".into(),
                 mass_kg: 66.0,
                 height_cm: Some(173.0),
@@ -186,17 +182,17 @@ impl CampaignKind {
     /// Free-text description for the manifest.
     pub fn description(self) -> &'static str {
         match self {
-            CampaignKind::Bump40 => {
+            Session::Bump40 => {
                 "Simulated speed-bump campaign after seed 000: 15 subjects (its Table 1) x 8 trials, \
                  passenger seat of a compact car crossing a 70 mm x 0.6 m bump at 40 km/h; raw ADXL325 \
                  (+-5 g) readings, 16 bit, gravity removed; generated by the `datasets` crate."
             }
-            CampaignKind::Road30 => {
+            Session::Road30 => {
                 "Simulated road rides after seed 002: one 55 kg subject, 30 km/h, 64 s, trials 1-3 on an \
                  ISO 8608 class C road, 4-6 class B, 7-9 class A; raw ADXL325 readings; generated by the \
                  `datasets` crate."
             }
-            CampaignKind::Sth62 => {
+            Session::Sth62 => {
                 "Simulated seat-to-head set after seed 003: one 66 kg subject, three runs at about \
                  10 km/h over 1.5 cm x 2.5 cm sticks 55 cm apart (11.5 m), seat and head at 62.5 Hz; \
                  raw ADXL325 readings; generated by the `datasets` crate."
@@ -207,17 +203,17 @@ impl CampaignKind {
     /// The manifest's `excitation` fields after `kind`.
     pub fn excitation(self) -> (String, Value) {
         match self {
-            CampaignKind::Bump40 => (
+            Session::Bump40 => (
                 "speed-bump".into(),
                 json!({"speed_kmh": BUMP_SPEED_KMH, "bump_height_m": BUMP_HEIGHT_M,
                        "bump_length_m": BUMP_LENGTH_M, "bump_shape": "haversine"}),
             ),
-            CampaignKind::Road30 => (
+            Session::Road30 => (
                 "road".into(),
                 json!({"speed_kmh": ROAD_SPEED_KMH, "duration_s": ROAD_DURATION_S,
                        "iso8608_class_by_trial": {"1-3": "C", "4-6": "B", "7-9": "A"}}),
             ),
-            CampaignKind::Sth62 => (
+            Session::Sth62 => (
                 "other".into(),
                 json!({"obstacle": "wooden sticks across the lane", "speed_kmh": STICK_SPEED_KMH,
                        "stick_height_m": STICK_HEIGHT_M, "stick_length_m": STICK_LENGTH_M,
@@ -232,7 +228,7 @@ impl CampaignKind {
         let fs_sim = self.fs_hz() * self.factor() as f64;
         let preroll = (PREROLL_S * fs_sim).round() as usize;
         match self {
-            CampaignKind::Bump40 => {
+            Session::Bump40 => {
                 let speed_kmh = BUMP_SPEED_KMH + BUMP_SPEED_SD_KMH * clamped_normal(rng);
                 let trigger_s = rng.random_range(BUMP_TRIGGER_S.0..BUMP_TRIGGER_S.1);
                 let v = speed_kmh / 3.6;
@@ -252,7 +248,7 @@ impl CampaignKind {
                                 "cruise_road_class": "A"}),
                 }
             }
-            CampaignKind::Road30 => {
+            Session::Road30 => {
                 let class =
                     [RoadClass::C, RoadClass::B, RoadClass::A][((trial - 1) / 3) as usize % 3];
                 let speed_kmh = ROAD_SPEED_KMH + ROAD_SPEED_SD_KMH * clamped_normal(rng);
@@ -269,7 +265,7 @@ impl CampaignKind {
                                 "iso8608_gd_n0_m3": class.gd_n0()}),
                 }
             }
-            CampaignKind::Sth62 => {
+            Session::Sth62 => {
                 let speed_kmh = STICK_SPEED_KMH + STICK_SPEED_SD_KMH * clamped_normal(rng);
                 let trigger_s = rng.random_range(STICK_TRIGGER_S.0..STICK_TRIGGER_S.1);
                 let v = speed_kmh / 3.6;
