@@ -252,133 +252,10 @@ impl Plan {
         })?;
         let base = file.parent().unwrap_or(Path::new("."));
         let datasets = resolve_datasets(&at, base, &raw.datasets)?;
-
-        let mut analyses = Vec::new();
-        for (name, table) in raw.analysis.get_ref() {
-            let line_at = table.span().start;
-            let Some(analysis) = Analysis::parse(name) else {
-                let known: Vec<&str> = Analysis::ALL.iter().map(|j| j.name()).collect();
-                return at.err(
-                    line_at,
-                    format!(
-                        "unknown analysis `{name}`: expected one of {}",
-                        known.join(", ")
-                    ),
-                );
-            };
-            let mut options = Vec::new();
-            for (key, value) in table.get_ref() {
-                let line = at.line(value.span().start);
-                if RESERVED_OPTIONS.contains(&key.as_str()) {
-                    return at.err(
-                        value.span().start,
-                        format!(
-                            "option `{key}` of analysis `{name}` is set by the campaign per item; \
-                             use the plan's datasets, models, effects and workers"
-                        ),
-                    );
-                }
-                let parsed = option_values(value.get_ref()).ok_or_else(|| PlanError {
-                    file: file.to_path_buf(),
-                    line,
-                    message: format!(
-                        "option `{key}` of analysis `{name}`: expected a string, number, boolean, an array of them or a table of strings"
-                    ),
-                })?;
-                let Some((values, flag)) = parsed else {
-                    continue;
-                };
-                options.push(AnalysisOption {
-                    key: key.replace('_', "-"),
-                    values,
-                    flag,
-                    line,
-                });
-            }
-            analyses.push(AnalysisSpec {
-                analysis,
-                options,
-                line: at.line(line_at),
-            });
-        }
-        if analyses.is_empty() {
-            return at.err(
-                raw.analysis.span().start,
-                "no analyses: expected at least one [analysis.fit], [analysis.diagnose] or [analysis.armax]",
-            );
-        }
-        analyses.sort_by_key(|j| j.analysis);
-
-        let models = match &raw.models {
-            None => Vec::new(),
-            Some(list) => {
-                let mut out = Vec::new();
-                for m in list.get_ref() {
-                    if !library::NAMES.contains(&m.get_ref().as_str()) {
-                        return at.err(
-                            m.span().start,
-                            format!(
-                                "unknown model `{}`: expected one of {}",
-                                m.get_ref(),
-                                library::NAMES.join(", ")
-                            ),
-                        );
-                    }
-                    if out.contains(m.get_ref()) {
-                        return at.err(
-                            m.span().start,
-                            format!("model `{}` listed twice", m.get_ref()),
-                        );
-                    }
-                    out.push(m.get_ref().clone());
-                }
-                out
-            }
-        };
-        if models.is_empty() {
-            if let Some(j) = analyses.iter().find(|j| j.analysis.uses_model()) {
-                let offset = raw.models.as_ref().map_or(0, |m| m.span().start);
-                return at.err(
-                    offset,
-                    format!(
-                        "analysis `{}` needs models: expected `models = [\"bump-2dof\", ...]`",
-                        j.analysis.name()
-                    ),
-                );
-            }
-        }
-
-        let mut effect_sets = Vec::new();
-        for set in raw.effects.iter().flatten() {
-            let mut names = Vec::new();
-            for e in set.get_ref() {
-                if let Err(err) = e.get_ref().parse::<Effect>() {
-                    return at.err(e.span().start, err.to_string());
-                }
-                names.push(e.get_ref().clone());
-            }
-            if effect_sets.contains(&names) {
-                return at.err(
-                    set.span().start,
-                    format!("effect set {names:?} listed twice"),
-                );
-            }
-            effect_sets.push(names);
-        }
-        if effect_sets.is_empty() {
-            effect_sets.push(Vec::new());
-        }
-
-        let workers = match &raw.workers {
-            None => None,
-            Some(w) if *w.get_ref() >= 1 => Some(*w.get_ref() as usize),
-            Some(w) => {
-                return at.err(
-                    w.span().start,
-                    "workers: expected a whole number, at least 1",
-                )
-            }
-        };
+        let analyses = parse_analyses(&at, &raw.analysis)?;
+        let models = parse_models(&at, raw.models.as_ref(), &analyses)?;
+        let effect_sets = parse_effect_sets(&at, raw.effects.as_deref())?;
+        let workers = parse_workers(&at, raw.workers.as_ref())?;
         Ok(Plan {
             file: file.to_path_buf(),
             datasets,
@@ -449,6 +326,161 @@ pub fn shard(items: &[Item], index: usize, count: usize) -> Vec<Item> {
 }
 
 /// The command-line values of an option: `None` for an unusable type,
+/// The plan's `[analysis.<name>]` tables, in analysis order.
+fn parse_analyses(
+    at: &Lines<'_>,
+    tables: &Spanned<BTreeMap<String, Spanned<RawOptions>>>,
+) -> Result<Vec<AnalysisSpec>, PlanError> {
+    let mut analyses = Vec::new();
+    for (name, table) in tables.get_ref() {
+        let line_at = table.span().start;
+        let Some(analysis) = Analysis::parse(name) else {
+            let known: Vec<&str> = Analysis::ALL.iter().map(|j| j.name()).collect();
+            return at.err(
+                line_at,
+                format!(
+                    "unknown analysis `{name}`: expected one of {}",
+                    known.join(", ")
+                ),
+            );
+        };
+        let mut options = Vec::new();
+        for (key, value) in table.get_ref() {
+            let line = at.line(value.span().start);
+            if RESERVED_OPTIONS.contains(&key.as_str()) {
+                return at.err(
+                    value.span().start,
+                    format!(
+                        "option `{key}` of analysis `{name}` is set by the campaign per item; \
+                         use the plan's datasets, models, effects and workers"
+                    ),
+                );
+            }
+            let parsed = option_values(value.get_ref()).ok_or_else(|| PlanError {
+                file: at.file.to_path_buf(),
+                line,
+                message: format!(
+                    "option `{key}` of analysis `{name}`: expected a string, number, boolean, an array of them or a table of strings"
+                ),
+            })?;
+            let Some((values, flag)) = parsed else {
+                continue;
+            };
+            options.push(AnalysisOption {
+                key: key.replace('_', "-"),
+                values,
+                flag,
+                line,
+            });
+        }
+        analyses.push(AnalysisSpec {
+            analysis,
+            options,
+            line: at.line(line_at),
+        });
+    }
+    if analyses.is_empty() {
+        return at.err(
+            tables.span().start,
+            "no analyses: expected at least one [analysis.fit], [analysis.diagnose] or [analysis.armax]",
+        );
+    }
+    analyses.sort_by_key(|j| j.analysis);
+    Ok(analyses)
+}
+
+/// The plan's `models`: library names, each once; needed by an analysis
+/// that fits a model.
+fn parse_models(
+    at: &Lines<'_>,
+    raw: Option<&Spanned<Vec<Spanned<String>>>>,
+    analyses: &[AnalysisSpec],
+) -> Result<Vec<String>, PlanError> {
+    let models = match raw {
+        None => Vec::new(),
+        Some(list) => {
+            let mut out = Vec::new();
+            for m in list.get_ref() {
+                if !library::NAMES.contains(&m.get_ref().as_str()) {
+                    return at.err(
+                        m.span().start,
+                        format!(
+                            "unknown model `{}`: expected one of {}",
+                            m.get_ref(),
+                            library::NAMES.join(", ")
+                        ),
+                    );
+                }
+                if out.contains(m.get_ref()) {
+                    return at.err(
+                        m.span().start,
+                        format!("model `{}` listed twice", m.get_ref()),
+                    );
+                }
+                out.push(m.get_ref().clone());
+            }
+            out
+        }
+    };
+    if models.is_empty() {
+        if let Some(j) = analyses.iter().find(|j| j.analysis.uses_model()) {
+            let offset = raw.map_or(0, |m| m.span().start);
+            return at.err(
+                offset,
+                format!(
+                    "analysis `{}` needs models: expected `models = [\"bump-2dof\", ...]`",
+                    j.analysis.name()
+                ),
+            );
+        }
+    }
+    Ok(models)
+}
+
+/// The plan's `effects`: sets of effect names, each set once; none: the
+/// one empty set (the base model).
+fn parse_effect_sets(
+    at: &Lines<'_>,
+    sets: Option<&[Spanned<Vec<Spanned<String>>>]>,
+) -> Result<Vec<Vec<String>>, PlanError> {
+    let mut effect_sets = Vec::new();
+    for set in sets.into_iter().flatten() {
+        let mut names = Vec::new();
+        for e in set.get_ref() {
+            if let Err(err) = e.get_ref().parse::<Effect>() {
+                return at.err(e.span().start, err.to_string());
+            }
+            names.push(e.get_ref().clone());
+        }
+        if effect_sets.contains(&names) {
+            return at.err(
+                set.span().start,
+                format!("effect set {names:?} listed twice"),
+            );
+        }
+        effect_sets.push(names);
+    }
+    if effect_sets.is_empty() {
+        effect_sets.push(Vec::new());
+    }
+    Ok(effect_sets)
+}
+
+/// The plan's `workers`, at least 1 when given.
+fn parse_workers(
+    at: &Lines<'_>,
+    workers: Option<&Spanned<i64>>,
+) -> Result<Option<usize>, PlanError> {
+    match workers {
+        None => Ok(None),
+        Some(w) if *w.get_ref() >= 1 => Ok(Some(*w.get_ref() as usize)),
+        Some(w) => at.err(
+            w.span().start,
+            "workers: expected a whole number, at least 1",
+        ),
+    }
+}
+
 /// `Some(None)` for a `false` flag (dropped), else (values, is a flag).
 fn option_values(v: &toml::Value) -> Option<Option<(Vec<String>, bool)>> {
     use toml::Value;

@@ -216,7 +216,15 @@ impl Manifest {
     /// Checks every rule of the format that the manifest alone decides;
     /// `path` is the manifest file named in the error.
     pub fn validate(&self, path: &Path) -> Result<(), DatasetError> {
-        let bad = |field: &str, message: String| Err(DatasetError::manifest(path, field, message));
+        self.check_identity()
+            .and_then(|()| self.check_channels())
+            .and_then(|()| self.check_fields())
+            .and_then(|()| self.check_subjects())
+            .map_err(|(field, message)| DatasetError::manifest(path, &field, message))
+    }
+
+    /// Format, name, sample rate and units.
+    fn check_identity(&self) -> Result<(), Bad> {
         if self.format != FORMAT {
             return bad(
                 "format",
@@ -243,6 +251,11 @@ impl Manifest {
         if self.units != UNITS {
             return bad("units", format!("is {:?}, expected {UNITS:?}", self.units));
         }
+        Ok(())
+    }
+
+    /// The channels and the input among them.
+    fn check_channels(&self) -> Result<(), Bad> {
         if self.channels.is_empty() {
             return bad("channels", "is empty, expected at least one channel".into());
         }
@@ -250,7 +263,7 @@ impl Manifest {
         for (i, ch) in self.channels.iter().enumerate() {
             if !channel_name_ok(ch) {
                 return bad(
-                    &format!("channels[{i}]"),
+                    format!("channels[{i}]"),
                     format!(
                         "is {ch:?}, expected a non-empty name other than {TIME_COLUMN:?} \
                          without commas, quotes or line breaks"
@@ -259,7 +272,7 @@ impl Manifest {
             }
             if !seen.insert(ch.as_str()) {
                 return bad(
-                    &format!("channels[{i}]"),
+                    format!("channels[{i}]"),
                     format!("{ch:?} appears twice, expected distinct channel names"),
                 );
             }
@@ -274,6 +287,11 @@ impl Manifest {
                 ),
             );
         }
+        Ok(())
+    }
+
+    /// The excitation's kind, no field twice, `filtered`.
+    fn check_fields(&self) -> Result<(), Bad> {
         if !EXCITATION_KINDS.contains(&self.excitation.kind.as_str()) {
             return bad(
                 "excitation.kind",
@@ -301,6 +319,11 @@ impl Manifest {
                 return bad("filtered", format!("is {f}, expected null or an object"));
             }
         }
+        Ok(())
+    }
+
+    /// The subjects, then the trials (each of a listed subject).
+    fn check_subjects(&self) -> Result<(), Bad> {
         if self.subjects.is_empty() {
             return bad("subjects", "is empty, expected at least one subject".into());
         }
@@ -308,13 +331,13 @@ impl Manifest {
         for (i, s) in self.subjects.iter().enumerate() {
             if !ids.insert(s.id.as_str()) {
                 return bad(
-                    &format!("subjects[{i}].id"),
+                    format!("subjects[{i}].id"),
                     format!("{:?} appears twice, expected unique subject ids", s.id),
                 );
             }
             if !(s.mass_kg.is_finite() && s.mass_kg > 0.0) {
                 return bad(
-                    &format!("subjects[{i}].mass_kg"),
+                    format!("subjects[{i}].mass_kg"),
                     format!("is {}, expected a mass > 0 kg", s.mass_kg),
                 );
             }
@@ -326,13 +349,13 @@ impl Manifest {
         for (i, t) in self.trials.iter().enumerate() {
             if !ids.contains(t.subject.as_str()) {
                 return bad(
-                    &format!("trials[{i}].subject"),
+                    format!("trials[{i}].subject"),
                     format!("{:?} is not the id of an entry of subjects", t.subject),
                 );
             }
             if !keys.insert((t.subject.as_str(), t.trial)) {
                 return bad(
-                    &format!("trials[{i}]"),
+                    format!("trials[{i}]"),
                     format!(
                         "subject {:?} trial {} appears twice, expected unique (subject, trial)",
                         t.subject, t.trial
@@ -341,7 +364,7 @@ impl Manifest {
             }
             if !file_inside(&t.file) {
                 return bad(
-                    &format!("trials[{i}].file"),
+                    format!("trials[{i}].file"),
                     format!(
                         "is {:?}, expected a relative path inside the dataset directory \
                          (no `..`, not absolute)",
@@ -352,4 +375,12 @@ impl Manifest {
         }
         Ok(())
     }
+}
+
+/// A broken rule of a manifest: the field and what is wrong with it.
+type Bad = (String, String);
+
+/// The broken rule of `field`.
+fn bad(field: impl Into<String>, message: String) -> Result<(), Bad> {
+    Err((field.into(), message))
 }

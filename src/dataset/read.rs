@@ -136,6 +136,38 @@ fn parse_cell(path: &Path, line: u64, column: &str, cell: &[u8]) -> Result<f64, 
     }
 }
 
+/// Checks the time `t` of `line` against the previous row's `(tp, lp)`:
+/// increasing, `step` apart within 1 %.
+fn check_step(
+    path: &Path,
+    (tp, lp): (f64, u64),
+    (t, line): (f64, u64),
+    step: f64,
+) -> Result<(), DatasetError> {
+    let dt = t - tp;
+    if dt <= 0.0 {
+        return Err(DatasetError::csv(
+            path,
+            line,
+            format!(
+                "time {t} s goes backwards (line {lp} has {tp} s), \
+                 expected increasing times {step} s apart"
+            ),
+        ));
+    }
+    if (dt - step).abs() > 0.01 * step {
+        return Err(DatasetError::csv(
+            path,
+            line,
+            format!(
+                "time step {dt} s from line {lp}, expected {step} s \
+                 (1 / sample_rate_hz, tolerance 1 %)"
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// Parses one trial file; `path` is `dir/entry.file`.
 fn read_trial(path: &Path, manifest: &Manifest, entry: &TrialEntry) -> Result<Trial, DatasetError> {
     let bytes = fs::read(path).map_err(|e| DatasetError::io(path, "read", e))?;
@@ -191,28 +223,8 @@ fn read_trial(path: &Path, manifest: &Manifest, entry: &TrialEntry) -> Result<Tr
             ));
         }
         let t = parse_cell(path, line, TIME_COLUMN, &record[0])?;
-        if let Some((tp, lp)) = prev {
-            let dt = t - tp;
-            if dt <= 0.0 {
-                return Err(DatasetError::csv(
-                    path,
-                    line,
-                    format!(
-                        "time {t} s goes backwards (line {lp} has {tp} s), \
-                         expected increasing times {step} s apart"
-                    ),
-                ));
-            }
-            if (dt - step).abs() > 0.01 * step {
-                return Err(DatasetError::csv(
-                    path,
-                    line,
-                    format!(
-                        "time step {dt} s from line {lp}, expected {step} s \
-                         (1 / sample_rate_hz, tolerance 1 %)"
-                    ),
-                ));
-            }
+        if let Some(prev) = prev {
+            check_step(path, prev, (t, line), step)?;
         }
         prev = Some((t, line));
         t0_s.get_or_insert(t);

@@ -9,7 +9,7 @@ use anyhow::Context;
 use biodyn::campaign::hash;
 use biodyn::campaign::items::{self, Identities, ItemList, Shard};
 use biodyn::campaign::journal::{write_atomic, Entry, Journal, Status};
-use biodyn::campaign::plan::Item;
+use biodyn::campaign::plan::{Item, Plan};
 use biodyn::campaign::summary::Summary;
 use std::io::{BufRead, Write};
 use std::os::unix::process::CommandExt;
@@ -191,49 +191,97 @@ pub(super) fn run_items(args: &RunArgs) -> anyhow::Result<ExitCode> {
         mine.len() - todo.len(),
         todo.len()
     );
-    let workers = args.workers.or(plan.workers);
-    let progress = Progress::new(todo.len());
+    let runner = Runner {
+        plan: &plan,
+        ids: &ids,
+        reports: &reports,
+        logs: &logs,
+        writer: &lock_name,
+        workers: args.workers.or(plan.workers),
+        cancel: &cancel,
+        progress: Progress::new(todo.len()),
+    };
     let mut failed = 0;
     for (n, (item, id)) in todo.iter().enumerate() {
         if cancel.load(Ordering::Relaxed) {
             break;
         }
+        match runner.run(&mut journal, n, item, id)? {
+            Ran::Interrupted => break,
+            Ran::Done => {}
+            Ran::Failed(_) => failed += 1,
+        }
+    }
+    runner.progress.clear();
+    if cancel.load(Ordering::Relaxed) {
+        eprintln!("campaign: interrupted; run it again to resume");
+        return Ok(ExitCode::from(EXIT_INTERRUPTED));
+    }
+    if shard.is_none() {
+        let outcomes = items::outcomes(&ids, &all_items, &journal, dir)?;
+        write_summary(dir, &Summary::build(&plan, &outcomes)?)?;
+    }
+    Ok(if failed > 0 {
+        ExitCode::from(EXIT_SOME_FAILED)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+/// What running one item of a campaign needs.
+struct Runner<'a> {
+    plan: &'a Plan,
+    ids: &'a Identities<'a>,
+    reports: &'a Path,
+    logs: &'a Path,
+    /// The journal's writer (the lock's name).
+    writer: &'a str,
+    workers: Option<usize>,
+    cancel: &'a AtomicBool,
+    progress: Progress,
+}
+
+impl Runner<'_> {
+    /// Runs item `n` (`item`, identity `id`) as a child process, journalled
+    /// before and after; its report is moved into place once complete.
+    fn run(&self, journal: &mut Journal, n: usize, item: &Item, id: &str) -> anyhow::Result<Ran> {
         let started = now_unix();
         let clock = Instant::now();
         let mut entry = Entry {
             item: item.key.clone(),
-            identity: id.clone(),
+            identity: id.to_string(),
             status: Status::Started,
             started_unix_s: started,
             seconds: 0.0,
             report_sha256: None,
             error: None,
-            writer: lock_name.clone(),
+            writer: self.writer.to_string(),
         };
         journal.append(entry.clone())?;
-        progress.start(n + 1, &item.key);
-        let file = reports.join(item.report_file());
-        let tmp = reports.join(format!(
+        self.progress.start(n + 1, &item.key);
+        let file = self.reports.join(item.report_file());
+        let tmp = self.reports.join(format!(
             ".{}.tmp-{}",
             item.report_file(),
             std::process::id()
         ));
-        let log = logs.join(format!("{}.log", item.key.replace('/', ".")));
+        let log = self
+            .logs
+            .join(format!("{}.log", item.key.replace('/', ".")));
         let ran = run_child(
-            &items::command_line(&plan, item, ids.spec(item)?),
-            workers,
+            &items::command_line(self.plan, item, self.ids.spec(item)?),
+            self.workers,
             &tmp,
             &log,
-            &cancel,
-            &progress,
+            self.cancel,
+            &self.progress,
         )?;
         let seconds = clock.elapsed().as_secs_f64();
         entry.status = Status::Done;
         entry.seconds = seconds;
-        match ran {
+        match &ran {
             Ran::Interrupted => {
                 let _ = std::fs::remove_file(&tmp);
-                break;
             }
             Ran::Done => {
                 // The report is made durable before the journal says so.
@@ -241,42 +289,35 @@ pub(super) fn run_items(args: &RunArgs) -> anyhow::Result<ExitCode> {
                 std::fs::rename(&tmp, &file)?;
                 entry.report_sha256 = Some(hash::file(&file)?);
                 journal.append(entry)?;
-                progress.finish(n + 1, &item.key, &format!("done in {seconds:.2} s"));
+                self.progress
+                    .finish(n + 1, &item.key, &format!("done in {seconds:.2} s"));
             }
             Ran::Failed(err) => {
                 let _ = std::fs::remove_file(&tmp);
-                failed += 1;
                 entry.status = Status::Failed;
                 entry.error = Some(err.clone());
                 journal.append(entry)?;
-                progress.finish(
+                self.progress.finish(
                     n + 1,
                     &item.key,
                     &format!("FAILED after {seconds:.2} s: {err}"),
                 );
             }
         }
+        Ok(ran)
     }
-    progress.clear();
-    if cancel.load(Ordering::Relaxed) {
-        eprintln!("campaign: interrupted; run it again to resume");
-        return Ok(ExitCode::from(EXIT_INTERRUPTED));
-    }
-    if shard.is_none() {
-        let outcomes = items::outcomes(&ids, &all_items, &journal, dir)?;
-        let summary = Summary::build(&plan, &outcomes)?;
-        let table = summary.to_table();
-        write_atomic(
-            &dir.join("summary.json"),
-            (serde_json::to_string_pretty(&summary)? + "\n").as_bytes(),
-        )?;
-        write_atomic(&dir.join("summary.txt"), table.as_bytes())?;
-        print!("{table}");
-        eprintln!("summary written to {}", dir.join("summary.json").display());
-    }
-    Ok(if failed > 0 {
-        ExitCode::from(EXIT_SOME_FAILED)
-    } else {
-        ExitCode::SUCCESS
-    })
+}
+
+/// Writes the campaign's summary (`summary.json`, `summary.txt`) into
+/// `dir` and prints its table.
+fn write_summary(dir: &Path, summary: &Summary) -> anyhow::Result<()> {
+    let table = summary.to_table();
+    write_atomic(
+        &dir.join("summary.json"),
+        (serde_json::to_string_pretty(summary)? + "\n").as_bytes(),
+    )?;
+    write_atomic(&dir.join("summary.txt"), table.as_bytes())?;
+    print!("{table}");
+    eprintln!("summary written to {}", dir.join("summary.json").display());
+    Ok(())
 }

@@ -154,6 +154,7 @@ unsafe fn recur<const N: usize, const C: usize>(
     *w = w_;
 }
 
+// Long: one inline-assembly loop whose register allocation (states, coefficients in ymm12–14) spans the whole body; pieces would spill what it keeps in registers.
 /// [`recur`] for four states and two channels (the 2-DOF model on its two
 /// sites) over the first `3 * (block.len() / 3)` samples of `block`, in
 /// assembly; returns that count. The compiler's allocation of the loop
@@ -313,6 +314,7 @@ fn score_one<const C: usize>(
     (sum[c], fma[c]) = (s, f);
 }
 
+// Long: one asm block over its fixed register allocation (twelve fused sums and one Σs held in ymm registers across the loop); split, the registers would not survive between the pieces.
 /// Pass 2 over one block for channels `c` and `c + 1` (both groups)
 /// against their targets `t`: the twelve fused sums and one `Σs` in
 /// registers, the other three `Σs` in `sum` (memory, no register being
