@@ -153,6 +153,9 @@ pub fn generate(kind: Session, opts: &Options) -> Result<Generated, GenerateErro
     Ok(rig.finish(parts))
 }
 
+/// A trial's recorded channels and each channel's sensor bias, by name.
+type Recorded = (Vec<Vec<f64>>, BTreeMap<String, f64>);
+
 /// What every subject's and trial's generation shares.
 struct Rig<'a> {
     kind: Session,
@@ -247,7 +250,7 @@ impl Rig<'_> {
         params: &BTreeMap<String, f64>,
         drive: &TrialDrive,
         rng: &mut ChaCha8Rng,
-    ) -> Result<(Vec<Vec<f64>>, BTreeMap<String, f64>), GenerateError> {
+    ) -> Result<Recorded, GenerateError> {
         let (fs_sim, factor) = (self.fs_sim, self.kind.factor());
         let channels = self.kind.channels();
         let n_sim = drive.preroll + drive.samples * factor;

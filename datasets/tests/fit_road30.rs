@@ -35,7 +35,12 @@ fn recovers(model: &str, kind: Session, trials_expected: usize, identifiable: &[
     let gen = generate(kind, &Options::base(0)).unwrap();
     let ds = &gen.dataset;
     let pre = preprocess(ds, &PreprocessOptions::default()).unwrap();
-    assert_eq!(pre.mode.mode, Mode::Continuous, "{}", pre.mode.reason);
+    assert_eq!(
+        pre.header.mode.mode,
+        Mode::Continuous,
+        "{}",
+        pre.header.mode.reason
+    );
     let store = TargetStore::from_preprocessed(ds, &pre, false).unwrap();
     let view = store.view();
     assert_eq!(view.index.targets.len(), trials_expected);

@@ -208,8 +208,7 @@ fn subject_averages(
                 })
             })
         })
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(PreprocessError::from)
+        .collect()
 }
 
 /// The continuous branch of [`preprocess`]: filtered records, high-passed
