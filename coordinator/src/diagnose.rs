@@ -72,7 +72,7 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
     check_outputs(&args.out, &args.plots, &plots::FILES, args.force)?;
     let prepared = prepare(args)?;
     let opts = options(args)?;
-    if prepared.pre.mode.mode == Mode::Continuous {
+    if prepared.pre.header.mode.mode == Mode::Continuous {
         return run_continuous(args, prepared, &opts);
     }
     let Prepared {
@@ -219,7 +219,7 @@ fn run_continuous(
         usage!(
             "--plots: the diagnosis plots show onset-aligned averages; these records are \
              continuous ({}); drop --plots, or pass --align onset for a transient set",
-            pre.mode.reason
+            pre.header.mode.reason
         );
     }
     if args.reference_key.is_some() {

@@ -1,4 +1,4 @@
-//! Preprocessing of a trial campaign into fit targets, as the bump study
+//! Preprocessing of a session's trials into fit targets, as the bump study
 //! did before fitting (seed 000, section III: 120 trials, 2nd-order 15 Hz
 //! Butterworth low-pass, "statistical averages of the acceleration
 //! characteristics for all 120 measurements"): per-channel bias removal from
@@ -12,13 +12,15 @@ pub mod average;
 pub mod bias;
 pub mod clip;
 mod error;
+mod header;
 pub mod mode;
+mod options;
 mod pipeline;
 pub mod stream;
 
 pub use bias::Bias;
 pub use error::PreprocessError;
+pub use header::{edge_samples, Header, Step};
 pub use mode::{Align, Mode, ModeChoice};
-pub use pipeline::{
-    edge_samples, preprocess, AlignedTrial, PreprocessOptions, Preprocessed, Step, SubjectAverage,
-};
+pub use options::PreprocessOptions;
+pub use pipeline::{preprocess, AlignedTrial, Preprocessed, SubjectAverage};

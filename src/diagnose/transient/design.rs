@@ -115,17 +115,20 @@ pub fn design(
     pre: &Preprocessed,
     null_splits: usize,
 ) -> Result<Design, DiagnoseError> {
-    let outputs: Vec<usize> = (0..pre.channels.len())
-        .filter(|&c| c != pre.input)
+    let outputs: Vec<usize> = (0..pre.header.channels.len())
+        .filter(|&c| c != pre.header.input)
         .collect();
-    let channels: Vec<String> = outputs.iter().map(|&c| pre.channels[c].clone()).collect();
-    let welch = welch_options(pre.time_s.len());
-    let w = Welch::new(pre.fs_hz, &welch)?;
+    let channels: Vec<String> = outputs
+        .iter()
+        .map(|&c| pre.header.channels[c].clone())
+        .collect();
+    let welch = welch_options(pre.header.time_s.len());
+    let w = Welch::new(pre.header.fs_hz, &welch)?;
     let mut store = TargetStore::new(
         &ds.manifest.name,
-        pre.fs_hz,
-        pre.time_s.first().copied().unwrap_or(0.0),
-        &pre.channels[pre.input],
+        pre.header.fs_hz,
+        pre.header.time_s.first().copied().unwrap_or(0.0),
+        &pre.header.channels[pre.header.input],
         channels.clone(),
     );
     let mut subjects = Vec::new();
@@ -163,8 +166,8 @@ pub fn design(
         subjects,
         skipped,
         channels,
-        fs_hz: pre.fs_hz,
-        time_s: pre.time_s.clone(),
+        fs_hz: pre.header.fs_hz,
+        time_s: pre.header.time_s.clone(),
         freq_hz: w.freqs(),
         welch,
         scored: Vec::new(),
@@ -183,7 +186,11 @@ fn push_halves(
     subject: &Subject,
     trials: &[&[Vec<f64>]],
 ) -> Result<SubjectSplit, DiagnoseError> {
-    let peak = |t: &[Vec<f64>]| t[pre.input].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let peak = |t: &[Vec<f64>]| {
+        t[pre.header.input]
+            .iter()
+            .fold(0.0f64, |m, v| m.max(v.abs()))
+    };
     let fit: Vec<&[Vec<f64>]> = trials.iter().step_by(2).copied().collect();
     let test: Vec<&[Vec<f64>]> = trials.iter().skip(1).step_by(2).copied().collect();
     let meta = |id: String, kind, n: usize, peak_input: f64| TargetMeta {
@@ -212,7 +219,7 @@ fn push_halves(
                 mean_peak,
             ),
             &avg,
-            pre.input,
+            pre.header.input,
             outputs,
         ))?;
     }
@@ -237,7 +244,7 @@ fn push_trials(
     s: &mut SubjectSplit,
     trials: &[&[Vec<f64>]],
 ) -> Result<(), DiagnoseError> {
-    let len = pre.time_s.len();
+    let len = pre.header.time_s.len();
     for (k, t) in trials.iter().enumerate() {
         s.trials.push(store.index().targets.len());
         store.push(TargetSeries {
@@ -253,7 +260,7 @@ fn push_trials(
                 len: 0,
                 offset: 0,
             },
-            input: t[pre.input].clone(),
+            input: t[pre.header.input].clone(),
             outputs: outputs.iter().map(|&c| t[c].clone()).collect(),
             se: vec![vec![0.0; len]; outputs.len()],
         })?;
