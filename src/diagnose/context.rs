@@ -174,14 +174,14 @@ impl<'a> Context<'a> {
         )
     }
 
-    /// A polish of `free` of `spec` on `target` from `start` within
-    /// `(lower, upper)`, `max_iters` iterations, by the fits' objective.
+    /// A polish of the parameters `free` of `spec` on `target` from their
+    /// values `start` within `(lower, upper)`, `max_iters` iterations, by
+    /// the fits' objective.
     pub fn polish_job(
         &self,
         spec: ModelSpec,
         target: usize,
-        free: Vec<String>,
-        start: Vec<f64>,
+        (free, start): (Vec<String>, Vec<f64>),
         (lower, upper): (Vec<f64>, Vec<f64>),
         max_iters: u64,
     ) -> PolishJob {

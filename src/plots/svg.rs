@@ -115,6 +115,21 @@ pub fn legend_line(c: RGBColor) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)
     move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(2))
 }
 
+/// The series legend of chart `c`: a framed box in its upper right corner,
+/// labels at `size` pixels.
+pub fn series_legend<'a, 'b: 'a, CT: CoordTranslate>(
+    c: &mut ChartContext<'a, SVGBackend<'b>, CT>,
+    size: u32,
+) -> Drawn {
+    c.configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(font(size))
+        .draw()?;
+    Ok(())
+}
+
 /// A legend entry drawn by hand: a line or a filled swatch.
 pub enum Key {
     /// A line of this colour.

@@ -151,8 +151,7 @@ fn trial_refits(
             jobs.push(cx.polish_job(
                 cx.spec.clone(),
                 t,
-                cx.free.clone(),
-                opt.clone(),
+                (cx.free.clone(), opt.clone()),
                 bounds.clone(),
                 cx.opts.trial_polish_iters,
             ));

@@ -173,8 +173,7 @@ pub(super) fn candidate_polishes(
                 jobs.push(cx.polish_job(
                     search.clone(),
                     sub.fit,
-                    names.clone(),
-                    start,
+                    (names.clone(), start),
                     (lo.clone(), hi.clone()),
                     iters,
                 ));

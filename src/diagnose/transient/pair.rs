@@ -113,8 +113,7 @@ fn pair_polishes(
         jobs.push(cx.polish_job(
             spec.clone(),
             sub.fit,
-            names.clone(),
-            start,
+            (names.clone(), start),
             (
                 join(&ja.lower, &jb.lower, f64::min),
                 join(&ja.upper, &jb.upper, f64::max),

@@ -70,8 +70,7 @@ pub(super) fn reference_polishes(
         jobs.push(cx.polish_job(
             rspec.clone(),
             sub.fit,
-            names.clone(),
-            start,
+            (names.clone(), start),
             (lo, hi),
             iters,
         ));
@@ -223,8 +222,7 @@ fn repolish(
             again.push(cx.polish_job(
                 a.model,
                 job.target,
-                free,
-                start,
+                (free, start),
                 (lower, upper),
                 a.max_iters,
             ));

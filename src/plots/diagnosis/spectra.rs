@@ -6,7 +6,9 @@ use crate::diagnose::transient::analysis::bands;
 use crate::diagnose::{Diagnosis, PlotData};
 use crate::dsp::spectrum::Welch;
 use crate::model::effects::Effect;
-use crate::plots::svg::{font, legend_line, Area, Drawn, FAINT, FLOOR, MODEL, SECOND};
+use crate::plots::svg::{
+    font, legend_line, series_legend, Area, Drawn, FAINT, FLOOR, MODEL, SECOND,
+};
 use plotters::prelude::*;
 use std::error::Error as StdError;
 
@@ -131,12 +133,7 @@ fn psd_panel(
         .label(label.as_str())
         .legend(legend_line(*colour));
     }
-    c.configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(font(12))
-        .draw()?;
+    series_legend(&mut c, 12)?;
     Ok(())
 }
 
@@ -191,11 +188,6 @@ fn coherence_panel(diag: &Diagnosis, area: &Area, ch: &str, (f_lo, f_hi): (f64, 
             .label(label)
             .legend(legend_line(colour));
     }
-    c.configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(font(12))
-        .draw()?;
+    series_legend(&mut c, 12)?;
     Ok(())
 }

@@ -3,7 +3,7 @@
 //! H1 gain where the data allow (see [`super`]).
 
 use super::FitPlotData;
-use crate::plots::svg::{font, legend_line, Area, Drawn, FAINT, MODEL};
+use crate::plots::svg::{font, legend_line, series_legend, Area, Drawn, FAINT, MODEL};
 use plotters::prelude::*;
 
 /// Draws the transmissibility of `data` on `root`.
@@ -57,12 +57,7 @@ pub(super) fn draw(data: &FitPlotData, root: &Area) -> Drawn {
             )?
             .label("data H1 (where the input has energy)")
             .legend(|(x, y)| Circle::new((x + 10, y), 3, BLACK.filled()));
-            c.configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font(font(11))
-                .draw()?;
+            series_legend(&mut c, 11)?;
         }
     }
     Ok(())
