@@ -307,27 +307,32 @@ fn fault(f: &Function) -> Option<String> {
 #[test]
 fn no_function_is_too_long() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let mut files = Vec::new();
-    for dir in ROOTS {
-        rust_files(&root.join(dir), &mut files);
-    }
-    files.sort();
     let mut seen = 0;
     let mut faults = Vec::new();
-    for file in &files {
-        let text = std::fs::read_to_string(file).expect("read a source file");
-        for f in functions(&text) {
-            seen += 1;
-            if let Some(why) = fault(&f) {
-                let rel = file.strip_prefix(root).unwrap_or(file);
-                faults.push(format!(
-                    "{}:{}: fn {}: {why}",
-                    rel.display(),
-                    f.line,
-                    f.name
-                ));
+    for dir in ROOTS {
+        let mut files = Vec::new();
+        rust_files(&root.join(dir), &mut files);
+        files.sort();
+        let mut in_dir = 0;
+        for file in &files {
+            let text = std::fs::read_to_string(file).expect("read a source file");
+            for f in functions(&text) {
+                in_dir += 1;
+                if let Some(why) = fault(&f) {
+                    let rel = file.strip_prefix(root).unwrap_or(file);
+                    faults.push(format!(
+                        "{}:{}: fn {}: {why}",
+                        rel.display(),
+                        f.line,
+                        f.name
+                    ));
+                }
             }
         }
+        // Every crate has a `main` or public functions: none found is a
+        // scanner that stopped seeing them.
+        assert!(in_dir > 0, "the scanner found no function in {dir}");
+        seen += in_dir;
     }
     assert!(seen > 1000, "the scanner found only {seen} functions");
     assert!(

@@ -325,6 +325,12 @@ fn no_import_circle_between_files() {
                 .iter()
                 .any(|&(x, y)| (name(a) == x && name(b) == y) || (name(a) == y && name(b) == x))
         });
+        assert!(!g.files.is_empty(), "no source file read in {dir}");
+        assert!(
+            g.files.len() == 1 || !g.edges.is_empty(),
+            "{dir} has {} files but the parser saw no import between them",
+            g.files.len()
+        );
         imports += g.edges.len();
         if let Some(c) = cycle(&g.files, &g.edges) {
             let names: Vec<String> = c.iter().map(|m| m.join("::")).collect();

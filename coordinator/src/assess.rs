@@ -3,6 +3,7 @@
 //! model, body segment and road with the published parameters, then with
 //! the fitted ones, side by side.
 
+use crate::fit::args::criteria;
 use crate::fit::trials::roads_of;
 use crate::shared::{check_out, fit_on_pool, join, load_targets_with, write_out, Progress};
 use anyhow::{bail, Context};
@@ -33,7 +34,7 @@ pub struct AssessArgs {
     #[arg(long, default_value = "")]
     pub sites: SiteMap,
     /// Criterion fitted: `rmsd` (seed 002 eq. 1) or `pcc`.
-    #[arg(long, default_value = "rmsd")]
+    #[arg(long, default_value = "rmsd", value_parser = criteria())]
     pub criterion: Criterion,
     /// Worker processes; default: the number of cores.
     #[arg(long)]
@@ -185,13 +186,7 @@ pub fn run(args: &AssessArgs) -> anyhow::Result<ExitCode> {
     print!("{}", report.to_table());
     if let Some(out) = &args.out {
         let json = serde_json::to_string_pretty(&report)?;
-        write_out(
-            out,
-            &(json
-                + "
-"),
-            args.force,
-        )?;
+        write_out(out, &(json + "\n"), args.force)?;
         eprintln!("report written to {}", out.display());
     }
     Ok(ExitCode::SUCCESS)

@@ -350,24 +350,24 @@ pub fn is_interrupted(e: &anyhow::Error) -> bool {
 
 /// Runs the fit `plan` ([`biodyn::fit::run()`]) on the targets of `store`
 /// with a pool of `workers` ([`start_pool`]), its progress on `progress`.
+/// The pool (its workers and shared memory) is released before the
+/// appraisal, which needs only the targets.
 pub fn fit_on_pool<P: biodyn::fit::run::Plan>(
     plan: &P,
     store: &TargetStore,
     workers: Option<usize>,
     progress: &Progress,
 ) -> anyhow::Result<P::Fitted> {
-    let mut pool = start_pool(store, workers)?;
-    let mut backend = biodyn::ipc::PoolBackend {
-        pool: &mut pool,
-        progress: &|done, total| progress.items(done, total),
+    let view = store.view();
+    let fits = {
+        let mut pool = start_pool(store, workers)?;
+        let mut backend = biodyn::ipc::PoolBackend {
+            pool: &mut pool,
+            progress: &|done, total| progress.items(done, total),
+        };
+        plan.fit(&view, &mut backend, &mut |p| progress.stage(p))?
     };
-    let mut stage = |p: &biodyn::fit::Progress| progress.stage(p);
-    Ok(biodyn::fit::run(
-        plan,
-        &store.view(),
-        &mut backend,
-        &mut stage,
-    )?)
+    Ok(plan.appraise(&view, fits)?)
 }
 
 /// Starts the worker pool for `store` with `workers` processes, cancelled

@@ -325,7 +325,6 @@ pub fn shard(items: &[Item], index: usize, count: usize) -> Vec<Item> {
         .collect()
 }
 
-/// The command-line values of an option: `None` for an unusable type,
 /// The plan's `[analysis.<name>]` tables, in analysis order.
 fn parse_analyses(
     at: &Lines<'_>,
@@ -481,6 +480,7 @@ fn parse_workers(
     }
 }
 
+/// The command-line values of an option: `None` for an unusable type,
 /// `Some(None)` for a `false` flag (dropped), else (values, is a flag).
 fn option_values(v: &toml::Value) -> Option<Option<(Vec<String>, bool)>> {
     use toml::Value;

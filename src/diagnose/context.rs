@@ -8,6 +8,7 @@ use super::error::DiagnoseError;
 use super::options::DiagnoseOptions;
 use super::report::Uncertain;
 use super::stats;
+use crate::fit::identifiability::log_jacobian;
 use crate::fit::{Criterion, ModelSpec, Objective, PolishJob, TargetView};
 use crate::model::effects::Effect;
 use crate::work::{self, Backend, Item};
@@ -38,9 +39,6 @@ pub struct Context<'a> {
     /// Model evaluations spent on fits so far.
     pub evaluations: u64,
 }
-
-/// Log step of the sensitivities' central differences.
-const SENSITIVITY_STEP: f64 = 1e-4;
 
 impl<'a> Context<'a> {
     /// The scored channels (those the base model has a site for), the RMSD
@@ -135,34 +133,32 @@ impl<'a> Context<'a> {
     }
 
     /// `∂ prediction / ∂ ln θ_p` of the base model on `target` at `opt`,
-    /// `[p][k][sample]` (k: position among the scored channels), by central
-    /// differences.
+    /// `[p][k][sample]` (k: position among the scored channels), by
+    /// [`log_jacobian`].
     pub fn log_sensitivities(
         &self,
         target: usize,
         opt: &[f64],
     ) -> Result<Vec<Vec<Vec<f64>>>, DiagnoseError> {
-        let mut h = Vec::with_capacity(opt.len());
-        for p in 0..opt.len() {
-            let at = |sign: f64| {
-                let mut v = opt.to_vec();
-                v[p] *= (sign * SENSITIVITY_STEP).exp();
-                self.predict(&self.spec, target, &self.free, &v)
-            };
-            let (up, down) = (at(1.0)?, at(-1.0)?);
-            h.push(
-                up.iter()
-                    .zip(&down)
-                    .map(|(u, w)| {
-                        u.iter()
-                            .zip(w)
-                            .map(|(a, b)| (a - b) / (2.0 * SENSITIVITY_STEP))
-                            .collect()
-                    })
-                    .collect(),
-            );
+        log_jacobian(|v| self.predict(&self.spec, target, &self.free, v), opt)
+    }
+
+    /// The base model with `effects` added.
+    pub fn with_effects(&self, effects: Vec<Effect>) -> ModelSpec {
+        ModelSpec {
+            effects,
+            ..self.spec.clone()
         }
-        Ok(h)
+    }
+
+    /// Polish iterations for `model`: the linear or the nonlinear budget,
+    /// by whether the lane recurrence simulates it.
+    pub fn polish_iters(&self, model: &crate::model::Model) -> u64 {
+        if model.simulated_by_recurrence() {
+            self.opts.linear_polish_iters
+        } else {
+            self.opts.nonlinear_polish_iters
+        }
     }
 
     /// Bounds a span either side of `v`.

@@ -90,7 +90,7 @@ fn fitted_response(
 /// "FFT of the model under the optimised conditions". Hann window,
 /// zero-padded to at least 16384 points, peaks between 0.5 and 20 Hz with a
 /// prominence of at least 5 % of the largest, the [`HEAD_PEAKS`] largest.
-pub fn head_peaks(response: &Response, fs_hz: f64) -> Result<Vec<f64>, FitError> {
+fn head_peaks(response: &Response, fs_hz: f64) -> Result<Vec<f64>, FitError> {
     let Some(head) = response.site("head") else {
         return Ok(Vec::new());
     };
@@ -115,7 +115,7 @@ pub fn head_peaks(response: &Response, fs_hz: f64) -> Result<Vec<f64>, FitError>
 }
 
 /// Appraises one fit (`fit.target` in `view`).
-pub fn appraise_target(
+fn appraise_target(
     plan: &FitPlan,
     view: &TargetView,
     fit: &TargetFit,

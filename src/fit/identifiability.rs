@@ -102,6 +102,35 @@ pub fn effective_samples(e: &[f64]) -> f64 {
     (n as f64 / (1.0 + 2.0 * sum)).clamp(1.0, n as f64)
 }
 
+/// `∂f[c][t] / ∂ln θ_i` of the multi-channel function `f` at `theta`,
+/// `[i][c][t]`, by central differences of log step [`STEP`].
+pub fn log_jacobian<E, F>(f: F, theta: &[f64]) -> Result<Vec<Vec<Vec<f64>>>, E>
+where
+    F: Fn(&[f64]) -> Result<Vec<Vec<f64>>, E>,
+{
+    let at = |i: usize, sign: f64| {
+        let mut t = theta.to_vec();
+        t[i] *= (sign * STEP).exp();
+        f(&t)
+    };
+    let mut jac = Vec::with_capacity(theta.len());
+    for i in 0..theta.len() {
+        let (up, down) = (at(i, 1.0)?, at(i, -1.0)?);
+        jac.push(
+            up.iter()
+                .zip(&down)
+                .map(|(u, d)| {
+                    u.iter()
+                        .zip(d)
+                        .map(|(a, b)| (a - b) / (2.0 * STEP))
+                        .collect()
+                })
+                .collect(),
+        );
+    }
+    Ok(jac)
+}
+
 /// The covariance of the module doc from a residual function: `residual(θ)`
 /// returns one residual vector per channel, `weights[c]` is `ω_c`,
 /// `nuisance` the number `q` of parameters projected out inside the
@@ -129,27 +158,8 @@ where
             weights.len()
         )));
     }
-    let at = |i: usize, sign: f64| {
-        let mut t = theta.to_vec();
-        t[i] *= (sign * STEP).exp();
-        residual(&t)
-    };
     // jac[i][c][t] = ∂e_c[t] / ∂ln θ_i.
-    let mut jac = Vec::with_capacity(p);
-    for i in 0..p {
-        let (up, down) = (at(i, 1.0)?, at(i, -1.0)?);
-        jac.push(
-            up.iter()
-                .zip(&down)
-                .map(|(u, d)| {
-                    u.iter()
-                        .zip(d)
-                        .map(|(a, b)| (a - b) / (2.0 * STEP))
-                        .collect::<Vec<f64>>()
-                })
-                .collect::<Vec<_>>(),
-        );
-    }
+    let jac = log_jacobian(&residual, theta)?;
     let samples: usize = e0.iter().map(Vec::len).sum();
     let dof = samples as f64 - (p + nuisance) as f64;
     if dof <= 0.0 {

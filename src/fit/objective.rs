@@ -23,11 +23,13 @@ pub enum Criterion {
 
 impl Criterion {
     /// Every criterion with its name, as the command line spells it.
-    pub const ALL: [(Criterion, &'static str); 2] =
-        [(Criterion::Pcc, "pcc"), (Criterion::Rmsd, "rmsd")];
+    pub const ALL: [(Criterion, &'static str); 2] = [
+        (Criterion::Pcc, Criterion::Pcc.name()),
+        (Criterion::Rmsd, Criterion::Rmsd.name()),
+    ];
 
     /// The name (`pcc`, `rmsd`), as the JSON and the command line spell it.
-    pub fn name(self) -> &'static str {
+    pub const fn name(self) -> &'static str {
         match self {
             Criterion::Pcc => "pcc",
             Criterion::Rmsd => "rmsd",
@@ -50,7 +52,10 @@ impl std::str::FromStr for Criterion {
             .iter()
             .find(|(_, name)| *name == s)
             .map(|(c, _)| *c)
-            .ok_or_else(|| format!("unknown criterion `{s}`: expected pcc or rmsd"))
+            .ok_or_else(|| {
+                let names: Vec<&str> = Criterion::ALL.iter().map(|(_, n)| *n).collect();
+                format!("unknown criterion `{s}`: expected {}", names.join(" or "))
+            })
     }
 }
 

@@ -146,7 +146,7 @@ pub struct FitReport {
 }
 
 /// The report of one appraised fit: what [`assemble`] makes of each.
-pub fn target_report(plan: &FitPlan, one: &Appraised) -> TargetReport {
+fn target_report(plan: &FitPlan, one: &Appraised) -> TargetReport {
     let (fit, a) = (&one.fit, &one.appraisal);
     let channels = plan
         .objective

@@ -5,24 +5,31 @@
 //! (multi-start Levenberg–Marquardt).
 
 use super::appraisal::{appraise_averages, appraise_trials, AveragesAppraisal, TrialsAppraisal};
-use super::search::{fit_population, FitPlan, Progress};
-use super::trials::{fit_groups, fit_per_trial, TrialPlan};
+use super::search::{fit_population, FitPlan, Progress, TargetFit};
+use super::trials::{fit_groups, fit_per_trial, GroupFit, TrialPlan};
 use super::FitError;
 use crate::targets::TargetView;
 use crate::work::Backend;
 
-/// A plan that [`run`] can run.
+/// A plan that [`run`] can run: a fit on a backend, then an appraisal
+/// that needs the targets only (so a caller can release its workers
+/// between the two).
 pub trait Plan {
+    /// The fits, before the appraisal.
+    type Fits;
     /// What the run gives: the fits, appraised.
     type Fitted;
 
     /// Fits on `source` with `backend`, reporting each stage to `progress`.
-    fn run(
+    fn fit(
         &self,
         source: &TargetView,
         backend: &mut dyn Backend,
         progress: &mut dyn FnMut(&Progress),
-    ) -> Result<Self::Fitted, FitError>;
+    ) -> Result<Self::Fits, FitError>;
+
+    /// Appraises `fits` on the targets of `source`.
+    fn appraise(&self, source: &TargetView, fits: Self::Fits) -> Result<Self::Fitted, FitError>;
 }
 
 /// Runs `plan` on the targets of `source` with `backend` and appraises the
@@ -33,7 +40,8 @@ pub fn run<P: Plan>(
     backend: &mut dyn Backend,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<P::Fitted, FitError> {
-    plan.run(source, backend, progress)
+    let fits = plan.fit(source, backend, progress)?;
+    plan.appraise(source, fits)
 }
 
 /// A fit of averages: the population's and the subjects' targets of
@@ -49,15 +57,23 @@ pub struct Averages<'a> {
 }
 
 impl Plan for Averages<'_> {
+    type Fits = Vec<TargetFit>;
     type Fitted = AveragesAppraisal;
 
-    fn run(
+    fn fit(
         &self,
         source: &TargetView,
         backend: &mut dyn Backend,
         progress: &mut dyn FnMut(&Progress),
+    ) -> Result<Vec<TargetFit>, FitError> {
+        fit_population(self.plan, source, self.population, backend, progress)
+    }
+
+    fn appraise(
+        &self,
+        source: &TargetView,
+        fits: Vec<TargetFit>,
     ) -> Result<AveragesAppraisal, FitError> {
-        let fits = fit_population(self.plan, source, self.population, backend, progress)?;
         appraise_averages(self.plan, source, fits)
     }
 }
@@ -73,19 +89,28 @@ pub struct Trials<'a> {
 }
 
 impl Plan for Trials<'_> {
+    type Fits = Vec<GroupFit>;
     type Fitted = TrialsAppraisal;
 
-    fn run(
+    fn fit(
         &self,
         source: &TargetView,
         backend: &mut dyn Backend,
         progress: &mut dyn FnMut(&Progress),
-    ) -> Result<TrialsAppraisal, FitError> {
+    ) -> Result<Vec<GroupFit>, FitError> {
         let mut fits = fit_groups(self.plan, backend, progress)?;
         if self.per_trial {
             let more = fit_per_trial(self.plan, source, &fits, backend, progress)?;
             fits.extend(more);
         }
+        Ok(fits)
+    }
+
+    fn appraise(
+        &self,
+        source: &TargetView,
+        fits: Vec<GroupFit>,
+    ) -> Result<TrialsAppraisal, FitError> {
         appraise_trials(self.plan, source, fits)
     }
 }

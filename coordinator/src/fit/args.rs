@@ -159,7 +159,7 @@ impl FitArgs {
 
 /// `--criterion`: one of the criteria's names (listed in the help), parsed
 /// into a [`Criterion`].
-fn criteria() -> impl TypedValueParser<Value = Criterion> {
+pub fn criteria() -> impl TypedValueParser<Value = Criterion> {
     PossibleValuesParser::new(Criterion::ALL.map(|(_, name)| name))
         .try_map(|s| s.parse::<Criterion>())
 }

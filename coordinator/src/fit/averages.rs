@@ -121,9 +121,6 @@ fn fit_shards(
     }
     let mut all = all.context("the dataset gave no population average")?;
     all.dataset = stream.dataset();
-    all.population
-        .as_ref()
-        .context("the dataset gave no population average")?;
     Ok((plan, all, contract))
 }
 

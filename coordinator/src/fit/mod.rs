@@ -7,7 +7,7 @@
 //! at a time when they can be streamed, else in memory ([`averages`]);
 //! continuous records trial by trial ([`trials`]).
 
-mod args;
+pub mod args;
 mod averages;
 mod curve;
 pub mod trials;

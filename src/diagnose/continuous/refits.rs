@@ -40,9 +40,8 @@ pub(super) fn refit_candidates(
         // about rest) is fitted in it: the trial-by-trial fit needs a
         // linear recurrence.
         let spec = ModelSpec {
-            name: opts.model.clone(),
-            effects: vec![e],
             set: search_set(e),
+            ..cx.with_effects(vec![e])
         };
         let m = match spec.build(&cx.view, d.subjects[0].runs[0]) {
             Ok(m) => m,

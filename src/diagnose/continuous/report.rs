@@ -95,7 +95,7 @@ pub struct ContinuousDiagnosis {
     /// Candidates not fitted.
     pub not_fitted: Vec<NotFitted>,
     /// `none`, `unexplained` or the effect's name.
-    pub verdict: String,
+    pub verdict: Verdict,
     /// Why, with the numbers.
     pub verdict_reason: String,
     /// The verdict's rule.
@@ -169,7 +169,7 @@ pub(super) fn assemble(cx: &Context, d: &ContinuousDesign, found: Found) -> Cont
         base: found.base,
         candidates: found.candidates,
         not_fitted: found.not_fitted,
-        verdict: verdict.to_string(),
+        verdict,
         verdict_rule: format!(
             "none when no channel's Q exceeds its critical value (the bootstrap null's \
              1 − {}/channels quantile); else the candidate closing the largest share of \

@@ -54,11 +54,7 @@ pub(super) fn candidate_grids(
     let mut jobs = Vec::new();
     let mut starts = Vec::new();
     for &e in &cx.opts.candidates {
-        let cspec = ModelSpec {
-            name: cx.opts.model.clone(),
-            effects: vec![e],
-            set: Vec::new(),
-        };
+        let cspec = cx.with_effects(vec![e]);
         let mut axes_of = Vec::new();
         for (sub, opt) in d.subjects.iter().zip(base_opt) {
             let m = cspec.build(&cx.view, sub.fit)?;

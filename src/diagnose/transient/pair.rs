@@ -39,13 +39,9 @@ pub(super) fn best_pair(
 ) -> Result<Option<Candidate>, DiagnoseError> {
     let pair = pair_wanted(&base.gap, ranked).and_then(|(a, seconds)| {
         seconds.into_iter().map(|b| (a, b)).find(|&(a, b)| {
-            ModelSpec {
-                name: cx.opts.model.clone(),
-                effects: vec![a, b],
-                set: Vec::new(),
-            }
-            .build(&cx.view, d.subjects[0].fit)
-            .is_ok()
+            cx.with_effects(vec![a, b])
+                .build(&cx.view, d.subjects[0].fit)
+                .is_ok()
         })
     });
     let Some(pair) = pair else {
@@ -79,11 +75,7 @@ fn pair_polishes(
             .ok_or_else(|| DiagnoseError::Design(format!("pair: {} was not fitted", e.name())))
     };
     let (ga, gb) = (group(a)?, group(b)?);
-    let spec = ModelSpec {
-        name: cx.opts.model.clone(),
-        effects: vec![a, b],
-        set: Vec::new(),
-    };
+    let spec = cx.with_effects(vec![a, b]);
     let mut names = singles.jobs[ga * ns].free.clone();
     names.extend(singles.jobs[gb * ns].free[nf..].iter().cloned());
     let mut jobs = Vec::with_capacity(ns);
@@ -105,11 +97,7 @@ fn pair_polishes(
             v.extend_from_slice(&y[nf..]);
             v
         };
-        let iters = if spec.build(&cx.view, sub.fit)?.simulated_by_recurrence() {
-            cx.opts.linear_polish_iters
-        } else {
-            cx.opts.nonlinear_polish_iters
-        };
+        let iters = cx.polish_iters(&spec.build(&cx.view, sub.fit)?);
         jobs.push(cx.polish_job(
             spec.clone(),
             sub.fit,

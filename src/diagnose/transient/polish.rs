@@ -24,11 +24,7 @@ pub(super) fn reference_polishes(
     groups: &mut Vec<usize>,
 ) -> Result<(Effect, ModelSpec, Vec<String>), DiagnoseError> {
     let free = &cx.free;
-    let rspec = ModelSpec {
-        name: cx.opts.model.clone(),
-        effects: vec![r.effect],
-        set: Vec::new(),
-    };
+    let rspec = cx.with_effects(vec![r.effect]);
     let mut names = free.clone();
     names.extend(r.effect.param_names().iter().map(|n| n.to_string()));
     for sub in &d.subjects {
@@ -61,11 +57,7 @@ pub(super) fn reference_polishes(
             lo.push(a.lower.min(*v));
             hi.push(a.upper.max(*v));
         }
-        let iters = if m.simulated_by_recurrence() {
-            cx.opts.linear_polish_iters
-        } else {
-            cx.opts.nonlinear_polish_iters
-        };
+        let iters = cx.polish_iters(&m);
         groups.push(1);
         jobs.push(cx.polish_job(
             rspec.clone(),

@@ -131,15 +131,17 @@ fn subject_shares(n_eff: &[f64], a: &[Vec<f64>], b: &[Vec<f64>]) -> Vec<f64> {
 
 /// Ranks the scored candidates: by score, ties by name; sets `rank`.
 pub(super) fn rank(mut cands: Vec<(Effect, Candidate)>) -> Vec<(Effect, Candidate)> {
-    cands.sort_by(|(_, a), (_, b)| {
-        b.score
-            .total_cmp(&a.score)
-            .then_with(|| a.effect.to_string().cmp(&b.effect.to_string()))
-    });
+    cands.sort_by(|(ea, a), (eb, b)| ranking((a.score, *ea), (b.score, *eb)));
     for (i, (_, c)) in cands.iter_mut().enumerate() {
         c.rank = i + 1;
     }
     cands
+}
+
+/// The order of two candidates by (score, effect): the higher score first;
+/// equal scores by the effect's name (not [`Effect`]'s declaration order).
+fn ranking((sa, ea): (f64, Effect), (sb, eb): (f64, Effect)) -> std::cmp::Ordering {
+    sb.total_cmp(&sa).then_with(|| ea.name().cmp(eb.name()))
 }
 
 /// Whether the data show a gap (the module doc): some channel's held-out
@@ -351,7 +353,18 @@ fn unexplained_reason(gap: &Gap, ranked: &[(Effect, Candidate)], pair_tail: &str
 
 #[cfg(test)]
 mod tests {
-    use super::subject_shares;
+    use super::{ranking, subject_shares};
+    use crate::model::effects::Effect;
+    use std::cmp::Ordering;
+
+    #[test]
+    fn ties_rank_by_name() {
+        // Declared before head-rotation, named after it.
+        let (seat, head) = (Effect::SeatNonlinearity, Effect::HeadRotation);
+        assert!(seat < head);
+        assert_eq!(ranking((0.5, head), (0.5, seat)), Ordering::Less);
+        assert_eq!(ranking((0.4, head), (0.5, seat)), Ordering::Greater);
+    }
 
     #[test]
     fn subject_shares_sum_to_half_the_lr_difference() {
