@@ -565,12 +565,19 @@ pub struct TargetStream {
 impl TargetStream {
     /// Reads and preprocesses the dataset `dir` as
     /// [`TargetStore::load_with`] does (with its clip warnings), or
-    /// `Ok(None)` for continuous records (no averages to build).
+    /// `Ok(None)` for continuous records (no averages to build), without
+    /// reading a trial when the manifest alone says they are
+    /// ([`crate::preprocess::mode::continuous_by_manifest`]).
     pub fn open(
         dir: &std::path::Path,
         opts: &PreprocessOptions,
     ) -> Result<Option<(Self, Vec<ClipWarning>)>, TargetError> {
         let manifest = crate::dataset::read_manifest(dir)?;
+        if crate::preprocess::mode::continuous_by_manifest(opts.align, &manifest.excitation.kind) {
+            // Road rides and the like: nothing to stream, and no trial
+            // read here (the caller loads them into memory, once).
+            return Ok(None);
+        }
         let clip = ClipOptions::default();
         let mut warnings = Vec::new();
         let spill = Spill::create(dir, &manifest, |i, t| {

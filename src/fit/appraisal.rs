@@ -19,6 +19,7 @@ use crate::model::Model;
 use crate::preprocess::ModeChoice;
 use crate::sim::{simulate_with, Response};
 use crate::targets::{TargetKind, TargetView};
+use rayon::prelude::*;
 use std::collections::BTreeMap;
 
 /// Number of FFT head peaks reported (the bump study reports three).
@@ -186,34 +187,71 @@ pub struct TrialsAppraisal {
     pub subjects: Vec<GroupAppraisal>,
 }
 
-/// Appraises a subject's fit `f`: each trial simulated with the optimum.
+/// One trial of a subject's fit, simulated with its optimum.
+struct TrialAppraisal {
+    /// The trial's id.
+    id: String,
+    /// Comfort of its measured records and of the fitted model's response.
+    comfort: FitComfort,
+    /// Per scored channel the model has (objective order): the residual's
+    /// samples and their effective number.
+    samples: Vec<(f64, f64)>,
+}
+
+/// Appraises trial `t` of `view` with the free parameters of `plan` at
+/// `best`.
+fn appraise_trial(
+    plan: &TrialPlan,
+    view: &TargetView,
+    best: &[f64],
+    t: usize,
+) -> Result<TrialAppraisal, FitError> {
+    let mut m = plan.model.build(view, t)?;
+    for (name, v) in plan.free.iter().zip(best) {
+        m.set_param(name, *v)?;
+    }
+    let response = simulate_with(&m, &m.values(), view.index.fs_hz, view.input(t)?)?;
+    let mut samples = Vec::new();
+    for ch in &plan.objective.channels() {
+        let measured = view.output(t, view.require_channel(ch)?)?;
+        let Some(sim) = response.site(ch) else {
+            continue;
+        };
+        let e = residual(plan.objective.criterion, measured, sim);
+        samples.push((e.len() as f64, effective_samples(&e)));
+    }
+    Ok(TrialAppraisal {
+        id: view.meta(t)?.id.clone(),
+        comfort: comfort::of_target(view, t, &response)?,
+        samples,
+    })
+}
+
+/// Appraises a subject's fit `f`: each trial simulated with the optimum,
+/// the trials in parallel (their sums then taken in trial order, so the
+/// same bits as one after the other).
 fn appraise_group(
     plan: &TrialPlan,
     view: &TargetView,
     f: &GroupFit,
 ) -> Result<GroupAppraisal, FitError> {
-    let channels = plan.objective.channels();
+    let each: Vec<Result<TrialAppraisal, FitError>> = f
+        .group
+        .targets
+        .par_iter()
+        .map(|&t| appraise_trial(plan, view, &f.fit.best, t))
+        .collect();
     let (mut samples, mut effective) = (0.0, 0.0);
     let mut trials = Vec::new();
     let mut trial_comfort = BTreeMap::new();
-    for &t in &f.group.targets {
-        let id = view.meta(t)?.id.clone();
-        let mut m = plan.model.build(view, t)?;
-        for (name, v) in plan.free.iter().zip(&f.fit.best) {
-            m.set_param(name, *v)?;
+    for a in each {
+        let a = a?;
+        for (n, e) in a.samples {
+            samples += n;
+            effective += e;
         }
-        let response = simulate_with(&m, &m.values(), view.index.fs_hz, view.input(t)?)?;
-        trial_comfort.insert(id.clone(), comfort::of_target(view, t, &response)?);
-        trials.push(id);
-        for ch in &channels {
-            let measured = view.output(t, view.require_channel(ch)?)?;
-            let Some(sim) = response.site(ch) else {
-                continue;
-            };
-            let e = residual(plan.objective.criterion, measured, sim);
-            samples += e.len() as f64;
-            effective += effective_samples(&e);
-        }
+        trial_comfort.insert(a.id.clone(), a.comfort);
+        trials.push(a.id);
     }
     let inflation = if effective > 0.0 {
         (samples / effective).max(1.0)

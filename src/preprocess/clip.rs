@@ -6,6 +6,7 @@
 //! are counted and reported before anything is fitted to them.
 
 use crate::dataset::{Dataset, Trial};
+use rayon::prelude::*;
 use serde::Serialize;
 use std::fmt;
 
@@ -155,12 +156,13 @@ impl fmt::Display for ClipWarning {
 }
 
 /// Clipped-sample counts of every (trial, channel) of `ds`, trial-major in
-/// dataset order, channels in manifest order.
+/// dataset order, channels in manifest order (the trials counted in
+/// parallel).
 pub fn count_clipped(ds: &Dataset, opts: &ClipOptions) -> Vec<ClipCount> {
     ds.trials
-        .iter()
+        .par_iter()
         .enumerate()
-        .flat_map(|(trial_index, t)| {
+        .flat_map_iter(|(trial_index, t)| {
             count_clipped_trial(&ds.manifest.channels, trial_index, t, opts)
         })
         .collect()

@@ -148,6 +148,14 @@ pub fn choose(align: Align, kind: &str, dominant: impl FnOnce() -> bool) -> Mode
     ModeChoice { mode, reason }
 }
 
+/// Whether the manifest alone (`align`, the excitation `kind`) makes the
+/// trials continuous records, whatever their data: [`choose`] even with
+/// every trial holding a single dominant event (the data's only way to
+/// make them transient). Lets a reader skip what only transient trials need.
+pub fn continuous_by_manifest(align: Align, kind: &str) -> bool {
+    choose(align, kind, || true).mode == Mode::Continuous
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -207,5 +215,15 @@ mod tests {
         );
         assert_eq!("none".parse::<Align>(), Ok(Align::None));
         assert!("sideways".parse::<Align>().is_err());
+    }
+
+    #[test]
+    fn only_the_data_can_leave_other_undecided() {
+        assert!(continuous_by_manifest(Align::Auto, "road"));
+        assert!(continuous_by_manifest(Align::None, "speed-bump"));
+        assert!(!continuous_by_manifest(Align::Auto, "speed-bump"));
+        assert!(!continuous_by_manifest(Align::Onset, "road"));
+        // `other` may be continuous, but only its data tell.
+        assert!(!continuous_by_manifest(Align::Auto, "other"));
     }
 }
