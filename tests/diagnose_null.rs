@@ -49,13 +49,20 @@ fn diagnose_none(dir: &Path, seed: usize, subjects: usize) -> Value {
     serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap()
 }
 
+/// Probability with which a test of the promised level passes the
+/// false-alarm check: 0.98, so that 20 campaigns at α = 0.01 allow one
+/// false alarm (0.999 allowed three, a rate of 0.15 that would pass a test
+/// fifteen times too liberal).
+const PASS_PROBABILITY: f64 = 0.98;
+
 /// Largest number of false alarms among `n` campaigns that a test of
-/// level `alpha` passes with probability at least 0.999 (binomial upper tail).
+/// level `alpha` passes with probability at least [`PASS_PROBABILITY`]
+/// (binomial upper tail).
 fn allowed_false_alarms(n: usize, alpha: f64) -> usize {
     let (mut cdf, mut pmf) = (0.0, (1.0 - alpha).powi(n as i32));
     for k in 0..=n {
         cdf += pmf;
-        if cdf >= 0.999 {
+        if cdf >= PASS_PROBABILITY {
             return k;
         }
         pmf *= (n - k) as f64 / (k + 1) as f64 * alpha / (1.0 - alpha);
@@ -65,8 +72,10 @@ fn allowed_false_alarms(n: usize, alpha: f64) -> usize {
 
 #[test]
 fn binomial_allowance_matches_a_hand_count() {
-    // n = 20, α = 0.01: P(X ≤ 1) = 0.9831, P(X ≤ 2) = 0.99899, P(X ≤ 3) = 0.99996.
-    assert_eq!(allowed_false_alarms(20, 0.01), 3);
+    // n = 20, α = 0.01: P(X ≤ 0) = 0.8179, P(X ≤ 1) = 0.9831.
+    assert_eq!(allowed_false_alarms(20, 0.01), 1);
+    // n = 60: P(X ≤ 1) = 0.8788, P(X ≤ 2) = 0.9776, P(X ≤ 3) = 0.9969.
+    assert_eq!(allowed_false_alarms(60, 0.01), 3);
     assert_eq!(allowed_false_alarms(20, 0.0), 0);
 }
 
@@ -113,7 +122,7 @@ fn false_alarm_rate_on_independent_none_campaigns() {
     }
     let allowed = allowed_false_alarms(seeds, alpha);
     println!(
-        "false alarms: {} of {seeds} ({subjects} subjects each; seeds {alarms:?}); alpha = {alpha}, at most {allowed} expected with probability 0.999",
+        "false alarms: {} of {seeds} ({subjects} subjects each; seeds {alarms:?}); alpha = {alpha}, at most {allowed} expected with probability {PASS_PROBABILITY}",
         alarms.len()
     );
     assert!(

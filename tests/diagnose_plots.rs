@@ -28,6 +28,7 @@ fn channel_gap(significant: bool) -> ChannelGap {
         significant,
         energy: 1.0,
         floor_energy: 0.1,
+        subject_energy: vec![0.5, 0.5],
     }
 }
 
@@ -134,6 +135,8 @@ fn diagnosis() -> Diagnosis {
         parameters: BTreeMap::new(),
         channels: BTreeMap::new(),
         gap_closed_fraction: 0.9,
+        gap_closed_interval: [0.8, 1.0],
+        gap_closed_fraction_vs_floor: 0.7,
         lr_statistic: 50.0,
         lr_critical: 15.0,
         significant: true,
@@ -146,7 +149,7 @@ fn diagnosis() -> Diagnosis {
         },
     };
     Diagnosis {
-        schema: "biodyn-diagnosis/1",
+        schema: "biodyn-diagnosis/2",
         dataset: "synthetic".into(),
         model: "bump-2dof".into(),
         verdict: "trunk-flexibility".parse().unwrap(),
@@ -180,6 +183,7 @@ fn diagnosis() -> Diagnosis {
         candidates: vec![candidate],
         reference: None,
         pair: None,
+        pair_test: None,
         runner_up: None,
         evaluations: 0,
         plot_data,

@@ -3,11 +3,16 @@
 //! only adds the truth's refit beside it; one case checks that the report
 //! is otherwise the same without the key), then the verdict is compared
 //! with the key. The tests build the confusion table (injected ×
-//! diagnosed) and print it with the failing cases:
+//! diagnosed) and print it with the failing cases. A case passes only
+//! when the verdict names the key's effect (and, for an effect, its shrink
+//! matches the truth's refit, which must read 100 % within its interval);
+//! what the diagnosis does not yet name is listed in [`KNOWN_MISSES`] and
+//! the README, run and printed but never passed.
 //!
 //! - `quick_confusion` (the test command): seed 1, 4 subjects, each
 //!   catalogue entry once from the library-model generator, and the
 //!   independent occupant physics' `none` and `trunk-flexibility`;
+//! - `two_effects_at_once_are_named_as_the_pair` (the test command);
 //! - `full_confusion_table` (ignored; `.ci/run` runs it as its own step:
 //!   `cargo test --release --test diagnose_withheld -- --ignored`): seeds
 //!   1–3 and the strength variants of the library-model generator, and
@@ -143,91 +148,128 @@ fn same_without_key(dir: &Path, tag: &str, with_key: &Value) {
     assert_eq!(blind, seen, "the key changed the diagnosis");
 }
 
-/// What the truth achieves: whether the key's effect, refitted from its
-/// true values (the report's `reference`), explains the gap as the verdict
-/// rule requires of a named effect — significant, and closing at least
-/// the report's `tests.name_min_gap_closed` of it. `None` for `none`.
-fn detectable(r: &Value) -> Option<bool> {
-    let least = r["tests"]["name_min_gap_closed"].as_f64().unwrap_or(0.5);
-    r.get("reference").map(|c| {
-        c["significant"] == true
-            && c["gap_closed_fraction"]
-                .as_f64()
-                .is_some_and(|f| f >= least)
-    })
+/// Campaigns the diagnosis does not yet name right, by tag, with the
+/// reason (the README's known misses): run and printed, never passed. A
+/// listed case that passes fails the table, so the list stays true.
+///
+/// All are library-model campaigns of 4 subjects whose effect is too weak
+/// for the per-subject held-out halves (issue 23's power item: a test that
+/// pools the subjects' evidence is not built yet). Figures from the table
+/// of 2026-12-25 (`docs/measurements/2026-12-25-shrink-vs-correct-model.md`).
+const KNOWN_MISSES: &[(&str, &str)] = &[
+    (
+        "trunk-flexibility-1-4-k_spine=120000",
+        "a stiff spine at 4 subjects: the candidate closes 95 % but its held-out LR 16.0 is under 16.3",
+    ),
+    (
+        "muscle-reflex-1-4-",
+        "the default reflex at 4 subjects: no gap shown (head Q 3.26 against 6.71); named at 8 subjects",
+    ),
+    (
+        "muscle-reflex-3-4-",
+        "the default reflex at 4 subjects: the candidate closes 103 % but its LR 15.9 is under 16.3; named at 8 subjects",
+    ),
+    (
+        "muscle-reflex-1-4-reflex_gain=2500_reflex_velocity_gain=75",
+        "a weaker reflex at 4 subjects: no gap shown",
+    ),
+    (
+        "muscle-reflex-2-4-reflex_gain=2500_reflex_velocity_gain=75",
+        "a weaker reflex at 4 subjects: no gap shown",
+    ),
+    (
+        "muscle-reflex-3-4-reflex_gain=2500_reflex_velocity_gain=75",
+        "a weaker reflex at 4 subjects: no gap shown",
+    ),
+    (
+        "seat-separation-1-4-",
+        "at the default preload (the body weight) the seat barely lifts off at 40 km/h: no gap shown",
+    ),
+    (
+        "seat-separation-2-4-",
+        "at the default preload (the body weight) the seat barely lifts off at 40 km/h: no gap shown",
+    ),
+];
+
+/// The shrink's tolerance against the truth's refit (issue 23's "within 5
+/// points").
+const SHRINK_TOLERANCE: f64 = 0.05;
+
+/// How far outside its interval the truth's shrink may lie from 1: the
+/// correct-model level is itself an estimate (the null's mean), which the
+/// bootstrap over subjects does not sample; where the gap is a hundred
+/// times the level, the interval is a point wide and the level's own error
+/// moves the share by about a point (library head-rotation, seed 2, 4
+/// subjects: the truth's refit 1.008 in [1.007, 1.010]).
+const LEVEL_ALLOWANCE: f64 = 0.02;
+
+/// `r`'s candidate for `effect` (the verdict's effect, or the reference).
+fn candidate<'a>(r: &'a Value, effect: &str) -> Option<&'a Value> {
+    r["candidates"]
+        .as_array()
+        .and_then(|a| a.iter().find(|c| c["effect"] == effect))
 }
 
 /// The checks a diagnosis must pass against its key; `Err` says why not.
 ///
 /// - `none` injected: the verdict is `none`.
-/// - The truth explains the gap (significant, closing at least half of
-///   it: what the verdict rule asks of a named effect): the verdict names the
-///   injected effect, its coherence signature is not flagged as missing,
-///   and the shrink reported for it is what the truth's refit achieves.
-/// - The truth does not (too weak an effect for the trial scatter, or one
-///   that explains less than half of the gap): no effect can be named
-///   honestly, so the verdict must not name another one; `none`,
-///   `unexplained` or the injected effect pass.
-///
-/// The shrink's tolerance: within 0.05 of the gap (issue 13's "within 5
-/// points") wherever the truth's refit is significant and closes at least
-/// 90 % of the gap (the issue's condition); elsewhere within 0.2, since a
-/// gap at or near the floor makes its closed fraction a ratio of noise
-/// (e.g. −0.18 against −0.09 on a campaign whose gap is at the floor).
+/// - An effect injected: the verdict names it; its coherence signature is
+///   not flagged as missing; its shrink (`gap_closed_fraction`, against a
+///   correct model's level) is within [`SHRINK_TOLERANCE`] of the truth's
+///   refit (the report's `reference`, from the key's true values); and the
+///   truth scores as a true model: its interval holds 100 % (within
+///   [`LEVEL_ALLOWANCE`]).
 fn check(injected: &str, r: &Value) -> Result<(), String> {
     let verdict = r["verdict"].as_str().unwrap_or("?");
-    let why = || {
-        format!(
+    if verdict != injected {
+        return Err(format!(
             "diagnosed {verdict}: {}",
             r["verdict_reason"].as_str().unwrap_or("")
-        )
-    };
+        ));
+    }
     if injected == "none" {
-        return if verdict == "none" {
-            Ok(())
-        } else {
-            Err(why())
-        };
+        return Ok(());
     }
-    match detectable(r) {
-        Some(true) if verdict != injected => return Err(why()),
-        Some(false) if ![injected, "none", "unexplained"].contains(&verdict) => {
-            return Err(format!("{}; the truth itself is not significant", why()))
-        }
-        None => return Err("the report has no reference".into()),
-        _ => {}
-    }
-    let truth = r["reference"]["gap_closed_fraction"]
-        .as_f64()
-        .unwrap_or(f64::NAN);
-    let c = r["candidates"]
-        .as_array()
-        .and_then(|a| a.iter().find(|c| c["effect"] == injected))
-        .ok_or("the injected effect is not among the candidates")?;
-    // The injected effect's own signature must not be flagged as absent
-    // when the truth shows (the coherence of a linear effect's residual).
-    if detectable(r) == Some(true) {
-        let flags = c["signature_flags"].as_array().cloned().unwrap_or_default();
-        if let Some(f) = flags
-            .iter()
-            .find(|f| f.as_str().is_some_and(|f| f.contains("coherent")))
-        {
-            return Err(format!("{injected} flagged: {f}"));
-        }
+    let truth = r.get("reference").ok_or("the report has no reference")?;
+    let c = candidate(r, injected).ok_or("the injected effect is not among the candidates")?;
+    let flags = c["signature_flags"].as_array().cloned().unwrap_or_default();
+    if let Some(f) = flags
+        .iter()
+        .find(|f| f.as_str().is_some_and(|f| f.contains("coherent")))
+    {
+        return Err(format!("{injected} flagged: {f}"));
     }
     let closed = c["gap_closed_fraction"].as_f64().unwrap_or(f64::NAN);
-    let tolerance = if detectable(r) == Some(true) && truth >= 0.9 {
-        0.05
-    } else {
-        0.2
-    };
-    // NaN on both sides: no gap above the floor to close.
-    if !((closed - truth).abs() <= tolerance || (closed.is_nan() && truth.is_nan())) {
+    let truth_closed = truth["gap_closed_fraction"].as_f64().unwrap_or(f64::NAN);
+    let within = (closed - truth_closed).abs() <= SHRINK_TOLERANCE;
+    if !within {
         return Err(format!(
-            "{injected} closes {closed:.2} of the gap, the truth's refit {truth:.2}"
+            "{injected} closes {closed:.3} of the gap, the truth's refit {truth_closed:.3}"
+        ));
+    }
+    let [lo, hi] = interval(truth);
+    if !(lo - LEVEL_ALLOWANCE <= 1.0 && 1.0 <= hi + LEVEL_ALLOWANCE) {
+        return Err(format!(
+            "the truth's refit closes {truth_closed:.3} (95 % interval {lo:.3}-{hi:.3}): a true model must read 1"
         ));
     }
     Ok(())
+}
+
+/// A candidate's `gap_closed_interval` (NaN where missing).
+fn interval(c: &Value) -> [f64; 2] {
+    let at = |i: usize| c["gap_closed_interval"][i].as_f64().unwrap_or(f64::NAN);
+    [at(0), at(1)]
+}
+
+/// A candidate's shrink and interval as `0.97 [0.90, 1.04]`, `-` without one.
+fn shrink_cell(c: Option<&Value>) -> String {
+    c.and_then(|c| {
+        let f = c["gap_closed_fraction"].as_f64()?;
+        let [lo, hi] = interval(c);
+        Some(format!("{f:.2} [{lo:.2}, {hi:.2}]"))
+    })
+    .unwrap_or_else(|| "-".into())
 }
 
 /// Strength variants (effect parameters, subjects): the effect's defaults,
@@ -257,24 +299,17 @@ fn table(cases: &[Case], blind: Option<&str>) {
     let dir = tempfile::tempdir().unwrap();
     let mut table = std::collections::BTreeMap::<(String, String), usize>::new();
     let mut failures = Vec::new();
-    println!("case | verdict | closed | truth closed | truth explains");
+    let mut misses = Vec::new();
+    println!("case | verdict | closed [95 % CI] | the truth's refit closes [95 % CI]");
     for c in cases {
         let (injected, r) = case(dir.path(), c);
         assert_eq!(injected, c.effect, "the key records the injected effect");
         let verdict = r["verdict"].as_str().unwrap_or("?").to_string();
-        let closed = r["candidates"]
-            .as_array()
-            .and_then(|a| a.iter().find(|x| x["effect"] == injected.as_str()))
-            .and_then(|x| x["gap_closed_fraction"].as_f64());
-        let reference = &r["reference"];
         println!(
-            "{} | {verdict} | {} | {} | {}",
+            "{} | {verdict} | {} | {}",
             c.tag(),
-            closed.map_or("-".into(), |v| format!("{v:.2}")),
-            reference["gap_closed_fraction"]
-                .as_f64()
-                .map_or("-".into(), |v| format!("{v:.2}")),
-            detectable(&r).map_or("-".into(), |b| b.to_string()),
+            shrink_cell(candidate(&r, &injected)),
+            shrink_cell(r.get("reference")),
         );
         let physics = format!("{:?}", c.physics).to_lowercase();
         *table
@@ -283,8 +318,15 @@ fn table(cases: &[Case], blind: Option<&str>) {
         if blind == Some(c.tag().as_str()) {
             same_without_key(dir.path(), &c.tag(), &r);
         }
-        if let Err(why) = check(&injected, &r) {
-            failures.push(format!("{}: {why}", c.tag()));
+        let known = KNOWN_MISSES.iter().find(|(t, _)| *t == c.tag());
+        match (check(&injected, &r), known) {
+            (Ok(()), Some(_)) => failures.push(format!(
+                "{}: a known miss now passes; take it off KNOWN_MISSES and the README",
+                c.tag()
+            )),
+            (Err(why), Some((_, reason))) => misses.push(format!("{}: {why} ({reason})", c.tag())),
+            (Err(why), None) => failures.push(format!("{}: {why}", c.tag())),
+            (Ok(()), None) => {}
         }
     }
     let diagnosed = [
@@ -311,9 +353,18 @@ fn table(cases: &[Case], blind: Option<&str>) {
             .collect();
         println!("{e} | {}", row.join(" | "));
     }
+    for m in &misses {
+        println!("KNOWN MISS {m}");
+    }
     for f in &failures {
         println!("FAIL {f}");
     }
+    println!(
+        "passed {} of {} cases ({} known misses)",
+        cases.len() - failures.len() - misses.len(),
+        cases.len(),
+        misses.len()
+    );
     assert!(failures.is_empty(), "{} failing cases", failures.len());
 }
 
@@ -386,6 +437,53 @@ fn seat_separation_seed_3_named_by_its_lr_test_and_at_the_truths_shrink() {
         model_case("seat-separation", vec!["seat_preload_n=250"], 3, 4),
     ];
     table(&cases, None);
+}
+
+/// Two effects at once (library-model trunk flexibility with seat foam,
+/// seed 1, 8 subjects): no single effect leaves the channels within their
+/// null, so the best pair is fitted; it must be the verdict, needing both
+/// effects (its LR over the first alone significant). At 8 subjects the
+/// pair's LR over seat-nonlinearity alone was 49.1 against 16.3 (at 4
+/// subjects 15.9: too few to show the second effect).
+#[test]
+fn two_effects_at_once_are_named_as_the_pair() {
+    let dir = tempfile::tempdir().unwrap();
+    let (data, key) = (dir.path().join("pair"), dir.path().join("pair.key.json"));
+    let g = cargo_run(
+        "datasets",
+        &[
+            "generate",
+            "bump40",
+            "--effect",
+            "trunk-flexibility",
+            "--effect",
+            "seat-nonlinearity",
+            "--seed",
+            "1",
+            "--subjects",
+            "8",
+            "--key",
+            key.to_str().unwrap(),
+            "--out",
+            data.to_str().unwrap(),
+        ],
+    );
+    assert!(g.status.success(), "{}", String::from_utf8_lossy(&g.stderr));
+    let out = dir.path().join("pair.json");
+    diagnose(&data, None, &out);
+    let r: Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    let verdict = r["verdict"].as_str().unwrap_or("?");
+    assert!(
+        [
+            "trunk-flexibility+seat-nonlinearity",
+            "seat-nonlinearity+trunk-flexibility"
+        ]
+        .contains(&verdict),
+        "diagnosed {verdict}: {}",
+        r["verdict_reason"]
+    );
+    assert_eq!(r["pair"]["effect"].as_str(), Some(verdict));
+    assert_eq!(r["pair_test"]["significant"], true, "{}", r["pair_test"]);
 }
 
 /// The full table: over seeds 1–3, every strength variant of the

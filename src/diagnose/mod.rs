@@ -27,6 +27,7 @@ pub mod continuous;
 mod error;
 mod options;
 mod report;
+pub mod shrink;
 pub mod stats;
 pub mod transient;
 

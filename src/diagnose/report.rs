@@ -42,10 +42,13 @@ pub struct ChannelGap {
     /// Σ se² over subjects and samples, (m/s²)².
     #[serde(skip)]
     pub floor_energy: f64,
+    /// Σ residual² per subject, (m/s²)² (summing to `energy`).
+    #[serde(skip)]
+    pub subject_energy: Vec<f64>,
 }
 
 /// What the diagnosis concludes; in the JSON its name: `none`,
-/// `unexplained` or the effect's canonical name.
+/// `unexplained`, the effect's canonical name, or `a+b` for two effects.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Verdict {
     /// No channel's held-out residual exceeds its noise floor.
@@ -54,10 +57,12 @@ pub enum Verdict {
     Unexplained,
     /// The candidate effect that explains the gap (never [`Effect::None`]).
     Effect(Effect),
+    /// Two effects that together explain a gap no single one does.
+    Pair(Effect, Effect),
 }
 
 impl Verdict {
-    /// The named effect, if any.
+    /// The named effect, if a single one.
     pub fn effect(self) -> Option<Effect> {
         match self {
             Verdict::Effect(e) => Some(e),
@@ -68,29 +73,36 @@ impl Verdict {
 
 impl fmt::Display for Verdict {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            Verdict::None => "none",
-            Verdict::Unexplained => "unexplained",
-            Verdict::Effect(e) => e.name(),
-        })
+        match self {
+            Verdict::None => f.write_str("none"),
+            Verdict::Unexplained => f.write_str("unexplained"),
+            Verdict::Effect(e) => f.write_str(e.name()),
+            Verdict::Pair(a, b) => write!(f, "{}+{}", a.name(), b.name()),
+        }
     }
 }
 
-/// A verdict name that is neither `none`, `unexplained` nor a candidate.
+/// A verdict name that is neither `none`, `unexplained`, a candidate nor a
+/// pair of candidates `a+b`.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("unknown verdict `{0}` (known: none, unexplained, trunk-flexibility, seat-nonlinearity, muscle-reflex, head-rotation, seat-separation)")]
+#[error("unknown verdict `{0}` (known: none, unexplained, trunk-flexibility, seat-nonlinearity, muscle-reflex, head-rotation, seat-separation, or two of them joined by `+`)")]
 pub struct UnknownVerdict(pub String);
 
 impl FromStr for Verdict {
     type Err = UnknownVerdict;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let unknown = || UnknownVerdict(s.to_string());
+        let effect = |e: &str| match e.parse() {
+            Ok(Effect::None) | Err(_) => Err(unknown()),
+            Ok(e) => Ok(e),
+        };
         match s {
             "none" => Ok(Verdict::None),
             "unexplained" => Ok(Verdict::Unexplained),
-            _ => s
-                .parse()
-                .map(Verdict::Effect)
-                .map_err(|_| UnknownVerdict(s.to_string())),
+            _ => match s.split_once('+') {
+                Some((a, b)) => Ok(Verdict::Pair(effect(a)?, effect(b)?)),
+                None => effect(s).map(Verdict::Effect),
+            },
         }
     }
 }

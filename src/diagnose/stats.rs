@@ -50,9 +50,10 @@ const Z_BONF: [f64; 8] = [
     3.2272184259631627,
 ];
 
-/// Share of the above-floor gap an effect must close to be named (the
-/// verdict rule, `verdict.rs`; here so that the report can state it without
-/// importing the verdict).
+/// Share of the gap to a correct model's level an effect must close to be
+/// named (the verdict rules, `transient/verdict.rs` and
+/// `continuous/verdict.rs`; here so that the reports can state it without
+/// importing the verdicts).
 pub const NAME_MIN_CLOSED: f64 = 0.5;
 
 /// Critical value of the held-out likelihood-ratio statistic of a candidate

@@ -1,12 +1,14 @@
 //! The held-out gap of a model on the test runs: per channel the residual
 //! energy `E` against the floor `F`, `Q = E / F` against its null, and the
-//! share of the base model's above-null gap a candidate closes.
+//! share of the gap to a correct model's level (the null's mean `Q*`
+//! times the floor) a candidate closes.
 
 use super::design::ContinuousDesign;
 use super::null::ChannelNull;
 use crate::diagnose::context::Context;
 use crate::diagnose::error::DiagnoseError;
 use crate::diagnose::report::ChannelGap;
+use crate::diagnose::shrink::{self, Levels, Shrink};
 use crate::fit::ModelSpec;
 use crate::metrics;
 use std::collections::BTreeMap;
@@ -73,13 +75,16 @@ pub(super) fn gap(
     let k = cx.scored.len();
     let (mut e, mut f, mut m2) = (vec![0.0; k], vec![0.0; k], vec![0.0; k]);
     let mut pcc = vec![Vec::new(); k];
+    let mut subject_energy = vec![vec![0.0; d.subjects.len()]; k];
     for (si, (sub, v)) in d.subjects.iter().zip(values).enumerate() {
         for (ri, &t) in sub.targets(true).iter().enumerate() {
             let pred = cx.predict(spec, t, free, v)?;
             for c in 0..k {
                 let m = &runs.measured[si][ri][c];
                 let p = &pred[c][runs.skip..];
-                e[c] += m.iter().zip(p).map(|(a, b)| (a - b).powi(2)).sum::<f64>();
+                let run = m.iter().zip(p).map(|(a, b)| (a - b).powi(2)).sum::<f64>();
+                e[c] += run;
+                subject_energy[c][si] += run;
                 m2[c] += m.iter().map(|a| a * a).sum::<f64>();
                 f[c] += runs.floor[si][ri][c];
                 // A flat record has no PCC: NaN (null in the JSON).
@@ -90,8 +95,9 @@ pub(super) fn gap(
     Ok(cx
         .sites
         .iter()
+        .zip(subject_energy)
         .enumerate()
-        .map(|(c, name)| {
+        .map(|(c, (name, subject_energy))| {
             let q = e[c] / f[c];
             let null = &runs.null[c];
             (
@@ -106,33 +112,51 @@ pub(super) fn gap(
                     significant: q > null.critical,
                     energy: e[c],
                     floor_energy: f[c],
+                    subject_energy,
                 },
             )
         })
         .collect())
 }
 
-/// Share of the base's above-null energy (`E − mean(Q*) F`, pooled over
-/// channels) that `with` removes, clamped to [0, 1].
+/// What a correct model is expected to leave on the test runs,
+/// `[k][subject]` (k: position among the scored channels): the null's mean
+/// `Q*` times the subject's floor.
+pub(super) fn correct_levels(runs: &TestRuns) -> Vec<Vec<f64>> {
+    runs.null
+        .iter()
+        .enumerate()
+        .map(|(k, n)| {
+            runs.floor
+                .iter()
+                .map(|subject| n.mean * subject.iter().map(|run| run[k]).sum::<f64>())
+                .collect()
+        })
+        .collect()
+}
+
+/// The share of the gap between `base` and the `correct` levels (from
+/// [`correct_levels`]) that `with` closes, pooled over the channels
+/// `sites` (in the order of `correct`), with its interval
+/// ([`crate::diagnose::shrink`]).
 pub(super) fn closed(
+    sites: &[String],
     base: &BTreeMap<String, ChannelGap>,
     with: &BTreeMap<String, ChannelGap>,
-    null: &[ChannelNull],
-) -> f64 {
-    let (mut above, mut gained) = (0.0, 0.0);
-    for ((name, b), n) in base.iter().zip(null) {
-        let expected = n.mean * b.floor_energy;
-        let a = (b.energy - expected).max(0.0);
-        above += a;
-        if let Some(w) = with.get(name) {
-            gained += (b.energy - w.energy.max(expected)).clamp(0.0, a);
-        }
-    }
-    if above > 0.0 {
-        (gained / above).clamp(0.0, 1.0)
-    } else {
-        0.0
-    }
+    correct: &[Vec<f64>],
+) -> Shrink {
+    let levels: Vec<Levels> = sites
+        .iter()
+        .zip(correct)
+        .filter_map(|(name, c)| {
+            Some(Levels {
+                base: &base.get(name)?.subject_energy,
+                with: &with.get(name)?.subject_energy,
+                correct: c,
+            })
+        })
+        .collect();
+    shrink::shrink(&levels)
 }
 
 #[cfg(test)]
@@ -140,27 +164,54 @@ mod tests {
     use super::*;
 
     #[test]
-    fn closed_share_counts_only_the_gap_above_the_null() {
-        let gap = |energy: f64| ChannelGap {
-            pcc: 1.0,
-            rmsd: 0.0,
-            noise_floor_rmsd: 0.0,
-            above_floor_fraction: 0.0,
-            q: 0.0,
-            q_critical: 0.0,
-            significant: false,
-            energy,
-            floor_energy: 1.0,
+    fn the_correct_level_is_the_null_mean_times_the_floor_and_channels_pair_by_name() {
+        let runs = TestRuns {
+            measured: Vec::new(),
+            // Two subjects, two runs, channels (trunk, head).
+            floor: vec![
+                vec![vec![1.0, 0.5], vec![1.0, 0.5]],
+                vec![vec![2.0, 1.0], vec![2.0, 1.0]],
+            ],
+            null: vec![
+                ChannelNull {
+                    critical: 5.0,
+                    mean: 2.0,
+                },
+                ChannelNull {
+                    critical: 5.0,
+                    mean: 3.0,
+                },
+            ],
+            skip: 0,
         };
-        let null = [ChannelNull {
-            critical: 3.0,
-            mean: 2.0,
-        }];
-        let base: BTreeMap<String, ChannelGap> = [("head".to_string(), gap(10.0))].into();
-        let half: BTreeMap<String, ChannelGap> = [("head".to_string(), gap(6.0))].into();
-        let all: BTreeMap<String, ChannelGap> = [("head".to_string(), gap(1.0))].into();
-        assert!((closed(&base, &half, &null) - 0.5).abs() < 1e-12);
-        assert_eq!(closed(&base, &all, &null), 1.0);
-        assert_eq!(closed(&base, &base, &null), 0.0);
+        let correct = correct_levels(&runs);
+        assert_eq!(correct, vec![vec![4.0, 8.0], vec![3.0, 6.0]]);
+        let gap = |trunk: [f64; 2], head: [f64; 2]| -> BTreeMap<String, ChannelGap> {
+            let one = |e: [f64; 2]| ChannelGap {
+                pcc: 1.0,
+                rmsd: 0.0,
+                noise_floor_rmsd: 0.0,
+                above_floor_fraction: 0.0,
+                q: 0.0,
+                q_critical: 0.0,
+                significant: false,
+                energy: e[0] + e[1],
+                floor_energy: 1.0,
+                subject_energy: e.to_vec(),
+            };
+            [
+                ("trunk".to_string(), one(trunk)),
+                ("head".to_string(), one(head)),
+            ]
+            .into()
+        };
+        let sites = ["trunk".to_string(), "head".to_string()];
+        // The trunk's gap (8 + 8) fully closed, the head's (3 + 6) not at
+        // all; the map's alphabetical order (head first) must not pair the
+        // head with the trunk's level.
+        let base = gap([12.0, 16.0], [6.0, 12.0]);
+        let with = gap([4.0, 8.0], [6.0, 12.0]);
+        let s = closed(&sites, &base, &with, &correct);
+        assert!((s.fraction - 16.0 / 25.0).abs() < 1e-12, "{}", s.fraction);
     }
 }

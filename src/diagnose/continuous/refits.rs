@@ -6,7 +6,7 @@
 //! with that reason.
 
 use super::design::ContinuousDesign;
-use super::gap::{closed, gap, TestRuns};
+use super::gap::{closed, correct_levels, gap, TestRuns};
 use super::report::{ContinuousCandidate, NotFitted};
 use crate::diagnose::candidates::{self, Axis};
 use crate::diagnose::context::{across_subjects, search_set, Context};
@@ -35,6 +35,7 @@ pub(super) fn refit_candidates(
     let mut candidates = Vec::new();
     let mut not_fitted = Vec::new();
     let opts = cx.opts;
+    let correct = correct_levels(runs);
     for &e in &opts.candidates {
         // A candidate with a cheaper search form (the head linearised
         // about rest) is fitted in it: the trial-by-trial fit needs a
@@ -80,16 +81,28 @@ pub(super) fn refit_candidates(
             })
             .collect();
         let g = gap(cx, d, runs, &spec, &names, &best)?;
+        let shrink = closed(&cx.sites, base_gap, &g, &correct);
         candidates.push(ContinuousCandidate {
             effect: e,
             extra_parameters: axes.len(),
             parameters: across_subjects(&names, &best),
-            closed: closed(base_gap, &g, &runs.null),
+            gap_closed_fraction: shrink.fraction,
+            gap_closed_interval: shrink.interval,
             remaining_significant: g.values().any(|c| c.significant),
             channels: g,
         });
     }
-    candidates.sort_by(|a, b| b.closed.total_cmp(&a.closed));
+    // Largest share first; an undefined share (no gap above the level) last.
+    candidates.sort_by(|a, b| {
+        let key = |c: &ContinuousCandidate| {
+            if c.gap_closed_fraction.is_nan() {
+                f64::NEG_INFINITY
+            } else {
+                c.gap_closed_fraction
+            }
+        };
+        key(b).total_cmp(&key(a))
+    });
     Ok((candidates, not_fitted))
 }
 

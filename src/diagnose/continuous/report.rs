@@ -1,4 +1,4 @@
-//! The continuous diagnosis's report: JSON (`biodyn-diagnosis-continuous/1`)
+//! The continuous diagnosis's report: JSON (`biodyn-diagnosis-continuous/2`)
 //! and a table.
 
 use super::design::{ContinuousDesign, RoadRuns};
@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 /// Schema of the continuous diagnosis report.
-pub const SCHEMA: &str = "biodyn-diagnosis-continuous/1";
+pub const SCHEMA: &str = "biodyn-diagnosis-continuous/2";
 
 /// What the floor is and why (in the report).
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -50,8 +50,13 @@ pub struct ContinuousCandidate {
     pub parameters: BTreeMap<String, Uncertain>,
     /// Held-out gap per channel with the effect.
     pub channels: BTreeMap<String, ChannelGap>,
-    /// Share of the base model's above-null gap it closes (pooled over channels).
-    pub closed: f64,
+    /// Share of the gap between the base model's held-out residual and a
+    /// correct model's level (the null's mean `Q*` times the floor) it
+    /// closes, pooled over channels ([`crate::diagnose::shrink`]; NaN when
+    /// no channel lies above that level).
+    pub gap_closed_fraction: f64,
+    /// Its 95 % bootstrap interval over subjects.
+    pub gap_closed_interval: [f64; 2],
     /// Whether a channel's gap stays significant.
     pub remaining_significant: bool,
 }
@@ -173,7 +178,8 @@ pub(super) fn assemble(cx: &Context, d: &ContinuousDesign, found: Found) -> Cont
         verdict_rule: format!(
             "none when no channel's Q exceeds its critical value (the bootstrap null's \
              1 − {}/channels quantile); else the candidate closing the largest share of \
-             the above-null gap, named when it closes at least {:.0} %, else unexplained",
+             the gap to a correct model's level (the floor times the null's mean Q*), \
+             named when it closes at least {:.0} %, else unexplained",
             stats::ALPHA,
             100.0 * stats::NAME_MIN_CLOSED
         ),
@@ -218,7 +224,7 @@ impl ContinuousDiagnosis {
                 &mut out,
                 c.effect.name(),
                 &c.channels,
-                &format!("{:.0} %", 100.0 * c.closed),
+                &format!("{:.0} %", 100.0 * c.gap_closed_fraction),
             );
         }
         for n in &self.not_fitted {

@@ -1,7 +1,8 @@
 //! The continuous diagnosis's verdict: `none` when no channel's `Q`
 //! exceeds its critical value; else the candidate closing the largest
-//! share of the above-null gap (`E_base − mean(Q*) F`, pooled over
-//! channels), named when that share is at least
+//! share of the gap to a correct model's level (`E_base − mean(Q*) F`,
+//! pooled over channels: [`crate::diagnose::shrink`]), named when that
+//! share is at least
 //! [`stats::NAME_MIN_CLOSED`], else `unexplained`.
 
 use super::report::ContinuousCandidate;
@@ -19,7 +20,7 @@ pub(super) fn verdict(
         Verdict::None
     } else {
         match candidates.first() {
-            Some(c) if c.closed >= stats::NAME_MIN_CLOSED => Verdict::Effect(c.effect),
+            Some(c) if c.gap_closed_fraction >= stats::NAME_MIN_CLOSED => Verdict::Effect(c.effect),
             _ => Verdict::Unexplained,
         }
     };
@@ -31,9 +32,11 @@ pub(super) fn verdict(
     let reason = match (verdict, candidates.first()) {
         (Verdict::None, _) => format!("no channel's gap exceeds its critical value ({qs})"),
         (_, Some(c)) => format!(
-            "a gap above the floor ({qs}); {} closes {:.0} % of it",
+            "a gap above the floor ({qs}); {} closes {:.0} % (95 % CI {:.0}–{:.0} %) of the gap to a correct model's level",
             c.effect,
-            100.0 * c.closed
+            100.0 * c.gap_closed_fraction,
+            100.0 * c.gap_closed_interval[0],
+            100.0 * c.gap_closed_interval[1]
         ),
         (_, None) => format!("a gap above the floor ({qs}); no candidate was fitted"),
     };

@@ -223,6 +223,7 @@ pub fn gap(
     let mut bounds = [[0.0f64; 2]; 4];
     for (k, &c) in scored.iter().enumerate() {
         let (mut e, mut f, mut m2) = (0.0, 0.0, 0.0);
+        let mut subject_energy = Vec::with_capacity(d.subjects.len());
         let mut pcc = Vec::new();
         let mut we = [0.0; 4];
         let mut wf = [0.0; 4];
@@ -232,7 +233,8 @@ pub fn gap(
             let meas = measured[s][k];
             let pred = &model[s][k];
             let res: Vec<f64> = meas.iter().zip(pred).map(|(m, p)| m - p).collect();
-            e += res.iter().map(|r| r * r).sum::<f64>();
+            subject_energy.push(res.iter().map(|r| r * r).sum::<f64>());
+            e += subject_energy[s];
             f += sub.floor_se2[k].iter().sum::<f64>();
             m2 += meas.iter().map(|v| v * v).sum::<f64>();
             pcc.push(metrics::pcc(meas, pred).unwrap_or(0.0));
@@ -269,6 +271,7 @@ pub fn gap(
                 significant: q > crit,
                 energy: e,
                 floor_energy: f,
+                subject_energy,
             },
         );
         window_map.extend(cells(&d.channels[c], &window_names, &we, &wf));

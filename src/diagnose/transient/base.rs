@@ -10,7 +10,7 @@ use super::score::score;
 use crate::diagnose::context::{across_subjects, Context};
 use crate::diagnose::error::DiagnoseError;
 use crate::diagnose::report::Uncertain;
-use crate::fit::{fit_targets, FitPlan};
+use crate::fit::{fit_targets, FitPlan, ModelSpec};
 use std::collections::BTreeMap;
 
 /// The base model's results: what every candidate is judged against.
@@ -35,7 +35,12 @@ pub(super) fn base(cx: &mut Context, d: &mut Design) -> Result<Base, DiagnoseErr
     // The base model on every fit half; its per-trial residuals give the
     // noise floor and the coherence.
     let opt = fit_base(cx, d)?;
-    let (inputs, residuals) = trial_residuals(cx, d, &opt)?;
+    let residuals = trial_residuals(cx, d, (&cx.spec, &cx.free), &opt)?;
+    let inputs = d
+        .subjects
+        .iter()
+        .map(|sub| sub.trials.iter().map(|&t| cx.view.input(t)).collect())
+        .collect::<Result<Vec<Vec<&[f64]>>, _>>()?;
     d.set_floor(&cx.sites, &residuals)?;
     let sens = null_sensitivities(cx, d, &opt)?;
     d.set_null(&residuals, &sens)?;
@@ -77,35 +82,32 @@ fn fit_base(cx: &mut Context, d: &Design) -> Result<Vec<Vec<f64>>, DiagnoseError
     Ok(fits.into_iter().map(|f| f.best).collect())
 }
 
-/// Per-trial residuals `[subject][trial][channel][sample]` of the base
-/// model (the subject's fit-half optimum, each trial's own input), with
-/// the inputs `[subject][trial]`.
-#[allow(clippy::type_complexity)]
-fn trial_residuals<'v>(
-    cx: &Context<'v>,
+/// Per-trial residuals `[subject][trial][channel][sample]` of `spec` with
+/// `free` at `values[subject]` (each trial's own input).
+fn trial_residuals(
+    cx: &Context,
     d: &Design,
-    base_opt: &[Vec<f64>],
-) -> Result<(Vec<Vec<&'v [f64]>>, Vec<Vec<Vec<Vec<f64>>>>), DiagnoseError> {
-    let mut inputs = Vec::new();
-    let mut by_subject = Vec::new();
-    for (sub, opt) in d.subjects.iter().zip(base_opt) {
-        let mut mine = Vec::new();
-        let mut theirs = Vec::new();
-        for &t in &sub.trials {
-            let pred = cx.predict(&cx.spec, t, &cx.free, opt)?;
-            let res = cx
-                .measured(t)?
-                .into_iter()
-                .zip(pred)
-                .map(|(m, p)| m.iter().zip(p).map(|(m, p)| m - p).collect())
-                .collect();
-            theirs.push(cx.view.input(t)?);
-            mine.push(res);
-        }
-        inputs.push(theirs);
-        by_subject.push(mine);
-    }
-    Ok((inputs, by_subject))
+    (spec, free): (&ModelSpec, &[String]),
+    values: &[Vec<f64>],
+) -> Result<Vec<Vec<Vec<Vec<f64>>>>, DiagnoseError> {
+    d.subjects
+        .iter()
+        .zip(values)
+        .map(|(sub, v)| {
+            sub.trials
+                .iter()
+                .map(|&t| {
+                    let pred = cx.predict(spec, t, free, v)?;
+                    Ok(cx
+                        .measured(t)?
+                        .into_iter()
+                        .zip(pred)
+                        .map(|(m, p)| m.iter().zip(p).map(|(m, p)| m - p).collect())
+                        .collect())
+                })
+                .collect()
+        })
+        .collect()
 }
 
 /// Stage 1b: per subject, the sensitivities of the base model's fit- and

@@ -1,16 +1,18 @@
 //! One candidate judged against the base model on the test halves: the
-//! share of the above-floor gap it closes, its held-out likelihood-ratio
-//! test and the signature flags EFFECTS.md gives for it.
+//! share of the gap it closes (to a correct model's level, and to the
+//! floor), its held-out likelihood-ratio test and the signature flags
+//! EFFECTS.md gives for it.
 
 use super::analysis::Gap;
 use super::base::Base;
 use super::design::Design;
-use super::report::{Candidate, ChannelShrink, Remaining};
+use super::report::{Candidate, ChannelShrink, PairTest, Remaining};
 use super::score::{fitted, take_best, Fit, Predictions};
 use crate::diagnose::candidates;
 use crate::diagnose::context::Context;
 use crate::diagnose::error::DiagnoseError;
-use crate::diagnose::report::CandidateEffect;
+use crate::diagnose::report::{CandidateEffect, ChannelGap};
+use crate::diagnose::shrink::{self, Levels, Shrink};
 use crate::diagnose::stats;
 use crate::fit::{ModelSpec, Polished};
 use crate::model::effects::Effect;
@@ -29,12 +31,17 @@ pub(super) struct LrTest {
     pub score: f64,
 }
 
-/// The likelihood-ratio test of a candidate with `k` extra parameters whose
-/// held-out gap is `after`, against the base model's `before`.
-pub(super) fn lr_test(d: &Design, before: &Gap, after: &Gap, k: usize) -> LrTest {
+/// The likelihood-ratio test of a model with `k` extra parameters whose
+/// held-out gap per channel is `after`, against a nested one's `before`.
+fn lr_test(
+    d: &Design,
+    before: &BTreeMap<String, ChannelGap>,
+    after: &BTreeMap<String, ChannelGap>,
+    k: usize,
+) -> LrTest {
     let (mut statistic, mut total_n) = (0.0, 0.0);
-    for (name, b) in &before.channels {
-        let a = &after.channels[name];
+    for (name, b) in before {
+        let a = &after[name];
         let ne = d.n_eff(name);
         statistic += ne * (b.energy / a.energy).ln();
         total_n += ne;
@@ -48,20 +55,35 @@ pub(super) fn lr_test(d: &Design, before: &Gap, after: &Gap, k: usize) -> LrTest
     }
 }
 
-/// Per channel the base gap `before` and the candidate's `after`; the
-/// share of the above-floor energy closed over all channels.
-fn shrinks(before: &Gap, after: &Gap) -> (BTreeMap<String, ChannelShrink>, f64) {
+/// Per channel the base gap `before` and the candidate's `fit`, and all
+/// channels pooled: the share closed of the gap to the correct-model level
+/// of `d`'s null ([`shrink`]), and the share of the above-floor energy.
+fn shrinks(d: &Design, before: &Gap, fit: &Fit) -> (BTreeMap<String, ChannelShrink>, Shares) {
+    let after = &fit.after;
     let mut channels = BTreeMap::new();
+    let mut levels = Vec::new();
     let (mut closed, mut above) = (0.0, 0.0);
     for (name, b) in &before.channels {
         let a = &after.channels[name];
-        let gap_b = b.energy - b.floor_energy;
-        closed += if gap_b > 0.0 {
-            b.energy - a.energy
-        } else {
-            0.0
+        let correct = d
+            .scored
+            .iter()
+            .position(|c| c == name)
+            .and_then(|k| d.null.get(k))
+            .map_or(&[][..], |n| n.expected_energy.as_slice());
+        let level = Levels {
+            base: &b.subject_energy,
+            with: &a.subject_energy,
+            correct,
         };
+        let s = shrink::shrink(&[level]);
+        levels.push(level);
+        let gap_b = b.energy - b.floor_energy;
+        if gap_b > 0.0 {
+            closed += b.energy - a.energy;
+        }
         above += gap_b.max(0.0);
+        let correct_energy: f64 = correct.iter().sum();
         channels.insert(
             name.clone(),
             ChannelShrink {
@@ -70,7 +92,10 @@ fn shrinks(before: &Gap, after: &Gap) -> (BTreeMap<String, ChannelShrink>, f64) 
                 rmsd_before: b.rmsd,
                 rmsd_after: a.rmsd,
                 noise_floor_rmsd: b.noise_floor_rmsd,
-                gap_closed_fraction: if gap_b > 0.0 {
+                correct_model_rmsd: b.rmsd * (correct_energy / b.energy).sqrt(),
+                gap_closed_fraction: s.fraction,
+                gap_closed_interval: s.interval,
+                gap_closed_fraction_vs_floor: if gap_b > 0.0 {
                     (b.energy - a.energy) / gap_b
                 } else {
                     f64::NAN
@@ -78,12 +103,23 @@ fn shrinks(before: &Gap, after: &Gap) -> (BTreeMap<String, ChannelShrink>, f64) 
             },
         );
     }
-    let fraction = if above > 0.0 {
-        closed / above
-    } else {
-        f64::NAN
+    let shares = Shares {
+        correct: shrink::shrink(&levels),
+        vs_floor: if above > 0.0 {
+            closed / above
+        } else {
+            f64::NAN
+        },
     };
-    (channels, fraction)
+    (channels, shares)
+}
+
+/// A candidate's pooled shares of the gap closed.
+struct Shares {
+    /// Against the correct-model level, with its interval.
+    correct: Shrink,
+    /// Against the floor.
+    vs_floor: f64,
 }
 
 /// Where the data lack the signature EFFECTS.md gives for `effect`
@@ -165,8 +201,8 @@ fn signature_flags(
 /// its [`lr_test`] and its signature flags (rank is set by
 /// [`super::verdict::rank`]).
 pub(super) fn candidate(d: &Design, base: &Base, effect: Effect, fit: Fit) -> Candidate {
-    let (channels, gap_closed_fraction) = shrinks(&base.gap, &fit.after);
-    let lr = lr_test(d, &base.gap, &fit.after, fit.extra);
+    let (channels, shares) = shrinks(d, &base.gap, &fit);
+    let lr = lr_test(d, &base.gap.channels, &fit.after.channels, fit.extra);
     let signature_flags = signature_flags(effect, base, &fit.after, &channels);
     Candidate {
         rank: 0,
@@ -174,7 +210,9 @@ pub(super) fn candidate(d: &Design, base: &Base, effect: Effect, fit: Fit) -> Ca
         extra_parameters: fit.extra,
         parameters: fit.parameters,
         channels,
-        gap_closed_fraction,
+        gap_closed_fraction: shares.correct.fraction,
+        gap_closed_interval: shares.correct.interval,
+        gap_closed_fraction_vs_floor: shares.vs_floor,
         lr_statistic: lr.statistic,
         lr_critical: lr.critical,
         significant: lr.significant,
@@ -197,7 +235,7 @@ pub(super) fn pair_candidate(
     fit: Fit,
 ) -> Candidate {
     let flags_b = {
-        let (channels, _) = shrinks(&base.gap, &fit.after);
+        let (channels, _) = shrinks(d, &base.gap, &fit);
         signature_flags(b, base, &fit.after, &channels)
     };
     let mut c = candidate(d, base, a, fit);
@@ -209,6 +247,27 @@ pub(super) fn pair_candidate(
         .chain(flags_b.iter().map(|f| format!("{}: {f}", b.name())))
         .collect();
     c
+}
+
+/// The best pair against `single`, the best-ranked candidate it was built
+/// from: is the second effect needed on held-out data?
+pub(super) fn pair_test(d: &Design, single: (Effect, &Candidate), pair: &Candidate) -> PairTest {
+    let (effect, single) = single;
+    let k = pair
+        .extra_parameters
+        .saturating_sub(single.extra_parameters);
+    let lr = lr_test(
+        d,
+        &single.remaining.channels,
+        &pair.remaining.channels,
+        k.max(1),
+    );
+    PairTest {
+        single: effect,
+        lr_statistic: lr.statistic,
+        lr_critical: lr.critical,
+        significant: lr.significant,
+    }
 }
 
 /// A candidate scored and judged: with its held-out predictions.
@@ -225,6 +284,6 @@ pub(super) fn score_fitted(
     results: &mut impl Iterator<Item = Polished>,
 ) -> Result<Judged, DiagnoseError> {
     let best = take_best(d, results)?;
-    let (fit, model) = fitted(cx, d, spec, names, &best)?;
+    let (fit, model) = fitted(cx, d, (spec, names), &best)?;
     Ok((candidate(d, base, e, fit), model))
 }

@@ -63,6 +63,11 @@ pub struct NullStats {
     /// (the denominator of `Q`, estimated from a few trials) widens `q` but
     /// is no part of it, and counting it would halve ν and the LR's power.
     pub n_eff: f64,
+    /// What a correct model is expected to leave: per subject, the mean
+    /// over the replicates of its held-out residual energy `Σ residual²`,
+    /// (m/s²)² — the level a candidate's shrink is measured against
+    /// ([`crate::diagnose::shrink`]).
+    pub expected_energy: Vec<f64>,
 }
 
 /// Everything the diagnosis needs from the data before any fit.

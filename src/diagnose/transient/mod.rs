@@ -55,7 +55,7 @@ use std::collections::BTreeMap;
 /// each stage noted to `progress`: the base model ([`base`]), the
 /// candidates' search ([`search`]), their scores ([`score_singles`]) and
 /// judgement ([`verdict::judge`]), with the best pair when no single
-/// effect leaves the gap at the floor ([`pair::best_pair`]).
+/// effect leaves every channel within its null ([`pair::best_pair`]).
 pub fn diagnose(
     d: &mut Design,
     exec: &mut dyn Backend,
@@ -70,12 +70,11 @@ pub fn diagnose(
     let searched = search(&mut cx, d, &base.opt)?;
     let (ranked, predictions, reference) = score_singles(&cx, d, &base, &searched)?;
     // The runner-up test compares the two best only (a swap keeps the two).
-    let energies = ranked
+    let energies: BTreeMap<Effect, Vec<Vec<f64>>> = ranked
         .iter()
         .take(2)
-        .filter_map(|(e, _)| predictions.get(e).map(|m| (*e, m)))
-        .map(|(e, m)| Ok((e, score::subject_energies(&cx, d, m)?)))
-        .collect::<Result<BTreeMap<Effect, Vec<Vec<f64>>>, DiagnoseError>>()?;
+        .map(|(e, c)| (*e, subject_energies(c, &cx.sites)))
+        .collect();
     let plot_data = PlotData::new(d, &cx, std::mem::take(&mut base.model), predictions)?;
     let (ranked, runner_up) = verdict::settle(d, &base.gap, ranked, &energies, &cx.sites);
     let singles = Singles {
@@ -84,8 +83,12 @@ pub fn diagnose(
         polished: searched.polished,
     };
     let pair = pair::best_pair(&mut cx, d, &base, &ranked, &singles)?;
-    let (candidates, verdict) =
-        verdict::judge(&base.gap, ranked, pair.as_ref(), runner_up.as_ref());
+    let (candidates, verdict) = verdict::judge(
+        &base.gap,
+        ranked,
+        pair.as_ref().map(|(p, t)| (p, t)),
+        runner_up.as_ref(),
+    );
     let judged = report::Judged {
         candidates,
         verdict,
@@ -101,6 +104,21 @@ pub fn diagnose(
         cx.evaluations,
         plot_data,
     ))
+}
+
+/// Candidate `c`'s held-out residual energy `[subject][k]` on `channels[k]`.
+fn subject_energies(c: &Candidate, channels: &[String]) -> Vec<Vec<f64>> {
+    let subjects = channels
+        .first()
+        .map_or(0, |n| c.remaining.channels[n].subject_energy.len());
+    (0..subjects)
+        .map(|s| {
+            channels
+                .iter()
+                .map(|n| c.remaining.channels[n].subject_energy[s])
+                .collect()
+        })
+        .collect()
 }
 
 /// The candidates searched (stage 3): per candidate then subject the kept

@@ -56,6 +56,16 @@ impl Design {
         residuals: &[Vec<Vec<Vec<f64>>>],
         sens: &[Sensitivity],
     ) -> Result<(), DiagnoseError> {
+        self.null = bootstrap_null(&self.pools(residuals, sens)?, self.null_splits);
+        Ok(())
+    }
+
+    /// One bootstrap pool per subject.
+    fn pools<'a>(
+        &self,
+        residuals: &[Vec<Vec<Vec<f64>>>],
+        sens: &'a [Sensitivity],
+    ) -> Result<Vec<Pool<'a>>, DiagnoseError> {
         if residuals.len() != self.subjects.len() || sens.len() != self.subjects.len() {
             return Err(DiagnoseError::Design(format!(
                 "null: {} residual sets and {} sensitivities for {} subjects",
@@ -64,15 +74,13 @@ impl Design {
                 self.subjects.len()
             )));
         }
-        let pools: Vec<Pool> = self
+        Ok(self
             .subjects
             .iter()
             .zip(residuals)
             .zip(sens)
             .map(|((s, r), j)| Pool::new(&s.test_trials, r, j))
-            .collect();
-        self.null = bootstrap_null(&pools, self.null_splits);
-        Ok(())
+            .collect())
     }
 }
 
@@ -162,7 +170,8 @@ impl<'a> Pool<'a> {
 /// The bootstrap null of `Q` per channel over `pools` (one per subject):
 /// per replicate and subject, the trials' deviations permuted and
 /// sign-flipped, the fit half refitted ([`Pool::refit_step`]), the test
-/// half's residual against the floor of its own synthetic trials.
+/// half's residual against the floor of its own synthetic trials; with
+/// each subject's mean held-out residual energy.
 fn bootstrap_null(pools: &[Pool], replicates: usize) -> Vec<NullStats> {
     let channels = pools
         .first()
@@ -171,10 +180,11 @@ fn bootstrap_null(pools: &[Pool], replicates: usize) -> Vec<NullStats> {
     let mut rng = ChaCha8Rng::seed_from_u64(0x6469_6167);
     let mut q = vec![Vec::with_capacity(replicates); channels];
     let mut energy = vec![Vec::with_capacity(replicates); channels];
+    let mut expected = vec![vec![0.0; pools.len()]; channels];
     for _ in 0..replicates {
         let mut num = vec![0.0; channels];
         let mut den = vec![0.0; channels];
-        for pool in pools {
+        for (s, pool) in pools.iter().enumerate() {
             let n = pool.dev.len();
             let mut order: Vec<usize> = (0..n).collect();
             order.shuffle(&mut rng);
@@ -215,7 +225,9 @@ fn bootstrap_null(pools: &[Pool], replicates: usize) -> Vec<NullStats> {
                         .zip(&pool.sens.test[p][k])
                         .for_each(|(a, j)| *a -= dp * j);
                 }
-                num[k] += dot(&r, &r);
+                let e = dot(&r, &r);
+                num[k] += e;
+                expected[k][s] += e / replicates as f64;
             }
         }
         for k in 0..channels {
@@ -226,10 +238,12 @@ fn bootstrap_null(pools: &[Pool], replicates: usize) -> Vec<NullStats> {
     let level = 1.0 - stats::GAP_ALPHA / channels.max(1) as f64;
     q.into_iter()
         .zip(&energy)
-        .map(|(q, e)| NullStats {
+        .zip(expected)
+        .map(|((q, e), expected_energy)| NullStats {
             critical: stats::quantile(&q, level),
             n_eff: satterthwaite(e),
             q,
+            expected_energy,
         })
         .collect()
 }

@@ -1,13 +1,13 @@
-//! Stage 5: when no single effect leaves the held-out gap at the floor,
-//! the best two combinable singles fitted together and scored like a
-//! candidate (never the verdict).
+//! Stage 5: when no single effect leaves every channel within its null,
+//! the best two combinable singles fitted together, scored like a
+//! candidate and tested against the first of them alone.
 
 use super::base::Base;
-use super::candidate::pair_candidate;
+use super::candidate::{pair_candidate, pair_test};
 use super::design::Design;
 use super::grids::Planned;
 use super::polish::restart_polishes;
-use super::report::Candidate;
+use super::report::{Candidate, PairTest};
 use super::score::fitted;
 use super::verdict::pair_wanted;
 use crate::diagnose::context::Context;
@@ -26,17 +26,17 @@ pub(super) struct Singles<'p> {
     pub polished: Vec<Polished>,
 }
 
-/// The best pair fitted and scored, when one is wanted
-/// ([`pair_wanted`]): the first of the seconds whose combined model builds
-/// (two effects may claim the same site, e.g. head-rotation and
-/// muscle-reflex).
+/// The best pair fitted, scored and tested against its first effect
+/// alone, when one is wanted ([`pair_wanted`]): the first of the seconds
+/// whose combined model builds (two effects may claim the same site, e.g.
+/// head-rotation and muscle-reflex).
 pub(super) fn best_pair(
     cx: &mut Context,
     d: &Design,
     base: &Base,
     ranked: &[(Effect, Candidate)],
     singles: &Singles,
-) -> Result<Option<Candidate>, DiagnoseError> {
+) -> Result<Option<(Candidate, PairTest)>, DiagnoseError> {
     let pair = pair_wanted(&base.gap, ranked).and_then(|(a, seconds)| {
         seconds.into_iter().map(|b| (a, b)).find(|&(a, b)| {
             cx.with_effects(vec![a, b])
@@ -50,8 +50,15 @@ pub(super) fn best_pair(
     cx.note("candidates: best pair");
     let (spec, names, polished) = pair_polishes(cx, d, pair, singles)?;
     let best: Vec<Vec<f64>> = polished.into_iter().map(|p| p.best).collect();
-    let (fit, _) = fitted(cx, d, &spec, &names, &best)?;
-    Ok(Some(pair_candidate(d, base, pair, fit)))
+    let (fit, _) = fitted(cx, d, (&spec, &names), &best)?;
+    let candidate = pair_candidate(d, base, pair, fit);
+    let single = ranked
+        .iter()
+        .find(|(e, _)| *e == pair.0)
+        .map(|(e, c)| (*e, c))
+        .ok_or_else(|| DiagnoseError::Design("pair: its single was not ranked".into()))?;
+    let test = pair_test(d, single, &candidate);
+    Ok(Some((candidate, test)))
 }
 
 /// Stage 5a: the effects `(a, b)` fitted together per subject, from `a`'s

@@ -1,4 +1,4 @@
-//! The diagnosis report: JSON for machines (`biodyn-diagnosis/1`) and a
+//! The diagnosis report: JSON for machines (`biodyn-diagnosis/2`) and a
 //! table for people.
 
 use super::analysis::{AmplitudeDrift, BandCoherence, Cell, Gap};
@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 /// Identifies the JSON layout.
-pub const SCHEMA: &str = "biodyn-diagnosis/1";
+pub const SCHEMA: &str = "biodyn-diagnosis/2";
 
 /// One channel before and after adding a candidate (held out).
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -28,9 +28,18 @@ pub struct ChannelShrink {
     pub rmsd_after: f64,
     /// Normalised RMSD of the noise floor.
     pub noise_floor_rmsd: f64,
-    /// Share of the base model's above-floor residual energy removed (NaN
-    /// when the channel had no significant gap).
+    /// Normalised RMSD a correct model is expected to leave (the null's
+    /// mean held-out residual).
+    pub correct_model_rmsd: f64,
+    /// Share of the gap between the base model's residual and
+    /// `correct_model_rmsd` removed ([`crate::diagnose::shrink`]; NaN when
+    /// the base lies at or under that level).
     pub gap_closed_fraction: f64,
+    /// Its 95 % bootstrap interval over subjects.
+    pub gap_closed_interval: [f64; 2],
+    /// Share of the base model's above-floor residual energy removed (NaN
+    /// when the base lies at or under the floor).
+    pub gap_closed_fraction_vs_floor: f64,
 }
 
 /// Where a candidate leaves the gap.
@@ -57,8 +66,13 @@ pub struct Candidate {
     pub parameters: BTreeMap<String, Uncertain>,
     /// Held-out agreement per channel, before and after.
     pub channels: BTreeMap<String, ChannelShrink>,
-    /// Share of the above-floor residual energy removed, all channels.
+    /// Share of the gap to the correct-model level removed, all channels
+    /// pooled ([`crate::diagnose::shrink`]): ≈ 1 for the true form.
     pub gap_closed_fraction: f64,
+    /// Its 95 % bootstrap interval over subjects.
+    pub gap_closed_interval: [f64; 2],
+    /// Share of the above-floor residual energy removed, all channels.
+    pub gap_closed_fraction_vs_floor: f64,
     /// Held-out likelihood ratio `Σ_c n_eff,c · ln(E_base,c / E_cand,c)`.
     pub lr_statistic: f64,
     /// Its critical value (χ² with `extra_parameters` degrees of freedom,
@@ -72,6 +86,21 @@ pub struct Candidate {
     pub signature_flags: Vec<String>,
     /// What remains.
     pub remaining: Remaining,
+}
+
+/// The best pair against the single it was built from: the held-out
+/// likelihood ratio of the pair over that single alone.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PairTest {
+    /// The single effect (the best-ranked candidate).
+    pub single: Effect,
+    /// `Σ_c n_eff,c · ln(E_single,c / E_pair,c)` over the scored channels.
+    pub lr_statistic: f64,
+    /// χ² critical value for the pair's extra parameters over the single's
+    /// (as for the candidates).
+    pub lr_critical: f64,
+    /// `lr_statistic > lr_critical`: the second effect is needed.
+    pub significant: bool,
 }
 
 /// The held-out design.
@@ -105,7 +134,8 @@ pub struct Tests {
     pub lr_critical: BTreeMap<usize, f64>,
     /// Critical |t| of the parameter drift.
     pub drift_t_critical: f64,
-    /// Share of the above-floor gap a candidate must close to be named.
+    /// Share of the gap to the correct-model level a candidate must close
+    /// to be named.
     pub name_min_gap_closed: f64,
     /// The rules, in words.
     pub rules: Vec<String>,
@@ -133,13 +163,13 @@ pub struct RunnerUp {
 /// The whole diagnosis.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Diagnosis {
-    /// Always `biodyn-diagnosis/1`.
+    /// Always `biodyn-diagnosis/2`.
     pub schema: &'static str,
     /// Dataset name.
     pub dataset: String,
     /// Base model.
     pub model: String,
-    /// A catalogue name, `none` or `unexplained`.
+    /// A catalogue name, a pair `a+b`, `none` or `unexplained`.
     pub verdict: Verdict,
     /// Why, in one sentence with the numbers.
     pub verdict_reason: String,
@@ -161,11 +191,14 @@ pub struct Diagnosis {
     /// its true values; not part of the verdict.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reference: Option<Candidate>,
-    /// When no single candidate leaves the held-out gap at the floor: the
+    /// When no single candidate leaves every channel within its null: the
     /// best two combinable singles fitted together (`effect` is `a+b`),
-    /// scored like a candidate; never the verdict.
+    /// scored like a candidate; the verdict when it passes the pair rule.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub pair: Option<Candidate>,
+    /// With `pair`: the pair against its best-ranked single.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pair_test: Option<PairTest>,
     /// When there is a gap and two or more candidates: the leader against
     /// the runner-up ([`RunnerUp`]).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -208,8 +241,8 @@ pub(super) struct Judged {
     pub verdict: (Verdict, String),
     /// The reference's refit (validation only).
     pub reference: Option<Candidate>,
-    /// The best pair, when fitted.
-    pub pair: Option<Candidate>,
+    /// The best pair, when fitted, with its test against its single.
+    pub pair: Option<(Candidate, PairTest)>,
     /// The leader against the runner-up.
     pub runner_up: Option<RunnerUp>,
 }
@@ -259,11 +292,12 @@ pub(super) fn assemble(
         rules: vec![
             "gap on a channel: Q = sum(residual^2) / sum(SE^2) of the held-out test averages exceeds the 1 - (alpha/2)/channels quantile of Q under the null made by the whole held-out procedure: a parametric bootstrap (null_splits replicates) of synthetic trials = base prediction + the subject's own trial-residual deviations (permuted, sign-flipped), the fit half refitted from the optimum (linearised step of the RMSD objective), scored on the test half against its own floor".into(),
             "candidate significant: held-out LR = sum_c n_eff,c ln(E_base,c / E_cand,c) exceeds chi2(1 - (alpha/2)/5, extra parameters); n_eff,c = 2 mean(E_null,c)^2 / var(E_null,c), E_null,c the bootstrap replicates' held-out residual energy (the numerator of Q)".into(),
+            "shrink: gap_closed_fraction = sum (E_base - E_cand) / sum (E_base - E_correct) over subjects and the channels whose base residual lies above E_correct, E_correct the null's mean held-out residual energy per subject (what a correct model leaves after the same held-out procedure, so the true form reads 1), with a 95 % percentile bootstrap interval over subjects; gap_closed_fraction_vs_floor: the share of the above-floor energy (E_base - sum SE^2)".into(),
             "gap shown: a channel has a gap or a candidate is significant (both test the same null, the base model being right; each family at alpha/2, so a right base model is called anything but none with probability at most alpha)".into(),
             "rank: LR - extra parameters * ln(sum n_eff) (BIC-like); the runner-up leads instead when its held-out fit is significantly better (runner-up test below, z < -critical)".into(),
-            format!("verdict: none if no gap is shown; else the best-ranked candidate that is significant and closes at least {:.0} % of the above-floor gap; else unexplained (with the partial candidates and what each closes)", 100.0 * stats::NAME_MIN_CLOSED),
+            format!("verdict: none if no gap is shown; else the best-ranked candidate that is significant and closes at least {:.0} % of the gap to a correct model's level; else unexplained (with the partial candidates and what each closes)", 100.0 * stats::NAME_MIN_CLOSED),
             format!("runner-up: the two best-ranked candidates are told apart when Vuong's z = sum_s D_s / (sd(D_s) sqrt(S)) (sum_s D_s = (LR_1 - LR_2) / 2, no parameter penalty) exceeds the two-sided alpha normal quantile ({:.2}) in magnitude; D_s: subject s's share of the held-out log-likelihood difference; a tie is stated in the verdict's reason and does not change the verdict", stats::z_critical(1)),
-            "pair: when no single significant candidate leaves every channel at its floor, the best-ranked candidate and the next one combinable with it are fitted together and reported as `pair` (never the verdict)".into(),
+            format!("pair: when no single significant candidate leaves every channel within its null, the best-ranked candidate and the next one combinable with it are fitted together and reported as `pair`, with `pair_test`: the held-out LR of the pair over that single, against chi2(1 - (alpha/2)/5, the pair's extra parameters over the single's); the pair is the verdict (`a+b`) when that test is significant, it leaves every channel within its null and it closes at least {:.0} % of the gap to a correct model's level", 100.0 * stats::NAME_MIN_CLOSED),
             "drift: within-subject slope of ln(parameter) on ln(peak input) over per-trial refits, |t| above the two-sided alpha/parameters normal quantile".into(),
         ],
     };
@@ -287,7 +321,8 @@ pub(super) fn assemble(
         amplitude: base.amplitude,
         candidates,
         reference,
-        pair,
+        pair_test: pair.as_ref().map(|(_, t)| t.clone()),
+        pair: pair.map(|(p, _)| p),
         runner_up,
         evaluations,
         plot_data,
@@ -383,8 +418,8 @@ impl Diagnosis {
         let _ = writeln!(s, "\nCandidates (held out, best first):");
         let _ = writeln!(
             s,
-            "  {:<3} {:<18} {:>2} {:>9} {:>7} {:>7}  per channel RMSD before -> after",
-            "#", "effect", "k", "LR", "crit", "closed"
+            "  {:<3} {:<18} {:>2} {:>9} {:>7} {:>7} {:>10} {:>8}  per channel RMSD before -> after (a correct model's)",
+            "#", "effect", "k", "LR", "crit", "closed", "95 % CI", "vs floor"
         );
         for c in &self.candidates {
             write_row(s, &c.rank.to_string(), c);
@@ -392,9 +427,19 @@ impl Diagnosis {
         if let Some(p) = &self.pair {
             let _ = writeln!(
                 s,
-                "\nBest pair (no single effect leaves the gap at the floor; not the verdict):"
+                "\nBest pair (no single effect leaves every channel within its null):"
             );
             write_row(s, "pair", p);
+            if let Some(t) = &self.pair_test {
+                let _ = writeln!(
+                    s,
+                    "      over {} alone: LR = {:.1} {} {:.1}",
+                    t.single,
+                    t.lr_statistic,
+                    if t.significant { ">" } else { "<=" },
+                    t.lr_critical
+                );
+            }
         }
         if let Some(r) = &self.reference {
             let _ = writeln!(
@@ -411,18 +456,31 @@ fn write_row(s: &mut String, rank: &str, c: &Candidate) {
     let ch = c
         .channels
         .iter()
-        .map(|(n, v)| format!("{n} {:.4}->{:.4}", v.rmsd_before, v.rmsd_after))
+        .map(|(n, v)| {
+            format!(
+                "{n} {:.4}->{:.4} ({:.4})",
+                v.rmsd_before, v.rmsd_after, v.correct_model_rmsd
+            )
+        })
         .collect::<Vec<_>>()
         .join(", ");
+    let [lo, hi] = c.gap_closed_interval;
+    let interval = if lo.is_finite() && hi.is_finite() {
+        format!("{:.0}-{:.0}%", 100.0 * lo, 100.0 * hi)
+    } else {
+        "-".into()
+    };
     let _ = writeln!(
         s,
-        "  {:<3} {:<18} {:>2} {:>9.1} {:>7.1} {:>6.0}%  {}{}",
+        "  {:<3} {:<18} {:>2} {:>9.1} {:>7.1} {:>6.0}% {:>10} {:>7.0}%  {}{}",
         rank,
         c.effect,
         c.extra_parameters,
         c.lr_statistic,
         c.lr_critical,
         100.0 * c.gap_closed_fraction,
+        interval,
+        100.0 * c.gap_closed_fraction_vs_floor,
         ch,
         if c.significant { "" } else { "  (n.s.)" }
     );

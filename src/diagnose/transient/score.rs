@@ -59,8 +59,7 @@ pub(super) struct Fit {
 pub(super) fn fitted(
     cx: &Context,
     d: &Design,
-    spec: &ModelSpec,
-    names: &[String],
+    (spec, names): (&ModelSpec, &[String]),
     best: &[Vec<f64>],
 ) -> Result<(Fit, Predictions), DiagnoseError> {
     let sc = score(cx, d, spec, names, best)?;
@@ -84,27 +83,6 @@ pub(super) fn take_best(
                 .next()
                 .map(|p| p.best)
                 .ok_or_else(|| DiagnoseError::Design("candidate polish: missing result".into()))
-        })
-        .collect()
-}
-
-/// Held-out residual energy `[subject][k]` of the test-half predictions
-/// `model[subject][k][sample]` (k: position among the scored channels).
-pub(super) fn subject_energies(
-    cx: &Context,
-    d: &Design,
-    model: &[Vec<Vec<f64>>],
-) -> Result<Vec<Vec<f64>>, DiagnoseError> {
-    d.subjects
-        .iter()
-        .zip(model)
-        .map(|(sub, pred)| {
-            let measured = cx.measured(sub.test)?;
-            Ok(measured
-                .iter()
-                .zip(pred)
-                .map(|(m, p)| m.iter().zip(p).map(|(m, p)| (m - p) * (m - p)).sum())
-                .collect())
         })
         .collect()
 }

@@ -13,18 +13,25 @@
 //! is called anything but `none` with probability at most α.
 //!
 //! The rule (an honest verdict): an effect is named only when it
-//! explains the larger part of the above-floor gap — it closes at least
-//! [`NAME_MIN_CLOSED`] of it *and* its held-out LR test is significant.
-//! Otherwise the verdict is `unexplained`, with the partial candidates and
-//! what each closes. When no single effect leaves the held-out gap at the
-//! floor, the best two combinable singles are fitted together
+//! explains the larger part of the gap — it closes at least
+//! [`NAME_MIN_CLOSED`] of the gap between the base model's held-out
+//! residual and what a correct model leaves ([`crate::diagnose::shrink`])
+//! *and* its held-out LR test is significant. Otherwise the verdict is
+//! `unexplained`, with the partial candidates and what each closes. When no
+//! single significant effect leaves every channel's held-out gap within
+//! its null (`Q` at most its critical value: what a correct model leaves),
+//! the best two combinable singles are fitted together
 //! ([`pair_wanted`]) and the pair is reported with how far it shrinks the
-//! gap; a pair is never the verdict (the catalogue names single effects).
+//! gap. The pair is the verdict (`a+b`) when the second effect is needed
+//! (its held-out LR over the first alone is significant), the pair leaves
+//! every channel within its null and it closes at least
+//! [`NAME_MIN_CLOSED`]: two effects at once are then named as two, not as
+//! the first alone.
 
 use super::analysis::Gap;
 use super::design::Design;
-use super::report::{place, Candidate, RunnerUp};
-use crate::diagnose::report::Verdict;
+use super::report::{place, Candidate, PairTest, RunnerUp};
+use crate::diagnose::report::{CandidateEffect, Verdict};
 use crate::diagnose::stats::{self, NAME_MIN_CLOSED};
 use crate::model::effects::Effect;
 use std::collections::BTreeMap;
@@ -150,8 +157,15 @@ pub(super) fn gap_shown(gap: &Gap, ranked: &[(Effect, Candidate)]) -> bool {
     gap.channels.values().any(|g| g.significant) || ranked.iter().any(|(_, c)| c.significant)
 }
 
-/// Whether `c` leaves no scored channel above its floor.
-fn leaves_floor(c: &Candidate) -> bool {
+/// The pair rule: the second effect is needed (`t` significant), the
+/// pair leaves every channel within its null and closes at least
+/// [`NAME_MIN_CLOSED`] of the gap.
+fn pair_named(p: &Candidate, t: &PairTest) -> bool {
+    t.significant && leaves_null(p) && p.significant && p.gap_closed_fraction >= NAME_MIN_CLOSED
+}
+
+/// Whether `c` leaves every scored channel within its null (no `Q` above its critical value).
+fn leaves_null(c: &Candidate) -> bool {
     c.remaining.channels.values().all(|g| !g.significant)
 }
 
@@ -163,14 +177,14 @@ fn combinable(a: Effect, b: Effect) -> bool {
 }
 
 /// The pair to fit when there is a gap and no single significant candidate
-/// leaves the held-out gap at the floor: the best-ranked single and, in
+/// leaves every channel within its null: the best-ranked single and, in
 /// rank order, the others that may combine with it (`ranked` as from
 /// [`rank`]); the caller takes the first whose model builds.
 pub(super) fn pair_wanted(
     gap: &Gap,
     ranked: &[(Effect, Candidate)],
 ) -> Option<(Effect, Vec<Effect>)> {
-    if !gap_shown(gap, ranked) || ranked.iter().any(|(_, c)| c.significant && leaves_floor(c)) {
+    if !gap_shown(gap, ranked) || ranked.iter().any(|(_, c)| c.significant && leaves_null(c)) {
         return None;
     }
     let (first, rest) = ranked.split_first()?;
@@ -183,12 +197,14 @@ pub(super) fn pair_wanted(
 }
 
 /// Applies the verdict rule to the ranked candidates (from [`rank`]):
-/// `none` if no gap is shown ([`gap_shown`]); else the best-ranked
-/// candidate that is significant and closes at least [`NAME_MIN_CLOSED`]
-/// of the gap; else `unexplained`, naming the partial candidates. `pair`
-/// (when fitted) is quoted in the reason, and so is a named effect's tie
-/// with the runner-up (`runner_up`, from [`runner_up`]). Returns the
-/// candidates best first and the verdict with its reason.
+/// `none` if no gap is shown ([`gap_shown`]); else the pair (when fitted,
+/// with its test against its single) if it passes the pair rule
+/// ([`pair_named`]); else the best-ranked candidate that is significant
+/// and closes at least [`NAME_MIN_CLOSED`] of the gap; else `unexplained`,
+/// naming the partial candidates. A pair that is not named is quoted in
+/// the reason, and so is a named effect's tie with the runner-up
+/// (`runner_up`, from [`runner_up`]). Returns the candidates best first and
+/// the verdict with its reason.
 ///
 /// A tie does not change the verdict: the named effect still meets the
 /// rule (it is significant and closes the larger part of the gap), and the
@@ -198,18 +214,23 @@ pub(super) fn pair_wanted(
 pub(super) fn judge(
     gap: &Gap,
     ranked: Vec<(Effect, Candidate)>,
-    pair: Option<&Candidate>,
+    pair: Option<(&Candidate, &PairTest)>,
     runner_up: Option<&RunnerUp>,
 ) -> (Vec<Candidate>, (Verdict, String)) {
-    let pair_tail = pair.map_or(String::new(), |p| {
-        let left = if leaves_floor(p) {
-            "leaving the gap at the floor".to_string()
+    let named_pair = pair.filter(|&(p, t)| pair_named(p, t));
+    let pair_tail = pair.map_or(String::new(), |(p, t)| {
+        let left = if leaves_null(p) {
+            "leaving no channel above its null".to_string()
         } else {
             format!("a gap remaining at {}", place(&p.remaining.top_windows))
         };
         format!(
-            "; no single effect leaves the gap at the floor: the best pair {}, {left}",
-            closes(p)
+            "; no single effect leaves every channel within its null: the best pair {}, {left}; over {} alone LR = {:.1} {} {:.1}",
+            closes(p),
+            t.single,
+            t.lr_statistic,
+            if t.significant { ">" } else { "<=" },
+            t.lr_critical
         )
     });
     let best = ranked
@@ -223,6 +244,11 @@ pub(super) fn judge(
                 q_list(gap)
             ),
         )
+    } else if let Some((a, b, reason)) = named_pair.and_then(|(p, t)| match p.effect {
+        CandidateEffect::Pair(a, b) => Some((a, b, pair_reason(gap, &ranked, p, t))),
+        CandidateEffect::Single(_) => None,
+    }) {
+        (Verdict::Pair(a, b), reason)
     } else if let Some((e, c)) = best {
         let tie = runner_up.filter(|r| !r.distinguishable && r.leader == *e);
         let reason = format!(
@@ -251,9 +277,10 @@ fn names(v: &[&String]) -> String {
 /// What `c` closes, with its LR test.
 fn closes(c: &Candidate) -> String {
     format!(
-        "{} closes {:.0} % (LR = {:.1} {} {:.1})",
+        "{} closes {}{} (LR = {:.1} {} {:.1})",
         c.effect,
-        100.0 * c.gap_closed_fraction,
+        percent(c.gap_closed_fraction),
+        interval(c.gap_closed_interval),
         c.lr_statistic,
         if c.significant { ">" } else { "<=" },
         c.lr_critical
@@ -305,7 +332,8 @@ fn named_reason(c: &Candidate, tie: Option<&RunnerUp>) -> String {
         .map(|(n, _)| n)
         .collect();
     let mut tail = if left.is_empty() {
-        "; what remains is at the noise floor".to_string()
+        "; what remains is what a correct model leaves (every channel's Q within its null)"
+            .to_string()
     } else {
         format!(
             "; a gap above the floor remains on {} at {}",
@@ -320,11 +348,44 @@ fn named_reason(c: &Candidate, tie: Option<&RunnerUp>) -> String {
         ));
     }
     format!(
-        "{} closes {:.0} % of it on held-out data (LR = {:.1} > {:.1}){tail}",
+        "{} closes {}{} of the gap a correct model closes on held-out data ({} of the above-floor gap; LR = {:.1} > {:.1}){tail}",
         c.effect,
-        100.0 * c.gap_closed_fraction,
+        percent(c.gap_closed_fraction),
+        interval(c.gap_closed_interval),
+        percent(c.gap_closed_fraction_vs_floor),
         c.lr_statistic,
         c.lr_critical
+    )
+}
+
+/// `v` as a whole percentage.
+fn percent(v: f64) -> String {
+    format!("{:.0} %", 100.0 * v)
+}
+
+/// ` (95 % CI lo–hi %)`, or nothing when the interval is undefined.
+fn interval([lo, hi]: [f64; 2]) -> String {
+    if lo.is_finite() && hi.is_finite() {
+        format!(" (95 % CI {:.0}–{:.0} %)", 100.0 * lo, 100.0 * hi)
+    } else {
+        String::new()
+    }
+}
+
+/// The reason of a pair verdict: the pair `p` with its test `t`.
+fn pair_reason(gap: &Gap, ranked: &[(Effect, Candidate)], p: &Candidate, t: &PairTest) -> String {
+    format!(
+        "{}; no single effect leaves every channel within its null; {} closes {}{} of the gap a correct model closes on held-out data ({} of the above-floor gap; LR = {:.1} > {:.1}), needs both effects (over {} alone LR = {:.1} > {:.1}) and leaves every channel within its null",
+        shown(gap, ranked),
+        p.effect,
+        percent(p.gap_closed_fraction),
+        interval(p.gap_closed_interval),
+        percent(p.gap_closed_fraction_vs_floor),
+        p.lr_statistic,
+        p.lr_critical,
+        t.single,
+        t.lr_statistic,
+        t.lr_critical
     )
 }
 
@@ -338,7 +399,7 @@ fn unexplained_reason(gap: &Gap, ranked: &[(Effect, Candidate)], pair_tail: &str
         .map(|(_, c)| closes(c))
         .collect();
     format!(
-        "{} at {} / {}, and no candidate both closes {:.0} % of it and is significant ({}){pair_tail}",
+        "{} at {} / {}, and no candidate both closes {:.0} % of the gap to a correct model's level and is significant ({}){pair_tail}",
         shown(gap, ranked),
         place(&gap.top_windows),
         place(&gap.top_bands),
