@@ -154,8 +154,8 @@ fn same_without_key(dir: &Path, tag: &str, with_key: &Value) {
 ///
 /// All are library-model campaigns of 4 subjects whose effect is too weak
 /// for the per-subject held-out halves (issue 23's power item: a test that
-/// pools the subjects' evidence is not built yet). Figures from the table
-/// of 2026-12-25 (`docs/measurements/2026-12-25-shrink-vs-correct-model.md`).
+/// pools the subjects' evidence is not built yet). The full table's
+/// figures: `docs/measurements/2026-12-25-shrink-vs-correct-model.md`.
 const KNOWN_MISSES: &[(&str, &str)] = &[
     (
         "trunk-flexibility-1-4-k_spine=120000",

@@ -206,12 +206,13 @@ mod tests {
             .into()
         };
         let sites = ["trunk".to_string(), "head".to_string()];
-        // The trunk's gap (8 + 8) fully closed, the head's (3 + 6) not at
-        // all; the map's alphabetical order (head first) must not pair the
-        // head with the trunk's level.
-        let base = gap([12.0, 16.0], [6.0, 12.0]);
-        let with = gap([4.0, 8.0], [6.0, 12.0]);
+        // The trunk's gap (8 + 8) fully closed, the head's (0.5 + 1) not at
+        // all: 16 / 17.5. Paired in the map's alphabetical order (head
+        // first), the head would meet the trunk's level, lie under it and
+        // drop out, and the trunk's gap would be 19: 16 / 19.
+        let base = gap([12.0, 16.0], [3.5, 7.0]);
+        let with = gap([4.0, 8.0], [3.5, 7.0]);
         let s = closed(&sites, &base, &with, &correct);
-        assert!((s.fraction - 16.0 / 25.0).abs() < 1e-12, "{}", s.fraction);
+        assert!((s.fraction - 16.0 / 17.5).abs() < 1e-12, "{}", s.fraction);
     }
 }

@@ -10,7 +10,7 @@ use super::score::score;
 use crate::diagnose::context::{across_subjects, Context};
 use crate::diagnose::error::DiagnoseError;
 use crate::diagnose::report::Uncertain;
-use crate::fit::{fit_targets, FitPlan, ModelSpec};
+use crate::fit::{fit_targets, FitPlan};
 use std::collections::BTreeMap;
 
 /// The base model's results: what every candidate is judged against.
@@ -35,7 +35,7 @@ pub(super) fn base(cx: &mut Context, d: &mut Design) -> Result<Base, DiagnoseErr
     // The base model on every fit half; its per-trial residuals give the
     // noise floor and the coherence.
     let opt = fit_base(cx, d)?;
-    let residuals = trial_residuals(cx, d, (&cx.spec, &cx.free), &opt)?;
+    let residuals = trial_residuals(cx, d, &opt)?;
     let inputs = d
         .subjects
         .iter()
@@ -82,22 +82,22 @@ fn fit_base(cx: &mut Context, d: &Design) -> Result<Vec<Vec<f64>>, DiagnoseError
     Ok(fits.into_iter().map(|f| f.best).collect())
 }
 
-/// Per-trial residuals `[subject][trial][channel][sample]` of `spec` with
-/// `free` at `values[subject]` (each trial's own input).
+/// Per-trial residuals `[subject][trial][channel][sample]` of the base
+/// model at the subject's fit-half optimum `base_opt[subject]` (each
+/// trial's own input).
 fn trial_residuals(
     cx: &Context,
     d: &Design,
-    (spec, free): (&ModelSpec, &[String]),
-    values: &[Vec<f64>],
+    base_opt: &[Vec<f64>],
 ) -> Result<Vec<Vec<Vec<Vec<f64>>>>, DiagnoseError> {
     d.subjects
         .iter()
-        .zip(values)
+        .zip(base_opt)
         .map(|(sub, v)| {
             sub.trials
                 .iter()
                 .map(|&t| {
-                    let pred = cx.predict(spec, t, free, v)?;
+                    let pred = cx.predict(&cx.spec, t, &cx.free, v)?;
                     Ok(cx
                         .measured(t)?
                         .into_iter()

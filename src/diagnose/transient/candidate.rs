@@ -66,10 +66,7 @@ fn shrinks(d: &Design, before: &Gap, fit: &Fit) -> (BTreeMap<String, ChannelShri
     for (name, b) in &before.channels {
         let a = &after.channels[name];
         let correct = d
-            .scored
-            .iter()
-            .position(|c| c == name)
-            .and_then(|k| d.null.get(k))
+            .null_of(name)
             .map_or(&[][..], |n| n.expected_energy.as_slice());
         let level = Levels {
             base: &b.subject_energy,
@@ -284,6 +281,6 @@ pub(super) fn score_fitted(
     results: &mut impl Iterator<Item = Polished>,
 ) -> Result<Judged, DiagnoseError> {
     let best = take_best(d, results)?;
-    let (fit, model) = fitted(cx, d, (spec, names), &best)?;
+    let (fit, model) = fitted(cx, d, spec, names, &best)?;
     Ok((candidate(d, base, e, fit), model))
 }

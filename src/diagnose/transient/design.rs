@@ -311,11 +311,14 @@ impl Design {
 }
 
 impl Design {
+    /// The null of scored `channel` (`None` if not scored).
+    pub fn null_of(&self, channel: &str) -> Option<&NullStats> {
+        let c = self.scored.iter().position(|c| c == channel)?;
+        self.null.get(c)
+    }
+
     /// Effective independent samples of scored `channel` (NaN if not scored).
     pub fn n_eff(&self, channel: &str) -> f64 {
-        self.scored
-            .iter()
-            .position(|c| c == channel)
-            .map_or(f64::NAN, |c| self.null[c].n_eff)
+        self.null_of(channel).map_or(f64::NAN, |n| n.n_eff)
     }
 }

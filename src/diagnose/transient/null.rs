@@ -56,16 +56,6 @@ impl Design {
         residuals: &[Vec<Vec<Vec<f64>>>],
         sens: &[Sensitivity],
     ) -> Result<(), DiagnoseError> {
-        self.null = bootstrap_null(&self.pools(residuals, sens)?, self.null_splits);
-        Ok(())
-    }
-
-    /// One bootstrap pool per subject.
-    fn pools<'a>(
-        &self,
-        residuals: &[Vec<Vec<Vec<f64>>>],
-        sens: &'a [Sensitivity],
-    ) -> Result<Vec<Pool<'a>>, DiagnoseError> {
         if residuals.len() != self.subjects.len() || sens.len() != self.subjects.len() {
             return Err(DiagnoseError::Design(format!(
                 "null: {} residual sets and {} sensitivities for {} subjects",
@@ -74,13 +64,15 @@ impl Design {
                 self.subjects.len()
             )));
         }
-        Ok(self
+        let pools: Vec<Pool> = self
             .subjects
             .iter()
             .zip(residuals)
             .zip(sens)
             .map(|((s, r), j)| Pool::new(&s.test_trials, r, j))
-            .collect())
+            .collect();
+        self.null = bootstrap_null(&pools, self.null_splits);
+        Ok(())
     }
 }
 

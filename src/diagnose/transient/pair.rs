@@ -50,7 +50,7 @@ pub(super) fn best_pair(
     cx.note("candidates: best pair");
     let (spec, names, polished) = pair_polishes(cx, d, pair, singles)?;
     let best: Vec<Vec<f64>> = polished.into_iter().map(|p| p.best).collect();
-    let (fit, _) = fitted(cx, d, (&spec, &names), &best)?;
+    let (fit, _) = fitted(cx, d, &spec, &names, &best)?;
     let candidate = pair_candidate(d, base, pair, fit);
     let single = ranked
         .iter()

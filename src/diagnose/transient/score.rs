@@ -59,7 +59,8 @@ pub(super) struct Fit {
 pub(super) fn fitted(
     cx: &Context,
     d: &Design,
-    (spec, names): (&ModelSpec, &[String]),
+    spec: &ModelSpec,
+    names: &[String],
     best: &[Vec<f64>],
 ) -> Result<(Fit, Predictions), DiagnoseError> {
     let sc = score(cx, d, spec, names, best)?;

@@ -158,8 +158,8 @@ pub(super) fn gap_shown(gap: &Gap, ranked: &[(Effect, Candidate)]) -> bool {
 }
 
 /// The pair rule: the second effect is needed (`t` significant), the
-/// pair leaves every channel within its null and closes at least
-/// [`NAME_MIN_CLOSED`] of the gap.
+/// pair is significant against the base model, leaves every channel
+/// within its null and closes at least [`NAME_MIN_CLOSED`] of the gap.
 fn pair_named(p: &Candidate, t: &PairTest) -> bool {
     t.significant && leaves_null(p) && p.significant && p.gap_closed_fraction >= NAME_MIN_CLOSED
 }
@@ -244,11 +244,10 @@ pub(super) fn judge(
                 q_list(gap)
             ),
         )
-    } else if let Some((a, b, reason)) = named_pair.and_then(|(p, t)| match p.effect {
-        CandidateEffect::Pair(a, b) => Some((a, b, pair_reason(gap, &ranked, p, t))),
-        CandidateEffect::Single(_) => None,
-    }) {
-        (Verdict::Pair(a, b), reason)
+    } else if let Some((p, t, CandidateEffect::Pair(a, b))) =
+        named_pair.map(|(p, t)| (p, t, p.effect))
+    {
+        (Verdict::Pair(a, b), pair_reason(gap, &ranked, p, t))
     } else if let Some((e, c)) = best {
         let tie = runner_up.filter(|r| !r.distinguishable && r.leader == *e);
         let reason = format!(
@@ -347,8 +346,14 @@ fn named_reason(c: &Candidate, tie: Option<&RunnerUp>) -> String {
             r.effect, r.vuong_z, r.critical
         ));
     }
+    format!("{}{tail}", named_share(c))
+}
+
+/// What named candidate `c` (a single or a pair) closes, against a correct
+/// model's level and against the floor, with its LR test.
+fn named_share(c: &Candidate) -> String {
     format!(
-        "{} closes {}{} of the gap a correct model closes on held-out data ({} of the above-floor gap; LR = {:.1} > {:.1}){tail}",
+        "{} closes {}{} of the gap a correct model closes on held-out data ({} of the above-floor gap; LR = {:.1} > {:.1})",
         c.effect,
         percent(c.gap_closed_fraction),
         interval(c.gap_closed_interval),
@@ -375,14 +380,9 @@ fn interval([lo, hi]: [f64; 2]) -> String {
 /// The reason of a pair verdict: the pair `p` with its test `t`.
 fn pair_reason(gap: &Gap, ranked: &[(Effect, Candidate)], p: &Candidate, t: &PairTest) -> String {
     format!(
-        "{}; no single effect leaves every channel within its null; {} closes {}{} of the gap a correct model closes on held-out data ({} of the above-floor gap; LR = {:.1} > {:.1}), needs both effects (over {} alone LR = {:.1} > {:.1}) and leaves every channel within its null",
+        "{}; no single effect leaves every channel within its null; {}, needs both effects (over {} alone LR = {:.1} > {:.1}) and leaves every channel within its null",
         shown(gap, ranked),
-        p.effect,
-        percent(p.gap_closed_fraction),
-        interval(p.gap_closed_interval),
-        percent(p.gap_closed_fraction_vs_floor),
-        p.lr_statistic,
-        p.lr_critical,
+        named_share(p),
         t.single,
         t.lr_statistic,
         t.lr_critical
